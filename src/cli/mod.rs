@@ -1,0 +1,23 @@
+//! Argument structs, their validation into library configs, and one module per subcommand.
+//!
+//! The library returns typed errors; here they get `anyhow` context (the file, the value) and
+//! travel up to `main`, which prints them once.
+
+use clap::{Parser, Subcommand};
+
+/// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
+/// obstacles, seeing only a 128×128 camera image (Yuan et al., ICRA 2018), on the CPU.
+#[derive(Debug, Parser)]
+#[command(name = "rearrange", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// Runs one parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {}
+}

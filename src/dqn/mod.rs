@@ -1,0 +1,1 @@
+//! The learning system of the paper's Algorithm 1 (issue 5).

@@ -1,0 +1,19 @@
+//! `rearrange`: learning nonprehensile rearrangement from pixels.
+//!
+//! A simulated tool pushes a blue cube to a green target region on a tabletop, around red
+//! obstacle cubes, seeing only a 128×128 RGB camera image, and chooses among five 1 cm push
+//! directions with a deep Q-network. This reproduces Yuan et al., *Rearrangement with
+//! Nonprehensile Manipulation Using Deep Reinforcement Learning* (ICRA 2018).
+//!
+//! The crate is organised by the parts of the system:
+//! - [`sim`]: the tabletop task (physics, scenes, actions, rewards, episode ends);
+//! - [`render`]: the camera and the software rasterizer that make the observations;
+//! - [`nn`]: the from-scratch CNN engine (layers with manual backprop, Adam, checkpoints);
+//! - [`dqn`]: the learning system of the paper's Algorithm 1;
+//! - [`util`]: small shared helpers (atomic file writes).
+
+pub mod dqn;
+pub mod nn;
+pub mod render;
+pub mod sim;
+pub mod util;

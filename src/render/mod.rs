@@ -1,0 +1,1 @@
+//! The renderer: camera and software rasterizer (issue 3).
