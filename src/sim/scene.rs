@@ -160,12 +160,12 @@ pub struct Scene {
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The file could not be read.
-    #[error("cannot read scene file {}: {source}", path.display())]
+    #[error("cannot read scene file {}: {error}", path.display())]
     Read {
         /// The file.
         path: PathBuf,
         /// The I/O error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Not valid scene JSON (syntax, a missing or unknown field, a wrong type). serde_json's
     /// message names the field and the line and column.
@@ -180,12 +180,12 @@ pub enum SceneError {
         message: String,
     },
     /// An error in a scene file, with the file's path.
-    #[error("scene file {}: {source}", path.display())]
+    #[error("scene file {}: {error}", path.display())]
     InFile {
         /// The file.
         path: PathBuf,
-        /// The error.
-        source: Box<SceneError>,
+        /// The error (its message is part of this one's, so it is not a `source`).
+        error: Box<SceneError>,
     },
 }
 
@@ -242,20 +242,21 @@ impl Scene {
 
     /// Reads, parses and validates a scene file; errors name the file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        let text = std::fs::read_to_string(path).map_err(|error| SceneError::Read {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Scene::from_json(&text).map_err(|e| SceneError::InFile {
             path: path.to_path_buf(),
-            source: Box::new(e),
+            error: Box::new(e),
         })
     }
 
-    /// Pretty JSON, as `rearrange scene` writes it.
+    /// Pretty JSON, as `rearrange scene` writes it (number pairs kept on one line).
     pub fn to_json(&self) -> String {
         // Serialising plain numbers, strings and arrays cannot fail.
-        serde_json::to_string_pretty(self).expect("a scene always serialises")
+        let pretty = serde_json::to_string_pretty(self).expect("a scene always serialises");
+        collapse_number_arrays(&pretty)
     }
 
     /// The fixed sizes.
@@ -422,6 +423,42 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// Rewrites every JSON array that holds only numbers onto one line: `[\n  1.0,\n  2.0\n]` →
+/// `[1.0, 2.0]`. Strings in a scene never contain brackets, so a textual pass is exact.
+fn collapse_number_arrays(json: &str) -> String {
+    let mut out = String::with_capacity(json.len());
+    let mut rest = json;
+    while let Some(open) = rest.find('[') {
+        out.push_str(&rest[..open]);
+        let after = &rest[open + 1..];
+        let close = after.find(']');
+        let inner = close.map(|c| &after[..c]);
+        match inner {
+            Some(inner)
+                if inner
+                    .chars()
+                    .all(|ch| ch.is_ascii_digit() || " \n,.-+eE".contains(ch)) =>
+            {
+                let items: Vec<&str> = inner
+                    .split(',')
+                    .map(str::trim)
+                    .filter(|s| !s.is_empty())
+                    .collect();
+                out.push('[');
+                out.push_str(&items.join(", "));
+                out.push(']');
+                rest = &after[inner.len() + 1..];
+            }
+            _ => {
+                out.push('[');
+                rest = after;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
 }
 
 #[cfg(test)]
