@@ -42,7 +42,7 @@ pub struct SceneArgs {
     pub out: Option<PathBuf>,
     /// Validate this scene file instead of generating one: prints a one-line summary, or the
     /// error and exits non-zero.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["seed", "obstacles", "out"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["seed", "obstacles", "distribution", "out"])]
     pub check: Option<PathBuf>,
 }
 

@@ -398,7 +398,7 @@ impl Scene {
     ) -> Result<(), SceneError> {
         let e = geom::square_half_extent(size, yaw);
         let what = format!(
-            "the {size} cm square (yaw {yaw}) must lie on the {}×{} cm surface",
+            "the {size} cm square (yaw {yaw} rad) must lie on the {}×{} cm surface",
             self.surface.x, self.surface.y
         );
         self.check_inside(field, c, e, &what)
