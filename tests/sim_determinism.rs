@@ -62,7 +62,11 @@ fn actions(seed: u64, n: usize) -> Vec<Action> {
 
 /// Runs `acts` from `scene`, returning every state's bits (the episode may end early).
 fn trajectory(scene: &Scene, acts: &[Action]) -> Vec<Vec<u32>> {
-    let mut env = Env::new(EnvConfig::default());
+    trajectory_with(EnvConfig::default(), scene, acts)
+}
+
+fn trajectory_with(cfg: EnvConfig, scene: &Scene, acts: &[Action]) -> Vec<Vec<u32>> {
+    let mut env = Env::new(cfg);
     env.reset_to(scene).unwrap();
     let mut out = vec![state_bits(env.state())];
     for &a in acts {
@@ -170,6 +174,29 @@ fn a_clone_continues_exactly_like_the_original() {
         assert_eq!(from_clone, full[split + 1..], "scene {i}");
         assert_eq!(clone.steps(), env.steps());
     }
+}
+
+#[test]
+fn skipping_idle_actions_gives_the_same_bits_as_running_the_engine() {
+    // `PhysicsConfig::skip_idle` moves the tool without the engine when nothing can be touched;
+    // it must be an exact shortcut. Episodes here mix idle moves, pushes and rest periods.
+    let mut full = EnvConfig::default();
+    full.physics.skip_idle = false;
+    let mut idle_steps = 0;
+    for (i, scene) in scenes().iter().enumerate() {
+        let acts = actions(i as u64, 150);
+        let fast = trajectory(scene, &acts);
+        assert_eq!(
+            fast,
+            trajectory_with(full.clone(), scene, &acts),
+            "scene {i}"
+        );
+        idle_steps += fast.windows(2).filter(|w| w[0][4..] == w[1][4..]).count();
+    }
+    assert!(
+        idle_steps > 50,
+        "only {idle_steps} steps moved nothing but the tool"
+    );
 }
 
 #[test]

@@ -107,7 +107,7 @@ impl Env {
     /// [`Env::reset_to`] to start an episode.
     pub fn new(cfg: EnvConfig) -> Env {
         let scene = generate::train_scene(0, &cfg.scenes);
-        let world = World::new(&scene, cfg.physics);
+        let world = World::new(&scene, cfg.physics, cfg.d_a);
         let state = scene.initial_state();
         let obstacle_ref = state.obstacles.iter().map(|o| o.pos).collect();
         Env {
@@ -135,7 +135,7 @@ impl Env {
     }
 
     fn start(&mut self, scene: &Scene) {
-        self.world = World::new(scene, self.cfg.physics);
+        self.world = World::new(scene, self.cfg.physics, self.cfg.d_a);
         self.state = scene.initial_state();
         self.obstacle_ref.clear();
         self.obstacle_ref

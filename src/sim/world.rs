@@ -12,6 +12,13 @@
 //! at rest. Velocities persist between actions, so a cube that has not stopped keeps sliding
 //! during the next action.
 //!
+//! # Actions that touch nothing
+//! If every cube is asleep (rapier's own judgement that it is at rest) and the tool's whole
+//! path stays clear of every cube's bounding circle by more than the prediction distance, an
+//! engine step could only move the tool; [`World::push`] then moves the tool directly
+//! (`PhysicsConfig::skip_idle`, on by default). A test checks that this gives the same states,
+//! bit for bit, as running the engine.
+//!
 //! # Table friction
 //! Each cube feels Coulomb friction from the table, applied after every sub-step as a velocity
 //! change (explicit, decoupled linear and angular parts):
@@ -24,6 +31,7 @@
 //! 12 cm/s stops within two sub-steps (≈ 0.15 cm) once the tool stops: pushes are quasi-static.
 //! With `μ = 0.02` the same cube slides on for ≈ 0.6 s (≈ 3.7 cm).
 
+use crate::sim::geom;
 use crate::sim::scene::{Cube, Scene};
 use crate::sim::state::Pose;
 use glam::Vec2;
@@ -43,10 +51,11 @@ const SPIN_FRICTION_FACTOR: f32 = 2.295_587;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
-    /// Sub-step length, s (default 1/60).
-    pub dt: f32,
-    /// Sub-steps during which the tool moves (default 5: with `d_a` = 1 cm the tool moves at
-    /// 12 cm/s, 0.2 cm per sub-step).
+    /// Speed of the tool during an action, cm/s (default 12). With `d_a` it fixes the duration
+    /// of an action, `d_a / tool_speed`, and the sub-step length
+    /// `dt = d_a / (tool_speed · push_substeps)`.
+    pub tool_speed: f32,
+    /// Sub-steps during which the tool moves (default 5: 0.2 cm per sub-step).
     pub push_substeps: u32,
     /// At most this many sub-steps with the tool still after the push (default 4); they end
     /// early once every cube is at rest.
@@ -58,17 +67,22 @@ pub struct PhysicsConfig {
     /// Contact prediction distance, cm (default 0.5; more than the tool's travel per sub-step,
     /// so contacts are found before bodies penetrate).
     pub prediction_distance: f32,
+    /// Skip the engine for actions that cannot touch anything (default `true`): when every cube
+    /// is asleep and the tool's path stays clear of every cube by more than the prediction
+    /// distance, the engine would only move the tool, so the tool is just moved.
+    pub skip_idle: bool,
 }
 
 impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
-            dt: 1.0 / 60.0,
+            tool_speed: 12.0,
             push_substeps: 5,
             settle_substeps: 4,
             gravity: 981.0,
             solver_iterations: 4,
             prediction_distance: 0.5,
+            skip_idle: true,
         }
     }
 }
@@ -110,6 +124,7 @@ pub(crate) struct World {
     n_obstacles: usize,
     has_distractor: bool,
     cfg: PhysicsConfig,
+    tool_radius: f32,
     cube_size: f32,
     contact_friction: f32,
     obstacle_mass: f32,
@@ -135,6 +150,7 @@ impl Clone for World {
             n_obstacles: self.n_obstacles,
             has_distractor: self.has_distractor,
             cfg: self.cfg,
+            tool_radius: self.tool_radius,
             cube_size: self.cube_size,
             contact_friction: self.contact_friction,
             obstacle_mass: self.obstacle_mass,
@@ -144,10 +160,11 @@ impl Clone for World {
 }
 
 impl World {
-    /// Builds the bodies of a (validated) scene, at rest.
-    pub fn new(scene: &Scene, cfg: PhysicsConfig) -> World {
+    /// Builds the bodies of a (validated) scene, at rest; `d_a` is the action length, cm.
+    pub fn new(scene: &Scene, cfg: PhysicsConfig, d_a: f32) -> World {
+        let dt = d_a / (cfg.tool_speed * cfg.push_substeps.max(1) as f32);
         let mut params = IntegrationParameters {
-            dt: cfg.dt,
+            dt,
             ..IntegrationParameters::default()
         };
         params.num_solver_iterations = cfg.solver_iterations as usize;
@@ -172,6 +189,7 @@ impl World {
             n_obstacles: scene.obstacles.len(),
             has_distractor: false,
             cfg,
+            tool_radius: scene.tool_radius,
             cube_size: scene.cube_size,
             contact_friction: scene.physics.contact_friction,
             obstacle_mass: scene.physics.obstacle_mass,
@@ -235,6 +253,10 @@ impl World {
 
     /// One action: the tool goes from `from` to `from + delta` (cm), then the cubes settle.
     pub fn push(&mut self, from: Vec2, delta: Vec2) {
+        if self.cfg.skip_idle && self.is_idle(from, delta) {
+            self.bodies[self.tool].set_translation(vector(from + delta), false);
+            return;
+        }
         let n = self.cfg.push_substeps.max(1);
         for i in 1..=n {
             // The last sub-step lands exactly on `from + delta`.
@@ -278,7 +300,7 @@ impl World {
 
     /// Coulomb friction from the table (see the module docs).
     fn apply_table_friction(&mut self) {
-        let dv = self.table_friction * self.cfg.gravity * self.cfg.dt;
+        let dv = self.table_friction * self.cfg.gravity * self.params.dt;
         let dw = SPIN_FRICTION_FACTOR * dv / self.cube_size;
         for &h in &self.cubes {
             let body = &mut self.bodies[h];
@@ -304,6 +326,21 @@ impl World {
             body.set_linvel(v_new, false);
             body.set_angvel(w_new, false);
         }
+    }
+
+    /// `true` if moving the tool from `from` by `delta` cannot touch anything: every cube is
+    /// asleep and farther from the tool's path than tool radius + cube half-diagonal +
+    /// prediction distance + 0.1 cm.
+    fn is_idle(&self, from: Vec2, delta: Vec2) -> bool {
+        let reach = self.tool_radius
+            + std::f32::consts::FRAC_1_SQRT_2 * self.cube_size
+            + self.cfg.prediction_distance
+            + 0.1;
+        self.cubes.iter().all(|&h| {
+            let b = &self.bodies[h];
+            b.is_sleeping()
+                && geom::point_segment_distance(vec2(b.translation()), from, from + delta) > reach
+        })
     }
 
     fn all_cubes_at_rest(&self) -> bool {
