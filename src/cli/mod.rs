@@ -3,6 +3,8 @@
 //! The library returns typed errors; here they get `anyhow` context (the file, the value) and
 //! travel up to `main`, which prints them once.
 
+pub mod render;
+
 use clap::{Parser, Subcommand};
 
 /// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
@@ -15,9 +17,14 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Draw a scene to a PNG with the observation camera (or from above).
+    Render(render::RenderArgs),
+}
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Render(args) => render::run(args),
+    }
 }
