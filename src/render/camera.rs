@@ -94,8 +94,9 @@ impl Camera {
     }
 
     /// Checks that the camera defines a projection: finite values, eye ≠ target, an up hint not
-    /// parallel to the view direction, `0 < near < far`, and a field of view in `(0, π)` or a
-    /// positive half-height.
+    /// parallel to the view direction, `0 < near < far`, a field of view in `(0, π)` or a
+    /// positive half-height, and a view from above the table (perspective: `eye.z > 0`;
+    /// orthographic: looking down).
     pub fn validate(&self) -> Result<(), RenderError> {
         let bad = |why: &str| Err(RenderError::InvalidCamera(why.to_string()));
         let finite = self.eye.is_finite() && self.target.is_finite() && self.up.is_finite();
@@ -111,6 +112,15 @@ impl Camera {
         }
         if !(self.near > 0.0 && self.far > self.near) {
             return bad("need 0 < near < far");
+        }
+        // The ground is drawn without a depth test, which is exact only when seen from above
+        // the table plane (see `render::scene`).
+        let from_above = match self.projection {
+            Projection::Perspective { .. } => self.eye.z > 0.0,
+            Projection::Orthographic { .. } => forward.z < 0.0,
+        };
+        if !from_above {
+            return bad("the camera must look at the table from above its plane z = 0");
         }
         match self.projection {
             Projection::Perspective { fov_y } if !(fov_y > 0.0 && fov_y < std::f32::consts::PI) => {
@@ -236,6 +246,9 @@ mod tests {
         assert!(c.validate().is_err());
         let mut c = Camera::oblique_default();
         c.near = 0.0;
+        assert!(c.validate().is_err());
+        let mut c = Camera::oblique_default();
+        c.eye.z = -1.0;
         assert!(c.validate().is_err());
     }
 }

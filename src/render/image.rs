@@ -19,7 +19,7 @@ pub struct Image {
 
 /// `LUT[v] = v / 255` for every byte value, computed once at compile time, so the conversion to
 /// the network's input is a table look-up with the exact quotient.
-const UNIT: [f32; 256] = {
+pub(crate) const UNIT: [f32; 256] = {
     let mut t = [0.0f32; 256];
     let mut v = 0;
     while v < 256 {

@@ -6,13 +6,16 @@
 //! time, no dependence on earlier frames or on the thread that renders.
 //!
 //! One frame, in order:
-//! 1. [`scene::build_faces`]: the state becomes coloured world-space triangles (cm, `+Z` up).
+//! 1. [`scene`]: the state becomes coloured world-space triangles (cm, `+Z` up) in two layers,
+//!    the flat ground (table, work surface, target) and the bodies (cubes, tool, arm).
 //! 2. Faces turned away from the camera are dropped; each remaining face gets one flat colour:
 //!    `albedo · (AMBIENT + DIFFUSE · max(0, n·light))` with one fixed directional light.
 //! 3. Vertices go to clip space ([`Camera::clip_from_world`]); triangles crossing the near plane
 //!    (or the far plane, or a wide guard band around the image) are clipped.
-//! 4. [`raster::rasterize`] fills each triangle with the depth test (nearest wins; ties keep the
-//!    first drawn).
+//! 4. [`raster::rasterize`] fills each triangle. The ground is painted back to front without a
+//!    depth test (see [`scene`] for why that is exact); its static part depends only on the
+//!    geometry, so it is drawn once into a cached image that each frame starts from. The bodies
+//!    then go through the depth test (nearest wins; ties keep the first drawn).
 //! 5. With supersampling `s`, steps 3–4 run at `s×` the resolution and each output pixel is the
 //!    rounded mean of its `s×s` samples.
 //!
@@ -50,7 +53,7 @@ pub use camera::{Camera, Projection};
 pub use image::Image;
 pub use scene::palette;
 
-use crate::sim::SimState;
+use crate::sim::{Geometry, SimState};
 use scene::Face;
 
 /// Errors of the renderer.
@@ -106,8 +109,9 @@ const PLANES: [Vec4; 6] = [
 const MAX_POLY: usize = 3 + PLANES.len();
 
 /// Draws states into images with a fixed camera and size. Owns its workspaces (triangle list,
-/// depth buffer, supersampled colour buffer), allocated once: [`Renderer::render`] allocates
-/// nothing after the first frame of a given scene size.
+/// depth buffer, cached ground images, supersampling buffers), allocated once:
+/// [`Renderer::render`] and [`Renderer::render_chw`] allocate nothing after the first frame of a
+/// given scene size.
 #[derive(Clone, Debug)]
 pub struct Renderer {
     camera: Camera,
@@ -119,9 +123,17 @@ pub struct Renderer {
     faces: Vec<Face>,
     /// Depth per internal pixel, `(width·s) × (height·s)`.
     depth: Vec<f32>,
-    /// Internal colour buffer, only used when `s > 1` (otherwise we draw straight into the
-    /// output image).
+    /// The static ground (background, table, work surface) at the internal resolution, RGB, and
+    /// the geometry it was drawn for.
+    ground: Vec<u8>,
+    ground_for: Option<Geometry>,
+    /// The same ground as CHW floats (only without supersampling; made on the first
+    /// [`Renderer::render_chw`]).
+    ground_chw: Vec<f32>,
+    ground_chw_for: Option<Geometry>,
+    /// Internal colour buffer and resolved image, only used when `s > 1`.
     colour: Vec<u8>,
+    resolved: Image,
 }
 
 impl Renderer {
@@ -158,6 +170,7 @@ impl Renderer {
             )));
         }
         let (w, h) = (width * supersample, height * supersample);
+        let ss = supersample > 1;
         Ok(Renderer {
             camera,
             width,
@@ -167,10 +180,15 @@ impl Renderer {
             light: LIGHT_DIR.normalize(),
             faces: Vec::with_capacity(256),
             depth: vec![f32::INFINITY; w * h],
-            colour: if supersample > 1 {
-                vec![0; 3 * w * h]
+            ground: vec![0; 3 * w * h],
+            ground_for: None,
+            ground_chw: Vec::new(),
+            ground_chw_for: None,
+            colour: if ss { vec![0; 3 * w * h] } else { Vec::new() },
+            resolved: if ss {
+                Image::new(width, height)
             } else {
-                Vec::new()
+                Image::new(0, 0)
             },
         })
     }
@@ -207,37 +225,169 @@ impl Renderer {
             self.width,
             self.height
         );
-        scene::build_faces(state, &mut self.faces);
+        self.prepare_ground(&state.geometry);
+        if self.supersample == 1 {
+            out.data.copy_from_slice(&self.ground);
+            self.draw_layers(state, &mut Hwc(&mut out.data));
+        } else {
+            let mut colour = std::mem::take(&mut self.colour);
+            colour.copy_from_slice(&self.ground);
+            self.draw_layers(state, &mut Hwc(&mut colour));
+            resolve(&colour, self.supersample, out);
+            self.colour = colour;
+        }
+    }
+
+    /// Renders `state` straight into the network's input layout: `out` holds
+    /// `3·width·height` floats, CHW (the red plane, then green, then blue, each row-major), each
+    /// byte `v` of the image as `v / 255`. Bit for bit what [`Renderer::render`] followed by
+    /// [`Image::write_chw_f32`] gives, but faster, since the pixels are never interleaved.
+    ///
+    /// # Panics
+    /// If `out.len() != 3·width·height`.
+    pub fn render_chw(&mut self, state: &SimState, out: &mut [f32]) {
+        let n = self.width * self.height;
+        assert_eq!(
+            out.len(),
+            3 * n,
+            "render_chw: buffer for {}×{}",
+            self.width,
+            self.height
+        );
+        if self.supersample > 1 {
+            let mut img = std::mem::replace(&mut self.resolved, Image::new(0, 0));
+            self.render(state, &mut img);
+            img.write_chw_f32(out);
+            self.resolved = img;
+            return;
+        }
+        self.prepare_ground(&state.geometry);
+        if self.ground_chw_for != Some(state.geometry) {
+            let ground = Image {
+                width: self.width,
+                height: self.height,
+                data: std::mem::take(&mut self.ground),
+            };
+            self.ground_chw.resize(3 * n, 0.0);
+            ground.write_chw_f32(&mut self.ground_chw);
+            self.ground = ground.data;
+            self.ground_chw_for = Some(state.geometry);
+        }
+        out.copy_from_slice(&self.ground_chw);
+        let (r, rest) = out.split_at_mut(n);
+        let (g, b) = rest.split_at_mut(n);
+        self.draw_layers(state, &mut Chw { r, g, b });
+    }
+
+    fn view(&self) -> View {
         let (w, h) = (
             self.width * self.supersample,
             self.height * self.supersample,
         );
-        let mut colour = std::mem::take(&mut self.colour);
-        if self.supersample == 1 {
-            self.draw(&mut out.data, w, h);
-        } else {
-            self.draw(&mut colour, w, h);
-            resolve(&colour, self.supersample, out);
+        View {
+            camera: self.camera,
+            clip_from_world: self.clip_from_world,
+            light: self.light,
+            w,
+            h,
         }
-        self.colour = colour;
     }
 
-    /// Renders `state` into `scratch` and writes it as the network's input (see
-    /// [`Image::write_chw_f32`]) into `out` (`3·width·height` floats).
-    pub fn render_chw(&mut self, state: &SimState, scratch: &mut Image, out: &mut [f32]) {
-        self.render(state, scratch);
-        scratch.write_chw_f32(out);
-    }
-
-    /// Steps 2–4 of the module doc into a `w × h` RGB buffer.
-    fn draw(&mut self, colour: &mut [u8], w: usize, h: usize) {
-        for px in colour.chunks_exact_mut(3) {
+    /// Draws the static ground of `geometry` into the cache, unless it is there already.
+    fn prepare_ground(&mut self, geometry: &Geometry) {
+        if self.ground_for == Some(*geometry) {
+            return;
+        }
+        for px in self.ground.chunks_exact_mut(3) {
             px.copy_from_slice(&palette::BACKGROUND);
         }
+        let mut faces = std::mem::take(&mut self.faces);
+        faces.clear();
+        scene::ground_faces(geometry, &mut faces);
+        let mut ground = std::mem::take(&mut self.ground);
+        paint(&self.view(), &faces, &mut Hwc(&mut ground));
+        self.ground = ground;
+        self.faces = faces;
+        self.ground_for = Some(*geometry);
+    }
+
+    /// Draws the target and the bodies over a canvas that holds the ground.
+    fn draw_layers(&mut self, state: &SimState, canvas: &mut impl Canvas) {
+        let mut faces = std::mem::take(&mut self.faces);
+        let view = self.view();
+
+        // The target, painted over the surface.
+        faces.clear();
+        scene::target_faces(state, &mut faces);
+        paint(&view, &faces, canvas);
+
+        // Bodies, with the depth test among themselves; they always hide the ground.
+        faces.clear();
+        scene::body_faces(state, &mut faces);
         self.depth.fill(f32::INFINITY);
         let depth = &mut self.depth;
-        let (wf, hf) = (w as f32, h as f32);
-        for face in &self.faces {
+        let w = view.w;
+        view.for_each_triangle(&faces, |tri, rgb| {
+            raster::rasterize(tri, w, view.h, |i, j, z| {
+                let k = j * w + i;
+                if z < depth[k] {
+                    depth[k] = z;
+                    canvas.put(k, rgb);
+                }
+            });
+        });
+        self.faces = faces;
+    }
+}
+
+/// Where fragments land: an RGB byte image or the three float planes of the network's input.
+trait Canvas {
+    /// Sets pixel `k` (row-major index) to `rgb`.
+    fn put(&mut self, k: usize, rgb: [u8; 3]);
+}
+
+/// Row-major interleaved RGB bytes.
+struct Hwc<'a>(&'a mut [u8]);
+
+impl Canvas for Hwc<'_> {
+    #[inline(always)]
+    fn put(&mut self, k: usize, rgb: [u8; 3]) {
+        self.0[3 * k..3 * k + 3].copy_from_slice(&rgb);
+    }
+}
+
+/// Three row-major float planes, each byte `v` stored as `v / 255`.
+struct Chw<'a> {
+    r: &'a mut [f32],
+    g: &'a mut [f32],
+    b: &'a mut [f32],
+}
+
+impl Canvas for Chw<'_> {
+    #[inline(always)]
+    fn put(&mut self, k: usize, rgb: [u8; 3]) {
+        self.r[k] = image::UNIT[rgb[0] as usize];
+        self.g[k] = image::UNIT[rgb[1] as usize];
+        self.b[k] = image::UNIT[rgb[2] as usize];
+    }
+}
+
+/// What turns world-space faces into shaded screen-space triangles for one image size.
+struct View {
+    camera: Camera,
+    clip_from_world: glam::Mat4,
+    light: Vec3,
+    /// Internal image size, pixels.
+    w: usize,
+    h: usize,
+}
+
+impl View {
+    /// Steps 2–3 of the module doc: calls `f(screen_triangle, colour)` for every visible piece
+    /// of every face turned towards the camera, in order.
+    fn for_each_triangle(&self, faces: &[Face], mut f: impl FnMut([Vec3; 3], [u8; 3])) {
+        let (wf, hf) = (self.w as f32, self.h as f32);
+        for face in faces {
             // Back faces are hidden behind the front faces of the same closed body.
             if !self.camera.faces_eye(face.v[0], face.normal) {
                 continue;
@@ -252,23 +402,26 @@ impl Renderer {
                     let (p, z) = camera::to_screen(c, wf, hf);
                     p.extend(z)
                 });
-                raster::rasterize(tri, w, h, |i, j, z| {
-                    let k = j * w + i;
-                    if z < depth[k] {
-                        depth[k] = z;
-                        colour[3 * k..3 * k + 3].copy_from_slice(&rgb);
-                    }
-                });
+                f(tri, rgb);
             }
         }
     }
 }
 
+/// Painter's algorithm: later faces overwrite earlier ones, no depth test.
+fn paint(view: &View, faces: &[Face], canvas: &mut impl Canvas) {
+    let (w, h) = (view.w, view.h);
+    view.for_each_triangle(faces, |tri, rgb| {
+        raster::rasterize(tri, w, h, |i, j, _| canvas.put(j * w + i, rgb));
+    });
+}
+
 /// Flat shading: one colour per face from its normal and the fixed light.
 fn shade(face: &Face, light: Vec3) -> [u8; 3] {
     let brightness = AMBIENT + DIFFUSE * face.normal.dot(light).max(0.0);
+    // Round to nearest (values are non-negative; `round` would be a library call).
     face.albedo
-        .map(|c| (c as f32 * brightness).round().min(255.0) as u8)
+        .map(|c| (c as f32 * brightness + 0.5).min(255.0) as u8)
 }
 
 /// Clips a clip-space triangle against [`PLANES`] (Sutherland–Hodgman) into `out`; returns the
@@ -313,37 +466,47 @@ fn clip_triangle(tri: [Vec4; 3], out: &mut [Vec4; MAX_POLY]) -> usize {
 
 /// Box filter: each output pixel is the rounded mean of its `s × s` internal samples.
 fn resolve(colour: &[u8], s: usize, out: &mut Image) {
-    let w_in = out.width * s;
-    let n = (s * s) as u32;
-    for y in 0..out.height {
-        for x in 0..out.width {
+    match s {
+        2 => resolve_n::<2>(colour, out),
+        3 => resolve_n::<3>(colour, out),
+        4 => resolve_n::<4>(colour, out),
+        _ => unreachable!("supersampling factor {s} was validated to lie in 2..={MAX_SUPERSAMPLE}"),
+    }
+}
+
+/// [`resolve`] for a factor known at compile time (so the inner loops unroll).
+fn resolve_n<const S: usize>(colour: &[u8], out: &mut Image) {
+    let n = (S * S) as u32;
+    let row_in = 3 * S * out.width;
+    for (y, out_row) in out.data.chunks_exact_mut(3 * out.width).enumerate() {
+        let block = &colour[y * S * row_in..(y + 1) * S * row_in];
+        for (x, px) in out_row.chunks_exact_mut(3).enumerate() {
             let mut sum = [0u32; 3];
-            for dy in 0..s {
-                let row = (y * s + dy) * w_in + x * s;
-                for px in colour[3 * row..3 * (row + s)].chunks_exact(3) {
-                    for c in 0..3 {
-                        sum[c] += px[c] as u32;
-                    }
+            for dy in 0..S {
+                let samples = &block[dy * row_in + 3 * S * x..][..3 * S];
+                for q in samples.chunks_exact(3) {
+                    sum[0] += q[0] as u32;
+                    sum[1] += q[1] as u32;
+                    sum[2] += q[2] as u32;
                 }
             }
-            let k = 3 * (y * out.width + x);
             for c in 0..3 {
-                out.data[k + c] = ((sum[c] + n / 2) / n) as u8;
+                px[c] = ((sum[c] + n / 2) / n) as u8;
             }
         }
     }
 }
 
 /// Renders batches of states in parallel into the network's input layout: one [`Renderer`]
-/// and scratch [`Image`] per worker, made once. Frame `n` of the batch lands in
-/// `out[n·3·H·W .. (n+1)·3·H·W]`, CHW, in `[0, 1]`.
+/// per worker, made once. Frame `n` of the batch lands in `out[n·3·H·W .. (n+1)·3·H·W]`, CHW, in
+/// `[0, 1]` (see [`Renderer::render_chw`]).
 ///
 /// The batch is cut into as many contiguous chunks as there are workers and each worker draws
 /// its chunk in order, on the caller's rayon pool. Since each frame is a pure function of its
 /// state, the output is the same bits whatever the number of workers or threads.
 #[derive(Clone, Debug)]
 pub struct BatchRenderer {
-    workers: Vec<(Renderer, Image)>,
+    workers: Vec<Renderer>,
 }
 
 impl BatchRenderer {
@@ -358,15 +521,14 @@ impl BatchRenderer {
         workers: usize,
     ) -> Result<BatchRenderer, RenderError> {
         let r = Renderer::try_new(camera, width, height, supersample)?;
-        let workers = (0..workers.max(1))
-            .map(|_| (r.clone(), Image::new(width, height)))
-            .collect();
-        Ok(BatchRenderer { workers })
+        Ok(BatchRenderer {
+            workers: vec![r; workers.max(1)],
+        })
     }
 
     /// Floats per frame: `3·width·height`.
     pub fn frame_len(&self) -> usize {
-        let (w, h) = self.workers[0].0.size();
+        let (w, h) = self.workers[0].size();
         3 * w * h
     }
 
@@ -390,9 +552,9 @@ impl BatchRenderer {
             .par_iter_mut()
             .zip(states.par_chunks(chunk))
             .zip(out.par_chunks_mut(chunk * frame))
-            .for_each(|(((renderer, image), states), out)| {
+            .for_each(|((renderer, states), out)| {
                 for (state, out) in states.iter().zip(out.chunks_exact_mut(frame)) {
-                    renderer.render_chw(state, image, out);
+                    renderer.render_chw(state, out);
                 }
             });
     }

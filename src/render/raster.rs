@@ -42,6 +42,8 @@ struct Edge {
     a: i64,
     b: i64,
     c: i64,
+    /// `1 / (a·ONE)` (0 if `a == 0`), for the fast path's first guess of a row's span.
+    inv_step: f64,
 }
 
 impl Edge {
@@ -55,10 +57,12 @@ impl Edge {
         // its right (a > 0); a top edge is horizontal with the inside below it (a == 0, b > 0).
         // Centres exactly on any other edge are excluded: `E ≥ 0` becomes `E - 1 ≥ 0`.
         let top_left = a > 0 || (a == 0 && b > 0);
+        let inv_step = if a == 0 { 0.0 } else { 1.0 / (a * ONE) as f64 };
         Edge {
             a,
             b,
             c: if top_left { c } else { c - 1 },
+            inv_step,
         }
     }
 
@@ -176,8 +180,11 @@ fn setup(tri: [Vec3; 3], width: usize, height: usize) -> Option<Setup> {
     })
 }
 
+/// Rounds to the nearest 1/256 pixel. Written as a truncation of a positive number (`round` is
+/// a library call on baseline x86-64); exact for |c| ≤ MAX_COORD.
 fn snap(c: f32) -> i64 {
-    (c as f64 * ONE as f64).round() as i64
+    const OFFSET: f64 = (1u64 << 40) as f64;
+    (c as f64 * ONE as f64 + 0.5 + OFFSET) as i64 - (1i64 << 40)
 }
 
 /// Twice the signed area of `(a, b, c)`; positive when `c` is on the inner side of `a → b`.
@@ -215,12 +222,11 @@ pub fn rasterize(
                 }
                 continue;
             }
-            // First guess of the boundary column in floating point, then exact integer
-            // corrections, so the result is the same as testing every pixel.
+            // First guess of the boundary column in floating point (truncated: `ceil` is a
+            // library call on baseline x86-64), then exact integer corrections, so the result
+            // is the same as testing every pixel.
             let pass = |i: i64| e0 + step * i >= 0;
-            let guess = (-(e0 as f64) / step as f64)
-                .ceil()
-                .clamp(lo as f64 - 1.0, hi as f64 + 1.0) as i64;
+            let guess = ((-(e0 as f64) * e.inv_step) as i64).clamp(lo - 1, hi + 1);
             if step > 0 {
                 // Passing columns are i ≥ boundary: find the smallest passing one.
                 let mut b = guess;

@@ -1,15 +1,23 @@
-//! From the plain-data [`SimState`] to a list of coloured 3D triangles (world frame, cm, `+Z` up).
+//! From the plain-data [`SimState`] to coloured 3D triangles (world frame, cm, `+Z` up), in two
+//! layers.
 //!
-//! What is drawn (issue 3, paper Sec. II-A):
-//! - the table top, with the work surface on it, framed by a dark boundary strip, and the table's
-//!   edge faces;
-//! - the target: a flat green square lying [`TARGET_LIFT`] above the surface (so that it never
-//!   fights the surface in the depth test);
+//! **Ground layer**, all in the table plane `z = 0` (and the table's edge faces below it), drawn
+//! in painter's order without a depth test, back to front:
+//! - [`ground_faces`] (depends on the geometry only, so the renderer caches its image): the
+//!   table's edge faces, the table top, a dark strip framing the work surface, the work surface;
+//! - [`target_faces`]: the target, a flat green square painted over the surface.
+//!
+//! **Bodies** ([`body_faces`]), everything at `z ≥ 0`, drawn with the depth test:
 //! - the object, obstacles and distractor: boxes `cube_size` wide and [`CUBE_HEIGHT`] high,
 //!   rotated by their yaw (blue, red, yellow);
 //! - the tool: an upright octagonal prism of the tool's radius, [`TOOL_HEIGHT`] high;
 //! - the robot arm: a square link [`ARM_THICKNESS`] thick from a fixed base [`ARM_BASE`] above the
 //!   robot's side of the table to the top of the tool.
+//!
+//! Why no depth test for the ground: seen from an eye above the table plane, every point at
+//! `z ≥ 0` on a line of sight comes before the point where that line meets the plane, so a body
+//! always hides the ground behind it; and the ground's own pieces do not overlap except where the
+//! later one must win (the table top over its edge faces, the target over the surface).
 //!
 //! Only faces are emitted (two triangles per quad), each with its outward normal, so that the
 //! renderer can drop faces turned away from the camera and shade each face flatly. Bottom faces
@@ -17,7 +25,7 @@
 
 use glam::{Vec2, Vec3};
 
-use crate::sim::{Pose, SimState};
+use crate::sim::{Geometry, Pose, SimState};
 
 /// Height of the object, obstacle and distractor boxes, cm.
 pub const CUBE_HEIGHT: f32 = 4.0;
@@ -33,8 +41,6 @@ pub const TABLE_MARGIN: f32 = 8.0;
 pub const TABLE_THICKNESS: f32 = 3.0;
 /// Width of the dark strip framing the work surface, cm (half inside, half outside its edge).
 pub const BOUNDARY_WIDTH: f32 = 0.6;
-/// Height of the target square above the surface, cm.
-pub const TARGET_LIFT: f32 = 0.1;
 
 /// Albedo colours (before shading), sRGB bytes.
 pub mod palette {
@@ -72,23 +78,18 @@ pub struct Face {
     pub albedo: [u8; 3],
 }
 
-/// Builds the triangles of `state` into `out` (cleared first). Reuses `out`'s capacity: once it
-/// has grown to a scene's size, rebuilding a scene of the same size allocates nothing.
-pub fn build_faces(state: &SimState, out: &mut Vec<Face>) {
-    out.clear();
-    let g = &state.geometry;
+/// Appends the static ground (table edges, table top, boundary strip, work surface) in
+/// painter's order. The pieces of the table top are nested frames that do not overlap.
+pub fn ground_faces(g: &Geometry, out: &mut Vec<Face>) {
     let (sx, sy) = (g.surface.x, g.surface.y);
-
-    // Table and surface: all in the plane z = 0, as non-overlapping rectangles (nested frames),
-    // so no two of them compete in the depth test.
     let b = BOUNDARY_WIDTH / 2.0;
     let m = TABLE_MARGIN;
-    rect(
+    table_edges(out, Vec2::new(-m, -m), Vec2::new(sx + m, sy + m));
+    frame(
         out,
-        Vec2::new(b, b),
-        Vec2::new(sx - b, sy - b),
-        0.0,
-        palette::SURFACE,
+        (Vec2::new(-m, -m), Vec2::new(sx + m, sy + m)),
+        m - b,
+        palette::TABLE,
     );
     frame(
         out,
@@ -96,26 +97,32 @@ pub fn build_faces(state: &SimState, out: &mut Vec<Face>) {
         b * 2.0,
         palette::BOUNDARY,
     );
-    frame(
+    rect(
         out,
-        (Vec2::new(-m, -m), Vec2::new(sx + m, sy + m)),
-        m - b,
-        palette::TABLE,
+        Vec2::new(b, b),
+        Vec2::new(sx - b, sy - b),
+        0.0,
+        palette::SURFACE,
     );
-    table_edges(out, Vec2::new(-m, -m), Vec2::new(sx + m, sy + m));
+}
 
-    // Target: a flat square, axis-aligned, just above the surface.
-    let h = g.target_size / 2.0;
+/// Appends the target: an axis-aligned square of `target_size` in the table plane, drawn over
+/// the ground.
+pub fn target_faces(state: &SimState, out: &mut Vec<Face>) {
+    let h = state.geometry.target_size / 2.0;
     let t = state.target;
     rect(
         out,
         t - Vec2::splat(h),
         t + Vec2::splat(h),
-        TARGET_LIFT,
+        0.0,
         palette::TARGET,
     );
+}
 
-    // Cubes.
+/// Appends the bodies: cubes, tool and arm.
+pub fn body_faces(state: &SimState, out: &mut Vec<Face>) {
+    let g = &state.geometry;
     cube(out, &state.object, g.cube_size, palette::OBJECT);
     for o in &state.obstacles {
         cube(out, o, g.cube_size, palette::OBSTACLE);
@@ -123,11 +130,18 @@ pub fn build_faces(state: &SimState, out: &mut Vec<Face>) {
     if let Some(d) = &state.distractor {
         cube(out, d, g.cube_size, palette::DISTRACTOR);
     }
-
-    // Tool and arm.
     prism(out, state.tool, g.tool_radius, TOOL_HEIGHT, palette::TOOL);
     let top = state.tool.extend(TOOL_HEIGHT);
     link(out, top, ARM_BASE, ARM_THICKNESS, palette::ARM);
+}
+
+/// All faces of `state` in drawing order (ground, target, bodies) into `out` (cleared first).
+/// Reuses `out`'s capacity.
+pub fn build_faces(state: &SimState, out: &mut Vec<Face>) {
+    out.clear();
+    ground_faces(&state.geometry, out);
+    target_faces(state, out);
+    body_faces(state, out);
 }
 
 /// A planar quad `a b c d` (in order around its boundary) as two triangles sharing `a c`.
