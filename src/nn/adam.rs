@@ -1,0 +1,110 @@
+//! Adam with PyTorch's semantics (`torch.optim.Adam`, no weight decay, no amsgrad), and the
+//! soft target update.
+//!
+//! For step `t = 1, 2, …` and every parameter:
+//! `m ← m + (1 − β1)(g − m)`, `v ← β2 v + (1 − β2) g²`,
+//! `θ ← θ − (lr / (1 − β1ᵗ)) · m / (√v / √(1 − β2ᵗ) + ε)`.
+
+use serde::{Deserialize, Serialize};
+
+/// Adam hyper-parameters (defaults: PyTorch's, with the paper's learning rate 1e-4).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdamConfig {
+    pub lr: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub eps: f32,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig {
+            lr: 1e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
+    }
+}
+
+/// Adam state: the first and second moments (flat, same layout as the parameters) and the
+/// number of steps taken.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Adam {
+    pub config: AdamConfig,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    step: u64,
+}
+
+impl Adam {
+    /// Fresh state (zero moments, step 0) for `len` parameters.
+    pub fn new(config: AdamConfig, len: usize) -> Self {
+        Adam {
+            config,
+            m: vec![0.0; len],
+            v: vec![0.0; len],
+            step: 0,
+        }
+    }
+
+    /// Restores a saved state (for resuming training). `m` and `v` must have the same length.
+    pub fn from_state(config: AdamConfig, m: Vec<f32>, v: Vec<f32>, step: u64) -> Self {
+        assert_eq!(m.len(), v.len(), "Adam moments of different lengths");
+        Adam { config, m, v, step }
+    }
+
+    /// First moments `m`, flat.
+    pub fn first_moments(&self) -> &[f32] {
+        &self.m
+    }
+
+    /// Second moments `v`, flat.
+    pub fn second_moments(&self) -> &[f32] {
+        &self.v
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// One update of `params` with gradient `grad` (same length as the state).
+    pub fn step(&mut self, params: &mut [f32], grad: &[f32]) {
+        assert!(params.len() == self.m.len() && grad.len() == self.m.len());
+        self.step += 1;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
+        // Scalars in f64, as Python floats in PyTorch, then rounded once to f32.
+        let t = self.step as i32;
+        let bc1 = 1.0 - (beta1 as f64).powi(t);
+        let bc2_sqrt = (1.0 - (beta2 as f64).powi(t)).sqrt();
+        let step_size = (lr as f64 / bc1) as f32;
+        let bc2_sqrt = bc2_sqrt as f32;
+        let (w1, w2) = (1.0 - beta1, 1.0 - beta2);
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grad)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            *m += w1 * (g - *m);
+            *v = *v * beta2 + w2 * g * g;
+            let denom = v.sqrt() / bc2_sqrt + eps;
+            *p -= step_size * (*m / denom);
+        }
+    }
+}
+
+/// Soft target update `θ_t ← (1 − τ) θ_t + τ θ_p`, elementwise (paper: τ = 0.001).
+pub fn soft_update(target: &mut [f32], primary: &[f32], tau: f32) {
+    assert_eq!(target.len(), primary.len());
+    let keep = 1.0 - tau;
+    for (t, &p) in target.iter_mut().zip(primary) {
+        *t = *t * keep + p * tau;
+    }
+}

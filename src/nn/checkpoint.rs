@@ -1,0 +1,196 @@
+//! Checkpoints as safetensors files.
+//!
+//! One f32 tensor per [`ParamEntry`](super::ParamEntry), named and shaped as PyTorch's
+//! `state_dict` (`conv1.weight` `[16, 3, 5, 5]`, …, `fc2.bias` `[5]`), so
+//! `QNet().load_state_dict(safetensors.torch.load_file(path))` works in PyTorch. The metadata
+//! holds `format` = [`FORMAT`] and `arch` = the architecture as JSON.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use thiserror::Error;
+
+use super::layout::Arch;
+use crate::util::write_atomic;
+
+/// Value of the `format` metadata key.
+pub const FORMAT: &str = "rearrange-qnet-v1";
+
+/// Why a checkpoint could not be written or read.
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a valid safetensors file: {reason}")]
+    Format { path: PathBuf, reason: String },
+    #[error("{path}: metadata: {reason}")]
+    Metadata { path: PathBuf, reason: String },
+    #[error("{path}: tensor `{name}`: {reason}")]
+    Tensor {
+        path: PathBuf,
+        name: String,
+        reason: String,
+    },
+    #[error(
+        "{path}: the architecture in the file differs from the expected one (file: {found}; expected: {expected})"
+    )]
+    ArchMismatch {
+        path: PathBuf,
+        found: String,
+        expected: String,
+    },
+    #[error("{path}: {reason}")]
+    Invalid { path: PathBuf, reason: String },
+}
+
+/// Writes `params` (flat, [`Arch::layout`] order) of a network with architecture `arch` to
+/// `path`, atomically.
+pub fn save(path: &Path, arch: &Arch, params: &[f32]) -> Result<(), CheckpointError> {
+    let invalid = |reason: String| CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let layout = arch.layout().map_err(|e| invalid(e.to_string()))?;
+    if params.len() != layout.len {
+        return Err(invalid(format!(
+            "{} parameters given, the architecture has {}",
+            params.len(),
+            layout.len
+        )));
+    }
+    let bytes: Vec<Vec<u8>> = layout
+        .entries
+        .iter()
+        .map(|e| {
+            params[e.offset..e.offset + e.len]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect()
+        })
+        .collect();
+    let mut views = Vec::with_capacity(layout.entries.len());
+    for (e, b) in layout.entries.iter().zip(&bytes) {
+        let view = TensorView::new(Dtype::F32, e.shape.clone(), b)
+            .map_err(|err| invalid(err.to_string()))?;
+        views.push((e.name.clone(), view));
+    }
+    let arch_json = serde_json::to_string(arch).map_err(|e| invalid(e.to_string()))?;
+    let metadata = HashMap::from([
+        ("format".to_string(), FORMAT.to_string()),
+        ("arch".to_string(), arch_json),
+    ]);
+    let data = safetensors::serialize(views, Some(metadata)).map_err(|e| invalid(e.to_string()))?;
+    write_atomic(path, &data).map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Reads a checkpoint: its architecture and flat parameters. Every tensor of the layout must be
+/// present, f32, with the right shape, and no other tensor may be there.
+pub fn load(path: &Path) -> Result<(Arch, Vec<f32>), CheckpointError> {
+    let data = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(path, &data)
+}
+
+/// Like [`load`], but also requires the file's architecture to equal `expected`.
+pub fn load_expecting(path: &Path, expected: &Arch) -> Result<Vec<f32>, CheckpointError> {
+    let (arch, params) = load(path)?;
+    if &arch != expected {
+        let json = |a: &Arch| serde_json::to_string(a).unwrap_or_default();
+        return Err(CheckpointError::ArchMismatch {
+            path: path.to_path_buf(),
+            found: json(&arch),
+            expected: json(expected),
+        });
+    }
+    Ok(params)
+}
+
+fn parse(path: &Path, data: &[u8]) -> Result<(Arch, Vec<f32>), CheckpointError> {
+    let p = || path.to_path_buf();
+    let st = SafeTensors::deserialize(data).map_err(|e| CheckpointError::Format {
+        path: p(),
+        reason: e.to_string(),
+    })?;
+    let (_, header) = SafeTensors::read_metadata(data).map_err(|e| CheckpointError::Format {
+        path: p(),
+        reason: e.to_string(),
+    })?;
+    let meta_err = |reason: String| CheckpointError::Metadata { path: p(), reason };
+    let meta = header
+        .metadata()
+        .as_ref()
+        .ok_or_else(|| meta_err("no metadata".into()))?;
+    match meta.get("format") {
+        Some(f) if f == FORMAT => {}
+        other => {
+            return Err(meta_err(format!(
+                "`format` is {other:?}, expected \"{FORMAT}\""
+            )));
+        }
+    }
+    let arch_json = meta
+        .get("arch")
+        .ok_or_else(|| meta_err("no `arch` key".into()))?;
+    let arch: Arch =
+        serde_json::from_str(arch_json).map_err(|e| meta_err(format!("`arch`: {e}")))?;
+    let layout = arch
+        .layout()
+        .map_err(|e| meta_err(format!("`arch`: {e}")))?;
+    let mut params = vec![0.0f32; layout.len];
+    for e in &layout.entries {
+        let terr = |reason: String| CheckpointError::Tensor {
+            path: p(),
+            name: e.name.clone(),
+            reason,
+        };
+        let t = st
+            .tensor(&e.name)
+            .map_err(|err| terr(format!("missing ({err})")))?;
+        if t.dtype() != Dtype::F32 {
+            return Err(terr(format!("dtype {:?}, expected F32", t.dtype())));
+        }
+        if t.shape() != e.shape.as_slice() {
+            return Err(terr(format!(
+                "shape {:?}, expected {:?}",
+                t.shape(),
+                e.shape
+            )));
+        }
+        let bytes = t.data();
+        if bytes.len() != 4 * e.len {
+            return Err(terr(format!(
+                "{} bytes, expected {}",
+                bytes.len(),
+                4 * e.len
+            )));
+        }
+        for (dst, b) in params[e.offset..e.offset + e.len]
+            .iter_mut()
+            .zip(bytes.chunks_exact(4))
+        {
+            *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+    }
+    let names = st.names();
+    if names.len() != layout.entries.len() {
+        let extra: Vec<_> = names
+            .into_iter()
+            .filter(|n| layout.get(n).is_none())
+            .collect();
+        return Err(CheckpointError::Invalid {
+            path: p(),
+            reason: format!("unexpected tensors {extra:?}"),
+        });
+    }
+    Ok((arch, params))
+}

@@ -1,0 +1,316 @@
+//! 2-D convolution (PyTorch `nn.Conv2d` semantics) as im2col + faer GEMM, one image at a time.
+//!
+//! Tensors are row-major `C×H×W` per image. For one image the convolution is the matrix product
+//! `out[Cout, Ho·Wo] = W[Cout, K] · col[K, Ho·Wo] + b`, with `K = Cin·k·k` and `col` the im2col
+//! matrix: row `(ci·k + ky)·k + kx`, column `p = oy·Wo + ox` holds
+//! `x[ci, oy·s − pad + ky, ox·s − pad + kx]` (0 outside the image).
+//!
+//! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
+//! that run in parallel (so one image uses both cores). The split never depends on the number of
+//! threads, so results are bit-identical with 1 or 2 threads.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+
+use super::ftz::FtzGuard;
+
+/// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
+/// thread count).
+pub const FORWARD_PARTS: usize = 2;
+
+/// Geometry of one convolution layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvGeom {
+    pub cin: usize,
+    pub h: usize,
+    pub w: usize,
+    pub cout: usize,
+    pub k: usize,
+    pub stride: usize,
+    pub pad: usize,
+    pub ho: usize,
+    pub wo: usize,
+}
+
+impl ConvGeom {
+    /// Geometry with the output size computed as PyTorch does: `(h + 2·pad − k) / stride + 1`.
+    pub fn new(
+        cin: usize,
+        h: usize,
+        w: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        pad: usize,
+    ) -> Self {
+        let ho = (h + 2 * pad - k) / stride + 1;
+        let wo = (w + 2 * pad - k) / stride + 1;
+        ConvGeom {
+            cin,
+            h,
+            w,
+            cout,
+            k,
+            stride,
+            pad,
+            ho,
+            wo,
+        }
+    }
+    /// Rows of the im2col matrix: `Cin·k·k`.
+    pub fn kdim(&self) -> usize {
+        self.cin * self.k * self.k
+    }
+    /// Output positions per channel: `Ho·Wo`.
+    pub fn hw_out(&self) -> usize {
+        self.ho * self.wo
+    }
+    pub fn in_len(&self) -> usize {
+        self.cin * self.h * self.w
+    }
+    pub fn out_len(&self) -> usize {
+        self.cout * self.hw_out()
+    }
+    /// Column range `[p0, p1)` of forward part `j` of [`FORWARD_PARTS`].
+    pub fn part(&self, j: usize) -> (usize, usize) {
+        let n = self.hw_out();
+        (j * n / FORWARD_PARTS, (j + 1) * n / FORWARD_PARTS)
+    }
+}
+
+/// im2col for output columns `[p0, p1)`: fills `col` (row-major `[K, p1 − p0]`) from the image
+/// `x` (`Cin×H×W`).
+pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
+    let n = p1 - p0;
+    let (k, s, pad, wo) = (g.k, g.stride, g.pad as isize, g.wo);
+    let (h, w) = (g.h as isize, g.w as isize);
+    debug_assert!(x.len() >= g.in_len() && col.len() >= g.kdim() * n);
+    for ci in 0..g.cin {
+        let plane = &x[ci * g.h * g.w..(ci + 1) * g.h * g.w];
+        for ky in 0..k {
+            for kx in 0..k {
+                let r = (ci * k + ky) * k + kx;
+                let row = &mut col[r * n..(r + 1) * n];
+                let mut p = p0;
+                while p < p1 {
+                    // One output row segment: oy fixed, ox in [ox0, ox1).
+                    let (oy, ox0) = (p / wo, p % wo);
+                    let ox1 = wo.min(ox0 + (p1 - p));
+                    let dst = &mut row[p - p0..p - p0 + (ox1 - ox0)];
+                    let iy = (oy * s + ky) as isize - pad;
+                    if iy < 0 || iy >= h {
+                        dst.fill(0.0);
+                    } else {
+                        let xrow = &plane[iy as usize * g.w..(iy as usize + 1) * g.w];
+                        let shift = kx as isize - pad; // ix = ox·s + shift
+                        if s == 1 {
+                            // Valid ox: 0 ≤ ox + shift < w.
+                            let lo = (-shift).clamp(ox0 as isize, ox1 as isize) as usize;
+                            let hi = (w - shift).clamp(ox0 as isize, ox1 as isize) as usize;
+                            dst[..lo - ox0].fill(0.0);
+                            let src0 = (lo as isize + shift) as usize;
+                            dst[lo - ox0..hi - ox0].copy_from_slice(&xrow[src0..src0 + (hi - lo)]);
+                            dst[hi - ox0..].fill(0.0);
+                        } else {
+                            for (d, ox) in dst.iter_mut().zip(ox0..ox1) {
+                                let ix = (ox * s) as isize + shift;
+                                *d = if ix >= 0 && ix < w {
+                                    xrow[ix as usize]
+                                } else {
+                                    0.0
+                                };
+                            }
+                        }
+                    }
+                    p += ox1 - ox0;
+                }
+            }
+        }
+    }
+}
+
+/// col2im, the adjoint of [`im2col`] over all columns: `dx = Σ scatter(dcol)`; overwrites `dx`
+/// (`Cin×H×W`). `dcol` is row-major `[K, Ho·Wo]`.
+pub fn col2im(dcol: &[f32], g: &ConvGeom, dx: &mut [f32]) {
+    let n = g.hw_out();
+    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
+    let (h, w) = (g.h as isize, g.w as isize);
+    dx[..g.in_len()].fill(0.0);
+    for ci in 0..g.cin {
+        let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
+        for ky in 0..k {
+            for kx in 0..k {
+                let r = (ci * k + ky) * k + kx;
+                let row = &dcol[r * n..(r + 1) * n];
+                let shift = kx as isize - pad;
+                for oy in 0..g.ho {
+                    let iy = (oy * s + ky) as isize - pad;
+                    if iy < 0 || iy >= h {
+                        continue;
+                    }
+                    let xrow = &mut plane[iy as usize * g.w..(iy as usize + 1) * g.w];
+                    let src = &row[oy * g.wo..(oy + 1) * g.wo];
+                    if s == 1 {
+                        let lo = (-shift).clamp(0, g.wo as isize) as usize;
+                        let hi = (w - shift).clamp(0, g.wo as isize) as usize;
+                        if lo < hi {
+                            let d0 = (lo as isize + shift) as usize;
+                            for (d, v) in xrow[d0..d0 + (hi - lo)].iter_mut().zip(&src[lo..hi]) {
+                                *d += v;
+                            }
+                        }
+                    } else {
+                        for (ox, v) in src.iter().enumerate() {
+                            let ix = (ox * s) as isize + shift;
+                            if ix >= 0 && ix < w {
+                                xrow[ix as usize] += v;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Row-major `rows × cols` view of a slice.
+pub(crate) fn mat(s: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
+    MatRef::from_row_major_slice(&s[..rows * cols], rows, cols)
+}
+
+/// Mutable row-major `rows × cols` view of a slice.
+pub(crate) fn mat_mut(s: &mut [f32], rows: usize, cols: usize) -> MatMut<'_, f32> {
+    MatMut::from_row_major_slice_mut(&mut s[..rows * cols], rows, cols)
+}
+
+/// A raw pointer that may cross threads; used only where the two users touch disjoint elements.
+#[derive(Clone, Copy)]
+struct SendPtr(*mut f32);
+unsafe impl Send for SendPtr {}
+unsafe impl Sync for SendPtr {}
+
+/// Forward pass of one image: `out = W · im2col(x) + b`, then `max(·, 0)` if `relu`.
+///
+/// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
+/// `cols[j]` is the im2col scratch of part `j` (at least `K · part_len` floats). The parts run
+/// in parallel with `rayon::join`.
+pub fn conv_forward(
+    x: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    g: &ConvGeom,
+    cols: &mut [Vec<f32>; FORWARD_PARTS],
+    out: &mut [f32],
+    relu: bool,
+) {
+    let hw = g.hw_out();
+    assert!(out.len() >= g.out_len() && weight.len() >= g.cout * g.kdim() && bias.len() >= g.cout);
+    let base = SendPtr(out.as_mut_ptr());
+    let [c0, c1] = cols;
+    let run = |j: usize, col: &mut Vec<f32>| {
+        let _ftz = FtzGuard::new();
+        let (p0, p1) = g.part(j);
+        let n = p1 - p0;
+        if n == 0 {
+            return;
+        }
+        im2col(x, g, p0, p1, col);
+        let base = base;
+        // SAFETY: part j only touches columns [p0, p1) of each of the Cout rows of `out`, which
+        // is at least Cout·hw long (asserted above); the parts' column ranges are disjoint, and
+        // `out` is exclusively borrowed for the duration of the join.
+        let mut dst =
+            unsafe { MatMut::from_raw_parts_mut(base.0.add(p0), g.cout, n, hw as isize, 1) };
+        for r in 0..g.cout {
+            // SAFETY: as above, row r of this part.
+            let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
+            row.fill(bias[r]);
+        }
+        matmul(
+            dst.as_mut(),
+            Accum::Add,
+            mat(weight, g.cout, g.kdim()),
+            mat(col, g.kdim(), n),
+            1.0f32,
+            Par::Seq,
+        );
+        if relu {
+            for r in 0..g.cout {
+                // SAFETY: as above.
+                let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
+                for v in row {
+                    *v = v.max(0.0);
+                }
+            }
+        }
+    };
+    rayon::join(|| run(0, c0), || run(1, c1));
+}
+
+/// Scratch sizes for one conv layer: im2col part length for [`conv_forward`] and the full
+/// `K · Ho·Wo` for [`conv_backward`].
+pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
+    let part = (0..FORWARD_PARTS)
+        .map(|j| g.part(j))
+        .map(|(a, b)| b - a)
+        .max()
+        .unwrap_or(0);
+    (g.kdim() * part, g.kdim() * g.hw_out())
+}
+
+/// Backward pass of one image.
+///
+/// `dy` (`Cout×Ho×Wo`) is the gradient with respect to the layer output; if `relu_out` is given
+/// (the fused ReLU's output `y`), `dy` is first masked in place by `y > 0`. Accumulates
+/// `dweight += dy · colᵀ` and `dbias += Σ_p dy` and, if `dx` is given, overwrites it with the
+/// input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are scratch of `K · Ho·Wo` floats.
+#[allow(clippy::too_many_arguments)]
+pub fn conv_backward(
+    x: &[f32],
+    weight: &[f32],
+    g: &ConvGeom,
+    relu_out: Option<&[f32]>,
+    dy: &mut [f32],
+    col: &mut [f32],
+    dcol: &mut [f32],
+    dweight: &mut [f32],
+    dbias: &mut [f32],
+    dx: Option<&mut [f32]>,
+) {
+    let (hw, kd) = (g.hw_out(), g.kdim());
+    let dy = &mut dy[..g.out_len()];
+    if let Some(y) = relu_out {
+        for (d, &y) in dy.iter_mut().zip(y) {
+            if y <= 0.0 {
+                *d = 0.0;
+            }
+        }
+    }
+    for (db, row) in dbias.iter_mut().zip(dy.chunks_exact(hw)) {
+        let mut s = 0.0f32;
+        for v in row {
+            s += v;
+        }
+        *db += s;
+    }
+    im2col(x, g, 0, hw, col);
+    matmul(
+        mat_mut(dweight, g.cout, kd),
+        Accum::Add,
+        mat(dy, g.cout, hw),
+        mat(col, kd, hw).transpose(),
+        1.0f32,
+        Par::Seq,
+    );
+    if let Some(dx) = dx {
+        matmul(
+            mat_mut(dcol, kd, hw),
+            Accum::Replace,
+            mat(weight, g.cout, kd).transpose(),
+            mat(dy, g.cout, hw),
+            1.0f32,
+            Par::Seq,
+        );
+        col2im(dcol, g, dx);
+    }
+}
