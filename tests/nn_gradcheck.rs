@@ -1,0 +1,290 @@
+//! Contract: every layer's backward pass is the derivative of its forward pass. Checked with
+//! central finite differences of `L = Σ dy · f(x, θ)` for every input and parameter:
+//! - in f64 on the reference kernels (step 1e-6; error ≈ h²·f''' + ε/h ≈ 1e-10, tolerance 1e-6
+//!   relative to the largest gradient), which the optimised kernels are compared with in
+//!   `nn_kernels.rs`;
+//! - in f32 on the optimised network itself and on the TD loss (tolerances justified below).
+//! Inputs are random, so no finite-difference step crosses a ReLU or pooling kink in practice.
+
+use rand_core::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rearrange::nn::reference::{self, Conv};
+use rearrange::nn::{Arch, Layer, QNet, TdLoss, td_loss};
+
+fn uniform64(rng: &mut Pcg64, n: usize, lo: f64, hi: f64) -> Vec<f64> {
+    (0..n)
+        .map(|_| lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+        .collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Central differences of `f` at `v`, one coordinate at a time.
+fn numeric_grad(v: &[f64], h: f64, mut f: impl FnMut(&[f64]) -> f64) -> Vec<f64> {
+    let mut v = v.to_vec();
+    (0..v.len())
+        .map(|i| {
+            let orig = v[i];
+            v[i] = orig + h;
+            let up = f(&v);
+            v[i] = orig - h;
+            let down = f(&v);
+            v[i] = orig;
+            (up - down) / (2.0 * h)
+        })
+        .collect()
+}
+
+fn assert_grad(what: &str, analytic: &[f64], numeric: &[f64], rel: f64) {
+    let scale = numeric
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(1e-12);
+    let (mut worst, mut at) = (0.0, 0);
+    for (i, (a, n)) in analytic.iter().zip(numeric).enumerate() {
+        if (a - n).abs() > worst {
+            worst = (a - n).abs();
+            at = i;
+        }
+    }
+    assert!(
+        worst <= rel * scale,
+        "{what}: largest difference {worst:e} at {at} (analytic {}, numeric {}), allowed {:e}",
+        analytic[at],
+        numeric[at],
+        rel * scale
+    );
+}
+
+const H: f64 = 1e-6;
+const REL: f64 = 1e-6;
+
+#[test]
+fn conv_gradients() {
+    let mut rng = Pcg64::seed_from_u64(1);
+    for &(cin, h, w, cout, k, stride, pad) in &[
+        (1, 1, 1, 1, 1, 1, 0),
+        (2, 7, 6, 3, 3, 1, 1),
+        (3, 9, 8, 2, 5, 2, 2),
+        (2, 8, 9, 3, 3, 2, 0),
+    ] {
+        let c = Conv {
+            cin,
+            h,
+            w,
+            cout,
+            k,
+            stride,
+            pad,
+        };
+        let (ho, wo) = c.out_hw();
+        let x = uniform64(&mut rng, cin * h * w, -1.0, 1.0);
+        let wt = uniform64(&mut rng, cout * cin * k * k, -0.5, 0.5);
+        let b = uniform64(&mut rng, cout, -0.5, 0.5);
+        let dy = uniform64(&mut rng, cout * ho * wo, -1.0, 1.0);
+        let (dx, dw, db) = c.backward(&x, &wt, &dy);
+        let tag = format!("conv {cin}x{h}x{w}->{cout} k{k} s{stride} p{pad}");
+        assert_grad(
+            &format!("{tag} dx"),
+            &dx,
+            &numeric_grad(&x, H, |x| dot(&dy, &c.forward(x, &wt, &b))),
+            REL,
+        );
+        assert_grad(
+            &format!("{tag} dw"),
+            &dw,
+            &numeric_grad(&wt, H, |w| dot(&dy, &c.forward(&x, w, &b))),
+            REL,
+        );
+        assert_grad(
+            &format!("{tag} db"),
+            &db,
+            &numeric_grad(&b, H, |b| dot(&dy, &c.forward(&x, &wt, b))),
+            REL,
+        );
+    }
+}
+
+#[test]
+fn pool_relu_linear_gradients() {
+    let mut rng = Pcg64::seed_from_u64(2);
+    let (c, h, w) = (3, 7, 8);
+    let x = uniform64(&mut rng, c * h * w, -1.0, 1.0);
+    let dy = uniform64(&mut rng, c * (h / 2) * (w / 2), -1.0, 1.0);
+    let dx = reference::maxpool_backward(&x, c, h, w, &dy);
+    assert_grad(
+        "maxpool",
+        &dx,
+        &numeric_grad(&x, H, |x| dot(&dy, &reference::maxpool_forward(x, c, h, w))),
+        REL,
+    );
+
+    let x = uniform64(&mut rng, 50, -1.0, 1.0);
+    let dy = uniform64(&mut rng, 50, -1.0, 1.0);
+    let dx = reference::relu_backward(&x, &dy);
+    assert_grad(
+        "relu",
+        &dx,
+        &numeric_grad(&x, H, |x| dot(&dy, &reference::relu_forward(x))),
+        REL,
+    );
+
+    let (fin, fout) = (9, 4);
+    let x = uniform64(&mut rng, fin, -1.0, 1.0);
+    let wt = uniform64(&mut rng, fin * fout, -0.5, 0.5);
+    let b = uniform64(&mut rng, fout, -0.5, 0.5);
+    let dy = uniform64(&mut rng, fout, -1.0, 1.0);
+    let (dx, dw, db) = reference::linear_backward(&x, &wt, &dy, fin, fout);
+    let f =
+        |x: &[f64], w: &[f64], b: &[f64]| dot(&dy, &reference::linear_forward(x, w, b, fin, fout));
+    assert_grad(
+        "linear dx",
+        &dx,
+        &numeric_grad(&x, H, |x| f(x, &wt, &b)),
+        REL,
+    );
+    assert_grad(
+        "linear dw",
+        &dw,
+        &numeric_grad(&wt, H, |w| f(&x, w, &b)),
+        REL,
+    );
+    assert_grad(
+        "linear db",
+        &db,
+        &numeric_grad(&b, H, |b| f(&x, &wt, b)),
+        REL,
+    );
+}
+
+fn small_arch() -> Arch {
+    use Layer::*;
+    Arch {
+        input: [2, 11, 10],
+        layers: vec![
+            Conv2d {
+                out_channels: 3,
+                kernel: 3,
+                stride: 2,
+                padding: 1,
+            },
+            Relu,
+            MaxPool2d,
+            Conv2d {
+                out_channels: 4,
+                kernel: 3,
+                stride: 1,
+                padding: 1,
+            },
+            Relu,
+            Flatten,
+            Linear { out_features: 6 },
+            Relu,
+            Linear { out_features: 5 },
+        ],
+    }
+}
+
+#[test]
+fn reference_network_gradient() {
+    let arch = small_arch();
+    let mut rng = Pcg64::seed_from_u64(3);
+    let net = QNet::new(&arch, 4).unwrap();
+    let params: Vec<f64> = net.params().iter().map(|&p| p as f64).collect();
+    let x = uniform64(&mut rng, 2 * 11 * 10, 0.0, 1.0);
+    let dout = uniform64(&mut rng, 5, -1.0, 1.0);
+    let g = reference::net_backward(&arch, &params, &x, &dout).unwrap();
+    let num = numeric_grad(&params, H, |p| {
+        dot(
+            &dout,
+            reference::net_forward(&arch, p, &x)
+                .unwrap()
+                .last()
+                .unwrap(),
+        )
+    });
+    assert_grad("reference network", &g, &num, REL);
+}
+
+/// The optimised f32 network against f32 finite differences of `L = Σ dq · Q`.
+/// The network is piecewise linear in each parameter (ReLU, max pooling), so away from kinks the
+/// only error is f32 rounding of `L`: |L| ≲ 1 with relative rounding ≲ 1e-7 per operation over
+/// a few dozen operations, divided by 2h = 2e-3, gives ≲ 1e-4 absolute; the tolerance is 1e-3
+/// relative to the largest gradient (≈ 1). (h = 1e-2 is too coarse: a bias step of 0.01 moves
+/// whole channels across the ReLU kink.)
+#[test]
+fn optimised_network_gradient_f32() {
+    let arch = small_arch();
+    let mut net = QNet::new(&arch, 8).unwrap();
+    let mut rng = Pcg64::seed_from_u64(9);
+    let n = 3;
+    let x: Vec<f32> = uniform64(&mut rng, n * 220, 0.0, 1.0)
+        .iter()
+        .map(|&v| v as f32)
+        .collect();
+    let dq: Vec<f32> = uniform64(&mut rng, n * 5, -1.0, 1.0)
+        .iter()
+        .map(|&v| v as f32)
+        .collect();
+    net.forward(&x, n);
+    net.zero_grad();
+    net.backward(&x, n, &dq);
+    let analytic: Vec<f64> = net.grad().iter().map(|&g| g as f64).collect();
+    let h = 1e-3f32;
+    let mut numeric = Vec::with_capacity(analytic.len());
+    for i in 0..analytic.len() {
+        let orig = net.params()[i];
+        let loss = |v: f32, net: &mut QNet| {
+            net.params_mut()[i] = v;
+            let q = net.forward(&x, n);
+            q.iter()
+                .zip(&dq)
+                .map(|(a, b)| (*a as f64) * (*b as f64))
+                .sum::<f64>()
+        };
+        let up = loss(orig + h, &mut net);
+        let down = loss(orig - h, &mut net);
+        net.params_mut()[i] = orig;
+        numeric.push((up - down) / (2.0 * h as f64));
+    }
+    assert_grad("optimised network (f32)", &analytic, &numeric, 1e-3);
+}
+
+/// TD loss gradient: quadratic (or linear) in `q`, so f32 central differences with h = 1e-2
+/// are exact up to rounding (≲ 1e-5); tolerance 1e-4 relative.
+#[test]
+fn td_loss_gradient() {
+    let q: Vec<f32> = vec![
+        0.3, -0.2, 0.8, 0.1, 0.5, 2.0, -1.0, 0.4, 0.0, 0.2, 0.7, -0.6,
+    ];
+    let actions = [2usize, 0, 1, 3];
+    // Huber differences: 0.4 (quadratic part), −1.5 and 2.6 (linear part), 0.1.
+    let y = [0.4f32, 1.8, -1.6, 0.1];
+    let (na, n) = (3, 4);
+    let q = &q[..n * na];
+    let actions = &[actions[0], actions[1], actions[2], 2];
+    for kind in [TdLoss::Squared, TdLoss::Huber] {
+        let mut dq = vec![0.0; n * na];
+        td_loss(q, na, actions, &y, kind, &mut dq);
+        let h = 1e-2f32;
+        let mut numeric = Vec::new();
+        for i in 0..q.len() {
+            let mut qq = q.to_vec();
+            let mut scratch = vec![0.0; n * na];
+            qq[i] += h;
+            let up = td_loss(&qq, na, actions, &y, kind, &mut scratch) as f64;
+            qq[i] -= 2.0 * h;
+            let down = td_loss(&qq, na, actions, &y, kind, &mut scratch) as f64;
+            numeric.push((up - down) / (2.0 * h as f64));
+        }
+        let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
+        assert_grad(&format!("{kind:?} loss"), &analytic, &numeric, 1e-4);
+        for (i, g) in dq.iter().enumerate() {
+            if i % na != actions[i / na] {
+                assert_eq!(*g, 0.0, "gradient only into the taken action");
+            }
+        }
+    }
+}

@@ -1,0 +1,316 @@
+//! Contract: every optimised f32 kernel (im2col + GEMM convolution, pooling, linear, the whole
+//! compiled network) computes what the naive f64 reference kernels in `nn::reference` compute,
+//! on awkward shapes (1, odd, 15/16/17, stride 2, padding 0/1/2) and on the production shapes;
+//! and a batch gives, image by image, the outputs of single-image calls.
+//!
+//! Tolerance: relative to the largest reference magnitude, 1e-5 for single layers (f32 rounding
+//! of sums of at most 1600 terms) and 1e-4 through the whole network.
+
+use rand_core::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
+use rearrange::nn::linear::{linear_backward, linear_forward};
+use rearrange::nn::pool::{maxpool_backward, maxpool_forward};
+use rearrange::nn::reference::{self, Conv};
+use rearrange::nn::{Arch, Layer, QNet};
+
+fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+    (0..n)
+        .map(|_| lo + (hi - lo) * ((rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32))
+        .collect()
+}
+
+fn f64s(v: &[f32]) -> Vec<f64> {
+    v.iter().map(|&x| x as f64).collect()
+}
+
+fn assert_close(what: &str, got: &[f32], want: &[f64], rel: f64) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-30);
+    let mut worst = (0, 0.0);
+    for (i, (a, b)) in got.iter().zip(want).enumerate() {
+        let d = (*a as f64 - b).abs();
+        if d > worst.1 {
+            worst = (i, d);
+        }
+    }
+    assert!(
+        worst.1 <= rel * scale,
+        "{what}: largest difference {:e} at {} (got {}, want {}), allowed {:e}",
+        worst.1,
+        worst.0,
+        got[worst.0],
+        want[worst.0],
+        rel * scale
+    );
+}
+
+/// (cin, h, w, cout, k, stride, pad)
+const CONV_SHAPES: &[(usize, usize, usize, usize, usize, usize, usize)] = &[
+    (1, 1, 1, 1, 1, 1, 0),
+    (1, 5, 7, 1, 3, 1, 1),
+    (3, 15, 17, 5, 3, 1, 1),
+    (2, 16, 16, 3, 5, 2, 2),
+    (4, 17, 15, 7, 3, 2, 0),
+    (2, 9, 8, 3, 3, 2, 2),
+    (5, 16, 17, 17, 5, 1, 2),
+    (3, 4, 4, 2, 4, 3, 1),
+    // Production shapes (conv1..conv6 of the default network).
+    (3, 128, 128, 16, 5, 2, 2),
+    (16, 32, 32, 32, 3, 1, 1),
+    (32, 32, 32, 32, 3, 1, 1),
+    (32, 16, 16, 64, 3, 1, 1),
+    (64, 16, 16, 64, 3, 1, 1),
+    (64, 8, 8, 64, 3, 1, 1),
+];
+
+#[test]
+fn conv_matches_reference() {
+    let mut rng = Pcg64::seed_from_u64(11);
+    for &(cin, h, w, cout, k, s, p) in CONV_SHAPES {
+        let g = ConvGeom::new(cin, h, w, cout, k, s, p);
+        let tag = format!("conv {cin}x{h}x{w} -> {cout} k{k} s{s} p{p}");
+        let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+        let wt = uniform(&mut rng, cout * g.kdim(), -0.5, 0.5);
+        let b = uniform(&mut rng, cout, -0.5, 0.5);
+        let r = Conv {
+            cin,
+            h,
+            w,
+            cout,
+            k,
+            stride: s,
+            pad: p,
+        };
+        let want = r.forward(&f64s(&x), &f64s(&wt), &f64s(&b));
+
+        let (part, full) = scratch_len(&g);
+        let mut cols = [vec![0.0; part], vec![0.0; part]];
+        for relu in [false, true] {
+            let mut y = vec![f32::NAN; g.out_len()];
+            conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, relu);
+            let want_y: Vec<f64> = if relu {
+                reference::relu_forward(&want)
+            } else {
+                want.clone()
+            };
+            assert_close(&format!("{tag} forward relu={relu}"), &y, &want_y, 1e-5);
+        }
+
+        let dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
+        let (dx_r, dw_r, db_r) = r.backward(&f64s(&x), &f64s(&wt), &f64s(&dy));
+        let (mut col, mut dcol) = (vec![0.0; full], vec![0.0; full]);
+        // Accumulation: start from a non-zero gradient and check it is added to.
+        let mut dw = vec![1.0; wt.len()];
+        let mut db = vec![1.0; cout];
+        let mut dx = vec![f32::NAN; x.len()];
+        let mut dy_m = dy.clone();
+        conv_backward(
+            &x,
+            &wt,
+            &g,
+            None,
+            &mut dy_m,
+            &mut col,
+            &mut dcol,
+            &mut dw,
+            &mut db,
+            Some(&mut dx),
+        );
+        let plus1 = |v: &[f64]| v.iter().map(|a| a + 1.0).collect::<Vec<_>>();
+        assert_close(&format!("{tag} dx"), &dx, &dx_r, 1e-5);
+        assert_close(&format!("{tag} dw (accumulated)"), &dw, &plus1(&dw_r), 1e-5);
+        assert_close(&format!("{tag} db (accumulated)"), &db, &plus1(&db_r), 1e-5);
+    }
+}
+
+#[test]
+fn pool_matches_reference() {
+    let mut rng = Pcg64::seed_from_u64(12);
+    for &(c, h, w) in &[(1, 2, 2), (3, 7, 9), (2, 16, 17), (16, 64, 64), (64, 8, 8)] {
+        let x = uniform(&mut rng, c * h * w, -1.0, 1.0);
+        let mut y = vec![0.0; c * (h / 2) * (w / 2)];
+        maxpool_forward(&x, c, h, w, &mut y);
+        assert_close(
+            &format!("pool {c}x{h}x{w}"),
+            &y,
+            &reference::maxpool_forward(&f64s(&x), c, h, w),
+            0.0,
+        );
+        let dy = uniform(&mut rng, y.len(), -1.0, 1.0);
+        let mut dx = vec![f32::NAN; x.len()];
+        maxpool_backward(&x, c, h, w, &dy, &mut dx);
+        let want = reference::maxpool_backward(&f64s(&x), c, h, w, &f64s(&dy));
+        assert_close(&format!("pool {c}x{h}x{w} backward"), &dx, &want, 0.0);
+    }
+}
+
+#[test]
+fn linear_matches_reference() {
+    let mut rng = Pcg64::seed_from_u64(13);
+    for &(n, fin, fout) in &[
+        (1, 1, 1),
+        (1, 1024, 256),
+        (32, 1024, 256),
+        (32, 256, 5),
+        (3, 17, 15),
+        (16, 16, 16),
+    ] {
+        let x = uniform(&mut rng, n * fin, -1.0, 1.0);
+        let w = uniform(&mut rng, fin * fout, -0.5, 0.5);
+        let b = uniform(&mut rng, fout, -0.5, 0.5);
+        let mut y = vec![0.0; n * fout];
+        linear_forward(&x, &w, &b, n, fin, fout, &mut y, false);
+        let dy = uniform(&mut rng, n * fout, -1.0, 1.0);
+        let (mut dw, mut db, mut dx) = (vec![0.0; w.len()], vec![0.0; fout], vec![0.0; x.len()]);
+        let mut dy_m = dy.clone();
+        linear_backward(
+            &x,
+            &w,
+            n,
+            fin,
+            fout,
+            None,
+            &mut dy_m,
+            &mut dw,
+            &mut db,
+            Some(&mut dx),
+        );
+        let (mut dw_r, mut db_r, mut dx_r) = (vec![0.0; w.len()], vec![0.0; fout], Vec::new());
+        let mut y_r = Vec::new();
+        for i in 0..n {
+            let xi = f64s(&x[i * fin..(i + 1) * fin]);
+            y_r.extend(reference::linear_forward(
+                &xi,
+                &f64s(&w),
+                &f64s(&b),
+                fin,
+                fout,
+            ));
+            let (dxi, dwi, dbi) = reference::linear_backward(
+                &xi,
+                &f64s(&w),
+                &f64s(&dy[i * fout..(i + 1) * fout]),
+                fin,
+                fout,
+            );
+            dx_r.extend(dxi);
+            dw_r.iter_mut().zip(dwi).for_each(|(a, b)| *a += b);
+            db_r.iter_mut().zip(dbi).for_each(|(a, b)| *a += b);
+        }
+        let tag = format!("linear n{n} {fin}->{fout}");
+        assert_close(&format!("{tag} y"), &y, &y_r, 1e-5);
+        assert_close(&format!("{tag} dx"), &dx, &dx_r, 1e-5);
+        assert_close(&format!("{tag} dw"), &dw, &dw_r, 1e-5);
+        assert_close(&format!("{tag} db"), &db, &db_r, 1e-5);
+    }
+}
+
+/// A small but awkward network: stride 2, padding 0/2, odd sizes, a standalone ReLU after a
+/// pooling, ReLU-less convolution, two linear layers.
+fn awkward_arch() -> Arch {
+    use Layer::*;
+    Arch {
+        input: [3, 17, 15],
+        layers: vec![
+            Conv2d {
+                out_channels: 4,
+                kernel: 3,
+                stride: 2,
+                padding: 2,
+            },
+            Relu,
+            Conv2d {
+                out_channels: 5,
+                kernel: 3,
+                stride: 1,
+                padding: 0,
+            },
+            MaxPool2d,
+            Relu,
+            Conv2d {
+                out_channels: 6,
+                kernel: 1,
+                stride: 1,
+                padding: 0,
+            },
+            Flatten,
+            Linear { out_features: 7 },
+            Relu,
+            Linear { out_features: 3 },
+        ],
+    }
+}
+
+fn check_network(arch: &Arch, n: usize, seed: u64) {
+    let mut net = QNet::new(arch, seed).unwrap();
+    let mut rng = Pcg64::seed_from_u64(seed + 1);
+    let len = net.input_len();
+    let x = uniform(&mut rng, n * len, 0.0, 1.0);
+    let na = net.num_actions();
+    let dq = uniform(&mut rng, n * na, -1.0, 1.0);
+    let q = net.forward(&x, n).to_vec();
+    net.zero_grad();
+    net.backward(&x, n, &dq);
+    let p64 = f64s(net.params());
+    let mut grad_r = vec![0.0; p64.len()];
+    let mut q_r = Vec::new();
+    for i in 0..n {
+        let xi = f64s(&x[i * len..(i + 1) * len]);
+        q_r.extend(
+            reference::net_forward(arch, &p64, &xi)
+                .unwrap()
+                .pop()
+                .unwrap(),
+        );
+        let gi =
+            reference::net_backward(arch, &p64, &xi, &f64s(&dq[i * na..(i + 1) * na])).unwrap();
+        grad_r.iter_mut().zip(gi).for_each(|(a, b)| *a += b);
+    }
+    assert_close("network q", &q, &q_r, 1e-4);
+    for e in &net.layout().entries {
+        let got = &net.grad()[e.offset..e.offset + e.len];
+        assert_close(
+            &format!("network grad {}", e.name),
+            got,
+            &grad_r[e.offset..e.offset + e.len],
+            1e-4,
+        );
+    }
+}
+
+#[test]
+fn awkward_network_matches_reference() {
+    for n in [1, 3, 5] {
+        check_network(&awkward_arch(), n, 21 + n as u64);
+    }
+}
+
+#[test]
+fn default_network_matches_reference() {
+    check_network(&Arch::default(), 2, 31);
+}
+
+/// Each image's spatial layers run identically whatever the batch, but the dense layers are one
+/// GEMM over the batch whose blocking depends on `n`, so batch and single-image outputs agree
+/// to rounding only; repeated calls with the same `n` agree bit for bit.
+#[test]
+fn batch_agrees_with_single_images() {
+    let arch = Arch::default();
+    let mut net = QNet::new(&arch, 5).unwrap();
+    let mut rng = Pcg64::seed_from_u64(6);
+    let n = 7;
+    let len = net.input_len();
+    let x = uniform(&mut rng, n * len, 0.0, 1.0);
+    let batch = net.forward(&x, n).to_vec();
+    for i in 0..n {
+        let single = net.forward(&x[i * len..(i + 1) * len], 1).to_vec();
+        assert_close(
+            &format!("image {i}"),
+            &single,
+            &f64s(&batch[i * 5..(i + 1) * 5]),
+            1e-5,
+        );
+    }
+    assert_eq!(net.forward(&x, n), &batch[..], "same batch twice");
+}
