@@ -9,11 +9,14 @@ use serde::{Deserialize, Serialize};
 
 /// Adam hyper-parameters (defaults: PyTorch's, with the paper's learning rate 1e-4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+///
+/// Hyper-parameters are f64, like PyTorch's Python floats: `1 − β2` computed from an f32 `β2`
+/// would be off by 1e-5 relative.
 pub struct AdamConfig {
-    pub lr: f32,
-    pub beta1: f32,
-    pub beta2: f32,
-    pub eps: f32,
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
 }
 
 impl Default for AdamConfig {
@@ -81,11 +84,11 @@ impl Adam {
         } = self.config;
         // Scalars in f64, as Python floats in PyTorch, then rounded once to f32.
         let t = self.step as i32;
-        let bc1 = 1.0 - (beta1 as f64).powi(t);
-        let bc2_sqrt = (1.0 - (beta2 as f64).powi(t)).sqrt();
-        let step_size = (lr as f64 / bc1) as f32;
-        let bc2_sqrt = bc2_sqrt as f32;
-        let (w1, w2) = (1.0 - beta1, 1.0 - beta2);
+        let bc1 = 1.0 - beta1.powi(t);
+        let bc2_sqrt = (1.0 - beta2.powi(t)).sqrt() as f32;
+        let step_size = (lr / bc1) as f32;
+        let (w1, w2) = ((1.0 - beta1) as f32, (1.0 - beta2) as f32);
+        let (beta2, eps) = (beta2 as f32, eps as f32);
         for (((p, &g), m), v) in params
             .iter_mut()
             .zip(grad)

@@ -1,0 +1,106 @@
+//! Contract: training is bit-for-bit reproducible: a fixed sequence of 20 learning steps of the
+//! default network gives identical parameters (primary, target, Adam moments) and losses with 1
+//! and 2 rayon threads and across two runs.
+
+use rand_core::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rearrange::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, train_step};
+
+fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|_| (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32)
+        .collect()
+}
+
+/// 20 steps on batches of 6 (uneven image groups) drawn from a fixed pool of observations;
+/// returns every number the run produced.
+fn run() -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
+    let arch = Arch::default();
+    let mut primary = QNet::new(&arch, 3).unwrap();
+    let mut target = QNet::with_params(&arch, primary.params().to_vec()).unwrap();
+    let mut adam = Adam::new(
+        AdamConfig {
+            lr: 1e-3,
+            ..AdamConfig::default()
+        },
+        primary.params().len(),
+    );
+    let mut rng = Pcg64::seed_from_u64(4);
+    let (n, len) = (6, primary.input_len());
+    let pool = uniform(&mut rng, 8 * len);
+    let mut bufs = StepBuffers::default();
+    let cfg = StepConfig::default();
+    let mut losses = Vec::new();
+    let (mut obs, mut next_obs) = (vec![0.0; n * len], vec![0.0; n * len]);
+    for _ in 0..20 {
+        for i in 0..n {
+            let a = (rng.next_u32() % 8) as usize;
+            obs[i * len..(i + 1) * len].copy_from_slice(&pool[a * len..(a + 1) * len]);
+            let b = (rng.next_u32() % 8) as usize;
+            next_obs[i * len..(i + 1) * len].copy_from_slice(&pool[b * len..(b + 1) * len]);
+        }
+        let actions: Vec<usize> = (0..n).map(|_| (rng.next_u32() % 5) as usize).collect();
+        let rewards: Vec<f32> = (0..n)
+            .map(|_| if rng.next_u32() % 4 == 0 { 1.0 } else { -0.01 })
+            .collect();
+        let dones: Vec<bool> = rewards.iter().map(|&r| r > 0.0).collect();
+        let batch = Batch {
+            obs: &obs,
+            actions: &actions,
+            rewards: &rewards,
+            next_obs: &next_obs,
+            dones: &dones,
+        };
+        let s = train_step(
+            &mut primary,
+            &mut target,
+            &mut adam,
+            &batch,
+            &cfg,
+            &mut bufs,
+        );
+        losses.push(s.loss);
+        losses.push(s.mean_max_q);
+    }
+    let moments = [adam.first_moments(), adam.second_moments()].concat();
+    (
+        primary.params().to_vec(),
+        target.params().to_vec(),
+        moments,
+        losses,
+    )
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn twenty_steps_identical_on_one_and_two_threads() {
+    let in_pool = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(run)
+    };
+    let one = in_pool(1);
+    let two = in_pool(2);
+    let two_again = in_pool(2);
+    assert!(one.3.iter().all(|v| v.is_finite()), "losses finite");
+    let init = QNet::new(&Arch::default(), 3).unwrap();
+    assert_ne!(
+        bits(&one.0),
+        bits(init.params()),
+        "training changed the parameters"
+    );
+    for (name, a, b, c) in [
+        ("primary", &one.0, &two.0, &two_again.0),
+        ("target", &one.1, &two.1, &two_again.1),
+        ("adam moments", &one.2, &two.2, &two_again.2),
+        ("losses", &one.3, &two.3, &two_again.3),
+    ] {
+        assert!(bits(a) == bits(b), "{name}: 1 thread vs 2 threads differ");
+        assert!(bits(b) == bits(c), "{name}: two runs on 2 threads differ");
+    }
+}
