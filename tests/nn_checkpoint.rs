@@ -1,0 +1,209 @@
+//! Contract: a checkpoint round-trips exactly (save, load, identical Q-values), carries its
+//! architecture, and a missing, corrupt, truncated or mismatched file is rejected with a typed
+//! error naming the problem, never a panic.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use rearrange::nn::checkpoint::{FORMAT, load_expecting};
+use rearrange::nn::{Arch, CheckpointError, Layer, QNet, load, save};
+use safetensors::tensor::{Dtype, TensorView};
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rearrange-nn-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn small_arch() -> Arch {
+    use Layer::*;
+    Arch {
+        input: [3, 8, 8],
+        layers: vec![
+            Conv2d {
+                out_channels: 4,
+                kernel: 3,
+                stride: 1,
+                padding: 1,
+            },
+            Relu,
+            MaxPool2d,
+            Flatten,
+            Linear { out_features: 5 },
+        ],
+    }
+}
+
+#[test]
+fn round_trip_gives_identical_outputs() {
+    let arch = Arch::default();
+    let mut net = QNet::new(&arch, 42).unwrap();
+    let path = dir().join("default.safetensors");
+    save(&path, &arch, net.params()).unwrap();
+    let (arch2, params) = load(&path).unwrap();
+    assert_eq!(arch2, arch);
+    assert_eq!(params, net.params());
+    let x: Vec<f32> = (0..net.input_len())
+        .map(|i| (i % 255) as f32 / 255.0)
+        .collect();
+    let q = net.forward(&x, 1).to_vec();
+    let mut net2 = QNet::with_params(&arch2, params).unwrap();
+    assert_eq!(net2.forward(&x, 1), &q[..]);
+    assert_eq!(load_expecting(&path, &arch).unwrap(), net.params());
+    // Overwriting an existing checkpoint works (atomic replace).
+    save(&path, &arch, net2.params()).unwrap();
+}
+
+fn raw(
+    tensors: Vec<(&str, Dtype, Vec<usize>, Vec<u8>)>,
+    meta: Option<HashMap<String, String>>,
+) -> Vec<u8> {
+    let views: Vec<(String, TensorView)> = tensors
+        .iter()
+        .map(|(n, d, s, b)| (n.to_string(), TensorView::new(*d, s.clone(), b).unwrap()))
+        .collect();
+    safetensors::serialize(views, meta).unwrap()
+}
+
+fn meta(arch: &Arch) -> Option<HashMap<String, String>> {
+    Some(HashMap::from([
+        ("format".to_string(), FORMAT.to_string()),
+        ("arch".to_string(), serde_json::to_string(arch).unwrap()),
+    ]))
+}
+
+/// The tensors of a valid checkpoint of `small_arch`, for tampering.
+fn good_tensors() -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)> {
+    let f = |n: usize| vec![0u8; 4 * n];
+    vec![
+        ("conv1.weight", Dtype::F32, vec![4, 3, 3, 3], f(108)),
+        ("conv1.bias", Dtype::F32, vec![4], f(4)),
+        ("fc1.weight", Dtype::F32, vec![5, 64], f(320)),
+        ("fc1.bias", Dtype::F32, vec![5], f(5)),
+    ]
+}
+
+fn write(name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir().join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+#[test]
+fn rejects_bad_files() {
+    let arch = small_arch();
+    let valid = raw(good_tensors(), meta(&arch));
+    assert!(
+        load(&write("valid.safetensors", &valid)).is_ok(),
+        "the untampered file loads"
+    );
+
+    let missing = dir().join("does-not-exist.safetensors");
+    assert!(matches!(load(&missing), Err(CheckpointError::Io { .. })));
+
+    for (name, bytes) in [
+        ("empty", Vec::new()),
+        ("garbage", b"this is not a safetensors file at all".to_vec()),
+        ("truncated-header", valid[..20].to_vec()),
+        ("truncated-data", valid[..valid.len() - 7].to_vec()),
+        (
+            "huge-header-len",
+            [u64::MAX.to_le_bytes().to_vec(), valid[8..].to_vec()].concat(),
+        ),
+    ] {
+        let r = load(&write(name, &bytes));
+        assert!(
+            matches!(r, Err(CheckpointError::Format { .. })),
+            "{name}: {r:?}"
+        );
+    }
+
+    let no_meta = raw(good_tensors(), None);
+    assert!(matches!(
+        load(&write("no-meta", &no_meta)),
+        Err(CheckpointError::Metadata { .. })
+    ));
+    let mut bad_arch = meta(&arch).unwrap();
+    bad_arch.insert("arch".into(), "{\"input\": [3, 8]}".into());
+    let r = load(&write("bad-arch", &raw(good_tensors(), Some(bad_arch))));
+    assert!(matches!(r, Err(CheckpointError::Metadata { .. })), "{r:?}");
+    let mut wrong_format = meta(&arch).unwrap();
+    wrong_format.insert("format".into(), "something-else".into());
+    let r = load(&write(
+        "wrong-format",
+        &raw(good_tensors(), Some(wrong_format)),
+    ));
+    assert!(matches!(r, Err(CheckpointError::Metadata { .. })), "{r:?}");
+
+    let mut t = good_tensors();
+    t[2].2 = vec![5, 32, 2]; // same byte count, wrong shape
+    let r = load(&write("wrong-shape", &raw(t, meta(&arch))));
+    assert!(
+        matches!(&r, Err(CheckpointError::Tensor { name, .. }) if name == "fc1.weight"),
+        "{r:?}"
+    );
+
+    let mut t = good_tensors();
+    t[1] = ("conv1.bias", Dtype::F64, vec![2], vec![0u8; 16]);
+    let r = load(&write("wrong-dtype", &raw(t, meta(&arch))));
+    assert!(
+        matches!(&r, Err(CheckpointError::Tensor { name, .. }) if name == "conv1.bias"),
+        "{r:?}"
+    );
+
+    let mut t = good_tensors();
+    t.remove(3);
+    let r = load(&write("missing-tensor", &raw(t, meta(&arch))));
+    assert!(
+        matches!(&r, Err(CheckpointError::Tensor { name, .. }) if name == "fc1.bias"),
+        "{r:?}"
+    );
+
+    let mut t = good_tensors();
+    t.push(("fc2.weight", Dtype::F32, vec![1], vec![0u8; 4]));
+    let r = load(&write("extra-tensor", &raw(t, meta(&arch))));
+    assert!(matches!(r, Err(CheckpointError::Invalid { .. })), "{r:?}");
+
+    // A valid file of another architecture.
+    let r = load_expecting(&write("other-arch", &valid), &Arch::default());
+    assert!(
+        matches!(r, Err(CheckpointError::ArchMismatch { .. })),
+        "{r:?}"
+    );
+    let msg = r.unwrap_err().to_string();
+    assert!(
+        msg.contains("other-arch"),
+        "the message names the file: {msg}"
+    );
+
+    // Saving parameters of the wrong length is refused.
+    let r = save(&dir().join("wrong-len"), &arch, &[0.0; 3]);
+    assert!(matches!(r, Err(CheckpointError::Invalid { .. })), "{r:?}");
+}
+
+/// Writes a checkpoint of the default network plus an input and its Q-values for
+/// `fixtures/torch/check_checkpoint.py` (which loads the checkpoint into PyTorch's `QNet`).
+/// Run: `REARRANGE_EXPORT_DIR=/tmp/x cargo test --test nn_checkpoint -- --ignored`.
+#[test]
+#[ignore = "manual: produces files for the PyTorch-side check"]
+fn export_for_pytorch_check() {
+    let out = PathBuf::from(std::env::var("REARRANGE_EXPORT_DIR").expect("REARRANGE_EXPORT_DIR"));
+    std::fs::create_dir_all(&out).unwrap();
+    let arch = Arch::default();
+    let mut net = QNet::new(&arch, 7).unwrap();
+    let n = 3;
+    let x: Vec<f32> = (0..n * net.input_len())
+        .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
+        .collect();
+    let q = net.forward(&x, n).to_vec();
+    save(&out.join("qnet.safetensors"), &arch, net.params()).unwrap();
+    let bytes = |v: &[f32]| v.iter().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>();
+    let io = raw(
+        vec![
+            ("input", Dtype::F32, vec![n, 3, 128, 128], bytes(&x)),
+            ("q", Dtype::F32, vec![n, 5], bytes(&q)),
+        ],
+        None,
+    );
+    std::fs::write(out.join("io.safetensors"), io).unwrap();
+}
