@@ -18,6 +18,9 @@ use super::ftz::FtzGuard;
 /// thread count).
 pub const FORWARD_PARTS: usize = 2;
 
+/// Largest column block of one forward GEMM (keeps the im2col block in L2).
+pub const BLOCK: usize = 512;
+
 /// Geometry of one convolution layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ConvGeom {
@@ -112,14 +115,24 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
                             dst[lo - ox0..hi - ox0].copy_from_slice(&xrow[src0..src0 + (hi - lo)]);
                             dst[hi - ox0..].fill(0.0);
                         } else {
-                            for (d, ox) in dst.iter_mut().zip(ox0..ox1) {
-                                let ix = (ox * s) as isize + shift;
-                                *d = if ix >= 0 && ix < w {
-                                    xrow[ix as usize]
-                                } else {
-                                    0.0
-                                };
+                            // Valid ox: 0 ≤ ox·s + shift < w, i.e. ox in [lo, hi).
+                            let si = s as isize;
+                            let first = (-shift + si - 1).div_euclid(si);
+                            let end = (w - shift + si - 1).div_euclid(si);
+                            let lo = first.clamp(ox0 as isize, ox1 as isize) as usize;
+                            let hi = end.clamp(ox0 as isize, ox1 as isize) as usize;
+                            let hi = hi.max(lo);
+                            dst[..lo - ox0].fill(0.0);
+                            if hi > lo {
+                                let src0 = ((lo * s) as isize + shift) as usize;
+                                let cnt = hi - lo;
+                                let src = &xrow[src0..src0 + (cnt - 1) * s + 1];
+                                let dst = &mut dst[lo - ox0..hi - ox0];
+                                for (d, chunk) in dst.iter_mut().zip(src.chunks(s)) {
+                                    *d = chunk[0];
+                                }
                             }
+                            dst[hi - ox0..].fill(0.0);
                         }
                     }
                     p += ox1 - ox0;
@@ -209,39 +222,42 @@ pub fn conv_forward(
     let [c0, c1] = cols;
     let run = |j: usize, col: &mut Vec<f32>| {
         let _ftz = FtzGuard::new();
-        let (p0, p1) = g.part(j);
-        let n = p1 - p0;
-        if n == 0 {
-            return;
-        }
-        im2col(x, g, p0, p1, col);
+        let (q0, q1) = g.part(j);
         let base = base;
-        // SAFETY: part j only touches columns [p0, p1) of each of the Cout rows of `out`, which
-        // is at least Cout·hw long (asserted above); the parts' column ranges are disjoint, and
-        // `out` is exclusively borrowed for the duration of the join.
-        let mut dst =
-            unsafe { MatMut::from_raw_parts_mut(base.0.add(p0), g.cout, n, hw as isize, 1) };
-        for r in 0..g.cout {
-            // SAFETY: as above, row r of this part.
-            let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
-            row.fill(bias[r]);
-        }
-        matmul(
-            dst.as_mut(),
-            Accum::Add,
-            mat(weight, g.cout, g.kdim()),
-            mat(col, g.kdim(), n),
-            1.0f32,
-            Par::Seq,
-        );
-        if relu {
+        // Column blocks of at most BLOCK outputs keep the im2col block in cache.
+        let mut p0 = q0;
+        while p0 < q1 {
+            let p1 = q1.min(p0 + BLOCK);
+            let n = p1 - p0;
+            im2col(x, g, p0, p1, col);
+            // SAFETY: this block only touches columns [p0, p1) of each of the Cout rows of
+            // `out`, which is at least Cout·hw long (asserted above); the parts' column ranges
+            // are disjoint, and `out` is exclusively borrowed for the duration of the join.
+            let mut dst =
+                unsafe { MatMut::from_raw_parts_mut(base.0.add(p0), g.cout, n, hw as isize, 1) };
             for r in 0..g.cout {
-                // SAFETY: as above.
+                // SAFETY: as above, row r of this block.
                 let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
-                for v in row {
-                    *v = v.max(0.0);
+                row.fill(bias[r]);
+            }
+            matmul(
+                dst.as_mut(),
+                Accum::Add,
+                mat(weight, g.cout, g.kdim()),
+                mat(col, g.kdim(), n),
+                1.0f32,
+                Par::Seq,
+            );
+            if relu {
+                for r in 0..g.cout {
+                    // SAFETY: as above.
+                    let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
+                    for v in row {
+                        *v = v.max(0.0);
+                    }
                 }
             }
+            p0 = p1;
         }
     };
     rayon::join(|| run(0, c0), || run(1, c1));
@@ -252,7 +268,7 @@ pub fn conv_forward(
 pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let part = (0..FORWARD_PARTS)
         .map(|j| g.part(j))
-        .map(|(a, b)| b - a)
+        .map(|(a, b)| (b - a).min(BLOCK))
         .max()
         .unwrap_or(0);
     (g.kdim() * part, g.kdim() * g.hw_out())
