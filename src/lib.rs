@@ -10,9 +10,11 @@
 //! - [`render`]: the camera and the software rasterizer that make the observations;
 //! - [`nn`]: the from-scratch CNN engine (layers with manual backprop, Adam, checkpoints);
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
+//! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
 //! - [`util`]: small shared helpers (atomic file writes).
 
 pub mod dqn;
+pub mod eval;
 pub mod nn;
 pub mod render;
 pub mod sim;

@@ -1,1 +1,34 @@
 //! The learning system of the paper's Algorithm 1 (issue 5).
+//!
+//! The pieces, in the order Algorithm 1 uses them:
+//! - [`config`]: [`TrainConfig`], every parameter of a run (defaults: the paper's Table I);
+//! - [`seeds`]: one random stream per consumer and the training / evaluation scene seeds;
+//! - [`schedule`]: P_exploit (Eq. 8) and the network update rule (Sec. IV-D.2);
+//! - [`sampler`]: exploration actions, informed (Sec. IV-C) or uniform;
+//! - [`replay`]: the replay buffer of compact states with success-ratio control (Sec. IV-D.1);
+//! - [`metrics`]: the per-episode and per-evaluation log rows.
+//!
+//! One episode k of Algorithm 1 on top of these:
+//!
+//! ```text
+//! p = schedule.p_exploit(k)
+//! state = env.reset(train_scene_seed(seed, k))
+//! until the episode ends:
+//!     a = if exploit_coin.random_bool(p) { argmax Q(render(state)) } else { sampler.sample(&state, explore_rng) }
+//!     step = env.step(a);  episode.push(Experience::new(&state, a, r, &next, terminal)?)
+//! buffer.store_episode(&episode, geometry, success, &storing_rule, store_rng)?
+//! for _ in 0..update_rule.rounds(buffer.len(), buffer.success_ratio(), update_rng) * round_steps:
+//!     minibatch = buffer.sample_indices(batch, sample_rng) → re-render → Adam step → soft update
+//! ```
+
+pub mod config;
+pub mod metrics;
+pub mod replay;
+pub mod sampler;
+pub mod schedule;
+pub mod seeds;
+
+pub use config::{ConfigError, TrainConfig};
+pub use replay::{Experience, ReplayBuffer, StoringRule};
+pub use sampler::{ExplorationSampler, InformedSampler};
+pub use schedule::{ExploitSchedule, UpdateRegime, UpdateRule};

@@ -1,0 +1,527 @@
+//! [`TrainConfig`]: every parameter of a training run, in one documented struct.
+//!
+//! Defaults are the paper's Table I wherever the paper gives a value; every other field is a
+//! choice of ours, documented as "ours: why". A run's resolved config is written as TOML next to
+//! its metrics, so a run is fully described by that file and its seed.
+//!
+//! Reading a config rejects unknown keys (a typo must not silently fall back to a default) and
+//! checks every value against its allowed range, naming the field in the error.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// All parameters of one training run (paper Alg. 1, Sec. IV-C, IV-D, V-C, Table I).
+///
+/// Missing keys in a TOML file take their defaults, so an empty file is the paper's setup.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Run seed; every random stream of the run is derived from it (see [`crate::dqn::seeds`]).
+    /// Ours: 7, the seed of the reference run `train --seed 7`.
+    pub seed: u64,
+    /// Number of training episodes K. Paper Sec. V-C: 10k episodes (about 600k actions).
+    pub episodes: u32,
+    /// Replay buffer control (Sec. IV-D: success-ratio-dependent storing and updating). `false` is
+    /// the paper's ablation "without buffer control" (Sec. V-D): store every experience and run
+    /// one learning round after every episode.
+    pub buffer_control: bool,
+    /// Informed action sampling (Sec. IV-C) for exploration; `false` samples the five actions
+    /// uniformly, the paper's ablation (Sec. V-D). With `buffer_control` this gives the paper's
+    /// three configurations: (true, true), (true, false), (false, false).
+    pub informed_exploration: bool,
+    /// The task: episode limit, step length, reward weights.
+    pub task: TaskConfig,
+    /// Q-learning and the optimiser.
+    pub learning: LearningConfig,
+    /// The exploit probability schedule (Eq. 8).
+    pub schedule: ScheduleConfig,
+    /// The network update policy (Sec. IV-D.2).
+    pub update: UpdateConfig,
+    /// The replay buffer and its storing policy (Sec. IV-D.1).
+    pub replay: ReplayConfig,
+    /// The informed action sampler (Sec. IV-C).
+    pub sampler: SamplerConfig,
+    /// Evaluation during training (Sec. V-E.2).
+    pub eval: EvalConfig,
+}
+
+/// The task as the learner sees it (Sec. III-B, Table I). Passed on to the simulator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Episode limit n_steps: an episode that has not ended after this many actions is a timeout
+    /// failure. Table I: 150.
+    pub max_steps: u32,
+    /// Action scale d_a, cm: the length of one tool move. Table I: 1 cm.
+    pub step_cm: f32,
+    /// Reward weights α1 (tool → object), α2 (object → target), α3 (terminal). Table I:
+    /// 0.1, 0.2, 1.
+    pub reward_weights: [f32; 3],
+}
+
+/// Which network picks the greedy action while training (Alg. 1 line 6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExploitNetwork {
+    /// The target network θᵗ, as Alg. 1 line 6 writes.
+    Target,
+    /// The primary network θᵖ, as in standard DQN (Mnih et al. 2015).
+    Primary,
+}
+
+/// Q-learning with a target network and Adam (Sec. III-A, V-C, Table I).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearningConfig {
+    /// Adam learning rate η of the primary network. Table I: 1e-4.
+    pub learning_rate: f32,
+    /// Adam β1. Ours: Kingma & Ba's default 0.9 (the paper names Adam without parameters).
+    pub adam_beta1: f32,
+    /// Adam β2. Ours: Kingma & Ba's default 0.999.
+    pub adam_beta2: f32,
+    /// Adam ε. Ours: Kingma & Ba's default 1e-8.
+    pub adam_epsilon: f32,
+    /// Discount factor γ of the loss (Eq. 2). Table I: 0.99.
+    pub gamma: f32,
+    /// Minibatch size. Sec. V-C: 32.
+    pub batch_size: u32,
+    /// Soft target update rate τ: θᵗ ← (1 − τ)·θᵗ + τ·θᵖ after every minibatch step.
+    /// Sec. IV-D.2: 0.001.
+    pub target_tau: f32,
+    /// Network used for the greedy action during training. Alg. 1 line 6: the target network.
+    pub exploit_network: ExploitNetwork,
+}
+
+/// The exploit probability schedule, Eq. 8 (see [`crate::dqn::schedule::ExploitSchedule`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScheduleConfig {
+    /// K1: episodes 1..=K1 explore only. Table I: 200.
+    pub k1: u32,
+    /// K2: P_exploit reaches 1 at episode K2 and stays there. Table I: 5000.
+    pub k2: u32,
+}
+
+/// The network update policy (Sec. IV-D.2; see [`crate::dqn::schedule::UpdateRule`]).
+///
+/// A *round* is `round_steps` minibatch steps, each followed by a soft target update. How many
+/// rounds follow an episode depends on the buffer's success ratio r: |r − 0.5| > ε1: one round
+/// with probability `rare_probability`; ε2 ≤ |r − 0.5| ≤ ε1: one round; |r − 0.5| < ε2:
+/// `several_rounds` rounds.
+///
+/// How the defaults were chosen (ours; the paper gives only ε1, ε2): Mnih et al. (2015) learn
+/// from 8 sampled experiences per environment step (batch 32 every 4 steps). The paper's
+/// episodes average about 60 actions (600k actions / 10k episodes), so 8 steps of 32 per round
+/// give about 4 experiences per action in the "once" regime and 12 in the "several" regime,
+/// bracketing Mnih's ratio, while keeping the full 10,000-episode run within the 2-hour budget
+/// on 2 CPU cores. These defaults are not yet confirmed by a learning run (the network and
+/// simulator were written in parallel); the training issue reports the run that tests them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct UpdateConfig {
+    /// ε1: beyond this deviation of the success ratio from 0.5, learning is rare. Table I: 0.4.
+    pub epsilon1: f64,
+    /// ε2: below this deviation, learning runs several rounds. Table I: 0.1.
+    pub epsilon2: f64,
+    /// Minibatch steps per round. Ours: 8 (see the type's documentation).
+    pub round_steps: u32,
+    /// Probability of a round when |r − 0.5| > ε1 ("update with small probability"). Ours: 0.1,
+    /// so a badly unbalanced buffer still gets a round every 10 episodes on average.
+    pub rare_probability: f64,
+    /// Rounds when |r − 0.5| < ε2 ("update multiple times"). Ours: 3.
+    pub several_rounds: u32,
+    /// No learning until the buffer holds this many experiences. Ours: 1000 (about 16
+    /// episodes), so the first minibatches do not repeat a handful of episodes over and over.
+    pub min_buffer: u32,
+}
+
+/// The replay buffer and its storing policy (Sec. IV-D.1; see [`crate::dqn::replay`]).
+///
+/// With buffer control, each experience of a finished episode is stored with probability
+/// P_store(episode succeeded?, r), r the buffer's success ratio before the episode:
+/// r < `low_ratio`: successes with 1, failures with `minority_keep`;
+/// r > `high_ratio`: failures with 1, successes with `minority_keep`; otherwise all kept.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReplayConfig {
+    /// Capacity |D| in experiences; when full, the oldest is displaced. Table I: 200,000.
+    pub capacity: u32,
+    /// Below this success ratio, successes are favoured. Sec. IV-D.1: "e.g. less than 30%".
+    pub low_ratio: f64,
+    /// Above this success ratio, failures are favoured. Sec. IV-D.1: "more than 70%".
+    pub high_ratio: f64,
+    /// Storing probability of the over-represented kind while the ratio is outside
+    /// [`low_ratio`, `high_ratio`]. Ours: 0.25. If a fraction s of the incoming experiences comes
+    /// from successful episodes, the buffer tends to s / (s + 0.25·(1 − s)): a 10 % success
+    /// share is lifted to 31 %, just inside the band, while three quarters of the data that
+    /// overflows the balance are still discarded rather than all of it.
+    pub minority_keep: f64,
+}
+
+/// The informed action sampler (Sec. IV-C; see [`crate::dqn::sampler`]).
+///
+/// How the defaults were chosen (ours; the paper gives no values). They are principled
+/// first choices, to be confirmed by the collision measurement in
+/// [`crate::dqn::sampler::measure_collisions`] once the simulator lands:
+/// - σ = 3 cm: an obstacle cube's half-size (2 cm) plus the tool radius (1 cm), the distance
+///   from the obstacle's centre at which the tool touches it when approaching along an axis. The
+///   potential's slope is largest one σ from the centre, i.e. right where a move becomes a
+///   collision, and it has decayed to 1 % of its peak by 4σ = 12 cm.
+/// - α = 4: with shape 4 the skew-normal factor along Y rises from 5 % to its maximum within
+///   about 1.2σ on the tool's side (y < μ_y) and falls off over about 2.5σ behind the obstacle,
+///   so approaching from the front is penalised more steeply than passing behind.
+/// - β = 300 cm: Δ is about 2 sin(π/8)·|∇U| ≈ 0.77·|∇U|, and at one σ beside a single obstacle
+///   |∇U| ≈ 0.016 cm⁻¹ (out of the mean over two obstacles, 0.008). β·Δ then spans about
+///   ±2 to ±4 between moving straight into and straight away from it, a factor 20 to 50 between
+///   the two probabilities, while far from obstacles (|∇U| → 0) the sampler is uniform.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SamplerConfig {
+    /// σ of the obstacle potentials, cm (both factors). Ours: 3 cm.
+    pub sigma: f64,
+    /// Shape α of the skew-normal factor along Y; positive makes it steeper for y < μ_y (the
+    /// tool's side). Ours: 4.
+    pub skew: f64,
+    /// Gain β of the softmax P(a | p) ∝ exp(−β·Δ(a, p)), cm (Δ has units cm⁻¹, being a
+    /// derivative of a density in cm⁻²… integrated over angle and scaled by the mean; the paper
+    /// writes β = 1, which leaves the softmax almost uniform at this scale). Ours: 300.
+    pub beta: f64,
+}
+
+/// Evaluation during training (Sec. V-E.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Evaluate the greedy policy after every this many episodes; 0 disables. Sec. V-E.2: 1000.
+    pub every: u32,
+    /// Number of fixed evaluation scenes. Sec. V-E.2: 300.
+    pub scenes: u32,
+    /// Seed of the evaluation scene set. Evaluation scene seeds have their top bit set and
+    /// training scene seeds have it clear, so the two sets are disjoint for every run seed (see
+    /// [`crate::dqn::seeds`]). Ours: 0, and independent of the run seed, so every run and every
+    /// ablation is evaluated on the same 300 scenes.
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            seed: 7,
+            episodes: 10_000,
+            buffer_control: true,
+            informed_exploration: true,
+            task: TaskConfig::default(),
+            learning: LearningConfig::default(),
+            schedule: ScheduleConfig::default(),
+            update: UpdateConfig::default(),
+            replay: ReplayConfig::default(),
+            sampler: SamplerConfig::default(),
+            eval: EvalConfig::default(),
+        }
+    }
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        TaskConfig {
+            max_steps: 150,
+            step_cm: 1.0,
+            reward_weights: [0.1, 0.2, 1.0],
+        }
+    }
+}
+
+impl Default for LearningConfig {
+    fn default() -> Self {
+        LearningConfig {
+            learning_rate: 1e-4,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_epsilon: 1e-8,
+            gamma: 0.99,
+            batch_size: 32,
+            target_tau: 0.001,
+            exploit_network: ExploitNetwork::Target,
+        }
+    }
+}
+
+impl Default for ScheduleConfig {
+    fn default() -> Self {
+        ScheduleConfig { k1: 200, k2: 5000 }
+    }
+}
+
+impl Default for UpdateConfig {
+    fn default() -> Self {
+        UpdateConfig {
+            epsilon1: 0.4,
+            epsilon2: 0.1,
+            round_steps: 8,
+            rare_probability: 0.1,
+            several_rounds: 3,
+            min_buffer: 1000,
+        }
+    }
+}
+
+impl Default for ReplayConfig {
+    fn default() -> Self {
+        ReplayConfig {
+            capacity: 200_000,
+            low_ratio: 0.3,
+            high_ratio: 0.7,
+            minority_keep: 0.25,
+        }
+    }
+}
+
+impl Default for SamplerConfig {
+    fn default() -> Self {
+        SamplerConfig {
+            sigma: 3.0,
+            skew: 4.0,
+            beta: 300.0,
+        }
+    }
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            every: 1000,
+            scenes: 300,
+            seed: 0,
+        }
+    }
+}
+
+/// Why a config was rejected.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A value outside its allowed range.
+    #[error("config field `{field}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// Dotted path of the field, e.g. `replay.capacity`.
+        field: &'static str,
+        /// The rejected value, as written.
+        value: String,
+        /// The allowed range, in words.
+        allowed: &'static str,
+    },
+    /// The TOML did not parse or had unknown keys or wrong types.
+    #[error("invalid config TOML: {0}")]
+    Toml(#[from] toml::de::Error),
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+impl TrainConfig {
+    /// Parses a TOML config (missing keys take defaults, unknown keys are errors) and validates it.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let config: TrainConfig = toml::from_str(text)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads and validates a TOML config file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// The config as TOML (every field written, so the file is the resolved config).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("TrainConfig is plain data and always serialises")
+    }
+
+    /// Checks every field against its allowed range; the error names the first bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let t = &self.task;
+        let l = &self.learning;
+        let u = &self.update;
+        let r = &self.replay;
+        let s = &self.sampler;
+        check("episodes", self.episodes, self.episodes >= 1, ">= 1")?;
+        check("task.max_steps", t.max_steps, t.max_steps >= 1, ">= 1")?;
+        check(
+            "task.step_cm",
+            t.step_cm,
+            finite_in(t.step_cm, 0.0, 10.0),
+            "in (0, 10] cm",
+        )?;
+        for (i, w) in t.reward_weights.iter().enumerate() {
+            let names = [
+                "task.reward_weights[0]",
+                "task.reward_weights[1]",
+                "task.reward_weights[2]",
+            ];
+            check(names[i], w, w.is_finite() && *w >= 0.0, "finite and >= 0")?;
+        }
+        check(
+            "learning.learning_rate",
+            l.learning_rate,
+            finite_in(l.learning_rate, 0.0, 1.0),
+            "in (0, 1]",
+        )?;
+        check(
+            "learning.adam_beta1",
+            l.adam_beta1,
+            (0.0..1.0).contains(&l.adam_beta1),
+            "in [0, 1)",
+        )?;
+        check(
+            "learning.adam_beta2",
+            l.adam_beta2,
+            (0.0..1.0).contains(&l.adam_beta2),
+            "in [0, 1)",
+        )?;
+        check(
+            "learning.adam_epsilon",
+            l.adam_epsilon,
+            finite_in(l.adam_epsilon, 0.0, 1.0),
+            "in (0, 1]",
+        )?;
+        check(
+            "learning.gamma",
+            l.gamma,
+            (0.0..1.0).contains(&l.gamma),
+            "in [0, 1)",
+        )?;
+        check(
+            "learning.batch_size",
+            l.batch_size,
+            (1..=4096).contains(&l.batch_size),
+            "in 1..=4096",
+        )?;
+        check(
+            "learning.target_tau",
+            l.target_tau,
+            finite_in(l.target_tau, 0.0, 1.0),
+            "in (0, 1]",
+        )?;
+        check(
+            "schedule.k2",
+            self.schedule.k2,
+            self.schedule.k2 > self.schedule.k1,
+            "> schedule.k1",
+        )?;
+        check(
+            "update.epsilon1",
+            u.epsilon1,
+            u.epsilon1 > 0.0 && u.epsilon1 <= 0.5,
+            "in (0, 0.5]",
+        )?;
+        check(
+            "update.epsilon2",
+            u.epsilon2,
+            u.epsilon2 >= 0.0 && u.epsilon2 < u.epsilon1,
+            "in [0, update.epsilon1)",
+        )?;
+        check(
+            "update.round_steps",
+            u.round_steps,
+            u.round_steps >= 1,
+            ">= 1",
+        )?;
+        check(
+            "update.rare_probability",
+            u.rare_probability,
+            (0.0..=1.0).contains(&u.rare_probability),
+            "in [0, 1]",
+        )?;
+        check(
+            "update.several_rounds",
+            u.several_rounds,
+            (1..=100).contains(&u.several_rounds),
+            "in 1..=100",
+        )?;
+        check(
+            "update.min_buffer",
+            u.min_buffer,
+            u.min_buffer <= r.capacity,
+            "<= replay.capacity",
+        )?;
+        check(
+            "replay.capacity",
+            r.capacity,
+            (1..=10_000_000).contains(&r.capacity),
+            "in 1..=10000000",
+        )?;
+        check(
+            "replay.low_ratio",
+            r.low_ratio,
+            (0.0..=0.5).contains(&r.low_ratio),
+            "in [0, 0.5]",
+        )?;
+        check(
+            "replay.high_ratio",
+            r.high_ratio,
+            (0.5..=1.0).contains(&r.high_ratio),
+            "in [0.5, 1]",
+        )?;
+        check(
+            "replay.minority_keep",
+            r.minority_keep,
+            r.minority_keep > 0.0 && r.minority_keep <= 1.0,
+            "in (0, 1]",
+        )?;
+        check(
+            "sampler.sigma",
+            s.sigma,
+            finite_in(s.sigma, 0.0, 100.0),
+            "in (0, 100] cm",
+        )?;
+        check(
+            "sampler.skew",
+            s.skew,
+            s.skew.is_finite() && s.skew.abs() <= 100.0,
+            "in [-100, 100]",
+        )?;
+        check(
+            "sampler.beta",
+            s.beta,
+            s.beta.is_finite() && (0.0..=1e6).contains(&s.beta),
+            "in [0, 1e6]",
+        )?;
+        check(
+            "eval.scenes",
+            self.eval.scenes,
+            self.eval.scenes >= 1,
+            ">= 1",
+        )?;
+        Ok(())
+    }
+}
+
+/// `lo < x <= hi` and finite (NaN fails every comparison, so it is rejected too).
+fn finite_in<T: Into<f64>>(x: T, lo: f64, hi: f64) -> bool {
+    let x = x.into();
+    x.is_finite() && x > lo && x <= hi
+}
+
+fn check(
+    field: &'static str,
+    value: impl std::fmt::Display,
+    ok: bool,
+    allowed: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            field,
+            value: value.to_string(),
+            allowed,
+        })
+    }
+}

@@ -1,0 +1,183 @@
+//! Random streams and scene seeds of a training run, all derived from the run seed.
+//!
+//! Every consumer of randomness gets its own PCG-64 stream ([`Stream`]), so adding a draw in one
+//! place (say, the sampler) never shifts the numbers another place sees (say, replay sampling).
+//! A stream is `Pcg64::new(state, increment)` with
+//! `state = mix(seed, 2·id)` and `increment = mix(seed, 2·id + 1)` (128-bit values made of two
+//! SplitMix64 outputs), so streams of different consumers and different seeds differ in both
+//! the LCG state and the increment, not in the increment alone (PCG streams that share the
+//! state and differ only in the increment are correlated).
+//!
+//! Scene seeds: training episode k (1-based) of run seed S resets the simulator with
+//! [`train_scene_seed`]`(S, k)`, whose top bit is clear; evaluation scene i (0-based) of eval seed
+//! E uses [`eval_scene_seed`]`(E, i)`, whose top bit is set. The two sets are therefore disjoint
+//! for every pair of seeds (paper Sec. V-E.2 evaluates on scenes not trained on).
+
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+/// The consumers of randomness in a training run; each has its own stream.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Stream {
+    /// Network weight initialisation.
+    Init,
+    /// The exploit-or-explore coin of each step (P_exploit).
+    ExploitCoin,
+    /// Exploration actions (informed or uniform sampler).
+    Explore,
+    /// The storing coin of each experience (P_store).
+    ReplayStore,
+    /// Minibatch indices.
+    ReplaySample,
+    /// The "update with small probability" coin of the update rule.
+    UpdateCoin,
+}
+
+impl Stream {
+    /// Stable numeric id of the stream (part of the reproducibility contract: never renumber).
+    pub fn id(self) -> u64 {
+        match self {
+            Stream::Init => 1,
+            Stream::ExploitCoin => 2,
+            Stream::Explore => 3,
+            Stream::ReplayStore => 4,
+            Stream::ReplaySample => 5,
+            Stream::UpdateCoin => 6,
+        }
+    }
+}
+
+/// SplitMix64's output function (Steele, Lea & Flood 2014): a bijective 64-bit mixer.
+pub fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A 128-bit value from `(seed, salt)`: two chained SplitMix64 outputs.
+fn mix(seed: u64, salt: u64) -> u128 {
+    let hi = splitmix64(seed ^ splitmix64(salt));
+    let lo = splitmix64(hi ^ salt.rotate_left(32));
+    (u128::from(hi) << 64) | u128::from(lo)
+}
+
+/// The random stream of `consumer` for run seed `seed`.
+pub fn stream(seed: u64, consumer: Stream) -> Pcg64 {
+    let id = consumer.id();
+    Pcg64::new(mix(seed, 2 * id), mix(seed, 2 * id + 1))
+}
+
+/// Seed of the scene of training episode `episode` (1-based) of run seed `seed`; top bit clear.
+pub fn train_scene_seed(seed: u64, episode: u64) -> u64 {
+    splitmix64(seed ^ splitmix64(episode)) & !(1 << 63)
+}
+
+/// Seed of evaluation scene `index` (0-based) of eval seed `eval_seed`; top bit set, so it
+/// never equals a training scene seed.
+pub fn eval_scene_seed(eval_seed: u64, index: u64) -> u64 {
+    splitmix64(eval_seed.wrapping_add(0xE7A1) ^ splitmix64(index)) | (1 << 63)
+}
+
+/// The full state of a PCG-64 stream, for checkpoints: restoring it continues the stream exactly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RngState {
+    /// LCG state, as hexadecimal (32 digits) so that every file format can hold it.
+    pub state: String128,
+    /// Stream parameter (increment >> 1), hexadecimal.
+    pub stream: String128,
+}
+
+/// A `u128` serialised as a 32-digit hexadecimal string (TOML and JSON numbers cannot hold it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct String128(pub u128);
+
+impl Serialize for String128 {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&format!("{:032x}", self.0))
+    }
+}
+
+impl<'de> Deserialize<'de> for String128 {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        if text.len() != 32 {
+            return Err(serde::de::Error::custom(format!(
+                "expected 32 hexadecimal digits, got {:?}",
+                text
+            )));
+        }
+        u128::from_str_radix(&text, 16)
+            .map(String128)
+            .map_err(|e| serde::de::Error::custom(format!("bad hexadecimal {text:?}: {e}")))
+    }
+}
+
+impl RngState {
+    /// Captures the stream's state.
+    pub fn save(rng: &Pcg64) -> Self {
+        RngState {
+            state: String128(rng.state()),
+            stream: String128(rng.stream()),
+        }
+    }
+
+    /// Rebuilds the stream exactly where [`RngState::save`] left it.
+    pub fn restore(&self) -> Pcg64 {
+        Pcg64::from_state(self.state.0, self.stream.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn streams_differ_and_are_reproducible() {
+        let all = [
+            Stream::Init,
+            Stream::ExploitCoin,
+            Stream::Explore,
+            Stream::ReplayStore,
+            Stream::ReplaySample,
+            Stream::UpdateCoin,
+        ];
+        let mut firsts = Vec::new();
+        for s in all {
+            let a = stream(7, s).next_u64();
+            assert_eq!(a, stream(7, s).next_u64());
+            assert_ne!(a, stream(8, s).next_u64());
+            firsts.push(a);
+        }
+        firsts.sort();
+        firsts.dedup();
+        assert_eq!(firsts.len(), all.len());
+    }
+
+    #[test]
+    fn rng_state_roundtrip_continues_the_stream() {
+        let mut rng = stream(3, Stream::Explore);
+        for _ in 0..5 {
+            rng.next_u64();
+        }
+        let saved = RngState::save(&rng);
+        let json = serde_json::to_string(&saved).unwrap();
+        let mut restored: Pcg64 = serde_json::from_str::<RngState>(&json).unwrap().restore();
+        for _ in 0..10 {
+            assert_eq!(rng.next_u64(), restored.next_u64());
+        }
+    }
+
+    #[test]
+    fn scene_seed_sets_are_disjoint() {
+        for seed in [0, 7, u64::MAX] {
+            for k in 1..1000 {
+                assert_eq!(train_scene_seed(seed, k) >> 63, 0);
+                assert_eq!(eval_scene_seed(seed, k) >> 63, 1);
+            }
+        }
+        assert_ne!(train_scene_seed(7, 1), train_scene_seed(7, 2));
+        assert_ne!(train_scene_seed(7, 1), train_scene_seed(8, 1));
+    }
+}
