@@ -160,31 +160,35 @@ pub struct ReplayConfig {
 
 /// The informed action sampler (Sec. IV-C; see [`crate::dqn::sampler`]).
 ///
-/// How the defaults were chosen (ours; the paper gives no values). They are principled
-/// first choices, to be confirmed by the collision measurement in
-/// [`crate::dqn::sampler::measure_collisions`] once the simulator lands:
-/// - σ = 3 cm: an obstacle cube's half-size (2 cm) plus the tool radius (1 cm), the distance
-///   from the obstacle's centre at which the tool touches it when approaching along an axis. The
-///   potential's slope is largest one σ from the centre, i.e. right where a move becomes a
-///   collision, and it has decayed to 1 % of its peak by 4σ = 12 cm.
-/// - α = 4: with shape 4 the skew-normal factor along Y rises from 5 % to its maximum within
-///   about 1.2σ on the tool's side (y < μ_y) and falls off over about 2.5σ behind the obstacle,
-///   so approaching from the front is penalised more steeply than passing behind.
-/// - β = 300 cm: Δ is about 2 sin(π/8)·|∇U| ≈ 0.77·|∇U|, and at one σ beside a single obstacle
-///   |∇U| ≈ 0.016 cm⁻¹ (out of the mean over two obstacles, 0.008). β·Δ then spans about
-///   ±2 to ±4 between moving straight into and straight away from it, a factor 20 to 50 between
-///   the two probabilities, while far from obstacles (|∇U| → 0) the sampler is uniform.
+/// How the defaults were chosen (ours; the paper gives no values): by measurement on the
+/// kinematic probe scenes ([`crate::dqn::probe`]; `cargo bench --bench sampler_sweep`), 4000
+/// pure-exploration episodes per setting on the same scenes, over σ ∈ {2, 2.5, 3, 3.5, 4, 5} cm,
+/// α ∈ {−4, −2, −1, 0, 1, 2, 4}, β ∈ {100, 300, 1000, 2000, 3000} cm. We took the setting with the
+/// fewest collisions among those that still move straight into an obstacle with probability
+/// ≥ 1 % when the tool touches it (front and side), so that exploration "does not preclude"
+/// any experience (Sec. IV-C): σ = 4, α = −2, β = 2000 collide in 1.35 % of the episodes,
+/// uniform sampling in 55.6 %. The probe counts only the tool running into obstacles; these
+/// values are to be re-measured with [`crate::dqn::sampler::measure_collisions`] on the
+/// simulator.
+///
+/// On the sign of α: positive α makes the skew-normal factor steep on the tool's side (y < μ_y),
+/// which is how the paper words it, but with the factor centred on the obstacle a steep flank is
+/// also a short one, and it lies inside the obstacle's footprint: with α = 4 the potential is
+/// invisible from 3 cm in front, and every α > 0 measured worse (≥ 19.5 % collisions) than
+/// the best α ≤ 0. α = −2 puts the long flank in front of the obstacle, so the tool feels it
+/// earlier from the front than from behind, which is the paper's stated aim ("stronger emphasis
+/// on avoiding collisions" before the obstacle).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SamplerConfig {
-    /// σ of the obstacle potentials, cm (both factors). Ours: 3 cm.
+    /// σ of both factors of each obstacle potential, cm. Ours: 4 (measured; see above).
     pub sigma: f64,
-    /// Shape α of the skew-normal factor along Y; positive makes it steeper for y < μ_y (the
-    /// tool's side). Ours: 4.
+    /// Shape α of the skew-normal factor along Y; positive makes it steep for y < μ_y (the
+    /// tool's side), negative makes it reach further out on that side. Ours: −2 (measured).
     pub skew: f64,
-    /// Gain β of the softmax P(a | p) ∝ exp(−β·Δ(a, p)), cm (Δ has units cm⁻¹, being a
-    /// derivative of a density in cm⁻²… integrated over angle and scaled by the mean; the paper
-    /// writes β = 1, which leaves the softmax almost uniform at this scale). Ours: 300.
+    /// Gain β of the softmax P(a | p) ∝ exp(−β·Δ(a, p)), cm. The paper writes no gain (β = 1),
+    /// but U is a density in cm⁻², so Δ is of order 10⁻³ cm⁻¹ and exp(−Δ) is uniform to three
+    /// digits. Ours: 2000 (measured).
     pub beta: f64,
 }
 
@@ -279,9 +283,9 @@ impl Default for ReplayConfig {
 impl Default for SamplerConfig {
     fn default() -> Self {
         SamplerConfig {
-            sigma: 3.0,
-            skew: 4.0,
-            beta: 300.0,
+            sigma: 4.0,
+            skew: -2.0,
+            beta: 2000.0,
         }
     }
 }

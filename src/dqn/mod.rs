@@ -23,6 +23,7 @@
 
 pub mod config;
 pub mod metrics;
+pub mod probe;
 pub mod replay;
 pub mod sampler;
 pub mod schedule;

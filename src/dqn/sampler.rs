@@ -10,7 +10,8 @@
 //! ```
 //!
 //! With α > 0 the skew-normal factor rises steeply on the tool's side of an obstacle (y < μ_y;
-//! the tool starts near y = 0 and never moves backwards) and decays slowly behind it.
+//! the tool starts near y = 0 and never moves backwards) and decays slowly behind it; α < 0
+//! does the opposite. The default, α = −2, was chosen by measurement ([`SamplerConfig`]).
 //!
 //! The potential change of action a, with sector I_a = [θ_a − π/8, θ_a + π/8] (the five sectors
 //! tile −π/8 … 9π/8, Fig. 2), is the integral of the directional derivative over the sector:
