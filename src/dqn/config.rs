@@ -450,16 +450,16 @@ impl TrainConfig {
             "in 1..=100",
         )?;
         check(
-            "update.min_buffer",
-            u.min_buffer,
-            u.min_buffer <= r.capacity,
-            "<= replay.capacity",
-        )?;
-        check(
             "replay.capacity",
             r.capacity,
             (1..=10_000_000).contains(&r.capacity),
             "in 1..=10000000",
+        )?;
+        check(
+            "update.min_buffer",
+            u.min_buffer,
+            u.min_buffer <= r.capacity,
+            "<= replay.capacity",
         )?;
         check(
             "replay.low_ratio",
