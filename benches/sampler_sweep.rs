@@ -27,7 +27,7 @@ fn main() {
     let run = |sampler: &ExplorationSampler| {
         let mut env = KinematicProbe::new();
         let mut rng = stream(1, Stream::Explore);
-        measure_collisions(&mut env, sampler, episodes, |i| u64::from(i), &mut rng)
+        measure_collisions(&mut env, sampler, episodes, u64::from, &mut rng)
     };
     let u = run(&ExplorationSampler::Uniform);
     println!("episodes {episodes}");

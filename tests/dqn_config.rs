@@ -48,10 +48,12 @@ fn empty_file_is_the_default_and_partial_files_override() {
 
 #[test]
 fn resolved_toml_round_trips() {
-    let mut c = TrainConfig::default();
-    c.seed = u64::MAX >> 1;
+    let mut c = TrainConfig {
+        seed: u64::MAX >> 1,
+        informed_exploration: false,
+        ..TrainConfig::default()
+    };
     c.sampler.beta = 123.5;
-    c.informed_exploration = false;
     assert_eq!(TrainConfig::from_toml_str(&c.to_toml_string()).unwrap(), c);
 }
 

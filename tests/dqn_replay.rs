@@ -242,8 +242,10 @@ fn storing_rule_matches_its_definition() {
             "success {success}, ratio {ratio}"
         );
     }
-    let mut ablation = TrainConfig::default();
-    ablation.buffer_control = false;
+    let ablation = TrainConfig {
+        buffer_control: false,
+        ..TrainConfig::default()
+    };
     let all = StoringRule::from_config(&ablation);
     for (success, ratio, _) in cases {
         assert_eq!(all.probability(success, ratio), 1.0);

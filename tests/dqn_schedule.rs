@@ -39,8 +39,10 @@ fn p_exploit_is_monotone_and_linear_on_the_ramp() {
 }
 
 fn rule(buffer_control: bool) -> UpdateRule {
-    let mut c = TrainConfig::default();
-    c.buffer_control = buffer_control;
+    let c = TrainConfig {
+        buffer_control,
+        ..TrainConfig::default()
+    };
     UpdateRule::from_config(&c)
 }
 

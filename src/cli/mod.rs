@@ -5,6 +5,8 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod sampler;
+
 /// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
 /// obstacles, seeing only a 128×128 camera image (Yuan et al., ICRA 2018), on the CPU.
 #[derive(Debug, Parser)]
@@ -15,9 +17,14 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Informed action sampling probabilities of a scene, as JSON (paper Sec. IV-C).
+    Sampler(sampler::SamplerArgs),
+}
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Sampler(args) => sampler::run(args),
+    }
 }
