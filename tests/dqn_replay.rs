@@ -484,3 +484,30 @@ fn too_many_obstacles_and_geometry_mismatch_are_errors() {
     assert_eq!(buffer.len(), 1);
     assert_eq!(buffer.geometry(), Some(Geometry::default()));
 }
+
+/// The storing rule's effect: if 10 % of the episodes succeed, storing everything gives a
+/// buffer with about 10 % success experiences; with the rule (failures kept with 0.25 while
+/// the ratio is under 30 %) the ratio is held at the band's lower edge instead.
+#[test]
+fn storing_rule_holds_the_ratio_at_the_band_edge() {
+    let run = |rule: &StoringRule| {
+        let mut buffer = ReplayBuffer::new(20_000).unwrap();
+        let mut coin = stream(10, Stream::ExploitCoin);
+        let mut rng = stream(10, Stream::ReplayStore);
+        let episode: Vec<Experience> = (0..50).map(|i| tagged(i as f32)).collect();
+        let mut ratios = Vec::new();
+        for k in 0..6000 {
+            let success = rand::RngExt::random_bool(&mut coin, 0.1);
+            buffer.store_episode(&episode, Geometry::default(), success, rule, &mut rng).unwrap();
+            if k >= 4000 {
+                ratios.push(buffer.success_ratio());
+            }
+        }
+        ratios.iter().sum::<f64>() / ratios.len() as f64
+    };
+    let controlled = run(&StoringRule::from_config(&TrainConfig::default()));
+    let uncontrolled = run(&STORE_ALL);
+    eprintln!("mean success ratio: controlled {controlled:.3}, store-all {uncontrolled:.3}");
+    assert!((uncontrolled - 0.1).abs() < 0.03, "{uncontrolled}");
+    assert!((controlled - 0.3).abs() < 0.02, "{controlled}");
+}

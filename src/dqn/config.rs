@@ -151,10 +151,12 @@ pub struct ReplayConfig {
     /// Above this success ratio, failures are favoured. Sec. IV-D.1: "more than 70%".
     pub high_ratio: f64,
     /// Storing probability of the over-represented kind while the ratio is outside
-    /// [`low_ratio`, `high_ratio`]. Ours: 0.25. If a fraction s of the incoming experiences comes
-    /// from successful episodes, the buffer tends to s / (s + 0.25·(1 − s)): a 10 % success
-    /// share is lifted to 31 %, just inside the band, while three quarters of the data that
-    /// overflows the balance are still discarded rather than all of it.
+    /// [`low_ratio`, `high_ratio`]. Ours: 0.25. If a fraction s of the incoming experiences
+    /// comes from successful episodes, keeping failures with probability p lifts the buffer's
+    /// share to s / (s + p·(1 − s)); this reaches the band's 30 % edge for s = 10 % when
+    /// p ≤ 0.26, so 0.25 lifts a 10 % share into the band while discarding as few experiences as
+    /// that allows. (Once inside the band everything is kept again, so the ratio is held at the
+    /// edge: 29.4 % measured in `tests/dqn_replay.rs`, against 10.4 % storing everything.)
     pub minority_keep: f64,
 }
 

@@ -12,7 +12,7 @@ use rand::{Rng, RngExt};
 /// ```
 ///
 /// Eq. 8 writes the middle case as `τ·k`, which cannot start at 0 after K1 and end at 1 at K2
-/// for any τ; the text says P_exploit "linearly increase[s] from 0 to 1 in the corresponding
+/// for any τ; the text says P_exploit "linearly increase\[s\] from 0 to 1 in the corresponding
 /// range", which is the affine form above (it reaches exactly 1 at k = K2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ExploitSchedule {
