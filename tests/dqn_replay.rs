@@ -498,7 +498,9 @@ fn storing_rule_holds_the_ratio_at_the_band_edge() {
         let mut ratios = Vec::new();
         for k in 0..6000 {
             let success = rand::RngExt::random_bool(&mut coin, 0.1);
-            buffer.store_episode(&episode, Geometry::default(), success, rule, &mut rng).unwrap();
+            buffer
+                .store_episode(&episode, Geometry::default(), success, rule, &mut rng)
+                .unwrap();
             if k >= 4000 {
                 ratios.push(buffer.success_ratio());
             }

@@ -207,8 +207,26 @@ pub enum ExploreEnd {
     OtherFailure,
 }
 
-/// What [`measure_collisions`] needs from an environment. `sim::Env` gets a three-line adapter
-/// once the simulator lands; tests use a kinematic stand-in.
+/// What [`measure_collisions`] needs from an environment. Tests use the kinematic stand-in
+/// [`crate::dqn::probe::KinematicProbe`]; the simulator's `sim::Env` (API as announced, not yet
+/// merged) gets this adapter:
+///
+/// ```ignore
+/// impl ExploreEnv for sim::Env {
+///     fn reset(&mut self, seed: u64) -> SimState {
+///         sim::Env::reset(self, seed);
+///         self.state().clone()
+///     }
+///     fn step(&mut self, action: Action) -> (SimState, Option<ExploreEnd>) {
+///         let end = sim::Env::step(self, action).outcome.map(|o| match o {
+///             sim::Outcome::Success => ExploreEnd::Success,
+///             sim::Outcome::Collision => ExploreEnd::Collision,
+///             _ => ExploreEnd::OtherFailure,
+///         });
+///         (self.state().clone(), end)
+///     }
+/// }
+/// ```
 pub trait ExploreEnv {
     /// Starts the episode of scene seed `seed`; returns its first state.
     fn reset(&mut self, seed: u64) -> SimState;
