@@ -397,6 +397,12 @@ fn binary_form_round_trips_after_wrapping() {
     back.store_episode(&more, Geometry::default(), false, &STORE_ALL, &mut rng)
         .unwrap();
     assert_eq!(back, buffer);
+    // Through a file, written atomically.
+    let path = std::env::temp_dir().join(format!("rearrange-replay-{}.bin", std::process::id()));
+    buffer.save(&path).unwrap();
+    assert_eq!(ReplayBuffer::load(&path).unwrap(), buffer);
+    std::fs::remove_file(&path).unwrap();
+    assert!(matches!(ReplayBuffer::load(&path), Err(ReplayError::Io(_))));
     // An empty buffer round-trips too.
     let empty = ReplayBuffer::new(3).unwrap();
     let mut bytes = Vec::new();

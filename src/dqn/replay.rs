@@ -22,6 +22,7 @@ use crate::sim::{Action, Geometry, Pose, SimState};
 use glam::Vec2;
 use rand::{Rng, RngExt};
 use std::io::{self, Read, Write};
+use std::path::Path;
 
 /// Most obstacles a stored state can hold (the paper trains with 2 and tests with up to 4).
 pub const MAX_OBSTACLES: usize = 4;
@@ -489,6 +490,17 @@ impl ReplayBuffer {
             w.write_all(&rec)?;
         }
         Ok(())
+    }
+
+    /// Writes the binary form to `path` atomically ([`crate::util::atomic::write_atomic_with`]).
+    pub fn save(&self, path: &Path) -> io::Result<()> {
+        crate::util::atomic::write_atomic_with(path, |w| self.write_to(w))
+    }
+
+    /// Reads a buffer saved with [`ReplayBuffer::save`].
+    pub fn load(path: &Path) -> Result<Self, ReplayError> {
+        let file = std::fs::File::open(path)?;
+        Self::read_from(&mut io::BufReader::new(file))
     }
 
     /// Reads a buffer written by [`ReplayBuffer::write_to`], checking every field.

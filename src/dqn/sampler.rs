@@ -47,9 +47,10 @@ const DIRECTIONS: [[f64; 2]; NUM_ACTIONS] = [
 /// 1/√(2π).
 const INV_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
 
-/// Standard normal pdf ϕ(z).
+/// Standard normal pdf ϕ(z). (`libm`'s pure-Rust `exp` and `erfc` give the same bits on every
+/// platform, unlike the system math library behind `f64::exp`.)
 pub fn normal_pdf(z: f64) -> f64 {
-    INV_SQRT_2PI * (-0.5 * z * z).exp()
+    INV_SQRT_2PI * libm::exp(-0.5 * z * z)
 }
 
 /// Standard normal cdf Φ(z) = erfc(−z/√2)/2 (accurate in both tails).
@@ -134,7 +135,7 @@ impl InformedSampler {
 /// Softmax with the maximum subtracted first (so no term overflows and the largest is exp(0)).
 fn softmax(logits: [f64; NUM_ACTIONS]) -> [f64; NUM_ACTIONS] {
     let max = logits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let e = logits.map(|l| (l - max).exp());
+    let e = logits.map(|l| libm::exp(l - max));
     let total: f64 = e.iter().sum();
     e.map(|x| x / total)
 }
