@@ -113,9 +113,10 @@ pub struct ScheduleConfig {
 /// from 8 sampled experiences per environment step (batch 32 every 4 steps). The paper's
 /// episodes average about 60 actions (600k actions / 10k episodes), so 8 steps of 32 per round
 /// give about 4 experiences per action in the "once" regime and 12 in the "several" regime,
-/// bracketing Mnih's ratio, while keeping the full 10,000-episode run within the 2-hour budget
-/// on 2 CPU cores. These defaults are not yet confirmed by a learning run (the network and
-/// simulator were written in parallel); the training issue reports the run that tests them.
+/// bracketing Mnih's ratio: 80k minibatch steps over 10,000 episodes if every episode were in
+/// the "once" regime, 240k if every one were in the "several" regime (fewer while the buffer
+/// is unbalanced), numbers picked with the 2-hour budget on 2 CPU cores in mind. Neither the learning nor the time has been measured yet (the network and
+/// simulator were written in parallel); the training run will confirm or revise them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct UpdateConfig {
