@@ -190,8 +190,8 @@ pub struct SamplerConfig {
     /// tool's side), negative makes it reach further out on that side. Ours: −2 (measured).
     pub skew: f64,
     /// Gain β of the softmax P(a | p) ∝ exp(−β·Δ(a, p)), cm. The paper writes no gain (β = 1),
-    /// but U is a density in cm⁻², so Δ is of order 10⁻³ cm⁻¹ and exp(−Δ) is uniform to three
-    /// digits. Ours: 2000 (measured).
+    /// but U is a density in cm⁻², so with σ = 4 cm |Δ| never exceeds 3.1·10⁻³ cm⁻¹ and exp(−Δ)
+    /// is uniform to within 0.7 %. Ours: 2000 (measured).
     pub beta: f64,
 }
 

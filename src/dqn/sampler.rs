@@ -23,7 +23,8 @@
 //! (the integral of [cos θ, sin θ] over a sector of width π/4 centred on θ_a is
 //! 2 sin(π/8)·[cos θ_a, sin θ_a]), and the exploration distribution is the softmax
 //! P(a | p) ∝ exp(−β·Δ(a, p)). The paper writes it without the gain β, but the potential is a
-//! density in cm⁻², so Δ is of order 10⁻³ and exp(−Δ) would be uniform to three digits.
+//! density in cm⁻²: with σ = 4 cm, |Δ| never exceeds 3.1·10⁻³ cm⁻¹, and exp(−Δ) would be
+//! uniform to within 0.7 %.
 //!
 //! The paper writes v_θ = [sin θ, cos θ]; we use [cos θ, sin θ], matching [`Action::direction`]
 //! (see `sim/action.rs`).
