@@ -242,8 +242,10 @@ fn storing_rule_matches_its_definition() {
             "success {success}, ratio {ratio}"
         );
     }
-    let mut ablation = TrainConfig::default();
-    ablation.buffer_control = false;
+    let ablation = TrainConfig {
+        buffer_control: false,
+        ..TrainConfig::default()
+    };
     let all = StoringRule::from_config(&ablation);
     for (success, ratio, _) in cases {
         assert_eq!(all.probability(success, ratio), 1.0);
@@ -395,6 +397,12 @@ fn binary_form_round_trips_after_wrapping() {
     back.store_episode(&more, Geometry::default(), false, &STORE_ALL, &mut rng)
         .unwrap();
     assert_eq!(back, buffer);
+    // Through a file, written atomically.
+    let path = std::env::temp_dir().join(format!("rearrange-replay-{}.bin", std::process::id()));
+    buffer.save(&path).unwrap();
+    assert_eq!(ReplayBuffer::load(&path).unwrap(), buffer);
+    std::fs::remove_file(&path).unwrap();
+    assert!(matches!(ReplayBuffer::load(&path), Err(ReplayError::Io(_))));
     // An empty buffer round-trips too.
     let empty = ReplayBuffer::new(3).unwrap();
     let mut bytes = Vec::new();
@@ -481,4 +489,33 @@ fn too_many_obstacles_and_geometry_mismatch_are_errors() {
     ));
     assert_eq!(buffer.len(), 1);
     assert_eq!(buffer.geometry(), Some(Geometry::default()));
+}
+
+/// The storing rule's effect: if 10 % of the episodes succeed, storing everything gives a
+/// buffer with about 10 % success experiences; with the rule (failures kept with 0.25 while
+/// the ratio is under 30 %) the ratio is held at the band's lower edge instead.
+#[test]
+fn storing_rule_holds_the_ratio_at_the_band_edge() {
+    let run = |rule: &StoringRule| {
+        let mut buffer = ReplayBuffer::new(20_000).unwrap();
+        let mut coin = stream(10, Stream::ExploitCoin);
+        let mut rng = stream(10, Stream::ReplayStore);
+        let episode: Vec<Experience> = (0..50).map(|i| tagged(i as f32)).collect();
+        let mut ratios = Vec::new();
+        for k in 0..6000 {
+            let success = rand::RngExt::random_bool(&mut coin, 0.1);
+            buffer
+                .store_episode(&episode, Geometry::default(), success, rule, &mut rng)
+                .unwrap();
+            if k >= 4000 {
+                ratios.push(buffer.success_ratio());
+            }
+        }
+        ratios.iter().sum::<f64>() / ratios.len() as f64
+    };
+    let controlled = run(&StoringRule::from_config(&TrainConfig::default()));
+    let uncontrolled = run(&STORE_ALL);
+    eprintln!("mean success ratio: controlled {controlled:.3}, store-all {uncontrolled:.3}");
+    assert!((uncontrolled - 0.1).abs() < 0.03, "{uncontrolled}");
+    assert!((controlled - 0.3).abs() < 0.02, "{controlled}");
 }

@@ -113,9 +113,10 @@ pub struct ScheduleConfig {
 /// from 8 sampled experiences per environment step (batch 32 every 4 steps). The paper's
 /// episodes average about 60 actions (600k actions / 10k episodes), so 8 steps of 32 per round
 /// give about 4 experiences per action in the "once" regime and 12 in the "several" regime,
-/// bracketing Mnih's ratio, while keeping the full 10,000-episode run within the 2-hour budget
-/// on 2 CPU cores. These defaults are not yet confirmed by a learning run (the network and
-/// simulator were written in parallel); the training issue reports the run that tests them.
+/// bracketing Mnih's ratio: 80k minibatch steps over 10,000 episodes if every episode were in
+/// the "once" regime, 240k if every one were in the "several" regime (fewer while the buffer
+/// is unbalanced), numbers picked with the 2-hour budget on 2 CPU cores in mind. Neither the learning nor the time has been measured yet (the network and
+/// simulator were written in parallel); the training run will confirm or revise them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct UpdateConfig {
@@ -151,10 +152,12 @@ pub struct ReplayConfig {
     /// Above this success ratio, failures are favoured. Sec. IV-D.1: "more than 70%".
     pub high_ratio: f64,
     /// Storing probability of the over-represented kind while the ratio is outside
-    /// [`low_ratio`, `high_ratio`]. Ours: 0.25. If a fraction s of the incoming experiences comes
-    /// from successful episodes, the buffer tends to s / (s + 0.25·(1 − s)): a 10 % success
-    /// share is lifted to 31 %, just inside the band, while three quarters of the data that
-    /// overflows the balance are still discarded rather than all of it.
+    /// [`low_ratio`, `high_ratio`]. Ours: 0.25. If a fraction s of the incoming experiences
+    /// comes from successful episodes, keeping failures with probability p lifts the buffer's
+    /// share to s / (s + p·(1 − s)); this reaches the band's 30 % edge for s = 10 % when
+    /// p ≤ 0.26, so 0.25 lifts a 10 % share into the band while discarding as few experiences as
+    /// that allows. (Once inside the band everything is kept again, so the ratio is held at the
+    /// edge: 29.4 % measured in `tests/dqn_replay.rs`, against 10.4 % storing everything.)
     pub minority_keep: f64,
 }
 
@@ -187,8 +190,8 @@ pub struct SamplerConfig {
     /// tool's side), negative makes it reach further out on that side. Ours: −2 (measured).
     pub skew: f64,
     /// Gain β of the softmax P(a | p) ∝ exp(−β·Δ(a, p)), cm. The paper writes no gain (β = 1),
-    /// but U is a density in cm⁻², so Δ is of order 10⁻³ cm⁻¹ and exp(−Δ) is uniform to three
-    /// digits. Ours: 2000 (measured).
+    /// but U is a density in cm⁻², so with σ = 4 cm |Δ| never exceeds 3.1·10⁻³ cm⁻¹ and exp(−Δ)
+    /// is uniform to within 0.7 %. Ours: 2000 (measured).
     pub beta: f64,
 }
 

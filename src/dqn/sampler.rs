@@ -23,7 +23,8 @@
 //! (the integral of [cos θ, sin θ] over a sector of width π/4 centred on θ_a is
 //! 2 sin(π/8)·[cos θ_a, sin θ_a]), and the exploration distribution is the softmax
 //! P(a | p) ∝ exp(−β·Δ(a, p)). The paper writes it without the gain β, but the potential is a
-//! density in cm⁻², so Δ is of order 10⁻³ and exp(−Δ) would be uniform to three digits.
+//! density in cm⁻²: with σ = 4 cm, |Δ| never exceeds 3.1·10⁻³ cm⁻¹, and exp(−Δ) would be
+//! uniform to within 0.7 %.
 //!
 //! The paper writes v_θ = [sin θ, cos θ]; we use [cos θ, sin θ], matching [`Action::direction`]
 //! (see `sim/action.rs`).
@@ -47,9 +48,10 @@ const DIRECTIONS: [[f64; 2]; NUM_ACTIONS] = [
 /// 1/√(2π).
 const INV_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
 
-/// Standard normal pdf ϕ(z).
+/// Standard normal pdf ϕ(z). (`libm`'s pure-Rust `exp` and `erfc` give the same bits on every
+/// platform, unlike the system math library behind `f64::exp`.)
 pub fn normal_pdf(z: f64) -> f64 {
-    INV_SQRT_2PI * (-0.5 * z * z).exp()
+    INV_SQRT_2PI * libm::exp(-0.5 * z * z)
 }
 
 /// Standard normal cdf Φ(z) = erfc(−z/√2)/2 (accurate in both tails).
@@ -134,7 +136,7 @@ impl InformedSampler {
 /// Softmax with the maximum subtracted first (so no term overflows and the largest is exp(0)).
 fn softmax(logits: [f64; NUM_ACTIONS]) -> [f64; NUM_ACTIONS] {
     let max = logits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let e = logits.map(|l| (l - max).exp());
+    let e = logits.map(|l| libm::exp(l - max));
     let total: f64 = e.iter().sum();
     e.map(|x| x / total)
 }
@@ -207,8 +209,26 @@ pub enum ExploreEnd {
     OtherFailure,
 }
 
-/// What [`measure_collisions`] needs from an environment. `sim::Env` gets a three-line adapter
-/// once the simulator lands; tests use a kinematic stand-in.
+/// What [`measure_collisions`] needs from an environment. Tests use the kinematic stand-in
+/// [`crate::dqn::probe::KinematicProbe`]; the simulator's `sim::Env` (API as announced, not yet
+/// merged) gets this adapter:
+///
+/// ```ignore
+/// impl ExploreEnv for sim::Env {
+///     fn reset(&mut self, seed: u64) -> SimState {
+///         sim::Env::reset(self, seed);
+///         self.state().clone()
+///     }
+///     fn step(&mut self, action: Action) -> (SimState, Option<ExploreEnd>) {
+///         let end = sim::Env::step(self, action).outcome.map(|o| match o {
+///             sim::Outcome::Success => ExploreEnd::Success,
+///             sim::Outcome::Collision => ExploreEnd::Collision,
+///             _ => ExploreEnd::OtherFailure,
+///         });
+///         (self.state().clone(), end)
+///     }
+/// }
+/// ```
 pub trait ExploreEnv {
     /// Starts the episode of scene seed `seed`; returns its first state.
     fn reset(&mut self, seed: u64) -> SimState;
