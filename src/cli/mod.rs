@@ -3,12 +3,15 @@
 //! The library returns typed errors; here they get `anyhow` context (the file, the value) and
 //! travel up to `main`, which prints them once.
 
+pub mod act;
+pub mod eval;
 pub mod render;
 
 use clap::{Parser, Subcommand};
 
-pub mod scene;
 pub mod sampler;
+pub mod scene;
+pub mod train;
 
 /// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
 /// obstacles, seeing only a 128×128 camera image (Yuan et al., ICRA 2018), on the CPU.
@@ -21,6 +24,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Train the DQN as in the paper (Algorithm 1) into a run directory.
+    Train(train::TrainArgs),
+    /// Evaluate a trained policy on fixed scene sets with 2, 3 and 4 obstacles.
+    Eval(eval::EvalArgs),
+    /// Q-values and greedy action of a trained policy for one camera image (JSON).
+    Act(act::ActArgs),
     /// Write a generated scene as JSON, or check a scene file.
     Scene(scene::SceneArgs),
     /// Draw a scene to a PNG with the observation camera (or from above).
@@ -32,6 +41,9 @@ pub enum Command {
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Train(args) => train::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Act(args) => act::run(args),
         Command::Scene(args) => scene::run(args),
         Command::Render(args) => render::run(args),
         Command::Sampler(args) => sampler::run(args),

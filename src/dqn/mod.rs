@@ -25,11 +25,14 @@ pub mod config;
 pub mod metrics;
 pub mod probe;
 pub mod replay;
+pub mod run;
 pub mod sampler;
 pub mod schedule;
 pub mod seeds;
+pub mod train;
 
 pub use config::{ConfigError, TrainConfig};
 pub use replay::{Experience, ReplayBuffer, StoringRule};
 pub use sampler::{ExplorationSampler, InformedSampler};
 pub use schedule::{ExploitSchedule, UpdateRegime, UpdateRule};
+pub use train::{TrainError, Trainer};

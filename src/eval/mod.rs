@@ -1,5 +1,24 @@
-//! Evaluating policies: success rates and their confidence intervals (paper Sec. V-E).
+//! Evaluating policies: the greedy policy of a network, episodes on fixed scene sets, success
+//! rates and their confidence intervals (paper Sec. V-E).
 
+pub mod episodes;
+pub mod policy;
 pub mod stats;
 
+pub use episodes::{
+    Distribution, EpisodeRecord, Summary, eval_scenes, evaluate, outcome_name, run_episode,
+    summarize,
+};
+pub use policy::GreedyPolicy;
 pub use stats::{Interval, Z95, wilson};
+
+/// Why an evaluation could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// The network does not fit the task (input size, channels, outputs).
+    #[error("network: {0}")]
+    Arch(String),
+    /// A scene was rejected by the simulator.
+    #[error("scene: {0}")]
+    Scene(crate::sim::SceneError),
+}

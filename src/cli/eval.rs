@@ -1,0 +1,110 @@
+//! `rearrange eval`: success rate of a trained policy on fixed scene sets (paper Sec. V-E).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
+use rearrange::render::Camera;
+use rearrange::sim::EnvConfig;
+use rearrange::util::write_atomic;
+
+/// Arguments of `rearrange eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The policy: a safetensors checkpoint written by `train`.
+    #[arg(long, value_name = "FILE")]
+    pub model: PathBuf,
+    /// Obstacle counts to evaluate, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [2usize, 3, 4], value_name = "N,..")]
+    pub obstacles: Vec<usize>,
+    /// Scenes per obstacle count (paper: 300).
+    #[arg(long, default_value_t = 300, value_name = "N")]
+    pub scenes: usize,
+    /// Evaluation seed (scene seeds are disjoint from training scene seeds for every seed).
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub seed: u64,
+    /// Scene generator: random obstacles (test), or the training rule with one obstacle
+    /// between object and target (train).
+    #[arg(long, value_enum, default_value_t = Distribution::Test)]
+    pub distribution: Distribution,
+    /// Write the summaries as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write one JSON line per episode (with its actions).
+    #[arg(long, value_name = "FILE")]
+    pub episodes_jsonl: Option<PathBuf>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+/// Runs `rearrange eval`.
+pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+    super::train::init_threads(args.threads)?;
+    if !(1..=100_000).contains(&args.scenes) {
+        bail!("--scenes {}: must lie in 1..=100000", args.scenes);
+    }
+    for &n in &args.obstacles {
+        if !(0..=4).contains(&n) {
+            bail!("--obstacles {n}: each count must lie in 0..=4");
+        }
+    }
+    let (arch, params) = rearrange::nn::load(&args.model)
+        .with_context(|| format!("cannot load the model {}", args.model.display()))?;
+    let env_cfg = EnvConfig::default();
+    let mut summaries: Vec<Summary> = Vec::new();
+    let mut lines = String::new();
+    println!(
+        "obstacles  scenes  success            95% interval      mean actions  collision  tool-out  object-out  timeout"
+    );
+    for &n in &args.obstacles {
+        let scenes = eval_scenes(
+            args.seed,
+            args.scenes,
+            n,
+            args.distribution,
+            &env_cfg.scenes,
+        );
+        let records = evaluate(
+            &arch,
+            &params,
+            Camera::oblique_default(),
+            &env_cfg,
+            &scenes,
+            args.episodes_jsonl.is_some(),
+        )?;
+        let s = summarize(n, &records);
+        println!(
+            "{:>9}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
+            n,
+            s.scenes,
+            s.successes,
+            100.0 * s.success_rate,
+            100.0 * s.wilson_low,
+            100.0 * s.wilson_high,
+            s.mean_steps_success
+                .map_or("-".into(), |m| format!("{m:.1}")),
+            s.collisions,
+            s.tool_out_of_bounds,
+            s.object_out_of_bounds,
+            s.timeouts
+        );
+        for r in &records {
+            lines.push_str(&serde_json::to_string(r)?);
+            lines.push('\n');
+        }
+        summaries.push(s);
+    }
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&summaries)?;
+        write_atomic(path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &args.episodes_jsonl {
+        write_atomic(path, lines.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}

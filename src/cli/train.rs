@@ -1,0 +1,262 @@
+//! `rearrange train`: the paper's training run (Algorithm 1) into a run directory.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use rearrange::dqn::TrainConfig;
+use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+
+/// Arguments of `rearrange train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Run seed: scenes, initial weights and every random stream derive from it.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// TOML file with config values (missing keys take the paper's Table I defaults; unknown
+    /// keys are errors). `rearrange train --print-config` shows every key.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Run directory (default: runs/seed-S). Must not exist or be empty.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Number of training episodes K (paper: 10,000).
+    #[arg(long, value_name = "N")]
+    pub episodes: Option<u32>,
+    /// Ablation: store every experience and learn after every episode (paper Sec. V-D).
+    #[arg(long)]
+    pub no_buffer_control: bool,
+    /// Ablation: sample exploration actions uniformly instead of by the potential field.
+    #[arg(long)]
+    pub uniform_exploration: bool,
+    /// Continue the run in DIR from its last checkpoint (its own config.toml is used; only
+    /// --episodes may change, to extend it).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration"])]
+    pub resume: Option<PathBuf>,
+    /// Save the full training state every N episodes (also at the end and on Ctrl-C).
+    #[arg(long, default_value_t = 500, value_name = "N")]
+    pub checkpoint_every: u32,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Print the resolved config as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+}
+
+fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
+    let mut config = match &args.config {
+        Some(path) => {
+            TrainConfig::load(path).with_context(|| format!("config {}", path.display()))?
+        }
+        None => TrainConfig::default(),
+    };
+    if let Some(s) = args.seed {
+        config.seed = s;
+    }
+    if let Some(e) = args.episodes {
+        config.episodes = e;
+    }
+    if args.no_buffer_control {
+        config.buffer_control = false;
+    }
+    if args.uniform_exploration {
+        config.informed_exploration = false;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+/// Builds the global rayon pool with `threads` workers (default: all cores).
+pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        if !(1..=256).contains(&n) {
+            bail!("--threads {n}: must lie in 1..=256");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("cannot start the thread pool")?;
+    }
+    Ok(())
+}
+
+/// Runs `rearrange train`.
+pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    if args.checkpoint_every == 0 {
+        bail!("--checkpoint-every 0: must be at least 1");
+    }
+    if args.print_config {
+        print!("{}", resolve_config(&args)?.to_toml_string());
+        return Ok(());
+    }
+    init_threads(args.threads)?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                eprintln!("\nsecond Ctrl-C: exiting without saving");
+                std::process::exit(130);
+            }
+            eprintln!(
+                "\nCtrl-C: finishing the episode and saving a checkpoint (Ctrl-C again to abort)"
+            );
+        })
+        .context("cannot install the Ctrl-C handler")?;
+    }
+
+    let mut progress = Progress::new();
+    let result = if let Some(dir) = &args.resume {
+        let opts = RunOptions {
+            dir: dir.clone(),
+            checkpoint_every: args.checkpoint_every,
+        };
+        eprintln!("resuming {}", dir.display());
+        run::resume(args.episodes, &opts, &stop, &mut |e| progress.on(e))
+    } else {
+        let config = resolve_config(&args)?;
+        let dir = args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("runs/seed-{}", config.seed)));
+        eprintln!(
+            "training seed {} for {} episodes into {} (buffer control: {}, informed exploration: {}, {} threads)",
+            config.seed,
+            config.episodes,
+            dir.display(),
+            config.buffer_control,
+            config.informed_exploration,
+            rayon::current_num_threads()
+        );
+        let opts = RunOptions {
+            dir,
+            checkpoint_every: args.checkpoint_every,
+        };
+        run::start(config, &opts, &stop, &mut |e| progress.on(e))
+    };
+    progress.finish();
+    match result {
+        Ok(report) => {
+            let c = report.counters;
+            let t = c.time;
+            let wall = c.wall_time_s.max(1e-9);
+            println!("episodes        {}", c.episodes);
+            println!(
+                "actions         {} ({:.0}/s)",
+                c.actions,
+                c.actions as f64 / wall
+            );
+            println!(
+                "learning steps  {} ({:.1}/s)",
+                c.learning_steps,
+                c.learning_steps as f64 / wall
+            );
+            println!("wall time       {:.1} s", c.wall_time_s);
+            println!(
+                "time split      simulation {:.1} s, rendering {:.1} s, acting {:.1} s, learning {:.1} s, evaluation {:.1} s",
+                t.simulation, t.rendering, t.acting, t.learning, t.evaluation
+            );
+            if let Some(r) = report.last_eval {
+                println!("last evaluation {:.1} % success", 100.0 * r);
+            }
+            Ok(())
+        }
+        Err(e @ RunError::Interrupted { .. }) => Err(e.into()),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// A progress bar on a terminal, plain lines otherwise.
+struct Progress {
+    bar: Option<ProgressBar>,
+    last_line: Instant,
+    last_eval: String,
+}
+
+impl Progress {
+    fn new() -> Self {
+        Progress {
+            bar: None,
+            last_line: Instant::now(),
+            last_eval: "-".into(),
+        }
+    }
+
+    fn on(&mut self, event: Event<'_>) {
+        match event {
+            Event::Start { done, total } => {
+                if std::io::stderr().is_terminal() {
+                    let bar = ProgressBar::new(u64::from(total));
+                    bar.set_style(
+                        ProgressStyle::with_template(
+                            "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}, ETA {eta}]",
+                        )
+                        .expect("valid template"),
+                    );
+                    bar.set_position(u64::from(done));
+                    bar.reset_eta();
+                    self.bar = Some(bar);
+                }
+            }
+            Event::Episode(row, _) => {
+                let msg = format!(
+                    "buffer {} ({:.0} % success)  P_exploit {:.2}  eval {}",
+                    row.buffer_len,
+                    100.0 * row.buffer_success_ratio,
+                    row.p_exploit,
+                    self.last_eval
+                );
+                match &self.bar {
+                    Some(bar) => {
+                        bar.set_position(u64::from(row.episode));
+                        bar.set_message(msg);
+                    }
+                    None => {
+                        if self.last_line.elapsed().as_secs() >= 30 || row.episode % 500 == 0 {
+                            eprintln!(
+                                "episode {}  {}  ({:.0} s)",
+                                row.episode, msg, row.wall_time_s
+                            );
+                            self.last_line = Instant::now();
+                        }
+                    }
+                }
+            }
+            Event::Eval(row) => {
+                self.last_eval = format!(
+                    "{:.1} % [{:.1}, {:.1}]",
+                    100.0 * row.success_rate,
+                    100.0 * row.wilson_low,
+                    100.0 * row.wilson_high
+                );
+                let line = format!(
+                    "evaluation after episode {}: {} success on {} scenes, mean actions {}",
+                    row.episode,
+                    self.last_eval,
+                    row.scenes,
+                    row.mean_steps_success
+                        .map_or("-".to_string(), |m| format!("{m:.1}"))
+                );
+                match &self.bar {
+                    Some(bar) => bar.println(line),
+                    None => eprintln!("{line}"),
+                }
+            }
+            Event::Checkpoint(_) => {}
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+    }
+}

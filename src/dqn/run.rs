@@ -1,0 +1,270 @@
+//! A training run on disk: the run directory, periodic evaluation and checkpoints, resuming.
+//!
+//! ```text
+//! DIR/config.toml             the resolved config (written once, atomically)
+//! DIR/metrics.csv             one row per episode (EpisodeRow)
+//! DIR/eval.csv                one row per evaluation (EvalRow)
+//! DIR/policy-epNNNNNN.safetensors   the primary network at each evaluation
+//! DIR/policy.safetensors      the latest primary network (PyTorch-loadable)
+//! DIR/train-state.bin         everything needed to continue: networks, Adam, streams, buffer
+//! ```
+//!
+//! Every file but the two logs is written atomically; the logs are append-only and are cut
+//! back to the rows the training state covers when a run resumes, so a crash or Ctrl-C at any
+//! moment leaves a directory that `--resume` continues bit for bit.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use crate::dqn::config::{ConfigError, TrainConfig};
+use crate::dqn::metrics::{CsvLog, CsvLogError, EpisodeRow, EvalRow};
+use crate::dqn::train::{Counters, TrainError, Trainer, env_config};
+use crate::eval::{Distribution, EvalError, eval_scenes, evaluate, summarize};
+use crate::nn::CheckpointError;
+use crate::render::Camera;
+use crate::util::write_atomic;
+
+/// File names inside a run directory.
+pub const CONFIG_FILE: &str = "config.toml";
+pub const METRICS_FILE: &str = "metrics.csv";
+pub const EVAL_FILE: &str = "eval.csv";
+pub const STATE_FILE: &str = "train-state.bin";
+pub const POLICY_FILE: &str = "policy.safetensors";
+
+/// Obstacle count of the evaluation scenes during training (the training distribution's).
+pub const EVAL_OBSTACLES: usize = 2;
+
+/// Why a run stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    #[error(transparent)]
+    Log(#[from] CsvLogError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error("evaluation: {0}")]
+    Eval(#[from] EvalError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {reason}")]
+    RunDir { path: PathBuf, reason: String },
+    /// Stopped on request (Ctrl-C) after saving a consistent checkpoint.
+    #[error(
+        "interrupted after episode {episodes}; the run was saved, continue it with --resume {dir}"
+    )]
+    Interrupted { episodes: u32, dir: PathBuf },
+}
+
+/// How to run (nothing here changes the results).
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Save the training state every this many episodes (and at the end, and on Ctrl-C).
+    pub checkpoint_every: u32,
+}
+
+/// What a run reports as it goes.
+pub enum Event<'a> {
+    /// The run starts (or resumes) after `done` episodes.
+    Start {
+        done: u32,
+        total: u32,
+    },
+    Episode(&'a EpisodeRow, &'a Trainer),
+    Eval(&'a EvalRow),
+    Checkpoint(&'a Path),
+}
+
+/// Totals at the end of a run.
+#[derive(Clone, Copy, Debug)]
+pub struct RunReport {
+    pub counters: Counters,
+    pub last_eval: Option<f64>,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |source| RunError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Starts a new run in `opts.dir`, which must not exist or be empty (an existing run is never
+/// overwritten).
+pub fn start(
+    config: TrainConfig,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    on_event: &mut dyn FnMut(Event<'_>),
+) -> Result<RunReport, RunError> {
+    config.validate()?;
+    let dir = &opts.dir;
+    if dir.exists() {
+        let mut entries = std::fs::read_dir(dir).map_err(io_err(dir))?;
+        if entries.next().is_some() {
+            return Err(RunError::RunDir {
+                path: dir.clone(),
+                reason:
+                    "exists and is not empty: continue it with --resume, or choose another --out"
+                        .into(),
+            });
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let cfg_path = dir.join(CONFIG_FILE);
+    write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
+    let metrics = CsvLog::create(&dir.join(METRICS_FILE))?;
+    let evals = CsvLog::create(&dir.join(EVAL_FILE))?;
+    let trainer = Trainer::new(config)?;
+    drive(trainer, metrics, evals, opts, stop, on_event)
+}
+
+/// The config of the run in `dir`.
+pub fn run_config(dir: &Path) -> Result<TrainConfig, RunError> {
+    let path = dir.join(CONFIG_FILE);
+    if !path.exists() {
+        return Err(RunError::RunDir {
+            path: dir.to_path_buf(),
+            reason: format!("is not a run directory (no {CONFIG_FILE})"),
+        });
+    }
+    Ok(TrainConfig::load(&path)?)
+}
+
+/// Continues the run in `opts.dir` from its last training state, up to `episodes` episodes
+/// (`None`: the run's own budget). Results are bit-identical to an uninterrupted run.
+pub fn resume(
+    episodes: Option<u32>,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    on_event: &mut dyn FnMut(Event<'_>),
+) -> Result<RunReport, RunError> {
+    let dir = &opts.dir;
+    let mut config = run_config(dir)?;
+    let state = dir.join(STATE_FILE);
+    if !state.exists() {
+        return Err(RunError::RunDir {
+            path: dir.clone(),
+            reason: format!(
+                "has no {STATE_FILE} yet (stopped before its first checkpoint): start it again"
+            ),
+        });
+    }
+    let mut trainer = Trainer::load_state(&state, &config)?;
+    if let Some(e) = episodes {
+        config.episodes = e;
+        config.validate()?;
+        trainer.set_episodes(e);
+        let cfg_path = dir.join(CONFIG_FILE);
+        write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
+    }
+    let c = trainer.counters();
+    let metrics = CsvLog::resume(&dir.join(METRICS_FILE), u64::from(c.episodes))?;
+    let evals = CsvLog::resume(&dir.join(EVAL_FILE), u64::from(c.evaluations))?;
+    drive(trainer, metrics, evals, opts, stop, on_event)
+}
+
+fn drive(
+    mut trainer: Trainer,
+    mut metrics: CsvLog<EpisodeRow>,
+    mut evals: CsvLog<EvalRow>,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    on_event: &mut dyn FnMut(Event<'_>),
+) -> Result<RunReport, RunError> {
+    let dir = &opts.dir;
+    let cfg = trainer.config().clone();
+    let env_cfg = env_config(&cfg);
+    let scenes = eval_scenes(
+        cfg.eval.seed,
+        cfg.eval.scenes as usize,
+        EVAL_OBSTACLES,
+        Distribution::Train,
+        &env_cfg.scenes,
+    );
+    on_event(Event::Start {
+        done: trainer.counters().episodes,
+        total: cfg.episodes,
+    });
+    let mut last_eval = None;
+    let mut since_checkpoint = 0;
+    while !trainer.finished() {
+        let row = trainer.run_episode()?;
+        metrics.append(&row)?;
+        on_event(Event::Episode(&row, &trainer));
+        let k = row.episode;
+        since_checkpoint += 1;
+
+        // Evaluation on the fixed scenes (Sec. V-E.2), with the primary network.
+        if cfg.eval.every > 0 && k % cfg.eval.every == 0 {
+            let t = Instant::now();
+            let records = evaluate(
+                trainer.arch(),
+                trainer.primary_params(),
+                Camera::oblique_default(),
+                &env_cfg,
+                &scenes,
+                false,
+            )?;
+            let s = summarize(EVAL_OBSTACLES, &records);
+            trainer.record_evaluation(t.elapsed().as_secs_f64());
+            let eval_row = EvalRow {
+                episode: k,
+                obstacles: EVAL_OBSTACLES as u32,
+                scenes: s.scenes as u32,
+                successes: s.successes as u32,
+                success_rate: s.success_rate,
+                wilson_low: s.wilson_low,
+                wilson_high: s.wilson_high,
+                mean_steps_success: s.mean_steps_success,
+                collisions: s.collisions as u32,
+                tool_out_of_bounds: s.tool_out_of_bounds as u32,
+                object_out_of_bounds: s.object_out_of_bounds as u32,
+                timeouts: s.timeouts as u32,
+                mean_return: s.mean_return,
+                wall_time_s: trainer.counters().wall_time_s,
+            };
+            evals.append(&eval_row)?;
+            last_eval = Some(s.success_rate);
+            on_event(Event::Eval(&eval_row));
+            let path = dir.join(format!("policy-ep{k:06}.safetensors"));
+            crate::nn::save(&path, trainer.arch(), trainer.primary_params())?;
+        }
+
+        let interrupted = stop.load(Ordering::SeqCst);
+        if interrupted || trainer.finished() || since_checkpoint >= opts.checkpoint_every {
+            checkpoint(&trainer, dir)?;
+            on_event(Event::Checkpoint(dir));
+            since_checkpoint = 0;
+        }
+        if interrupted && !trainer.finished() {
+            return Err(RunError::Interrupted {
+                episodes: k,
+                dir: dir.clone(),
+            });
+        }
+    }
+    Ok(RunReport {
+        counters: trainer.counters(),
+        last_eval,
+    })
+}
+
+/// The latest policy, then the full state (last, so a state on disk always has its policy).
+fn checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), RunError> {
+    crate::nn::save(
+        &dir.join(POLICY_FILE),
+        trainer.arch(),
+        trainer.primary_params(),
+    )?;
+    trainer.save_state(&dir.join(STATE_FILE))?;
+    Ok(())
+}

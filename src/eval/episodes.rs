@@ -1,0 +1,192 @@
+//! Running the greedy policy on fixed scene sets and summarising the outcomes (paper Sec. V-E).
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dqn::seeds::eval_scene_seed;
+use crate::nn::Arch;
+use crate::render::Camera;
+use crate::sim::generate::{GenConfig, test_scene, train_scene};
+use crate::sim::{Env, EnvConfig, Outcome, Scene};
+
+use super::EvalError;
+use super::policy::GreedyPolicy;
+use super::stats::{Z95, wilson};
+
+/// Which generator makes evaluation scenes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Distribution {
+    /// The training generator (one obstacle between object and target); ignores the obstacle
+    /// count's "random placement" and uses `GenConfig::train_obstacles` = the given count.
+    Train,
+    /// Obstacles placed at random without the "between" rule (paper Sec. V-E.4).
+    Test,
+}
+
+/// The `n` evaluation scenes of eval seed `seed` with `obstacles` obstacles. Scene `i` comes
+/// from [`eval_scene_seed`]`(seed, i)`, disjoint from every training scene seed.
+pub fn eval_scenes(
+    seed: u64,
+    n: usize,
+    obstacles: usize,
+    distribution: Distribution,
+    scene_gen: &GenConfig,
+) -> Vec<Scene> {
+    (0..n as u64)
+        .map(|i| {
+            let s = eval_scene_seed(seed ^ (obstacles as u64) << 56, i);
+            match distribution {
+                Distribution::Train => {
+                    let cfg = GenConfig {
+                        train_obstacles: obstacles,
+                        ..scene_gen.clone()
+                    };
+                    train_scene(s, &cfg)
+                }
+                Distribution::Test => test_scene(s, obstacles, scene_gen),
+            }
+        })
+        .collect()
+}
+
+/// One evaluation episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Index of the scene in its set.
+    pub scene: usize,
+    /// Obstacles in the scene.
+    pub obstacles: usize,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Actions taken.
+    pub steps: u32,
+    /// Undiscounted return.
+    pub episode_return: f32,
+    /// The actions, 1-based as in the paper (only when asked for).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actions: Option<Vec<u8>>,
+}
+
+/// Runs `policy` greedily in `env` from `scene` until the episode ends.
+pub fn run_episode(
+    policy: &mut GreedyPolicy,
+    env: &mut Env,
+    scene: &Scene,
+    index: usize,
+    keep_actions: bool,
+) -> Result<EpisodeRecord, EvalError> {
+    env.reset_to(scene).map_err(EvalError::Scene)?;
+    let mut actions = keep_actions.then(Vec::new);
+    let mut ret = 0.0f32;
+    loop {
+        let a = policy.act(env.state());
+        let step = env.step(a);
+        ret += step.reward.total;
+        if let Some(list) = actions.as_mut() {
+            list.push(a.index() as u8 + 1);
+        }
+        if let Some(outcome) = step.outcome {
+            return Ok(EpisodeRecord {
+                scene: index,
+                obstacles: scene.obstacles.len(),
+                outcome,
+                steps: env.steps(),
+                episode_return: ret,
+                actions,
+            });
+        }
+    }
+}
+
+/// Evaluates the greedy policy of `params` on every scene, in parallel over scenes on the
+/// current rayon pool. Each episode is a pure function of its scene and the parameters, so the
+/// records (in scene order) are the same whatever the number of threads.
+pub fn evaluate(
+    arch: &Arch,
+    params: &[f32],
+    camera: Camera,
+    env_cfg: &EnvConfig,
+    scenes: &[Scene],
+    keep_actions: bool,
+) -> Result<Vec<EpisodeRecord>, EvalError> {
+    // Fail early (and once) on a bad architecture rather than in every worker.
+    GreedyPolicy::new(arch, params.to_vec(), camera)?;
+    scenes
+        .par_iter()
+        .enumerate()
+        .map_init(
+            || {
+                let policy =
+                    GreedyPolicy::new(arch, params.to_vec(), camera).expect("checked above");
+                (policy, Env::new(env_cfg.clone()))
+            },
+            |(policy, env), (i, scene)| run_episode(policy, env, scene, i, keep_actions),
+        )
+        .collect()
+}
+
+/// Success rate, its 95 % Wilson interval, mean actions of successes and failure counts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub obstacles: usize,
+    pub scenes: usize,
+    pub successes: usize,
+    pub success_rate: f64,
+    pub wilson_low: f64,
+    pub wilson_high: f64,
+    /// Mean actions of the successful episodes (`None` if there were none).
+    pub mean_steps_success: Option<f64>,
+    pub collisions: usize,
+    pub tool_out_of_bounds: usize,
+    pub object_out_of_bounds: usize,
+    pub timeouts: usize,
+    pub mean_return: f64,
+}
+
+/// Summarises `records` (all with the same obstacle count `obstacles`).
+pub fn summarize(obstacles: usize, records: &[EpisodeRecord]) -> Summary {
+    let n = records.len();
+    let count = |o: Outcome| records.iter().filter(|r| r.outcome == o).count();
+    let successes = count(Outcome::Success);
+    let interval = wilson(successes as u64, n as u64, Z95);
+    let success_steps: Vec<f64> = records
+        .iter()
+        .filter(|r| r.outcome == Outcome::Success)
+        .map(|r| f64::from(r.steps))
+        .collect();
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let returns: Vec<f64> = records
+        .iter()
+        .map(|r| f64::from(r.episode_return))
+        .collect();
+    Summary {
+        obstacles,
+        scenes: n,
+        successes,
+        success_rate: if n == 0 {
+            0.0
+        } else {
+            successes as f64 / n as f64
+        },
+        wilson_low: interval.low,
+        wilson_high: interval.high,
+        mean_steps_success: mean(&success_steps),
+        collisions: count(Outcome::Collision),
+        tool_out_of_bounds: count(Outcome::ToolOutOfBounds),
+        object_out_of_bounds: count(Outcome::ObjectOutOfBounds),
+        timeouts: count(Outcome::Timeout),
+        mean_return: mean(&returns).unwrap_or(0.0),
+    }
+}
+
+/// The snake_case name of an outcome, as in the metrics files.
+pub fn outcome_name(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Success => "success",
+        Outcome::Collision => "collision",
+        Outcome::ToolOutOfBounds => "tool_out_of_bounds",
+        Outcome::ObjectOutOfBounds => "object_out_of_bounds",
+        Outcome::Timeout => "timeout",
+    }
+}
