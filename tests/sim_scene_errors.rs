@@ -151,7 +151,8 @@ fn bodies_off_the_surface_are_rejected() {
 
 #[test]
 fn negative_nan_and_infinite_numbers_are_rejected() {
-    let cases: [(fn(&mut Scene), &str); 10] = [
+    type Change = fn(&mut Scene);
+    let cases: [(Change, &str); 10] = [
         (
             |s| s.surface.x = -50.0,
             "surface.x: -50 cm is not in the allowed range [10, 500] cm",

@@ -173,10 +173,10 @@ pub fn train_scene_where(
 ) -> Result<Scene, GenError> {
     let mut rng = rng_for(seed, TRAIN_DOMAIN);
     for _ in 0..cfg.max_attempts {
-        if let Some(scene) = sample_train(&mut rng, cfg) {
-            if accept(&scene) {
-                return Ok(scene);
-            }
+        if let Some(scene) = sample_train(&mut rng, cfg)
+            && accept(&scene)
+        {
+            return Ok(scene);
         }
     }
     Err(GenError {
@@ -196,10 +196,10 @@ pub fn test_scene_where(
 ) -> Result<Scene, GenError> {
     let mut rng = rng_for(seed, TEST_DOMAIN.wrapping_add(n_obstacles as u64));
     for _ in 0..cfg.max_attempts {
-        if let Some(scene) = sample_test(&mut rng, n_obstacles, cfg) {
-            if accept(&scene) {
-                return Ok(scene);
-            }
+        if let Some(scene) = sample_test(&mut rng, n_obstacles, cfg)
+            && accept(&scene)
+        {
+            return Ok(scene);
         }
     }
     Err(GenError {

@@ -5,7 +5,7 @@
 //!
 //! - [`scene`]: the JSON scene format and its validation;
 //! - [`generate`]: seeded training and test scene generators;
-//! - [`env`]: episodes — [`Env::step`] runs the physics, decides the end and the reward;
+//! - [`env`](mod@env): episodes — [`Env::step`] runs the physics, decides the end and the reward;
 //! - [`reward`]: the reward terms and episode ends as pure functions;
 //! - [`perturb`]: changes between steps for the robustness tests;
 //! - [`geom`]: footprint geometry (overlaps, distances).
