@@ -1,6 +1,7 @@
 //! Contract: the simulator's physics and episode ends behave as the task requires (paper
 //! Sec. II, IV-B), checked by driving the real physics through `Env::step`:
-//! pushing moves the object about 1 cm per step; the tool into an obstacle is a collision;
+//! pushing moves the object about 1 cm per step (and turns it when off-centre); the tool, or
+//! the object pushed by it, into an obstacle is a collision;
 //! leaving the surface (tool or object) ends the episode as out-of-bounds; 150 harmless steps
 //! are a timeout; the object on the target is a success; failures win over success on the same
 //! step; low table friction lets the object slide farther; steps after the end are refused;
@@ -506,4 +507,60 @@ fn bad_perturbations_are_refused_and_change_nothing() {
     }
     assert_eq!(env.state(), &before);
     assert_eq!(env.physics().table_friction, 0.5);
+}
+
+#[test]
+fn pushing_the_object_into_an_obstacle_is_a_collision() {
+    // Obstacle 2 cm beyond the object's front face; the object is pushed into it.
+    let scene = Scene::with_bodies(
+        Vec2::new(25.0, 5.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(10.0, 25.0),
+        &[Vec2::new(25.0, 14.0), Vec2::new(45.0, 26.0)],
+    );
+    let mut env = env_with(&scene);
+    let mut end = None;
+    for step in 1..=8 {
+        if let Some(o) = env.step(Action::FORWARD).outcome {
+            end = Some((step, o));
+            break;
+        }
+    }
+    let (step, outcome) = end.expect("the episode should end");
+    assert_eq!(outcome, Outcome::Collision);
+    assert!((2..=5).contains(&step), "step {step}");
+    // The tool never touched the obstacle: the object pushed it.
+    assert!(env.state().tool.y + 1.0 < env.state().obstacles[0].pos.y - 2.0);
+}
+
+#[test]
+fn an_off_centre_push_turns_the_object() {
+    // The tool hits the object 1.5 cm left of its centre line.
+    let scene = Scene::with_bodies(
+        Vec2::new(23.5, 5.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 27.0),
+        &FAR_OBSTACLES,
+    );
+    let mut env = env_with(&scene);
+    for _ in 0..4 {
+        env.step(Action::FORWARD);
+    }
+    let o = env.state().object;
+    // Pushed left of centre, it turns clockwise (negative yaw) and moves forward.
+    assert!(o.yaw < -0.1, "yaw {}", o.yaw);
+    assert!(o.pos.y > 9.0, "{o:?}");
+}
+
+#[test]
+fn steps_reuse_the_state_buffers() {
+    // The renderer and the replay buffer read `state()` after every step; stepping must not
+    // reallocate it.
+    let mut env = env_with(&behind_object());
+    let ptr = env.state().obstacles.as_ptr();
+    for k in 0..20 {
+        env.step(Action::from_index(k % 5).unwrap());
+    }
+    assert_eq!(env.state().obstacles.as_ptr(), ptr);
+    assert_eq!(env.state().obstacles.len(), 2);
 }
