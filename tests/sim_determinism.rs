@@ -91,7 +91,7 @@ fn scenes() -> Vec<Scene> {
 
 /// The committed digest of `digest_of_fixed_episodes`. If a deliberate change to the physics
 /// or the generators changes it, update it here and say so in the commit message.
-const EXPECTED_DIGEST: u64 = 0x6470_7f54_0781_5066;
+const EXPECTED_DIGEST: u64 = 0x5e6f_943c_8cd8_145c;
 
 #[test]
 fn digest_of_fixed_episodes_matches_the_committed_one() {
