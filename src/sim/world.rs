@@ -6,11 +6,12 @@
 //! `glamx`) while the crate uses glam 0.34, so vectors are converted field by field here.
 //!
 //! # One action
-//! [`World::push`] moves the tool by `delta` in `push_substeps` equal sub-steps of `dt`: each
-//! sets the tool's next kinematic translation and steps the pipeline. It then runs up to
-//! `settle_substeps` more sub-steps with the tool still, stopping early as soon as every cube is
-//! at rest. Velocities persist between actions, so a cube that has not stopped keeps sliding
-//! during the next action.
+//! [`World::push`] moves the tool by `delta` in `push_substeps` (5) equal sub-steps of
+//! `dt = d_a / (tool_speed · push_substeps)` (1/60 s by default: 0.2 cm at 12 cm/s): each sets
+//! the tool's next kinematic translation and steps the pipeline. It then runs up to
+//! `settle_substeps` (4) more sub-steps with the tool still, stopping early as soon as every
+//! cube is at rest. Velocities persist between actions, so a cube that has not stopped keeps
+//! sliding during the next action. Cubes start asleep (at rest); contact wakes them.
 //!
 //! # Actions that touch nothing
 //! If every cube is asleep (rapier's own judgement that it is at rest) and the tool's whole
