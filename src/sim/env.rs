@@ -105,6 +105,9 @@ pub struct Env {
 impl Env {
     /// An environment holding the training scene of seed 0; call [`Env::reset`] or
     /// [`Env::reset_to`] to start an episode.
+    ///
+    /// # Panics
+    /// Like [`Env::reset`].
     pub fn new(cfg: EnvConfig) -> Env {
         let scene = generate::train_scene(0, &cfg.scenes);
         let world = World::new(&scene, cfg.physics, cfg.d_a);
@@ -122,6 +125,10 @@ impl Env {
     }
 
     /// Starts an episode in a training-distribution scene ([`generate::train_scene`]).
+    ///
+    /// # Panics
+    /// If `EnvConfig::scenes` admits no scene (never with the default generator config); use
+    /// [`generate::try_train_scene`] and [`Env::reset_to`] to handle that case.
     pub fn reset(&mut self, seed: u64) {
         let scene = generate::train_scene(seed, &self.cfg.scenes);
         self.start(&scene);
