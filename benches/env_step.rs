@@ -7,7 +7,9 @@
 //!   the episode ends — the realistic mix of free moves and pushes;
 //! - `push`: the tool pushes the object straight ahead for 15 steps — contact in every step,
 //!   the slowest case;
-//! - `free`: the tool moves left and right touching nothing.
+//! - `free`: the tool moves left and right touching nothing;
+//! - `episodes_engine_only`: `episodes` with `PhysicsConfig::skip_idle` off, to show what the
+//!   idle shortcut saves.
 //!
 //! Run: `cargo bench --bench env_step`; throughput is reported in actions/s ("elem/s").
 
@@ -46,12 +48,17 @@ struct Recorded {
     actions: Vec<Action>,
 }
 
-fn record(
+fn record(scene: &Scene, policy: impl FnMut(&SimState, usize) -> Action, max: usize) -> Recorded {
+    record_with(EnvConfig::default(), scene, policy, max)
+}
+
+fn record_with(
+    cfg: EnvConfig,
     scene: &Scene,
     mut policy: impl FnMut(&SimState, usize) -> Action,
     max: usize,
 ) -> Recorded {
-    let mut env = Env::new(EnvConfig::default());
+    let mut env = Env::new(cfg);
     env.reset_to(scene).unwrap();
     let start = env.clone();
     let mut actions = Vec::new();
@@ -96,6 +103,19 @@ fn env_step(c: &mut Criterion) {
         .collect();
     let steps: usize = episodes.iter().map(|e| e.actions.len()).sum();
     eprintln!("episodes: {} episodes, {steps} actions", episodes.len());
+    // The same episodes with the engine run for every action (no idle shortcut).
+    let mut engine_only = EnvConfig::default();
+    engine_only.physics.skip_idle = false;
+    let episodes_engine: Vec<Recorded> = (0..8)
+        .map(|seed| {
+            record_with(
+                engine_only.clone(),
+                &train_scene(seed, &cfg),
+                |s, _| controller(s),
+                150,
+            )
+        })
+        .collect();
 
     let obstacles = [Vec2::new(4.0, 26.0), Vec2::new(46.0, 26.0)];
     let behind = Scene::with_bodies(
@@ -128,6 +148,7 @@ fn env_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("env_step");
     group.throughput(Throughput::Elements(1));
     replay(&mut group, "episodes", &episodes);
+    replay(&mut group, "episodes_engine_only", &episodes_engine);
     replay(&mut group, "push", std::slice::from_ref(&push));
     replay(&mut group, "free", std::slice::from_ref(&free));
     group.finish();
