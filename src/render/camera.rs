@@ -107,7 +107,12 @@ impl Camera {
         if forward.length() < 1e-6 {
             return bad("eye and target must differ");
         }
-        if forward.normalize().cross(self.up).length() < 1e-6 {
+        if forward
+            .normalize()
+            .cross(self.up.normalize_or_zero())
+            .length()
+            < 1e-3
+        {
             return bad("up must not be parallel to the view direction (nor zero)");
         }
         if !(self.near > 0.0 && self.far > self.near) {
