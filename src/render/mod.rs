@@ -559,3 +559,74 @@ impl BatchRenderer {
             });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    #[test]
+    fn clipping_keeps_inside_and_cuts_at_the_near_plane() {
+        let inside = [
+            Vec4::new(0.0, 0.0, 0.5, 1.0),
+            Vec4::new(0.5, 0.0, 0.5, 1.0),
+            Vec4::new(0.0, 0.5, 0.5, 1.0),
+        ];
+        let mut poly = [Vec4::ZERO; MAX_POLY];
+        assert_eq!(clip_triangle(inside, &mut poly), 3);
+        assert_eq!(&poly[..3], &inside);
+
+        // One vertex behind the near plane (z < 0): a quad, every vertex on or in front of it.
+        let crossing = [Vec4::new(0.0, 0.0, -1.0, 1.0), inside[1], inside[2]];
+        let n = clip_triangle(crossing, &mut poly);
+        assert_eq!(n, 4);
+        assert!(poly[..n].iter().all(|p| p.z >= 0.0 && p.z <= p.w));
+
+        // Entirely behind: nothing.
+        let behind = crossing.map(|p| Vec4::new(p.x, p.y, -1.0, 1.0));
+        assert_eq!(clip_triangle(behind, &mut poly), 0);
+    }
+
+    #[test]
+    fn camera_inside_the_scene_sees_the_ground_below_it() {
+        // A low camera above the surface looking across it: the surface and the arm reach behind
+        // the eye and must be clipped, not projected through it.
+        let camera = Camera {
+            eye: Vec3::new(25.0, 4.0, 3.0),
+            target: Vec3::new(25.0, 30.0, 1.0),
+            up: Vec3::Z,
+            projection: Projection::Perspective {
+                fov_y: 100f32.to_radians(),
+            },
+            near: 0.5,
+            far: 500.0,
+        };
+        let state = SimState {
+            geometry: Default::default(),
+            tool: Vec2::new(25.0, 1.0),
+            object: crate::sim::Pose::at(25.0, 12.0),
+            target: Vec2::new(10.0, 20.0),
+            obstacles: vec![],
+            distractor: None,
+        };
+        let mut r = Renderer::new(camera, 64, 64);
+        let mut img = Image::new(64, 64);
+        r.render(&state, &mut img);
+        // Bottom row centre: the work surface just in front of the eye, lit from above.
+        let expected = shade(
+            &Face {
+                v: [Vec3::ZERO; 3],
+                normal: Vec3::Z,
+                albedo: palette::SURFACE,
+            },
+            r.light,
+        );
+        assert_eq!(img.pixel(32, 63), expected);
+        // Top row: above the horizon, the background.
+        assert_eq!(img.pixel(32, 0), palette::BACKGROUND);
+        // The object straight ahead, between the two.
+        let (p, _) = camera.project(Vec3::new(25.0, 12.0, 2.0), 64, 64).unwrap();
+        let px = img.pixel(p.x as usize, p.y as usize);
+        assert!(px[2] > px[0] + 60 && px[2] > px[1] + 60, "{px:?}");
+    }
+}
