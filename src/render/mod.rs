@@ -20,7 +20,7 @@
 //!    rounded mean of its `s×s` samples.
 //!
 //! ```
-//! use rearrange::render::{Camera, Image, Renderer};
+//! use rearrange::render::{BatchRenderer, Camera, Image, Renderer};
 //! use rearrange::sim::{Pose, SimState};
 //! use glam::Vec2;
 //!
@@ -32,11 +32,26 @@
 //!     obstacles: vec![Pose::at(18.0, 16.0)],
 //!     distractor: None,
 //! };
+//! // One renderer per camera and size; it owns its workspaces.
 //! let mut renderer = Renderer::new(Camera::oblique_default(), 128, 128);
+//!
+//! // An RGB image (HWC bytes), e.g. to look at or save.
 //! let mut image = Image::new(128, 128);
-//! renderer.render(&state, &mut image);           // allocates nothing
+//! renderer.render(&state, &mut image);            // allocates nothing
+//!
+//! // The network's input, CHW f32 in [0, 1]: straight from the state (the fast path), or from
+//! // the image; both give the same bits.
 //! let mut input = vec![0.0f32; 3 * 128 * 128];
-//! image.write_chw_f32(&mut input);                // the network's input, CHW in [0, 1]
+//! renderer.render_chw(&state, &mut input);
+//! let mut again = vec![0.0f32; 3 * 128 * 128];
+//! image.write_chw_f32(&mut again);
+//! assert_eq!(input, again);
+//!
+//! // A minibatch of states, rendered in parallel on the current rayon pool.
+//! let mut batch = BatchRenderer::new(Camera::oblique_default(), 128, 128, 1, 2).unwrap();
+//! let states = [&state, &state];
+//! let mut inputs = vec![0.0f32; states.len() * batch.frame_len()];
+//! batch.render_chw(&states, &mut inputs);
 //! ```
 
 pub mod camera;
@@ -131,9 +146,11 @@ pub struct Renderer {
     /// [`Renderer::render_chw`]).
     ground_chw: Vec<f32>,
     ground_chw_for: Option<Geometry>,
-    /// Internal colour buffer and resolved image, only used when `s > 1`.
+    /// Internal colour buffer, resolved image and the resolve's row of sums, only used when
+    /// `s > 1`.
     colour: Vec<u8>,
     resolved: Image,
+    acc: Vec<u16>,
 }
 
 impl Renderer {
@@ -190,6 +207,7 @@ impl Renderer {
             } else {
                 Image::new(0, 0)
             },
+            acc: if ss { vec![0; 3 * width] } else { Vec::new() },
         })
     }
 
@@ -233,7 +251,7 @@ impl Renderer {
             let mut colour = std::mem::take(&mut self.colour);
             colour.copy_from_slice(&self.ground);
             self.draw_layers(state, &mut Hwc(&mut colour));
-            resolve(&colour, self.supersample, out);
+            resolve(&colour, self.supersample, &mut self.acc, out);
             self.colour = colour;
         }
     }
@@ -464,35 +482,37 @@ fn clip_triangle(tri: [Vec4; 3], out: &mut [Vec4; MAX_POLY]) -> usize {
     n
 }
 
-/// Box filter: each output pixel is the rounded mean of its `s × s` internal samples.
-fn resolve(colour: &[u8], s: usize, out: &mut Image) {
+/// Box filter: each output pixel is the rounded mean of its `s × s` internal samples. `acc` is
+/// a workspace of `3·width` sums.
+fn resolve(colour: &[u8], s: usize, acc: &mut [u16], out: &mut Image) {
     match s {
-        2 => resolve_n::<2>(colour, out),
-        3 => resolve_n::<3>(colour, out),
-        4 => resolve_n::<4>(colour, out),
+        2 => resolve_n::<2>(colour, acc, out),
+        3 => resolve_n::<3>(colour, acc, out),
+        4 => resolve_n::<4>(colour, acc, out),
         _ => unreachable!("supersampling factor {s} was validated to lie in 2..={MAX_SUPERSAMPLE}"),
     }
 }
 
-/// [`resolve`] for a factor known at compile time (so the inner loops unroll).
-fn resolve_n<const S: usize>(colour: &[u8], out: &mut Image) {
-    let n = (S * S) as u32;
+/// [`resolve`] for a factor known at compile time (so the inner loops unroll). Sums fit in
+/// `u16`: at most 4·4·255.
+fn resolve_n<const S: usize>(colour: &[u8], acc: &mut [u16], out: &mut Image) {
+    let n = (S * S) as u16;
     let row_in = 3 * S * out.width;
-    for (y, out_row) in out.data.chunks_exact_mut(3 * out.width).enumerate() {
-        let block = &colour[y * S * row_in..(y + 1) * S * row_in];
-        for (x, px) in out_row.chunks_exact_mut(3).enumerate() {
-            let mut sum = [0u32; 3];
-            for dy in 0..S {
-                let samples = &block[dy * row_in + 3 * S * x..][..3 * S];
+    let rows_out = out.data.chunks_exact_mut(3 * out.width);
+    for (out_row, block) in rows_out.zip(colour.chunks_exact(S * row_in)) {
+        // Sum the block's S rows, S samples at a time, into one sum per output value.
+        acc.fill(0);
+        for row in block.chunks_exact(row_in) {
+            for (a, samples) in acc.chunks_exact_mut(3).zip(row.chunks_exact(3 * S)) {
                 for q in samples.chunks_exact(3) {
-                    sum[0] += q[0] as u32;
-                    sum[1] += q[1] as u32;
-                    sum[2] += q[2] as u32;
+                    a[0] += q[0] as u16;
+                    a[1] += q[1] as u16;
+                    a[2] += q[2] as u16;
                 }
             }
-            for c in 0..3 {
-                px[c] = ((sum[c] + n / 2) / n) as u8;
-            }
+        }
+        for (o, &a) in out_row.iter_mut().zip(acc.iter()) {
+            *o = ((a + n / 2) / n) as u8;
         }
     }
 }
