@@ -88,9 +88,12 @@ proptest! {
     fn shared_edge_covers_union_exactly_once(
         a in grid_point(4), b in grid_point(4), c in grid_point(4), d in grid_point(4),
     ) {
-        // c and d strictly on opposite sides of the line ab.
+        // c and d strictly on opposite sides of the line ab: if d is on c's side, mirror it
+        // through the midpoint of ab (which flips the side and stays on the grid).
         let (sc, sd) = (orient(a, b, c).signum(), orient(a, b, d).signum());
-        prop_assume!(sc != 0 && sd != 0 && sc != sd);
+        prop_assume!(sc != 0 && sd != 0);
+        let d = if sd == sc { (a.0 + b.0 - d.0, a.1 + b.1 - d.1) } else { d };
+        prop_assert!(orient(a, b, d).signum() == -sc);
         let count = coverage(&[
             [to_vec(a, 0.0), to_vec(b, 0.0), to_vec(c, 0.0)],
             [to_vec(b, 0.0), to_vec(a, 0.0), to_vec(d, 0.0)],

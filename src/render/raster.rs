@@ -20,8 +20,9 @@
 //! 5. **Bounding box** of the snapped vertices, clipped to the viewport; only pixels whose centres
 //!    lie in it are visited.
 //! 6. **Scan**: for each row, find the span of columns where all three edge functions pass (the
-//!    fast path solves for it; [`rasterize_reference`] tests every pixel of the box), and emit each
-//!    covered pixel with its depth.
+//!    fast path solves for it, and only for the two edges the row can cross;
+//!    [`rasterize_reference`] tests every pixel of the box), and emit each covered pixel with its
+//!    depth.
 
 use glam::Vec3;
 
@@ -75,6 +76,10 @@ impl Edge {
 /// Everything both scan loops need, computed once per triangle.
 struct Setup {
     edges: [Edge; 3],
+    /// Fixed-point y of the middle vertex, and the index of the bottom vertex (1 or 2; vertex 0
+    /// is the top one). See the fast path for what they are for.
+    y_mid: i64,
+    bottom: usize,
     /// Inclusive pixel ranges of the bounding box, already clipped to the viewport.
     x0: usize,
     x1: usize,
@@ -168,8 +173,11 @@ fn setup(tri: [Vec3; 3], width: usize, height: usize) -> Option<Setup> {
     // z at the centre (0.5, 0.5) of pixel (0, 0).
     let zc = z[0] + dzdx * (0.5 - px[0]) + dzdy * (0.5 - py[0]);
 
+    let bottom = if p[2].1 >= p[1].1 { 2 } else { 1 };
     Some(Setup {
         edges,
+        y_mid: p[3 - bottom].1,
+        bottom,
         x0: x0 as usize,
         x1: x1 as usize,
         y0: y0 as usize,
@@ -212,7 +220,18 @@ pub fn rasterize(
         let cy = j as i64 * ONE + HALF;
         // Column range [lo, hi] where every edge passes, starting from the bounding box.
         let (mut lo, mut hi) = (s.x0 as i64, s.x1 as i64);
-        for e in &s.edges {
+        // Above the middle vertex the row crosses only the two edges from the top vertex: the
+        // edge opposite it passes strictly (E ≥ 1) wherever those two pass, so it needs no test.
+        // Below the middle vertex, likewise for the edge opposite the bottom vertex.
+        let skip = match cy.cmp(&s.y_mid) {
+            std::cmp::Ordering::Less => 0,
+            std::cmp::Ordering::Greater => s.bottom,
+            std::cmp::Ordering::Equal => 3,
+        };
+        for (k, e) in s.edges.iter().enumerate() {
+            if k == skip {
+                continue;
+            }
             // E(i) = e0 + step·i, with e0 the value at column 0's centre.
             let e0 = e.a * HALF + e.b * cy + e.c;
             let step = e.a * ONE;
