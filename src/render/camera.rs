@@ -61,7 +61,9 @@ impl Camera {
     /// robot, to its left, looking over the table, so the far side of the table looks smaller
     /// than the near side and the robot arm can hide parts of the scene.
     ///
-    /// Eye at (−8, −34, 46) cm, looking at (26, 13, 0) cm, vertical field of view 46°.
+    /// Eye at (12, −30, 50) cm (left of the robot's shoulder at x = 30, behind the near edge),
+    /// looking at (25, 12, 0) cm, vertical field of view 48°. At 128×128 the whole work surface
+    /// is in view, its near edge about 1.3 times as long as its far edge.
     pub fn oblique_default() -> Camera {
         Camera {
             eye: Vec3::new(12.0, -30.0, 50.0),
@@ -238,6 +240,28 @@ mod tests {
         let (_, d_far) = cam.project(Vec3::new(25.0, 30.0, 0.0), 128, 128).unwrap();
         assert!(0.0 < d_near && d_near < d_far && d_far < 1.0);
         assert!(cam.project(cam.eye - Vec3::Z, 128, 128).is_none());
+    }
+
+    #[test]
+    fn oblique_sees_the_whole_surface_far_side_smaller() {
+        let cam = Camera::oblique_default();
+        let corner = |x: f32, y: f32| cam.project(Vec3::new(x, y, 0.0), 128, 128).unwrap().0;
+        let (n0, n1, f1, f0) = (
+            corner(0.0, 0.0),
+            corner(50.0, 0.0),
+            corner(50.0, 30.0),
+            corner(0.0, 30.0),
+        );
+        for p in [n0, n1, f1, f0] {
+            assert!(
+                p.x >= 0.0 && p.x <= 128.0 && p.y >= 0.0 && p.y <= 128.0,
+                "{p}"
+            );
+        }
+        let ratio = (n1 - n0).length() / (f1 - f0).length();
+        assert!((1.2..1.5).contains(&ratio), "near/far edge ratio {ratio}");
+        // The far edge is higher up the image than the near edge.
+        assert!(f0.y + f1.y < n0.y + n1.y);
     }
 
     #[test]

@@ -116,7 +116,8 @@ impl Image {
 
     /// Encodes the image as PNG and writes it atomically to `path` (see
     /// [`crate::util::write_atomic`]).
-    pub fn save_png(&self, path: &Path) -> Result<(), RenderError> {
+    pub fn save_png(&self, path: impl AsRef<Path>) -> Result<(), RenderError> {
+        let path = path.as_ref();
         let bytes = self.encode_png();
         write_atomic(path, &bytes).map_err(|source| RenderError::Write {
             path: path.to_path_buf(),
