@@ -20,10 +20,7 @@ pub struct Pose {
 impl Pose {
     /// A pose at `(x, y)` cm with zero yaw.
     pub fn at(x: f32, y: f32) -> Self {
-        Pose {
-            pos: Vec2::new(x, y),
-            yaw: 0.0,
-        }
+        Pose { pos: Vec2::new(x, y), yaw: 0.0 }
     }
 }
 
