@@ -3,6 +3,8 @@
 //! The library returns typed errors; here they get `anyhow` context (the file, the value) and
 //! travel up to `main`, which prints them once.
 
+pub mod render;
+
 use clap::{Parser, Subcommand};
 
 pub mod scene;
@@ -20,11 +22,14 @@ pub struct Cli {
 pub enum Command {
     /// Write a generated scene as JSON, or check a scene file.
     Scene(scene::SceneArgs),
+    /// Draw a scene to a PNG with the observation camera (or from above).
+    Render(render::RenderArgs),
 }
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Scene(args) => scene::run(args),
+        Command::Render(args) => render::run(args),
     }
 }
