@@ -8,6 +8,7 @@ pub mod render;
 use clap::{Parser, Subcommand};
 
 pub mod scene;
+pub mod sampler;
 
 /// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
 /// obstacles, seeing only a 128×128 camera image (Yuan et al., ICRA 2018), on the CPU.
@@ -24,6 +25,8 @@ pub enum Command {
     Scene(scene::SceneArgs),
     /// Draw a scene to a PNG with the observation camera (or from above).
     Render(render::RenderArgs),
+    /// Informed action sampling probabilities of a scene, as JSON (paper Sec. IV-C).
+    Sampler(sampler::SamplerArgs),
 }
 
 /// Runs one parsed command line.
@@ -31,5 +34,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Scene(args) => scene::run(args),
         Command::Render(args) => render::run(args),
+        Command::Sampler(args) => sampler::run(args),
     }
 }
