@@ -7,8 +7,8 @@ pub mod render;
 
 use clap::{Parser, Subcommand};
 
-pub mod scene;
 pub mod sampler;
+pub mod scene;
 
 /// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
 /// obstacles, seeing only a 128×128 camera image (Yuan et al., ICRA 2018), on the CPU.
