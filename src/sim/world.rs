@@ -6,11 +6,12 @@
 //! `glamx`) while the crate uses glam 0.34, so vectors are converted field by field here.
 //!
 //! # One action
-//! [`World::push`] moves the tool by `delta` in `push_substeps` equal sub-steps of `dt`: each
-//! sets the tool's next kinematic translation and steps the pipeline. It then runs up to
-//! `settle_substeps` more sub-steps with the tool still, stopping early as soon as every cube is
-//! at rest. Velocities persist between actions, so a cube that has not stopped keeps sliding
-//! during the next action.
+//! [`World::push`] moves the tool by `delta` in `push_substeps` (5) equal sub-steps of
+//! `dt = d_a / (tool_speed · push_substeps)` (1/60 s by default: 0.2 cm at 12 cm/s): each sets
+//! the tool's next kinematic translation and steps the pipeline. It then runs up to
+//! `settle_substeps` (4) more sub-steps with the tool still, stopping early as soon as every
+//! cube is at rest. Velocities persist between actions, so a cube that has not stopped keeps
+//! sliding during the next action. Cubes start asleep (at rest); contact wakes them.
 //!
 //! # Actions that touch nothing
 //! If every cube is asleep (rapier's own judgement that it is at rest) and the tool's whole
@@ -62,7 +63,9 @@ pub struct PhysicsConfig {
     pub settle_substeps: u32,
     /// Gravity used only for the table's friction, cm/s² (default 981).
     pub gravity: f32,
-    /// Rapier's constraint-solver iterations per sub-step (default 4).
+    /// Rapier's solver iterations (its internal sub-steps) per sub-step (default 2; rapier's
+    /// own default is 4, which moves the cubes in our scenario tests the same to within
+    /// 0.01 cm at about 15% more cost).
     pub solver_iterations: u32,
     /// Contact prediction distance, cm (default 0.5; more than the tool's travel per sub-step,
     /// so contacts are found before bodies penetrate).
@@ -80,7 +83,7 @@ impl Default for PhysicsConfig {
             push_substeps: 5,
             settle_substeps: 4,
             gravity: 981.0,
-            solver_iterations: 4,
+            solver_iterations: 2,
             prediction_distance: 0.5,
             skip_idle: true,
         }
