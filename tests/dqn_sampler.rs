@@ -21,12 +21,18 @@ fn default_sampler() -> InformedSampler {
     InformedSampler::from_config(&TrainConfig::default().sampler)
 }
 
-/// A sampler with parameters drawn around the defaults.
+/// A sampler with parameters drawn around the defaults (σ = 4, α = −2, β = 2000).
+///
+/// β is capped at `300·σ³`: |Δ| is at most of order `σ⁻³` (a density in cm⁻² differentiated
+/// once), so the cap keeps the softmax's logit spread `β·|ΔΔ|` below a few hundred and every
+/// probability a normal f64. Beyond it `exp` underflows to exactly 0 and "positive" and
+/// "strictly less likely" stop being questions about the sampler. The default β = 2000 at
+/// σ = 4 is well inside (cap 19,200).
 fn sampler_strategy() -> impl Strategy<Value = InformedSampler> {
-    (1.0f64..8.0, -5.0f64..5.0, 0.0f64..5000.0).prop_map(|(sigma, skew, beta)| InformedSampler {
+    (1.0f64..8.0, -5.0f64..5.0, 0.0f64..1.0).prop_map(|(sigma, skew, beta_frac)| InformedSampler {
         sigma,
         skew,
-        beta,
+        beta: beta_frac * (300.0 * sigma.powi(3)).min(5000.0),
     })
 }
 
@@ -119,6 +125,9 @@ proptest! {
         // the finite differences' rounding error is of order 1e-16·U/h on that scale.
         let u_scale = potential_f64(&s, &obstacles, p.as_dvec2()) / s.sigma;
         let scale = closed.iter().chain(&numeric).fold(u_scale, |m, d| m.max(d.abs()));
+        // Far from every obstacle (tens of σ) U is subnormal (< 1e-300) and carries only a few
+        // significant bits, so no relative comparison means anything there.
+        prop_assume!(scale > 1e-250);
         for i in 0..5 {
             prop_assert!(
                 (closed[i] - numeric[i]).abs() <= 1e-6 * scale,
