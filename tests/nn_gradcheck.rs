@@ -4,6 +4,7 @@
 //!   relative to the largest gradient), which the optimised kernels are compared with in
 //!   `nn_kernels.rs`;
 //! - in f32 on the optimised network itself and on the TD loss (tolerances justified below).
+//!
 //! Inputs are random, so no finite-difference step crosses a ReLU or pooling kink in practice.
 
 use rand_core::{Rng, SeedableRng};

@@ -202,6 +202,13 @@ struct SendPtr(*mut f32);
 unsafe impl Send for SendPtr {}
 unsafe impl Sync for SendPtr {}
 
+impl SendPtr {
+    /// The pointer (a method, so closures capture the whole `Send` wrapper).
+    fn get(self) -> *mut f32 {
+        self.0
+    }
+}
+
 /// Forward pass of one image: `out = W · im2col(x) + b`, then `max(·, 0)` if `relu`.
 ///
 /// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
@@ -223,7 +230,7 @@ pub fn conv_forward(
     let run = |j: usize, col: &mut Vec<f32>| {
         let _ftz = FtzGuard::new();
         let (q0, q1) = g.part(j);
-        let base = base;
+        let base = base.get();
         // Column blocks of at most BLOCK outputs keep the im2col block in cache.
         let mut p0 = q0;
         while p0 < q1 {
@@ -234,11 +241,11 @@ pub fn conv_forward(
             // `out`, which is at least Cout·hw long (asserted above); the parts' column ranges
             // are disjoint, and `out` is exclusively borrowed for the duration of the join.
             let mut dst =
-                unsafe { MatMut::from_raw_parts_mut(base.0.add(p0), g.cout, n, hw as isize, 1) };
-            for r in 0..g.cout {
+                unsafe { MatMut::from_raw_parts_mut(base.add(p0), g.cout, n, hw as isize, 1) };
+            for (r, &b) in bias[..g.cout].iter().enumerate() {
                 // SAFETY: as above, row r of this block.
-                let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
-                row.fill(bias[r]);
+                let row = unsafe { std::slice::from_raw_parts_mut(base.add(r * hw + p0), n) };
+                row.fill(b);
             }
             matmul(
                 dst.as_mut(),
@@ -251,7 +258,7 @@ pub fn conv_forward(
             if relu {
                 for r in 0..g.cout {
                     // SAFETY: as above.
-                    let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
+                    let row = unsafe { std::slice::from_raw_parts_mut(base.add(r * hw + p0), n) };
                     for v in row {
                         *v = v.max(0.0);
                     }

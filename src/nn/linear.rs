@@ -7,6 +7,7 @@ use faer::{Accum, Par};
 use super::conv::{mat, mat_mut};
 
 /// Forward: `y = x · Wᵀ + b`, then `max(·, 0)` if `relu`. `x` `[n, fin]`, `y` `[n, fout]`.
+#[allow(clippy::too_many_arguments)]
 pub fn linear_forward(
     x: &[f32],
     weight: &[f32],
