@@ -55,6 +55,9 @@ const CONV_SHAPES: &[(usize, usize, usize, usize, usize, usize, usize)] = &[
     (2, 9, 8, 3, 3, 2, 2),
     (5, 16, 17, 17, 5, 1, 2),
     (3, 4, 4, 2, 4, 3, 1),
+    // Column blocks (forward 512, backward 256) that cut output rows at odd places.
+    (2, 70, 45, 3, 3, 1, 1),
+    (1, 67, 81, 2, 5, 2, 2),
     // Production shapes (conv1..conv6 of the default network).
     (3, 128, 128, 16, 5, 2, 2),
     (16, 32, 32, 32, 3, 1, 1),

@@ -21,6 +21,9 @@ pub const FORWARD_PARTS: usize = 2;
 /// Largest column block of one forward GEMM (keeps the im2col block in L2).
 pub const BLOCK: usize = 512;
 
+/// Largest column block of the backward GEMMs (col and dcol blocks together stay in L2).
+pub const BACKWARD_BLOCK: usize = 256;
+
 /// Geometry of one convolution layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ConvGeom {
@@ -111,8 +114,11 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
                             let lo = (-shift).clamp(ox0 as isize, ox1 as isize) as usize;
                             let hi = (w - shift).clamp(ox0 as isize, ox1 as isize) as usize;
                             dst[..lo - ox0].fill(0.0);
-                            let src0 = (lo as isize + shift) as usize;
-                            dst[lo - ox0..hi - ox0].copy_from_slice(&xrow[src0..src0 + (hi - lo)]);
+                            if hi > lo {
+                                let src0 = (lo as isize + shift) as usize;
+                                dst[lo - ox0..hi - ox0]
+                                    .copy_from_slice(&xrow[src0..src0 + (hi - lo)]);
+                            }
                             dst[hi - ox0..].fill(0.0);
                         } else {
                             // Valid ox: 0 ≤ ox·s + shift < w, i.e. ox in [lo, hi).
@@ -142,42 +148,56 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
     }
 }
 
-/// col2im, the adjoint of [`im2col`] over all columns: `dx = Σ scatter(dcol)`; overwrites `dx`
+/// col2im, the adjoint of [`im2col`] over all columns: `dx = scatter(dcol)`; overwrites `dx`
 /// (`Cin×H×W`). `dcol` is row-major `[K, Ho·Wo]`.
 pub fn col2im(dcol: &[f32], g: &ConvGeom, dx: &mut [f32]) {
-    let n = g.hw_out();
-    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
-    let (h, w) = (g.h as isize, g.w as isize);
     dx[..g.in_len()].fill(0.0);
+    col2im_add(dcol, g, 0, g.hw_out(), dx);
+}
+
+/// Adjoint of [`im2col`] for output columns `[p0, p1)`: adds the scattered `dcol` (row-major
+/// `[K, p1 − p0]`) into `dx` (`Cin×H×W`).
+pub fn col2im_add(dcol: &[f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f32]) {
+    let n = p1 - p0;
+    let (k, s, pad, wo) = (g.k, g.stride, g.pad as isize, g.wo);
+    let (h, w) = (g.h as isize, g.w as isize);
     for ci in 0..g.cin {
         let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
         for ky in 0..k {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
                 let row = &dcol[r * n..(r + 1) * n];
-                let shift = kx as isize - pad;
-                for oy in 0..g.ho {
+                let shift = kx as isize - pad; // ix = ox·s + shift
+                let mut p = p0;
+                while p < p1 {
+                    let (oy, ox0) = (p / wo, p % wo);
+                    let ox1 = wo.min(ox0 + (p1 - p));
+                    let src = &row[p - p0..p - p0 + (ox1 - ox0)];
+                    p += ox1 - ox0;
                     let iy = (oy * s + ky) as isize - pad;
                     if iy < 0 || iy >= h {
                         continue;
                     }
                     let xrow = &mut plane[iy as usize * g.w..(iy as usize + 1) * g.w];
-                    let src = &row[oy * g.wo..(oy + 1) * g.wo];
+                    // Valid ox: 0 ≤ ox·s + shift < w, i.e. ox in [lo, hi).
+                    let si = s as isize;
+                    let first = (-shift + si - 1).div_euclid(si);
+                    let end = (w - shift + si - 1).div_euclid(si);
+                    let lo = first.clamp(ox0 as isize, ox1 as isize) as usize;
+                    let hi = (end.clamp(ox0 as isize, ox1 as isize) as usize).max(lo);
+                    if hi == lo {
+                        continue;
+                    }
+                    let d0 = ((lo * s) as isize + shift) as usize;
+                    let vals = &src[lo - ox0..hi - ox0];
                     if s == 1 {
-                        let lo = (-shift).clamp(0, g.wo as isize) as usize;
-                        let hi = (w - shift).clamp(0, g.wo as isize) as usize;
-                        if lo < hi {
-                            let d0 = (lo as isize + shift) as usize;
-                            for (d, v) in xrow[d0..d0 + (hi - lo)].iter_mut().zip(&src[lo..hi]) {
-                                *d += v;
-                            }
+                        for (d, v) in xrow[d0..d0 + vals.len()].iter_mut().zip(vals) {
+                            *d += v;
                         }
                     } else {
-                        for (ox, v) in src.iter().enumerate() {
-                            let ix = (ox * s) as isize + shift;
-                            if ix >= 0 && ix < w {
-                                xrow[ix as usize] += v;
-                            }
+                        let dst = &mut xrow[d0..d0 + (vals.len() - 1) * s + 1];
+                        for (chunk, v) in dst.chunks_mut(s).zip(vals) {
+                            chunk[0] += v;
                         }
                     }
                 }
@@ -270,15 +290,15 @@ pub fn conv_forward(
     rayon::join(|| run(0, c0), || run(1, c1));
 }
 
-/// Scratch sizes for one conv layer: im2col part length for [`conv_forward`] and the full
-/// `K · Ho·Wo` for [`conv_backward`].
+/// Scratch sizes for one conv layer: the im2col block of [`conv_forward`] and of
+/// [`conv_backward`].
 pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let part = (0..FORWARD_PARTS)
         .map(|j| g.part(j))
         .map(|(a, b)| (b - a).min(BLOCK))
         .max()
         .unwrap_or(0);
-    (g.kdim() * part, g.kdim() * g.hw_out())
+    (g.kdim() * part, g.kdim() * g.hw_out().min(BACKWARD_BLOCK))
 }
 
 /// Backward pass of one image.
@@ -286,7 +306,8 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
 /// `dy` (`Cout×Ho×Wo`) is the gradient with respect to the layer output; if `relu_out` is given
 /// (the fused ReLU's output `y`), `dy` is first masked in place by `y > 0`. Accumulates
 /// `dweight += dy · colᵀ` and `dbias += Σ_p dy` and, if `dx` is given, overwrites it with the
-/// input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are scratch of `K · Ho·Wo` floats.
+/// input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are scratch of at least
+/// `K · min(Ho·Wo, BACKWARD_BLOCK)` floats ([`scratch_len`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv_backward(
     x: &[f32],
@@ -316,24 +337,37 @@ pub fn conv_backward(
         }
         *db += s;
     }
-    im2col(x, g, 0, hw, col);
-    matmul(
-        mat_mut(dweight, g.cout, kd),
-        Accum::Add,
-        mat(dy, g.cout, hw),
-        mat(col, kd, hw).transpose(),
-        1.0f32,
-        Par::Seq,
-    );
-    if let Some(dx) = dx {
+    // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
+    // gradient accumulates over the blocks in order.
+    let mut dx = dx;
+    if let Some(dx) = dx.as_deref_mut() {
+        dx[..g.in_len()].fill(0.0);
+    }
+    let mut p0 = 0;
+    while p0 < hw {
+        let p1 = hw.min(p0 + BACKWARD_BLOCK);
+        let n = p1 - p0;
+        let dy_blk = MatRef::from_row_major_slice_with_stride(&dy[p0..], g.cout, n, hw);
+        im2col(x, g, p0, p1, col);
         matmul(
-            mat_mut(dcol, kd, hw),
-            Accum::Replace,
-            mat(weight, g.cout, kd).transpose(),
-            mat(dy, g.cout, hw),
+            mat_mut(dweight, g.cout, kd),
+            Accum::Add,
+            dy_blk,
+            mat(col, kd, n).transpose(),
             1.0f32,
             Par::Seq,
         );
-        col2im(dcol, g, dx);
+        if let Some(dx) = dx.as_deref_mut() {
+            matmul(
+                mat_mut(dcol, kd, n),
+                Accum::Replace,
+                mat(weight, g.cout, kd).transpose(),
+                dy_blk,
+                1.0f32,
+                Par::Seq,
+            );
+            col2im_add(dcol, g, p0, p1, dx);
+        }
+        p0 = p1;
     }
 }
