@@ -2,13 +2,16 @@
 //! `shared/bench/torch_qnet_bench.py` (run it in the same sitting):
 //! - `train_step_b32`: target forward on 32 next observations, primary forward + backward on
 //!   32 observations, Adam, soft update ([`rearrange::nn::train_step`]);
-//! - `forward_b1`: Q-values of one observation (greedy action choice).
+//! - `forward_b1`: Q-values of one observation (greedy action choice);
+//! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread
+//!   (criterion reports elements/s = FLOP/s).
 
 use std::time::Duration;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
+use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
 use rearrange::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, train_step};
 
 fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
@@ -55,6 +58,53 @@ fn benches(c: &mut Criterion) {
     c.bench_function("forward_b1", |b| b.iter(|| primary.forward(&one, 1)[0]));
 }
 
+/// Per-layer profile: forward and backward of each production convolution on one image, on a
+/// 1-thread pool (GFLOP/s = 2·Cout·K·Ho·Wo per pass, twice that for a backward with dx).
+fn layers(c: &mut Criterion) {
+    let shapes = [
+        (3, 128, 128, 16, 5, 2, 2),
+        (16, 32, 32, 32, 3, 1, 1),
+        (32, 32, 32, 32, 3, 1, 1),
+        (32, 16, 16, 64, 3, 1, 1),
+        (64, 16, 16, 64, 3, 1, 1),
+        (64, 8, 8, 64, 3, 1, 1),
+    ];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let mut rng = Pcg64::seed_from_u64(2);
+    for (i, &(cin, h, w, cout, k, s, p)) in shapes.iter().enumerate() {
+        let g = ConvGeom::new(cin, h, w, cout, k, s, p);
+        let (part, block) = scratch_len(&g);
+        let mut cols = [vec![0.0; part], vec![0.0; part]];
+        let x = uniform(&mut rng, g.in_len());
+        let wt: Vec<f32> = uniform(&mut rng, cout * g.kdim())
+            .iter()
+            .map(|v| v - 0.5)
+            .collect();
+        let bias = vec![0.01f32; cout];
+        let mut y = vec![0.0; g.out_len()];
+        let mut group = c.benchmark_group(format!("conv{}", i + 1));
+        group.throughput(Throughput::Elements((2 * g.out_len() * g.kdim()) as u64));
+        group.bench_function("forward_1thread", |b| {
+            b.iter(|| pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true)))
+        });
+        let (mut col, mut dcol) = (vec![0.0; block], vec![0.0; block]);
+        let (mut dw, mut db, mut dx) = (vec![0.0; wt.len()], vec![0.0; cout], vec![0.0; x.len()]);
+        let mut dy = uniform(&mut rng, g.out_len());
+        group.bench_function("backward_1thread", |b| {
+            b.iter(|| {
+                let dx = (i > 0).then_some(&mut dx[..]);
+                conv_backward(
+                    &x, &wt, &g, None, &mut dy, &mut col, &mut dcol, &mut dw, &mut db, dx,
+                )
+            })
+        });
+        group.finish();
+    }
+}
+
 criterion_group! {
     name = nn;
     config = Criterion::default()
@@ -63,4 +113,12 @@ criterion_group! {
         .measurement_time(Duration::from_secs(4));
     targets = benches
 }
-criterion_main!(nn);
+criterion_group! {
+    name = nn_layers;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1));
+    targets = layers
+}
+criterion_main!(nn, nn_layers);
