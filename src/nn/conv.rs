@@ -84,12 +84,42 @@ impl ConvGeom {
     }
 }
 
+/// Output columns `ox` whose tap `ix = ox·s + shift` falls inside a row of width `w`:
+/// `[lo, hi)`, clamped to `[0, wo)`. The same for every output row, so computed once per tap.
+fn valid_columns(shift: isize, s: usize, w: usize, wo: usize) -> (usize, usize) {
+    let si = s as isize;
+    // lo = ⌈−shift / s⌉, hi = ⌊(w − 1 − shift) / s⌋ + 1.
+    let lo = (-shift + si - 1).div_euclid(si).clamp(0, wo as isize) as usize;
+    let hi = ((w as isize - 1 - shift).div_euclid(si) + 1).clamp(0, wo as isize) as usize;
+    (lo, hi.max(lo))
+}
+
+/// Calls `f(offset, oy, ox0, ox1)` for each output-row segment of the columns `[p0, p1)`:
+/// output row `oy`, columns `ox0..ox1`, starting at `offset` within the block.
+#[inline(always)]
+fn for_each_segment(
+    wo: usize,
+    p0: usize,
+    p1: usize,
+    mut f: impl FnMut(usize, usize, usize, usize),
+) {
+    let (mut oy, mut ox0) = (p0 / wo, p0 % wo);
+    let n = p1 - p0;
+    let mut off = 0;
+    while off < n {
+        let ox1 = wo.min(ox0 + (n - off));
+        f(off, oy, ox0, ox1);
+        off += ox1 - ox0;
+        ox0 = 0;
+        oy += 1;
+    }
+}
+
 /// im2col for output columns `[p0, p1)`: fills `col` (row-major `[K, p1 − p0]`) from the image
 /// `x` (`Cin×H×W`).
 pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
     let n = p1 - p0;
-    let (k, s, pad, wo) = (g.k, g.stride, g.pad as isize, g.wo);
-    let (h, w) = (g.h as isize, g.w as isize);
+    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
     debug_assert!(x.len() >= g.in_len() && col.len() >= g.kdim() * n);
     for ci in 0..g.cin {
         let plane = &x[ci * g.h * g.w..(ci + 1) * g.h * g.w];
@@ -97,52 +127,44 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
                 let row = &mut col[r * n..(r + 1) * n];
-                let mut p = p0;
-                while p < p1 {
-                    // One output row segment: oy fixed, ox in [ox0, ox1).
-                    let (oy, ox0) = (p / wo, p % wo);
-                    let ox1 = wo.min(ox0 + (p1 - p));
-                    let dst = &mut row[p - p0..p - p0 + (ox1 - ox0)];
+                let shift = kx as isize - pad; // ix = ox·s + shift
+                let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
+                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
+                    let dst = &mut row[off..off + (ox1 - ox0)];
                     let iy = (oy * s + ky) as isize - pad;
-                    if iy < 0 || iy >= h {
+                    if iy < 0 || iy >= g.h as isize {
                         dst.fill(0.0);
-                    } else {
-                        let xrow = &plane[iy as usize * g.w..(iy as usize + 1) * g.w];
-                        let shift = kx as isize - pad; // ix = ox·s + shift
-                        if s == 1 {
-                            // Valid ox: 0 ≤ ox + shift < w.
-                            let lo = (-shift).clamp(ox0 as isize, ox1 as isize) as usize;
-                            let hi = (w - shift).clamp(ox0 as isize, ox1 as isize) as usize;
-                            dst[..lo - ox0].fill(0.0);
-                            if hi > lo {
-                                let src0 = (lo as isize + shift) as usize;
-                                dst[lo - ox0..hi - ox0]
-                                    .copy_from_slice(&xrow[src0..src0 + (hi - lo)]);
+                        return;
+                    }
+                    let xrow = &plane[iy as usize * g.w..(iy as usize + 1) * g.w];
+                    let a = lo.clamp(ox0, ox1);
+                    let b = hi.clamp(ox0, ox1).max(a);
+                    dst[..a - ox0].fill(0.0);
+                    dst[b - ox0..].fill(0.0);
+                    if b > a {
+                        let src0 = ((a * s) as isize + shift) as usize;
+                        let dst = &mut dst[a - ox0..b - ox0];
+                        let cnt = dst.len();
+                        let src = &xrow[src0..src0 + (cnt - 1) * s + 1];
+                        match s {
+                            1 => dst.copy_from_slice(src),
+                            2 => {
+                                // Pairs (even, odd); the last tap may lack its odd partner.
+                                let (pairs, last) = src.split_at(cnt - 1 + (cnt - 1));
+                                let (body, tail) = dst.split_at_mut(cnt - 1);
+                                for (d, pair) in body.iter_mut().zip(pairs.chunks_exact(2)) {
+                                    *d = pair[0];
+                                }
+                                tail[0] = last[0];
                             }
-                            dst[hi - ox0..].fill(0.0);
-                        } else {
-                            // Valid ox: 0 ≤ ox·s + shift < w, i.e. ox in [lo, hi).
-                            let si = s as isize;
-                            let first = (-shift + si - 1).div_euclid(si);
-                            let end = (w - shift + si - 1).div_euclid(si);
-                            let lo = first.clamp(ox0 as isize, ox1 as isize) as usize;
-                            let hi = end.clamp(ox0 as isize, ox1 as isize) as usize;
-                            let hi = hi.max(lo);
-                            dst[..lo - ox0].fill(0.0);
-                            if hi > lo {
-                                let src0 = ((lo * s) as isize + shift) as usize;
-                                let cnt = hi - lo;
-                                let src = &xrow[src0..src0 + (cnt - 1) * s + 1];
-                                let dst = &mut dst[lo - ox0..hi - ox0];
+                            _ => {
                                 for (d, chunk) in dst.iter_mut().zip(src.chunks(s)) {
                                     *d = chunk[0];
                                 }
                             }
-                            dst[hi - ox0..].fill(0.0);
                         }
                     }
-                    p += ox1 - ox0;
-                }
+                });
             }
         }
     }
@@ -159,48 +181,35 @@ pub fn col2im(dcol: &[f32], g: &ConvGeom, dx: &mut [f32]) {
 /// `[K, p1 − p0]`) into `dx` (`Cin×H×W`).
 pub fn col2im_add(dcol: &[f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f32]) {
     let n = p1 - p0;
-    let (k, s, pad, wo) = (g.k, g.stride, g.pad as isize, g.wo);
-    let (h, w) = (g.h as isize, g.w as isize);
+    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
     for ci in 0..g.cin {
         let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
         for ky in 0..k {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
                 let row = &dcol[r * n..(r + 1) * n];
-                let shift = kx as isize - pad; // ix = ox·s + shift
-                let mut p = p0;
-                while p < p1 {
-                    let (oy, ox0) = (p / wo, p % wo);
-                    let ox1 = wo.min(ox0 + (p1 - p));
-                    let src = &row[p - p0..p - p0 + (ox1 - ox0)];
-                    p += ox1 - ox0;
+                let shift = kx as isize - pad;
+                let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
+                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
                     let iy = (oy * s + ky) as isize - pad;
-                    if iy < 0 || iy >= h {
-                        continue;
+                    let (a, b) = (lo.clamp(ox0, ox1), hi.clamp(ox0, ox1));
+                    if iy < 0 || iy >= g.h as isize || b <= a {
+                        return;
                     }
                     let xrow = &mut plane[iy as usize * g.w..(iy as usize + 1) * g.w];
-                    // Valid ox: 0 ≤ ox·s + shift < w, i.e. ox in [lo, hi).
-                    let si = s as isize;
-                    let first = (-shift + si - 1).div_euclid(si);
-                    let end = (w - shift + si - 1).div_euclid(si);
-                    let lo = first.clamp(ox0 as isize, ox1 as isize) as usize;
-                    let hi = (end.clamp(ox0 as isize, ox1 as isize) as usize).max(lo);
-                    if hi == lo {
-                        continue;
-                    }
-                    let d0 = ((lo * s) as isize + shift) as usize;
-                    let vals = &src[lo - ox0..hi - ox0];
+                    let vals = &row[off + (a - ox0)..off + (b - ox0)];
+                    let d0 = ((a * s) as isize + shift) as usize;
+                    let dst = &mut xrow[d0..d0 + (vals.len() - 1) * s + 1];
                     if s == 1 {
-                        for (d, v) in xrow[d0..d0 + vals.len()].iter_mut().zip(vals) {
+                        for (d, v) in dst.iter_mut().zip(vals) {
                             *d += v;
                         }
                     } else {
-                        let dst = &mut xrow[d0..d0 + (vals.len() - 1) * s + 1];
                         for (chunk, v) in dst.chunks_mut(s).zip(vals) {
                             chunk[0] += v;
                         }
                     }
-                }
+                });
             }
         }
     }
