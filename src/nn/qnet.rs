@@ -30,7 +30,7 @@ use super::pool::{maxpool_backward, maxpool_forward};
 
 /// Fixed number of image groups of a batch (the unit of parallel work and of gradient
 /// partials). Independent of the thread count by design.
-pub const GRAD_GROUPS: usize = 4;
+pub const GRAD_GROUPS: usize = 8;
 
 /// One step of the compiled plan.
 #[derive(Clone, Copy, Debug)]
