@@ -129,6 +129,18 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
                 let row = &mut col[r * n..(r + 1) * n];
                 let shift = kx as isize - pad; // ix = ox·s + shift
                 let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
+                if s == 1 && g.wo == g.w {
+                    same_size_tap(
+                        plane,
+                        g,
+                        (ky as isize - pad) * g.w as isize + shift,
+                        lo,
+                        hi,
+                        p0,
+                        row,
+                    );
+                    continue;
+                }
                 for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
                     let dst = &mut row[off..off + (ox1 - ox0)];
                     let iy = (oy * s + ky) as isize - pad;
@@ -167,6 +179,40 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
                 });
             }
         }
+    }
+}
+
+/// One im2col row for a stride-1 convolution whose output has the input's width: output `p`
+/// reads `plane[p + delta]`, one contiguous copy, after which the taps that wrapped around a
+/// row edge (columns outside `[lo, hi)`) are zeroed. An element whose source index is inside
+/// the plane and whose column is valid has a valid source row, so the rest is zero.
+fn same_size_tap(
+    plane: &[f32],
+    g: &ConvGeom,
+    delta: isize,
+    lo: usize,
+    hi: usize,
+    p0: usize,
+    row: &mut [f32],
+) {
+    let n = row.len();
+    let p1 = p0 + n;
+    let len = (g.h * g.w) as isize;
+    let a = (-delta).clamp(p0 as isize, p1 as isize) as usize;
+    let b = (len - delta).clamp(p0 as isize, p1 as isize) as usize;
+    let b = b.max(a);
+    row[..a - p0].fill(0.0);
+    if b > a {
+        let src0 = (a as isize + delta) as usize;
+        row[a - p0..b - p0].copy_from_slice(&plane[src0..src0 + (b - a)]);
+    }
+    row[b - p0..].fill(0.0);
+    if lo > 0 || hi < g.wo {
+        for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
+            for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
+                row[off + ox - ox0] = 0.0;
+            }
+        });
     }
 }
 
