@@ -261,6 +261,46 @@ pub fn col2im_add(dcol: &[f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f3
     }
 }
 
+/// [`col2im_add`] that may overwrite `dcol`. For stride-1 convolutions whose output has the
+/// input's width, output `p` of tap `r` adds into `plane[p + delta]`: the taps that wrapped
+/// around a row edge are zeroed in `dcol` (adding 0 changes nothing), then each row is one
+/// contiguous add.
+fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f32]) {
+    if !(g.stride == 1 && g.wo == g.w) {
+        return col2im_add(dcol, g, p0, p1, dx);
+    }
+    let n = p1 - p0;
+    let (k, pad) = (g.k, g.pad as isize);
+    let len = (g.h * g.w) as isize;
+    for ci in 0..g.cin {
+        let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
+        for ky in 0..k {
+            for kx in 0..k {
+                let r = (ci * k + ky) * k + kx;
+                let row = &mut dcol[r * n..(r + 1) * n];
+                let shift = kx as isize - pad;
+                let (lo, hi) = valid_columns(shift, 1, g.w, g.wo);
+                if lo > 0 || hi < g.wo {
+                    for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
+                        for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
+                            row[off + ox - ox0] = 0.0;
+                        }
+                    });
+                }
+                let delta = (ky as isize - pad) * g.w as isize + shift;
+                let a = (-delta).clamp(p0 as isize, p1 as isize) as usize;
+                let b = ((len - delta).clamp(p0 as isize, p1 as isize) as usize).max(a);
+                if b > a {
+                    let d0 = (a as isize + delta) as usize;
+                    for (d, v) in plane[d0..d0 + (b - a)].iter_mut().zip(&row[a - p0..b - p0]) {
+                        *d += v;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Row-major `rows × cols` view of a slice.
 pub(crate) fn mat(s: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
     MatRef::from_row_major_slice(&s[..rows * cols], rows, cols)
@@ -421,7 +461,7 @@ pub fn conv_backward(
                 1.0f32,
                 Par::Seq,
             );
-            col2im_add(dcol, g, p0, p1, dx);
+            col2im_add_scratch(&mut dcol[..kd * n], g, p0, p1, dx);
         }
         p0 = p1;
     }
