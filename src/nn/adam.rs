@@ -5,7 +5,10 @@
 //! `m ← m + (1 − β1)(g − m)`, `v ← β2 v + (1 − β2) g²`,
 //! `θ ← θ − (lr / (1 − β1ᵗ)) · m / (√v / √(1 − β2ᵗ) + ε)`.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use super::ftz::FtzGuard;
 
 /// Adam hyper-parameters (defaults: PyTorch's, with the paper's learning rate 1e-4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,17 +92,21 @@ impl Adam {
         let step_size = (lr / bc1) as f32;
         let (w1, w2) = ((1.0 - beta1) as f32, (1.0 - beta2) as f32);
         let (beta2, eps) = (beta2 as f32, eps as f32);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grad)
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-        {
-            *m += w1 * (g - *m);
-            *v = *v * beta2 + w2 * g * g;
-            let denom = v.sqrt() / bc2_sqrt + eps;
-            *p -= step_size * (*m / denom);
-        }
+        // Elementwise, so chunks run in parallel without changing any result.
+        params
+            .par_chunks_mut(CHUNK)
+            .zip(grad.par_chunks(CHUNK))
+            .zip(self.m.par_chunks_mut(CHUNK))
+            .zip(self.v.par_chunks_mut(CHUNK))
+            .for_each(|(((p, g), m), v)| {
+                let _ftz = FtzGuard::new();
+                for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m).zip(v) {
+                    *m += w1 * (g - *m);
+                    *v = *v * beta2 + w2 * g * g;
+                    let denom = v.sqrt() / bc2_sqrt + eps;
+                    *p -= step_size * (*m / denom);
+                }
+            });
     }
 }
 
@@ -107,7 +114,16 @@ impl Adam {
 pub fn soft_update(target: &mut [f32], primary: &[f32], tau: f32) {
     assert_eq!(target.len(), primary.len());
     let keep = 1.0 - tau;
-    for (t, &p) in target.iter_mut().zip(primary) {
-        *t = *t * keep + p * tau;
-    }
+    target
+        .par_chunks_mut(CHUNK)
+        .zip(primary.par_chunks(CHUNK))
+        .for_each(|(t, p)| {
+            let _ftz = FtzGuard::new();
+            for (t, &p) in t.iter_mut().zip(p) {
+                *t = *t * keep + p * tau;
+            }
+        });
 }
+
+/// Elements per parallel task of the elementwise updates.
+const CHUNK: usize = 16 * 1024;
