@@ -21,6 +21,9 @@ pub const FORWARD_PARTS: usize = 2;
 /// Largest column block of one forward GEMM (keeps the im2col block in L2).
 pub const BLOCK: usize = 512;
 
+/// Largest column block of the backward GEMMs (col and dcol blocks together stay in L2).
+pub const BACKWARD_BLOCK: usize = 256;
+
 /// Geometry of one convolution layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ConvGeom {
@@ -81,12 +84,42 @@ impl ConvGeom {
     }
 }
 
+/// Output columns `ox` whose tap `ix = ox·s + shift` falls inside a row of width `w`:
+/// `[lo, hi)`, clamped to `[0, wo)`. The same for every output row, so computed once per tap.
+fn valid_columns(shift: isize, s: usize, w: usize, wo: usize) -> (usize, usize) {
+    let si = s as isize;
+    // lo = ⌈−shift / s⌉, hi = ⌊(w − 1 − shift) / s⌋ + 1.
+    let lo = (-shift + si - 1).div_euclid(si).clamp(0, wo as isize) as usize;
+    let hi = ((w as isize - 1 - shift).div_euclid(si) + 1).clamp(0, wo as isize) as usize;
+    (lo, hi.max(lo))
+}
+
+/// Calls `f(offset, oy, ox0, ox1)` for each output-row segment of the columns `[p0, p1)`:
+/// output row `oy`, columns `ox0..ox1`, starting at `offset` within the block.
+#[inline(always)]
+fn for_each_segment(
+    wo: usize,
+    p0: usize,
+    p1: usize,
+    mut f: impl FnMut(usize, usize, usize, usize),
+) {
+    let (mut oy, mut ox0) = (p0 / wo, p0 % wo);
+    let n = p1 - p0;
+    let mut off = 0;
+    while off < n {
+        let ox1 = wo.min(ox0 + (n - off));
+        f(off, oy, ox0, ox1);
+        off += ox1 - ox0;
+        ox0 = 0;
+        oy += 1;
+    }
+}
+
 /// im2col for output columns `[p0, p1)`: fills `col` (row-major `[K, p1 − p0]`) from the image
 /// `x` (`Cin×H×W`).
 pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
     let n = p1 - p0;
-    let (k, s, pad, wo) = (g.k, g.stride, g.pad as isize, g.wo);
-    let (h, w) = (g.h as isize, g.w as isize);
+    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
     debug_assert!(x.len() >= g.in_len() && col.len() >= g.kdim() * n);
     for ci in 0..g.cin {
         let plane = &x[ci * g.h * g.w..(ci + 1) * g.h * g.w];
@@ -94,61 +127,107 @@ pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
                 let row = &mut col[r * n..(r + 1) * n];
-                let mut p = p0;
-                while p < p1 {
-                    // One output row segment: oy fixed, ox in [ox0, ox1).
-                    let (oy, ox0) = (p / wo, p % wo);
-                    let ox1 = wo.min(ox0 + (p1 - p));
-                    let dst = &mut row[p - p0..p - p0 + (ox1 - ox0)];
+                let shift = kx as isize - pad; // ix = ox·s + shift
+                let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
+                if s == 1 && g.wo == g.w {
+                    same_size_tap(
+                        plane,
+                        g,
+                        (ky as isize - pad) * g.w as isize + shift,
+                        lo,
+                        hi,
+                        p0,
+                        row,
+                    );
+                    continue;
+                }
+                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
+                    let dst = &mut row[off..off + (ox1 - ox0)];
                     let iy = (oy * s + ky) as isize - pad;
-                    if iy < 0 || iy >= h {
+                    if iy < 0 || iy >= g.h as isize {
                         dst.fill(0.0);
-                    } else {
-                        let xrow = &plane[iy as usize * g.w..(iy as usize + 1) * g.w];
-                        let shift = kx as isize - pad; // ix = ox·s + shift
-                        if s == 1 {
-                            // Valid ox: 0 ≤ ox + shift < w.
-                            let lo = (-shift).clamp(ox0 as isize, ox1 as isize) as usize;
-                            let hi = (w - shift).clamp(ox0 as isize, ox1 as isize) as usize;
-                            dst[..lo - ox0].fill(0.0);
-                            let src0 = (lo as isize + shift) as usize;
-                            dst[lo - ox0..hi - ox0].copy_from_slice(&xrow[src0..src0 + (hi - lo)]);
-                            dst[hi - ox0..].fill(0.0);
-                        } else {
-                            // Valid ox: 0 ≤ ox·s + shift < w, i.e. ox in [lo, hi).
-                            let si = s as isize;
-                            let first = (-shift + si - 1).div_euclid(si);
-                            let end = (w - shift + si - 1).div_euclid(si);
-                            let lo = first.clamp(ox0 as isize, ox1 as isize) as usize;
-                            let hi = end.clamp(ox0 as isize, ox1 as isize) as usize;
-                            let hi = hi.max(lo);
-                            dst[..lo - ox0].fill(0.0);
-                            if hi > lo {
-                                let src0 = ((lo * s) as isize + shift) as usize;
-                                let cnt = hi - lo;
-                                let src = &xrow[src0..src0 + (cnt - 1) * s + 1];
-                                let dst = &mut dst[lo - ox0..hi - ox0];
+                        return;
+                    }
+                    let xrow = &plane[iy as usize * g.w..(iy as usize + 1) * g.w];
+                    let a = lo.clamp(ox0, ox1);
+                    let b = hi.clamp(ox0, ox1).max(a);
+                    dst[..a - ox0].fill(0.0);
+                    dst[b - ox0..].fill(0.0);
+                    if b > a {
+                        let src0 = ((a * s) as isize + shift) as usize;
+                        let dst = &mut dst[a - ox0..b - ox0];
+                        let cnt = dst.len();
+                        let src = &xrow[src0..src0 + (cnt - 1) * s + 1];
+                        match s {
+                            1 => dst.copy_from_slice(src),
+                            2 => {
+                                // Pairs (even, odd); the last tap may lack its odd partner.
+                                let (pairs, last) = src.split_at(cnt - 1 + (cnt - 1));
+                                let (body, tail) = dst.split_at_mut(cnt - 1);
+                                for (d, pair) in body.iter_mut().zip(pairs.chunks_exact(2)) {
+                                    *d = pair[0];
+                                }
+                                tail[0] = last[0];
+                            }
+                            _ => {
                                 for (d, chunk) in dst.iter_mut().zip(src.chunks(s)) {
                                     *d = chunk[0];
                                 }
                             }
-                            dst[hi - ox0..].fill(0.0);
                         }
                     }
-                    p += ox1 - ox0;
-                }
+                });
             }
         }
     }
 }
 
-/// col2im, the adjoint of [`im2col`] over all columns: `dx = Σ scatter(dcol)`; overwrites `dx`
+/// One im2col row for a stride-1 convolution whose output has the input's width: output `p`
+/// reads `plane[p + delta]`, one contiguous copy, after which the taps that wrapped around a
+/// row edge (columns outside `[lo, hi)`) are zeroed. An element whose source index is inside
+/// the plane and whose column is valid has a valid source row, so the rest is zero.
+fn same_size_tap(
+    plane: &[f32],
+    g: &ConvGeom,
+    delta: isize,
+    lo: usize,
+    hi: usize,
+    p0: usize,
+    row: &mut [f32],
+) {
+    let n = row.len();
+    let p1 = p0 + n;
+    let len = (g.h * g.w) as isize;
+    let a = (-delta).clamp(p0 as isize, p1 as isize) as usize;
+    let b = (len - delta).clamp(p0 as isize, p1 as isize) as usize;
+    let b = b.max(a);
+    row[..a - p0].fill(0.0);
+    if b > a {
+        let src0 = (a as isize + delta) as usize;
+        row[a - p0..b - p0].copy_from_slice(&plane[src0..src0 + (b - a)]);
+    }
+    row[b - p0..].fill(0.0);
+    if lo > 0 || hi < g.wo {
+        for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
+            for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
+                row[off + ox - ox0] = 0.0;
+            }
+        });
+    }
+}
+
+/// col2im, the adjoint of [`im2col`] over all columns: `dx = scatter(dcol)`; overwrites `dx`
 /// (`Cin×H×W`). `dcol` is row-major `[K, Ho·Wo]`.
 pub fn col2im(dcol: &[f32], g: &ConvGeom, dx: &mut [f32]) {
-    let n = g.hw_out();
-    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
-    let (h, w) = (g.h as isize, g.w as isize);
     dx[..g.in_len()].fill(0.0);
+    col2im_add(dcol, g, 0, g.hw_out(), dx);
+}
+
+/// Adjoint of [`im2col`] for output columns `[p0, p1)`: adds the scattered `dcol` (row-major
+/// `[K, p1 − p0]`) into `dx` (`Cin×H×W`).
+pub fn col2im_add(dcol: &[f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f32]) {
+    let n = p1 - p0;
+    let (k, s, pad) = (g.k, g.stride, g.pad as isize);
     for ci in 0..g.cin {
         let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
         for ky in 0..k {
@@ -156,29 +235,65 @@ pub fn col2im(dcol: &[f32], g: &ConvGeom, dx: &mut [f32]) {
                 let r = (ci * k + ky) * k + kx;
                 let row = &dcol[r * n..(r + 1) * n];
                 let shift = kx as isize - pad;
-                for oy in 0..g.ho {
+                let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
+                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
                     let iy = (oy * s + ky) as isize - pad;
-                    if iy < 0 || iy >= h {
-                        continue;
+                    let (a, b) = (lo.clamp(ox0, ox1), hi.clamp(ox0, ox1));
+                    if iy < 0 || iy >= g.h as isize || b <= a {
+                        return;
                     }
                     let xrow = &mut plane[iy as usize * g.w..(iy as usize + 1) * g.w];
-                    let src = &row[oy * g.wo..(oy + 1) * g.wo];
+                    let vals = &row[off + (a - ox0)..off + (b - ox0)];
+                    let d0 = ((a * s) as isize + shift) as usize;
+                    let dst = &mut xrow[d0..d0 + (vals.len() - 1) * s + 1];
                     if s == 1 {
-                        let lo = (-shift).clamp(0, g.wo as isize) as usize;
-                        let hi = (w - shift).clamp(0, g.wo as isize) as usize;
-                        if lo < hi {
-                            let d0 = (lo as isize + shift) as usize;
-                            for (d, v) in xrow[d0..d0 + (hi - lo)].iter_mut().zip(&src[lo..hi]) {
-                                *d += v;
-                            }
+                        for (d, v) in dst.iter_mut().zip(vals) {
+                            *d += v;
                         }
                     } else {
-                        for (ox, v) in src.iter().enumerate() {
-                            let ix = (ox * s) as isize + shift;
-                            if ix >= 0 && ix < w {
-                                xrow[ix as usize] += v;
-                            }
+                        for (chunk, v) in dst.chunks_mut(s).zip(vals) {
+                            chunk[0] += v;
                         }
+                    }
+                });
+            }
+        }
+    }
+}
+
+/// [`col2im_add`] that may overwrite `dcol`. For stride-1 convolutions whose output has the
+/// input's width, output `p` of tap `r` adds into `plane[p + delta]`: the taps that wrapped
+/// around a row edge are zeroed in `dcol` (adding 0 changes nothing), then each row is one
+/// contiguous add.
+fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f32]) {
+    if !(g.stride == 1 && g.wo == g.w) {
+        return col2im_add(dcol, g, p0, p1, dx);
+    }
+    let n = p1 - p0;
+    let (k, pad) = (g.k, g.pad as isize);
+    let len = (g.h * g.w) as isize;
+    for ci in 0..g.cin {
+        let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
+        for ky in 0..k {
+            for kx in 0..k {
+                let r = (ci * k + ky) * k + kx;
+                let row = &mut dcol[r * n..(r + 1) * n];
+                let shift = kx as isize - pad;
+                let (lo, hi) = valid_columns(shift, 1, g.w, g.wo);
+                if lo > 0 || hi < g.wo {
+                    for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
+                        for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
+                            row[off + ox - ox0] = 0.0;
+                        }
+                    });
+                }
+                let delta = (ky as isize - pad) * g.w as isize + shift;
+                let a = (-delta).clamp(p0 as isize, p1 as isize) as usize;
+                let b = ((len - delta).clamp(p0 as isize, p1 as isize) as usize).max(a);
+                if b > a {
+                    let d0 = (a as isize + delta) as usize;
+                    for (d, v) in plane[d0..d0 + (b - a)].iter_mut().zip(&row[a - p0..b - p0]) {
+                        *d += v;
                     }
                 }
             }
@@ -202,6 +317,13 @@ struct SendPtr(*mut f32);
 unsafe impl Send for SendPtr {}
 unsafe impl Sync for SendPtr {}
 
+impl SendPtr {
+    /// The pointer (a method, so closures capture the whole `Send` wrapper).
+    fn get(self) -> *mut f32 {
+        self.0
+    }
+}
+
 /// Forward pass of one image: `out = W · im2col(x) + b`, then `max(·, 0)` if `relu`.
 ///
 /// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
@@ -223,7 +345,7 @@ pub fn conv_forward(
     let run = |j: usize, col: &mut Vec<f32>| {
         let _ftz = FtzGuard::new();
         let (q0, q1) = g.part(j);
-        let base = base;
+        let base = base.get();
         // Column blocks of at most BLOCK outputs keep the im2col block in cache.
         let mut p0 = q0;
         while p0 < q1 {
@@ -234,11 +356,11 @@ pub fn conv_forward(
             // `out`, which is at least Cout·hw long (asserted above); the parts' column ranges
             // are disjoint, and `out` is exclusively borrowed for the duration of the join.
             let mut dst =
-                unsafe { MatMut::from_raw_parts_mut(base.0.add(p0), g.cout, n, hw as isize, 1) };
-            for r in 0..g.cout {
+                unsafe { MatMut::from_raw_parts_mut(base.add(p0), g.cout, n, hw as isize, 1) };
+            for (r, &b) in bias[..g.cout].iter().enumerate() {
                 // SAFETY: as above, row r of this block.
-                let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
-                row.fill(bias[r]);
+                let row = unsafe { std::slice::from_raw_parts_mut(base.add(r * hw + p0), n) };
+                row.fill(b);
             }
             matmul(
                 dst.as_mut(),
@@ -251,7 +373,7 @@ pub fn conv_forward(
             if relu {
                 for r in 0..g.cout {
                     // SAFETY: as above.
-                    let row = unsafe { std::slice::from_raw_parts_mut(base.0.add(r * hw + p0), n) };
+                    let row = unsafe { std::slice::from_raw_parts_mut(base.add(r * hw + p0), n) };
                     for v in row {
                         *v = v.max(0.0);
                     }
@@ -263,15 +385,15 @@ pub fn conv_forward(
     rayon::join(|| run(0, c0), || run(1, c1));
 }
 
-/// Scratch sizes for one conv layer: im2col part length for [`conv_forward`] and the full
-/// `K · Ho·Wo` for [`conv_backward`].
+/// Scratch sizes for one conv layer: the im2col block of [`conv_forward`] and of
+/// [`conv_backward`].
 pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let part = (0..FORWARD_PARTS)
         .map(|j| g.part(j))
         .map(|(a, b)| (b - a).min(BLOCK))
         .max()
         .unwrap_or(0);
-    (g.kdim() * part, g.kdim() * g.hw_out())
+    (g.kdim() * part, g.kdim() * g.hw_out().min(BACKWARD_BLOCK))
 }
 
 /// Backward pass of one image.
@@ -279,7 +401,8 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
 /// `dy` (`Cout×Ho×Wo`) is the gradient with respect to the layer output; if `relu_out` is given
 /// (the fused ReLU's output `y`), `dy` is first masked in place by `y > 0`. Accumulates
 /// `dweight += dy · colᵀ` and `dbias += Σ_p dy` and, if `dx` is given, overwrites it with the
-/// input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are scratch of `K · Ho·Wo` floats.
+/// input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are scratch of at least
+/// `K · min(Ho·Wo, BACKWARD_BLOCK)` floats ([`scratch_len`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv_backward(
     x: &[f32],
@@ -309,24 +432,37 @@ pub fn conv_backward(
         }
         *db += s;
     }
-    im2col(x, g, 0, hw, col);
-    matmul(
-        mat_mut(dweight, g.cout, kd),
-        Accum::Add,
-        mat(dy, g.cout, hw),
-        mat(col, kd, hw).transpose(),
-        1.0f32,
-        Par::Seq,
-    );
-    if let Some(dx) = dx {
+    // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
+    // gradient accumulates over the blocks in order.
+    let mut dx = dx;
+    if let Some(dx) = dx.as_deref_mut() {
+        dx[..g.in_len()].fill(0.0);
+    }
+    let mut p0 = 0;
+    while p0 < hw {
+        let p1 = hw.min(p0 + BACKWARD_BLOCK);
+        let n = p1 - p0;
+        let dy_blk = MatRef::from_row_major_slice_with_stride(&dy[p0..], g.cout, n, hw);
+        im2col(x, g, p0, p1, col);
         matmul(
-            mat_mut(dcol, kd, hw),
-            Accum::Replace,
-            mat(weight, g.cout, kd).transpose(),
-            mat(dy, g.cout, hw),
+            mat_mut(dweight, g.cout, kd),
+            Accum::Add,
+            dy_blk,
+            mat(col, kd, n).transpose(),
             1.0f32,
             Par::Seq,
         );
-        col2im(dcol, g, dx);
+        if let Some(dx) = dx.as_deref_mut() {
+            matmul(
+                mat_mut(dcol, kd, n),
+                Accum::Replace,
+                mat(weight, g.cout, kd).transpose(),
+                dy_blk,
+                1.0f32,
+                Par::Seq,
+            );
+            col2im_add_scratch(&mut dcol[..kd * n], g, p0, p1, dx);
+        }
+        p0 = p1;
     }
 }
