@@ -1,9 +1,9 @@
 //! `rearrange render`: draws one scene to a PNG with the observation camera (or from above).
 //!
-//! The scene comes from a [`SourceArgs`] — today a serialized [`SimState`] (`--state FILE.json`);
-//! the simulator's `--seed S [--obstacles N]` and `--scene FILE` become further fields of
-//! `SourceArgs` and further arms in [`load_state`], the one place that turns a source into a
-//! `SimState`.
+//! The scene comes from a [`SourceArgs`]: a generated scene (`--seed S [--obstacles N]
+//! [--distribution train|test]`), a scene file (`--scene FILE.json`) or a serialized
+//! [`SimState`] (`--state FILE.json`); [`load_state`] is the one place that turns a source into
+//! a `SimState`.
 
 use std::path::{Path, PathBuf};
 
@@ -11,7 +11,9 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 
 use rearrange::render::{Camera, Image, MAX_SUPERSAMPLE, Renderer};
-use rearrange::sim::SimState;
+use rearrange::sim::{Scene, SimState};
+
+use super::scene::{Distribution, generated};
 
 /// Allowed `--size` range, pixels.
 pub const SIZES: std::ops::RangeInclusive<usize> = 16..=2048;
@@ -31,6 +33,12 @@ pub struct RenderArgs {
     /// Which camera: the agent's oblique view, or orthographic from straight above.
     #[arg(long, value_enum, default_value_t = CameraChoice::Oblique)]
     pub camera: CameraChoice,
+    /// With --seed: number of obstacles [default: 2].
+    #[arg(long, requires = "seed", value_parser = clap::value_parser!(u64).range(0..=8))]
+    pub obstacles: Option<u64>,
+    /// With --seed: the scene distribution.
+    #[arg(long, value_enum, requires = "seed", default_value_t = Distribution::Train)]
+    pub distribution: Distribution,
     /// Supersampling factor for anti-aliasing (1 = off, as the agent sees it; at most 4).
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub supersample: usize,
@@ -40,6 +48,12 @@ pub struct RenderArgs {
 #[derive(Debug, Args)]
 #[group(required = true, multiple = false)]
 pub struct SourceArgs {
+    /// A generated scene: the seed of the scene generator.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// A scene file (JSON, as written by `rearrange scene`).
+    #[arg(long, value_name = "FILE.json")]
+    pub scene: Option<PathBuf>,
     /// A serialized `SimState` (JSON, cm, surface frame).
     #[arg(long, value_name = "FILE.json")]
     pub state: Option<PathBuf>,
@@ -70,7 +84,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             args.supersample
         );
     }
-    let state = load_state(&args.source)?;
+    let state = load_state(&args)?;
     let camera = match args.camera {
         CameraChoice::Oblique => Camera::oblique_default(),
         CameraChoice::TopDown => Camera::top_down(&state.geometry),
@@ -84,11 +98,20 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Turns the scene source into a state. The simulator's `--seed`/`--scene` sources go here.
-fn load_state(source: &SourceArgs) -> anyhow::Result<SimState> {
-    match source {
-        SourceArgs { state: Some(path) } => read_state(path),
-        SourceArgs { state: None } => bail!("give the scene to draw with --state FILE.json"),
+/// Turns the scene source into a state: the one place that knows the sources.
+fn load_state(args: &RenderArgs) -> anyhow::Result<SimState> {
+    let source = &args.source;
+    if let Some(seed) = source.seed {
+        return Ok(generated(seed, args.obstacles, args.distribution)?.initial_state());
+    }
+    if let Some(path) = &source.scene {
+        return Ok(Scene::load(path)?.initial_state());
+    }
+    match &source.state {
+        Some(path) => read_state(path),
+        None => {
+            bail!("give the scene to draw with --seed S, --scene FILE.json or --state FILE.json")
+        }
     }
 }
 

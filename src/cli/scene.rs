@@ -56,9 +56,26 @@ pub fn run(args: SceneArgs) -> anyhow::Result<()> {
     let Some(seed) = args.seed else {
         bail!("--seed is required unless --check is given");
     };
+    let scene = generated(seed, args.obstacles, args.distribution)?;
+    let mut json = scene.to_json();
+    json.push('\n');
+    match &args.out {
+        Some(path) => write_atomic(path, json.as_bytes())
+            .with_context(|| format!("cannot write scene file {}", path.display()))?,
+        None => print!("{json}"),
+    }
+    Ok(())
+}
+
+/// The generated scene of `seed` with `obstacles` obstacles (default 2) from `distribution`.
+pub fn generated(
+    seed: u64,
+    obstacles: Option<u64>,
+    distribution: Distribution,
+) -> anyhow::Result<Scene> {
     let mut cfg = GenConfig::default();
-    let n = args.obstacles.unwrap_or(2) as usize;
-    let scene = match args.distribution {
+    let n = obstacles.unwrap_or(2) as usize;
+    Ok(match distribution {
         Distribution::Train => {
             if n == 0 {
                 bail!(
@@ -69,15 +86,7 @@ pub fn run(args: SceneArgs) -> anyhow::Result<()> {
             generate::try_train_scene(seed, &cfg)?
         }
         Distribution::Test => generate::try_test_scene(seed, n, &cfg)?,
-    };
-    let mut json = scene.to_json();
-    json.push('\n');
-    match &args.out {
-        Some(path) => write_atomic(path, json.as_bytes())
-            .with_context(|| format!("cannot write scene file {}", path.display()))?,
-        None => print!("{json}"),
-    }
-    Ok(())
+    })
 }
 
 /// One line describing a valid scene.

@@ -146,8 +146,8 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     match result {
         Ok(report) => {
             let c = report.counters;
-            let t = c.time;
-            let wall = c.wall_time_s.max(1e-9);
+            let t = report.timing.split;
+            let wall = report.timing.wall_time_s.max(1e-9);
             println!("episodes        {}", c.episodes);
             println!(
                 "actions         {} ({:.0}/s)",
@@ -159,7 +159,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
                 c.learning_steps,
                 c.learning_steps as f64 / wall
             );
-            println!("wall time       {:.1} s", c.wall_time_s);
+            println!("wall time       {:.1} s", wall);
             println!(
                 "time split      simulation {:.1} s, rendering {:.1} s, acting {:.1} s, learning {:.1} s, evaluation {:.1} s",
                 t.simulation, t.rendering, t.acting, t.learning, t.evaluation

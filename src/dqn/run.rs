@@ -7,6 +7,7 @@
 //! DIR/policy-epNNNNNN.safetensors   the primary network at each evaluation
 //! DIR/policy.safetensors      the latest primary network (PyTorch-loadable)
 //! DIR/train-state.bin         everything needed to continue: networks, Adam, streams, buffer
+//! DIR/timing.json             wall time and where it went (the one non-reproducible file)
 //! ```
 //!
 //! Every file but the two logs is written atomically; the logs are append-only and are cut
@@ -19,7 +20,7 @@ use std::time::Instant;
 
 use crate::dqn::config::{ConfigError, TrainConfig};
 use crate::dqn::metrics::{CsvLog, CsvLogError, EpisodeRow, EvalRow};
-use crate::dqn::train::{Counters, TrainError, Trainer, env_config};
+use crate::dqn::train::{Counters, Timing, TrainError, Trainer, env_config};
 use crate::eval::{Distribution, EvalError, eval_scenes, evaluate, summarize};
 use crate::nn::CheckpointError;
 use crate::render::Camera;
@@ -31,6 +32,7 @@ pub const METRICS_FILE: &str = "metrics.csv";
 pub const EVAL_FILE: &str = "eval.csv";
 pub const STATE_FILE: &str = "train-state.bin";
 pub const POLICY_FILE: &str = "policy.safetensors";
+pub const TIMING_FILE: &str = "timing.json";
 
 /// Obstacle count of the evaluation scenes during training (the training distribution's).
 pub const EVAL_OBSTACLES: usize = 2;
@@ -87,6 +89,7 @@ pub enum Event<'a> {
 #[derive(Clone, Copy, Debug)]
 pub struct RunReport {
     pub counters: Counters,
+    pub timing: Timing,
     pub last_eval: Option<f64>,
 }
 
@@ -166,6 +169,13 @@ pub fn resume(
         let cfg_path = dir.join(CONFIG_FILE);
         write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
     }
+    let timing_path = dir.join(TIMING_FILE);
+    if let Ok(text) = std::fs::read_to_string(&timing_path) {
+        // Only wall-clock accounting: a missing or unreadable file restarts it from zero.
+        if let Ok(t) = serde_json::from_str::<Timing>(&text) {
+            trainer.set_timing(t);
+        }
+    }
     let c = trainer.counters();
     let metrics = CsvLog::resume(&dir.join(METRICS_FILE), u64::from(c.episodes))?;
     let evals = CsvLog::resume(&dir.join(EVAL_FILE), u64::from(c.evaluations))?;
@@ -230,7 +240,7 @@ fn drive(
                 object_out_of_bounds: s.object_out_of_bounds as u32,
                 timeouts: s.timeouts as u32,
                 mean_return: s.mean_return,
-                wall_time_s: trainer.counters().wall_time_s,
+                wall_time_s: trainer.timing().wall_time_s,
             };
             evals.append(&eval_row)?;
             last_eval = Some(s.success_rate);
@@ -254,6 +264,7 @@ fn drive(
     }
     Ok(RunReport {
         counters: trainer.counters(),
+        timing: trainer.timing(),
         last_eval,
     })
 }
@@ -266,5 +277,8 @@ fn checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), RunError> {
         trainer.primary_params(),
     )?;
     trainer.save_state(&dir.join(STATE_FILE))?;
+    let timing = dir.join(TIMING_FILE);
+    let text = serde_json::to_string_pretty(&trainer.timing()).expect("plain data");
+    write_atomic(&timing, text.as_bytes()).map_err(io_err(&timing))?;
     Ok(())
 }

@@ -106,8 +106,8 @@ pub struct TimeSplit {
     pub evaluation: f64,
 }
 
-/// Counters of a run (part of the training state).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// Counters of a run (part of the training state, and as reproducible as the rest of it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counters {
     /// Episodes finished.
     pub episodes: u32,
@@ -115,12 +115,18 @@ pub struct Counters {
     pub actions: u64,
     /// Minibatch learning steps.
     pub learning_steps: u64,
-    /// Evaluations run (rows of `eval.csv` per obstacle count).
+    /// Evaluations run (rows of `eval.csv`).
     pub evaluations: u32,
+}
+
+/// Wall-clock accounting of a run: kept apart from the training state, which must be the same
+/// bytes on every machine, and saved next to it (`timing.json`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
     /// Wall time of the run so far, seconds (over all sessions of a resumed run).
     pub wall_time_s: f64,
     /// Where it went.
-    pub time: TimeSplit,
+    pub split: TimeSplit,
 }
 
 /// Everything the loop holds between episodes.
@@ -142,6 +148,7 @@ pub struct Trainer {
     step_cfg: StepConfig,
     rng: Streams,
     counters: Counters,
+    time: TimeSplit,
     // Reused buffers.
     obs: Vec<f32>,
     batch_obs: Vec<f32>,
@@ -211,6 +218,7 @@ impl Trainer {
             adam,
             replay,
             counters: Counters::default(),
+            time: TimeSplit::default(),
             obs: vec![0.0; frame],
             batch_obs: vec![0.0; batch * frame],
             batch_next: vec![0.0; batch * frame],
@@ -254,9 +262,22 @@ impl Trainer {
 
     /// Counters so far.
     pub fn counters(&self) -> Counters {
-        let mut c = self.counters;
-        c.wall_time_s = self.wall_time();
-        c
+        self.counters
+    }
+
+    /// Wall time so far and where it went.
+    pub fn timing(&self) -> Timing {
+        Timing {
+            wall_time_s: self.wall_time(),
+            split: self.time,
+        }
+    }
+
+    /// Continues the wall-clock accounting of an earlier session (see [`Timing`]).
+    pub fn set_timing(&mut self, timing: Timing) {
+        self.time = timing.split;
+        self.wall_at_start = timing.wall_time_s;
+        self.session_start = Instant::now();
     }
 
     /// Allows the caller to change the episode budget (e.g. extending a resumed run).
@@ -355,16 +376,16 @@ impl Trainer {
             loss_sum += f64::from(loss);
             q_sum += f64::from(max_q);
             render_time += r;
-            self.counters.time.learning += l.as_secs_f64();
+            self.time.learning += l.as_secs_f64();
         }
 
         let c = &mut self.counters;
         c.episodes = k;
         c.actions += u64::from(steps);
         c.learning_steps += u64::from(learning_steps);
-        c.time.simulation += sim_time.as_secs_f64();
-        c.time.rendering += render_time.as_secs_f64();
-        c.time.acting += act_time.as_secs_f64();
+        self.time.simulation += sim_time.as_secs_f64();
+        self.time.rendering += render_time.as_secs_f64();
+        self.time.acting += act_time.as_secs_f64();
         let mean = |s: f64| (learning_steps > 0).then(|| (s / f64::from(learning_steps)) as f32);
         Ok(EpisodeRow {
             episode: k,
@@ -432,7 +453,7 @@ impl Trainer {
 
     /// Records an evaluation that took `seconds` (evaluation runs outside the trainer).
     pub fn record_evaluation(&mut self, seconds: f64) {
-        self.counters.time.evaluation += seconds;
+        self.time.evaluation += seconds;
         self.counters.evaluations += 1;
     }
 
@@ -558,8 +579,6 @@ impl Trainer {
             update: e.restore(),
         };
         trainer.counters = header.counters;
-        trainer.wall_at_start = header.counters.wall_time_s;
-        trainer.session_start = Instant::now();
         Ok(trainer)
     }
 }

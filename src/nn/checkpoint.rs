@@ -85,10 +85,30 @@ pub fn save(path: &Path, arch: &Arch, params: &[f32]) -> Result<(), CheckpointEr
         ("arch".to_string(), arch_json),
     ]);
     let data = safetensors::serialize(views, Some(metadata)).map_err(|e| invalid(e.to_string()))?;
+    let data = canonical_header(data);
     write_atomic(path, &data).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// Rewrites the JSON header of a safetensors file with its keys sorted, so that the same
+/// network always gives the same bytes: `safetensors::serialize` writes the metadata from a
+/// `HashMap`, whose iteration order changes from one map to the next. The data offsets are
+/// relative to the end of the header, so only the header (re-padded with spaces to a multiple
+/// of 8 bytes, as the format asks) changes.
+fn canonical_header(data: Vec<u8>) -> Vec<u8> {
+    let n = u64::from_le_bytes(data[..8].try_into().expect("8-byte length")) as usize;
+    let header: serde_json::Value =
+        serde_json::from_slice(&data[8..8 + n]).expect("safetensors wrote valid JSON");
+    // serde_json's `Map` is a BTreeMap (no `preserve_order` feature): keys come out sorted.
+    let mut text = serde_json::to_vec(&header).expect("a JSON value serialises");
+    text.resize(text.len().next_multiple_of(8), b' ');
+    let mut out = Vec::with_capacity(8 + text.len() + data.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&data[8 + n..]);
+    out
 }
 
 /// Reads a checkpoint: its architecture and flat parameters. Every tensor of the layout must be

@@ -1,0 +1,215 @@
+//! Contract of the `train`, `eval` and `act` commands on tiny budgets: they run end to end,
+//! write what they promise, and refuse bad input with a one-line error and a non-zero exit,
+//! never a panic, and without touching an existing run directory.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rearrange"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_clean_failure(o: &Output, needle: &str) {
+    assert!(!o.status.success(), "expected failure: {}", stderr(o));
+    let err = stderr(o);
+    assert!(
+        err.contains(needle),
+        "stderr does not mention {needle:?}: {err}"
+    );
+    assert!(!err.contains("panicked"), "panic: {err}");
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rearrange-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const TINY: &str = "episodes = 4
+buffer_control = false
+[task]
+max_steps = 20
+[learning]
+batch_size = 2
+[update]
+min_buffer = 8
+round_steps = 1
+[replay]
+capacity = 1000
+[eval]
+every = 2
+scenes = 2
+[schedule]
+k1 = 1
+k2 = 3
+";
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn train_eval_act_end_to_end() {
+    let dir = temp_dir("e2e");
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let out = dir.join("run");
+    let o = run(&[
+        "train",
+        "--seed",
+        "3",
+        "--config",
+        p(&cfg),
+        "--out",
+        p(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(summary.contains("episodes        4"), "{summary}");
+    assert!(summary.contains("time split"), "{summary}");
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "eval.csv",
+        "policy.safetensors",
+        "train-state.bin",
+        "timing.json",
+        "policy-ep000002.safetensors",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 5, "{metrics}");
+    // The resolved config records the seed given on the command line.
+    let resolved = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(resolved.contains("seed = 3"), "{resolved}");
+
+    // Training again into the same directory is refused and changes nothing.
+    let o = run(&[
+        "train",
+        "--seed",
+        "3",
+        "--config",
+        p(&cfg),
+        "--out",
+        p(&out),
+    ]);
+    assert_clean_failure(&o, "not empty");
+    assert_eq!(
+        std::fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        metrics
+    );
+
+    // Extending the run with --resume.
+    let o = run(&["train", "--resume", p(&out), "--episodes", "6"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 7, "{metrics}");
+
+    // eval: a table, JSON summaries and JSONL episodes.
+    let model = out.join("policy.safetensors");
+    let json = dir.join("eval.json");
+    let jsonl = dir.join("episodes.jsonl");
+    let o = run(&[
+        "eval",
+        "--model",
+        p(&model),
+        "--obstacles",
+        "2,3",
+        "--scenes",
+        "2",
+        "--json",
+        p(&json),
+        "--episodes-jsonl",
+        p(&jsonl),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(table.lines().count(), 3, "{table}");
+    let summaries: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(summaries.as_array().unwrap().len(), 2);
+    assert_eq!(std::fs::read_to_string(&jsonl).unwrap().lines().count(), 4);
+
+    // act: render a scene, ask the policy.
+    let png = dir.join("obs.png");
+    let o = run(&["render", "--seed", "5", "--out", p(&png)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["act", "--model", p(&model), "--image", p(&png)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["q_values"].as_array().unwrap().len(), 5);
+    let a = v["action"].as_u64().unwrap();
+    assert!((1..=5).contains(&a));
+
+    // act refuses an image of the wrong size.
+    let big = dir.join("big.png");
+    let o = run(&["render", "--seed", "5", "--size", "64", "--out", p(&big)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["act", "--model", p(&model), "--image", p(&big)]);
+    assert_clean_failure(&o, "64×64");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_refused_clearly() {
+    let dir = temp_dir("bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "episodes = 4\n[learning]\nlearning_rate = 7.0\n").unwrap();
+    assert_clean_failure(
+        &run(&["train", "--config", p(&bad), "--out", p(&dir.join("r"))]),
+        "learning.learning_rate",
+    );
+    std::fs::write(&bad, "episodes = 4\nepisodez = 3\n").unwrap();
+    assert_clean_failure(
+        &run(&["train", "--config", p(&bad), "--out", p(&dir.join("r"))]),
+        "episodez",
+    );
+    assert!(!dir.join("r").exists(), "a refused run left a directory");
+    assert_clean_failure(&run(&["train", "--resume", p(&dir)]), "not a run directory");
+    assert_clean_failure(
+        &run(&["train", "--threads", "0", "--out", p(&dir.join("r"))]),
+        "--threads",
+    );
+    let missing = dir.join("missing.safetensors");
+    assert_clean_failure(
+        &run(&["eval", "--model", p(&missing)]),
+        "missing.safetensors",
+    );
+    let garbage = dir.join("garbage.safetensors");
+    std::fs::write(&garbage, b"not a checkpoint").unwrap();
+    assert_clean_failure(
+        &run(&["act", "--model", p(&garbage), "--image", p(&garbage)]),
+        "garbage.safetensors",
+    );
+    assert_clean_failure(
+        &run(&["eval", "--model", p(&garbage), "--obstacles", "9"]),
+        "--obstacles 9",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn print_config_shows_the_paper_defaults() {
+    let o = run(&["train", "--print-config"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "episodes = 10000",
+        "capacity = 200000",
+        "gamma = 0.99",
+        "k1 = 200",
+        "k2 = 5000",
+    ] {
+        assert!(text.contains(needle), "{needle} missing from\n{text}");
+    }
+}

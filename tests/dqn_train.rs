@@ -1,0 +1,300 @@
+//! Contract of the training loop (paper Algorithm 1, `rearrange::dqn::{train, run}`):
+//! a run is a pure function of its config and seed — the same metrics, the same policy and
+//! the same training-state bytes twice, and with 1 or 2 threads; an interrupted run resumed from
+//! its checkpoint ends with exactly the weights of an uninterrupted one; replayed observations,
+//! re-rendered from stored states, are bit-identical to what the agent saw; and informed
+//! exploration ends fewer episodes in collision than uniform exploration.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rearrange::dqn::TrainConfig;
+use rearrange::dqn::replay::{Experience, ReplayBuffer, StoringRule};
+use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+use rearrange::dqn::sampler::ExplorationSampler;
+use rearrange::dqn::seeds::{self, Stream};
+use rearrange::render::{Camera, Renderer};
+use rearrange::sim::generate::{GenConfig, train_scene};
+use rearrange::sim::{Env, EnvConfig, Outcome};
+
+/// A run small enough for a test, that still explores, exploits, stores, learns and evaluates.
+fn tiny_config() -> TrainConfig {
+    let mut c = TrainConfig::default();
+    c.seed = 7;
+    c.episodes = 8;
+    c.task.max_steps = 30;
+    c.schedule.k1 = 2;
+    c.schedule.k2 = 6;
+    c.learning.batch_size = 4;
+    c.update.min_buffer = 16;
+    c.update.round_steps = 2;
+    // Without buffer control every episode gets a round, so every run here learns.
+    c.buffer_control = false;
+    c.replay.capacity = 5000;
+    c.eval.every = 4;
+    c.eval.scenes = 2;
+    c
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rearrange-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn opts(dir: &Path) -> RunOptions {
+    RunOptions {
+        dir: dir.to_path_buf(),
+        checkpoint_every: 3,
+    }
+}
+
+/// `metrics.csv` / `eval.csv` without their wall-time column (the last one).
+fn csv_without_wall_time(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+/// Everything in a run directory that must be reproducible.
+#[derive(Debug, PartialEq)]
+struct RunFiles {
+    metrics: Vec<String>,
+    eval: Vec<String>,
+    policy: Vec<u8>,
+    state: Vec<u8>,
+    config: String,
+}
+
+fn read_run(dir: &Path) -> RunFiles {
+    RunFiles {
+        metrics: csv_without_wall_time(&dir.join(run::METRICS_FILE)),
+        eval: csv_without_wall_time(&dir.join(run::EVAL_FILE)),
+        policy: std::fs::read(dir.join(run::POLICY_FILE)).unwrap(),
+        state: std::fs::read(dir.join(run::STATE_FILE)).unwrap(),
+        config: std::fs::read_to_string(dir.join(run::CONFIG_FILE)).unwrap(),
+    }
+}
+
+fn assert_same(a: &RunFiles, b: &RunFiles, what: &str) {
+    assert_eq!(a.config, b.config, "{what}: config.toml");
+    assert_eq!(a.metrics, b.metrics, "{what}: metrics.csv");
+    assert_eq!(a.eval, b.eval, "{what}: eval.csv");
+    assert!(a.policy == b.policy, "{what}: policy.safetensors differs");
+    assert!(a.state == b.state, "{what}: train-state.bin differs");
+}
+
+fn train_in_pool(config: TrainConfig, dir: &Path, threads: usize) -> RunFiles {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let stop = AtomicBool::new(false);
+    pool.install(|| run::start(config, &opts(dir), &stop, &mut |_| {}))
+        .unwrap();
+    let files = read_run(dir);
+    std::fs::remove_dir_all(dir).unwrap();
+    files
+}
+
+#[test]
+fn training_is_reproducible_across_runs_and_thread_counts() {
+    let a = train_in_pool(tiny_config(), &temp_dir("rep-a"), 2);
+    let b = train_in_pool(tiny_config(), &temp_dir("rep-b"), 2);
+    let c = train_in_pool(tiny_config(), &temp_dir("rep-c"), 1);
+    assert_eq!(a.metrics.len(), 9, "header + 8 episodes");
+    assert_eq!(a.eval.len(), 3, "header + 2 evaluations");
+    // The run really learned something: some rows have learning steps.
+    let learned: u32 = a.metrics[1..]
+        .iter()
+        .map(|l| l.split(',').nth(10).unwrap().parse::<u32>().unwrap())
+        .sum();
+    assert!(learned > 0, "{:?}", a.metrics);
+    assert_same(&a, &b, "two runs");
+    assert_same(&a, &c, "1 and 2 threads");
+    // And another seed gives another run.
+    let mut other = tiny_config();
+    other.seed = 8;
+    let d = train_in_pool(other, &temp_dir("rep-d"), 2);
+    assert_ne!(a.policy, d.policy);
+}
+
+#[test]
+fn interrupted_and_resumed_run_equals_an_uninterrupted_one() {
+    let straight = train_in_pool(tiny_config(), &temp_dir("res-a"), 2);
+
+    // Stop after episode 4 (as Ctrl-C does: the flag is seen at the end of an episode), then
+    // resume to the end.
+    let dir = temp_dir("res-b");
+    let stop = AtomicBool::new(false);
+    let err = run::start(tiny_config(), &opts(&dir), &stop, &mut |e| {
+        if let Event::Episode(row, _) = e {
+            if row.episode == 4 {
+                stop.store(true, Ordering::SeqCst);
+            }
+        }
+    })
+    .unwrap_err();
+    assert!(
+        matches!(err, RunError::Interrupted { episodes: 4, .. }),
+        "{err}"
+    );
+    // Simulate a crash after the checkpoint: a torn extra line in the log must be cut off.
+    let metrics = dir.join(run::METRICS_FILE);
+    let mut text = std::fs::read_to_string(&metrics).unwrap();
+    text.push_str("5,12,tim");
+    std::fs::write(&metrics, text).unwrap();
+
+    let stop = AtomicBool::new(false);
+    run::resume(None, &opts(&dir), &stop, &mut |_| {}).unwrap();
+    let resumed = read_run(&dir);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(straight.metrics, resumed.metrics);
+    assert_eq!(straight.eval, resumed.eval);
+    assert!(straight.policy == resumed.policy, "final weights differ");
+    assert!(
+        straight.state == resumed.state,
+        "final training states differ"
+    );
+}
+
+#[test]
+fn a_run_directory_is_never_overwritten_and_resume_checks_its_input() {
+    let dir = temp_dir("guard");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("notes.txt"), "keep me").unwrap();
+    let stop = AtomicBool::new(false);
+    let err = run::start(tiny_config(), &opts(&dir), &stop, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("not empty"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "keep me"
+    );
+    let err = run::resume(None, &opts(&dir), &stop, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("not a run directory"), "{err}");
+
+    // A corrupt training state is refused with the file named, and nothing is changed.
+    let run_dir = temp_dir("guard-run");
+    let mut cfg = tiny_config();
+    cfg.episodes = 3;
+    run::start(cfg, &opts(&run_dir), &stop, &mut |_| {}).unwrap();
+    let state = run_dir.join(run::STATE_FILE);
+    let bytes = std::fs::read(&state).unwrap();
+    std::fs::write(&state, &bytes[..bytes.len() / 2]).unwrap();
+    let metrics_before = std::fs::read(run_dir.join(run::METRICS_FILE)).unwrap();
+    let err = run::resume(Some(5), &opts(&run_dir), &stop, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains(run::STATE_FILE), "{err}");
+    assert_eq!(
+        std::fs::read(run_dir.join(run::METRICS_FILE)).unwrap(),
+        metrics_before
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_dir_all(&run_dir).unwrap();
+}
+
+#[test]
+fn replayed_observations_are_bit_identical_to_what_the_agent_saw() {
+    let cfg = TrainConfig::default();
+    let sampler = ExplorationSampler::from_config(&cfg);
+    let mut rng = seeds::stream(3, Stream::Explore);
+    let mut env = Env::new(EnvConfig::default());
+    let mut renderer = Renderer::new(Camera::oblique_default(), 128, 128);
+    let mut buffer = ReplayBuffer::new(10_000).unwrap();
+    let mut seen: Vec<(Vec<f32>, Vec<f32>)> = Vec::new();
+    let mut frame = vec![0.0f32; 3 * 128 * 128];
+    for episode in 0..3u64 {
+        env.reset_to(&train_scene(100 + episode, &GenConfig::default()))
+            .unwrap();
+        let mut experiences = Vec::new();
+        loop {
+            let state = env.state().clone();
+            renderer.render_chw(&state, &mut frame);
+            let before = frame.clone();
+            let a = sampler.sample(&state, &mut rng);
+            let step = env.step(a);
+            renderer.render_chw(env.state(), &mut frame);
+            seen.push((before, frame.clone()));
+            experiences.push(
+                Experience::new(
+                    &state,
+                    a,
+                    step.reward.total,
+                    env.state(),
+                    step.outcome.is_some(),
+                )
+                .unwrap(),
+            );
+            if step.outcome.is_some() {
+                break;
+            }
+        }
+        let geometry = env.state().geometry;
+        let rule = StoringRule::from_config(&TrainConfig {
+            buffer_control: false,
+            ..TrainConfig::default()
+        });
+        buffer
+            .store_episode(&experiences, geometry, false, &rule, &mut rng)
+            .unwrap();
+    }
+    assert_eq!(buffer.len(), seen.len());
+    for (i, (x, x_next)) in seen.iter().enumerate() {
+        let (s, s_next) = buffer.states(i);
+        renderer.render_chw(&s, &mut frame);
+        assert!(
+            frame.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "x_{i}"
+        );
+        renderer.render_chw(&s_next, &mut frame);
+        assert!(
+            frame
+                .iter()
+                .zip(x_next)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "x_{i}+1"
+        );
+    }
+}
+
+/// Pure exploration (no learning) on the training scenes of seed 7: the share of episodes that
+/// end in a collision with each sampler.
+fn collision_rate(informed: bool, episodes: u64) -> f64 {
+    let cfg = TrainConfig {
+        informed_exploration: informed,
+        ..TrainConfig::default()
+    };
+    let sampler = ExplorationSampler::from_config(&cfg);
+    let mut rng = seeds::stream(7, Stream::Explore);
+    let mut env = Env::new(EnvConfig::default());
+    let mut collisions = 0;
+    for k in 1..=episodes {
+        env.reset_to(&train_scene(
+            seeds::train_scene_seed(7, k),
+            &GenConfig::default(),
+        ))
+        .unwrap();
+        let outcome = loop {
+            let a = sampler.sample(env.state(), &mut rng);
+            if let Some(o) = env.step(a).outcome {
+                break o;
+            }
+        };
+        collisions += u32::from(outcome == Outcome::Collision);
+    }
+    f64::from(collisions) / episodes as f64
+}
+
+#[test]
+fn informed_exploration_collides_less_than_uniform() {
+    let informed = collision_rate(true, 1000);
+    let uniform = collision_rate(false, 1000);
+    eprintln!(
+        "collision rate over 1000 pure-exploration episodes: informed {informed:.3}, uniform {uniform:.3}"
+    );
+    assert!(
+        informed < uniform,
+        "informed {informed} vs uniform {uniform}"
+    );
+}
