@@ -19,17 +19,19 @@ use rearrange::sim::{Env, EnvConfig, Outcome};
 
 /// A run small enough for a test, that still explores, exploits, stores, learns and evaluates.
 fn tiny_config() -> TrainConfig {
-    let mut c = TrainConfig::default();
-    c.seed = 7;
-    c.episodes = 8;
+    let mut c = TrainConfig {
+        seed: 7,
+        episodes: 8,
+        // Without buffer control every episode gets a round, so every run here learns.
+        buffer_control: false,
+        ..TrainConfig::default()
+    };
     c.task.max_steps = 30;
     c.schedule.k1 = 2;
     c.schedule.k2 = 6;
     c.learning.batch_size = 4;
     c.update.min_buffer = 16;
     c.update.round_steps = 2;
-    // Without buffer control every episode gets a round, so every run here learns.
-    c.buffer_control = false;
     c.replay.capacity = 5000;
     c.eval.every = 4;
     c.eval.scenes = 2;
@@ -130,10 +132,10 @@ fn interrupted_and_resumed_run_equals_an_uninterrupted_one() {
     let dir = temp_dir("res-b");
     let stop = AtomicBool::new(false);
     let err = run::start(tiny_config(), &opts(&dir), &stop, &mut |e| {
-        if let Event::Episode(row, _) = e {
-            if row.episode == 4 {
-                stop.store(true, Ordering::SeqCst);
-            }
+        if let Event::Episode(row, _) = e
+            && row.episode == 4
+        {
+            stop.store(true, Ordering::SeqCst);
         }
     })
     .unwrap_err();

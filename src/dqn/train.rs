@@ -16,7 +16,7 @@
 //! from [`seeds::train_scene_seed`], and all parallel work (batch rendering, the network's
 //! kernels, evaluation over scenes) is split over independent outputs, so a run is a pure
 //! function of its config and seed, whatever the number of threads. The whole state after an
-//! episode is [`TrainState`]: saving and restoring it continues the run bit for bit.
+//! episode is saved by [`Trainer::save_state`]: restoring it continues the run bit for bit.
 
 use std::io::{Read, Write};
 use std::path::Path;
