@@ -213,3 +213,58 @@ fn print_config_shows_the_paper_defaults() {
         assert!(text.contains(needle), "{needle} missing from\n{text}");
     }
 }
+
+#[test]
+fn ctrl_c_saves_a_checkpoint_that_resumes() {
+    let dir = temp_dir("sigint");
+    let cfg = dir.join("long.toml");
+    std::fs::write(&cfg, TINY.replace("episodes = 4", "episodes = 100000")).unwrap();
+    let out = dir.join("run");
+    let mut child = bin()
+        .args([
+            "train",
+            "--config",
+            p(&cfg),
+            "--out",
+            p(&out),
+            "--checkpoint-every",
+            "100000",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until a few episodes are logged, then send SIGINT as a terminal's Ctrl-C does.
+    let metrics = out.join("metrics.csv");
+    let start = std::time::Instant::now();
+    while std::fs::read_to_string(&metrics).map_or(0, |t| t.lines().count()) < 4 {
+        assert!(start.elapsed().as_secs() < 120, "training did not start");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success(), "an interrupted run must exit non-zero");
+    let err = stderr(&o);
+    assert!(err.contains("--resume"), "{err}");
+    assert!(
+        out.join("train-state.bin").exists(),
+        "no checkpoint after Ctrl-C"
+    );
+    let rows = std::fs::read_to_string(&metrics).unwrap().lines().count() - 1;
+    // Resuming continues from exactly the checkpointed episode.
+    let o = run(&[
+        "train",
+        "--resume",
+        p(&out),
+        "--episodes",
+        &(rows + 2).to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let after = std::fs::read_to_string(&metrics).unwrap().lines().count() - 1;
+    assert_eq!(after, rows + 2);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
