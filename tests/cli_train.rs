@@ -220,7 +220,7 @@ fn ctrl_c_saves_a_checkpoint_that_resumes() {
     let cfg = dir.join("long.toml");
     std::fs::write(&cfg, TINY.replace("episodes = 4", "episodes = 100000")).unwrap();
     let out = dir.join("run");
-    let mut child = bin()
+    let child = bin()
         .args([
             "train",
             "--config",
