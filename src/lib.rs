@@ -11,11 +11,13 @@
 //! - [`nn`]: the from-scratch CNN engine (layers with manual backprop, Adam, checkpoints);
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
 //! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
+//! - [`plan`]: the full-knowledge planner baseline and solvability labels;
 //! - [`util`]: small shared helpers (atomic file writes).
 
 pub mod dqn;
 pub mod eval;
 pub mod nn;
+pub mod plan;
 pub mod render;
 pub mod sim;
 pub mod util;

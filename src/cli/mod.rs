@@ -5,6 +5,7 @@
 
 pub mod act;
 pub mod eval;
+pub mod plan;
 pub mod render;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +37,8 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Informed action sampling probabilities of a scene, as JSON (paper Sec. IV-C).
     Sampler(sampler::SamplerArgs),
+    /// Full-knowledge planner baseline: best-first search over simulator states.
+    Plan(plan::PlanArgs),
 }
 
 /// Runs one parsed command line.
@@ -47,5 +50,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scene(args) => scene::run(args),
         Command::Render(args) => render::run(args),
         Command::Sampler(args) => sampler::run(args),
+        Command::Plan(args) => plan::run(args),
     }
 }

@@ -1,0 +1,140 @@
+//! Contract: the planner (`rearrange::plan`) finds the straight push when nothing is in the way,
+//! goes around an obstacle that blocks the straight push (its plan, replayed in a fresh
+//! simulator, succeeds without collision), reports a boxed-in object as unsolved, is a pure
+//! function of the scene (same plan twice, and with 1 or 2 threads), and `compare` counts the
+//! agent against the planner scene by scene.
+
+use glam::Vec2;
+use rearrange::eval::EpisodeRecord;
+use rearrange::plan::{PlanConfig, compare, plan, plan_all, replay};
+use rearrange::sim::{Action, EnvConfig, Outcome, Scene};
+
+fn straight_scene() -> Scene {
+    Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 20.0),
+        &[],
+    )
+}
+
+#[test]
+fn straight_push_without_obstacles() {
+    let scene = straight_scene();
+    let result = plan(&scene, 500).unwrap();
+    assert!(result.solved, "{result:?}");
+    assert!(
+        result.actions.iter().all(|&a| a == Action::FORWARD),
+        "expected only action 3 (forward): {:?}",
+        result.paper_actions()
+    );
+    // Contact after 4 cm (tool top 1 + 1 = 2 → cube face at 6), then about 10 cm of pushing.
+    let n = result.actions.len();
+    assert!((12..=16).contains(&n), "length {n}");
+    let (outcome, steps) = replay(&scene, &result.actions, &EnvConfig::default()).unwrap();
+    assert_eq!(outcome, Some(Outcome::Success));
+    assert_eq!(steps as usize, n);
+}
+
+/// An obstacle straight between object and target: the straight push collides, the plan goes
+/// around it.
+#[test]
+fn respects_collisions() {
+    let scene = Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 24.0),
+        &[Vec2::new(25.0, 16.0)],
+    );
+    let straight = vec![Action::FORWARD; 40];
+    let (outcome, _) = replay(&scene, &straight, &EnvConfig::default()).unwrap();
+    assert_eq!(
+        outcome,
+        Some(Outcome::Collision),
+        "the test scene must block the straight push"
+    );
+
+    let result = plan(&scene, 3000).unwrap();
+    assert!(result.solved, "{result:?}");
+    assert!(result.actions.iter().any(|&a| a != Action::FORWARD));
+    let (outcome, steps) = replay(&scene, &result.actions, &EnvConfig::default()).unwrap();
+    assert_eq!(outcome, Some(Outcome::Success));
+    assert_eq!(steps as usize, result.actions.len());
+}
+
+/// The object boxed in on three sides with 1 cm gaps (too narrow for the 2 cm tool), the target
+/// beyond the front obstacle: every way to the target moves an obstacle.
+#[test]
+fn boxed_in_object_is_unsolved() {
+    let scene = Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 10.0),
+        Vec2::new(25.0, 25.0),
+        &[
+            Vec2::new(20.0, 10.0),
+            Vec2::new(30.0, 10.0),
+            Vec2::new(25.0, 15.0),
+        ],
+    );
+    let result = plan(&scene, 400).unwrap();
+    assert!(!result.solved);
+    assert!(result.actions.is_empty());
+    assert_eq!(result.expansions, 400, "the whole budget was searched");
+    assert!(result.best_distance > 2.0);
+}
+
+#[test]
+fn plans_are_deterministic_across_threads() {
+    let cfg = PlanConfig {
+        budget: 300,
+        ..PlanConfig::default()
+    };
+    let gen_cfg = rearrange::sim::GenConfig::default();
+    let scenes: Vec<Scene> = (0..4)
+        .map(|s| rearrange::sim::generate::train_scene(s, &gen_cfg))
+        .collect();
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| plan_all(&scenes, &cfg).unwrap())
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(1));
+}
+
+fn record(outcome: Outcome, steps: u32) -> EpisodeRecord {
+    EpisodeRecord {
+        scene: 0,
+        obstacles: 2,
+        outcome,
+        steps,
+        episode_return: 0.0,
+        actions: None,
+    }
+}
+
+#[test]
+fn compare_counts_scene_by_scene() {
+    let solved = plan(&straight_scene(), 500).unwrap();
+    let n = solved.actions.len() as f64;
+    let mut unsolved = solved.clone();
+    unsolved.solved = false;
+    unsolved.actions.clear();
+    let records = [
+        record(Outcome::Success, 2 * solved.actions.len() as u32),
+        record(Outcome::Collision, 9),
+        record(Outcome::Success, 50),
+    ];
+    let plans = [solved.clone(), solved, unsolved];
+    let c = compare(&records, &plans);
+    assert_eq!(c.scenes, 3);
+    assert_eq!(c.planner_solved, 2);
+    assert_eq!(c.agent_successes, 2);
+    assert_eq!(c.agent_successes_on_solvable, 1);
+    assert_eq!(c.success_rate_on_solvable, Some(0.5));
+    assert_eq!(c.both_solved, 1);
+    assert_eq!(c.mean_action_ratio, Some(2.0 * n / n));
+}
