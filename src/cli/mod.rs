@@ -7,6 +7,8 @@ pub mod act;
 pub mod eval;
 pub mod plan;
 pub mod render;
+pub mod robustness;
+pub mod rollout;
 
 use clap::{Parser, Subcommand};
 
@@ -39,6 +41,10 @@ pub enum Command {
     Sampler(sampler::SamplerArgs),
     /// Full-knowledge planner baseline: best-first search over simulator states.
     Plan(plan::PlanArgs),
+    /// One episode of a model as an animated GIF and a filmstrip, with the paths from above.
+    Rollout(rollout::RolloutArgs),
+    /// The paper's robustness scenarios (Sec. V-F) next to the unperturbed success rate.
+    Robustness(robustness::RobustnessArgs),
 }
 
 /// Runs one parsed command line.
@@ -51,5 +57,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(args) => render::run(args),
         Command::Sampler(args) => sampler::run(args),
         Command::Plan(args) => plan::run(args),
+        Command::Rollout(args) => rollout::run(args),
+        Command::Robustness(args) => robustness::run(args),
     }
 }

@@ -2,7 +2,9 @@
 //! rates and their confidence intervals (paper Sec. V-E).
 
 pub mod episodes;
+pub mod figures;
 pub mod policy;
+pub mod robustness;
 pub mod stats;
 
 pub use episodes::{

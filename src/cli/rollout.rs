@@ -1,0 +1,103 @@
+//! `rearrange rollout`: one greedy episode of a model, as an animated GIF (agent view beside a
+//! top-down view with the tool's and object's paths) and a filmstrip PNG.
+//!
+//! ```text
+//! rearrange rollout --model runs/seed-7/policy.safetensors --seed 3 --gif ep.gif --filmstrip ep.png
+//! rearrange rollout --model policy.safetensors --scene scene.json --size 256
+//! ```
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use rearrange::eval::figures::{encode_gif, episode_filmstrip, episode_frames};
+use rearrange::eval::robustness::{Scenario, run_traced};
+use rearrange::eval::{GreedyPolicy, outcome_name};
+use rearrange::render::Camera;
+use rearrange::sim::generate::{test_scene, train_scene};
+use rearrange::sim::{Env, EnvConfig, Scene};
+use rearrange::util::write_atomic;
+
+/// Arguments of `rearrange rollout`.
+#[derive(Debug, Args)]
+pub struct RolloutArgs {
+    /// The policy: a safetensors checkpoint.
+    #[arg(long, value_name = "FILE")]
+    pub model: PathBuf,
+    /// Generate the scene from this seed (training distribution, or test with --obstacles).
+    #[arg(
+        long,
+        value_name = "S",
+        required_unless_present = "scene",
+        conflicts_with = "scene"
+    )]
+    pub seed: Option<u64>,
+    /// Obstacles of the generated scene: with it, the test distribution (random placement);
+    /// without it, the training distribution (2 obstacles, one in the way).
+    #[arg(long, value_name = "N", requires = "seed")]
+    pub obstacles: Option<usize>,
+    /// Run on this scene file instead.
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
+    /// Write an animated GIF of the episode.
+    #[arg(long, value_name = "FILE")]
+    pub gif: Option<PathBuf>,
+    /// Write a filmstrip PNG of the episode.
+    #[arg(long, value_name = "FILE")]
+    pub filmstrip: Option<PathBuf>,
+    /// Side of each view in the GIF, pixels (64..=2048).
+    #[arg(long, default_value_t = 256, value_name = "PX")]
+    pub size: usize,
+}
+
+/// Runs `rearrange rollout`.
+pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
+    if !(64..=2048).contains(&args.size) {
+        bail!("--size {}: must lie in 64..=2048", args.size);
+    }
+    let env_cfg = EnvConfig::default();
+    let scene = match (&args.scene, args.seed) {
+        (Some(path), _) => Scene::load(path)?,
+        (None, Some(seed)) => match args.obstacles {
+            Some(n) if n > 4 => bail!("--obstacles {n}: must lie in 0..=4"),
+            Some(n) => test_scene(seed, n, &env_cfg.scenes),
+            None => train_scene(seed, &env_cfg.scenes),
+        },
+        (None, None) => bail!("give --seed S or --scene FILE"),
+    };
+    let (arch, params) = rearrange::nn::load(&args.model)
+        .with_context(|| format!("cannot load the model {}", args.model.display()))?;
+    let mut policy = GreedyPolicy::new(&arch, params, Camera::oblique_default())?;
+    let mut env = Env::new(env_cfg);
+    let trace = run_traced(&mut policy, &mut env, &scene, Scenario::Unperturbed)?;
+    let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();
+    println!("outcome: {}", outcome_name(trace.outcome));
+    println!("steps:   {}", trace.actions.len());
+    println!("actions: {}", actions.join(" "));
+    let caption = format!(
+        "{} AFTER {} STEPS",
+        outcome_name(trace.outcome),
+        trace.actions.len()
+    )
+    .replace('_', " ");
+    if let Some(path) = &args.gif {
+        let frames = episode_frames(&trace.states, args.size, &caption)?;
+        let bytes = encode_gif(&frames, 8)?;
+        write_atomic(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        println!("gif:     {} ({} frames)", path.display(), frames.len());
+    }
+    if let Some(path) = &args.filmstrip {
+        let strip = episode_filmstrip(&trace.states, 10, &caption)?;
+        strip
+            .save_png(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!(
+            "filmstrip: {} ({}x{})",
+            path.display(),
+            strip.width,
+            strip.height
+        );
+    }
+    Ok(())
+}
