@@ -104,6 +104,17 @@ pub fn run_traced(
     scene: &Scene,
     scenario: Scenario,
 ) -> Result<Trace, EvalError> {
+    run_traced_with(&mut |s: &SimState| policy.act(s), env, scene, scenario)
+}
+
+/// Runs any policy `act` (state → action; the agent's sees only the image of the state) from
+/// `scene` under `scenario`, keeping every state.
+pub fn run_traced_with(
+    act: &mut dyn FnMut(&SimState) -> Action,
+    env: &mut Env,
+    scene: &Scene,
+    scenario: Scenario,
+) -> Result<Trace, EvalError> {
     env.reset_to(scene).map_err(EvalError::Scene)?;
     let mut perturbed_at = None;
     match scenario {
@@ -130,7 +141,7 @@ pub fn run_traced(
             // The perturbed state is what the agent sees next: replace the last state.
             *states.last_mut().expect("not empty") = env.state().clone();
         }
-        let a = policy.act(env.state());
+        let a = act(env.state());
         let step = env.step(a);
         actions.push(a);
         states.push(env.state().clone());
