@@ -6,6 +6,7 @@
 pub mod act;
 pub mod eval;
 pub mod plan;
+pub mod plot;
 pub mod render;
 pub mod robustness;
 pub mod rollout;
@@ -45,6 +46,8 @@ pub enum Command {
     Rollout(rollout::RolloutArgs),
     /// The paper's robustness scenarios (Sec. V-F) next to the unperturbed success rate.
     Robustness(robustness::RobustnessArgs),
+    /// The paper's Fig. 5 (a-d) from run directories, as PNGs.
+    Plot(plot::PlotArgs),
 }
 
 /// Runs one parsed command line.
@@ -59,5 +62,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Plan(args) => plan::run(args),
         Command::Rollout(args) => rollout::run(args),
         Command::Robustness(args) => robustness::run(args),
+        Command::Plot(args) => plot::run(args),
     }
 }

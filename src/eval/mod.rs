@@ -3,6 +3,7 @@
 
 pub mod episodes;
 pub mod figures;
+pub mod plots;
 pub mod policy;
 pub mod robustness;
 pub mod stats;

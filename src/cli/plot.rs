@@ -1,0 +1,172 @@
+//! `rearrange plot`: the paper's Fig. 5 from run directories, as PNGs.
+//!
+//! ```text
+//! rearrange plot --runs runs/seed-7 runs/seed-8 runs/ablation/* --out figures \
+//!     [--human human.jsonl] [--planner plans.json]
+//! ```
+//!
+//! Runs whose config.toml agree on everything but the seed form one configuration, drawn as the
+//! mean over seeds with a band from the lowest to the highest seed. Writes fig5a.png ... fig5d.png.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use rearrange::dqn::metrics::{EpisodeRow, EvalRow, read_rows};
+use rearrange::eval::plots::{Group, fig5};
+
+/// Arguments of `rearrange plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Run directories (each with config.toml, metrics.csv, eval.csv).
+    #[arg(long, num_args = 1.., required = true, value_name = "DIR")]
+    pub runs: Vec<PathBuf>,
+    /// Output directory for fig5a.png .. fig5d.png.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Human play records (`rearrange play --out`, JSON lines): a horizontal line in (c) at
+    /// their mean actions per success.
+    #[arg(long, value_name = "FILE")]
+    pub human: Option<PathBuf>,
+    /// Planner results (`rearrange plan --json`): a horizontal line in (c) at the mean plan
+    /// length of the solved scenes.
+    #[arg(long, value_name = "FILE")]
+    pub planner: Option<PathBuf>,
+    /// Width of each figure, pixels.
+    #[arg(long, default_value_t = 720, value_name = "PX")]
+    pub width: usize,
+    /// Height of each figure, pixels.
+    #[arg(long, default_value_t = 440, value_name = "PX")]
+    pub height: usize,
+}
+
+/// The configuration of a run without its seed and episode count, and a legend label.
+fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let mut value: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{} is not TOML", path.display()))?;
+    let flag = |v: &toml::Table, k: &str| v.get(k).and_then(toml::Value::as_bool).unwrap_or(true);
+    let label = match (
+        flag(&value, "buffer_control"),
+        flag(&value, "informed_exploration"),
+    ) {
+        (true, true) => "BUFFER CONTROL + INFORMED",
+        (true, false) => "BUFFER CONTROL ONLY",
+        (false, true) => "INFORMED ONLY",
+        (false, false) => "NEITHER",
+    };
+    value.remove("seed");
+    value.remove("episodes");
+    Ok((toml::to_string(&value)?, label.to_string()))
+}
+
+/// Mean actions of the successful episodes in a play record file.
+pub fn human_mean_steps(path: &Path) -> anyhow::Result<Option<f64>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut steps = Vec::new();
+    for (i, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let v: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{} line {}: not JSON", path.display(), i + 1))?;
+        if v.get("outcome").and_then(|o| o.as_str()) == Some("success") {
+            let s = v.get("steps").and_then(|s| s.as_f64()).with_context(|| {
+                format!("{} line {}: no \"steps\" number", path.display(), i + 1)
+            })?;
+            steps.push(s);
+        }
+    }
+    Ok((!steps.is_empty()).then(|| steps.iter().sum::<f64>() / steps.len() as f64))
+}
+
+/// Mean plan length of the solved scenes in a `plan --json` file (one plan or sets of plans).
+pub fn planner_mean_length(path: &Path) -> anyhow::Result<Option<f64>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let mut plans = Vec::new();
+    match &v {
+        serde_json::Value::Array(sets) => {
+            for s in sets {
+                if let Some(p) = s.get("plans").and_then(|p| p.as_array()) {
+                    plans.extend(p.iter().cloned());
+                }
+            }
+        }
+        one => plans.push(one.clone()),
+    }
+    let lengths: Vec<f64> = plans
+        .iter()
+        .filter(|p| p.get("solved").and_then(|s| s.as_bool()) == Some(true))
+        .filter_map(|p| {
+            p.get("actions")
+                .and_then(|a| a.as_array())
+                .map(|a| a.len() as f64)
+        })
+        .collect();
+    Ok((!lengths.is_empty()).then(|| lengths.iter().sum::<f64>() / lengths.len() as f64))
+}
+
+/// Runs `rearrange plot`.
+pub fn run(args: PlotArgs) -> anyhow::Result<()> {
+    if !(200..=4000).contains(&args.width) || !(150..=4000).contains(&args.height) {
+        bail!(
+            "--width/--height {}x{}: must lie in 200..=4000 x 150..=4000",
+            args.width,
+            args.height
+        );
+    }
+    let mut groups: BTreeMap<String, Group> = BTreeMap::new();
+    let mut order: Vec<String> = Vec::new();
+    for dir in &args.runs {
+        let (key, label) = config_key(dir)?;
+        let metrics: Vec<EpisodeRow> = read_rows(&dir.join("metrics.csv"))
+            .with_context(|| format!("run {}", dir.display()))?;
+        let eval: Vec<EvalRow> =
+            read_rows(&dir.join("eval.csv")).with_context(|| format!("run {}", dir.display()))?;
+        if !groups.contains_key(&key) {
+            order.push(key.clone());
+        }
+        let g = groups.entry(key).or_insert_with(|| Group {
+            label,
+            metrics: Vec::new(),
+            eval: Vec::new(),
+        });
+        g.metrics.push(metrics);
+        g.eval.push(eval);
+    }
+    let groups: Vec<Group> = order.iter().map(|k| groups[k].clone()).collect();
+    let human = args
+        .human
+        .as_deref()
+        .map(human_mean_steps)
+        .transpose()?
+        .flatten();
+    let planner = args
+        .planner
+        .as_deref()
+        .map(planner_mean_length)
+        .transpose()?
+        .flatten();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let figs = fig5(&groups, human, planner, args.width, args.height);
+    for (img, name) in figs.iter().zip(["fig5a", "fig5b", "fig5c", "fig5d"]) {
+        let path = args.out.join(format!("{name}.png"));
+        img.save_png(&path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    for g in &groups {
+        println!("{}: {} run(s)", g.label, g.metrics.len());
+    }
+    Ok(())
+}
