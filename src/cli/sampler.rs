@@ -1,11 +1,13 @@
 //! `rearrange sampler`: the informed-sampling probabilities (paper Sec. IV-C) of a scene at the
-//! tool position or a given point, with the σ, α, β used, as JSON on stdout.
+//! tool position or a given point, with the σ, α, β used, as JSON on stdout; with `--plot`, the
+//! paper's Fig. 4 as a PNG.
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::sampler::InformedSampler;
-use rearrange::sim::SimState;
+use rearrange::eval::plots::sampler_figure;
+use rearrange::sim::{Cube, Scene, ScenePhysics, SimState};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -22,6 +24,20 @@ pub struct SamplerArgs {
     /// Training config whose `[sampler]` section gives σ, α, β (default: the built-in defaults).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Draw the paper's Fig. 4 to this PNG: the potential field, P(a|p) arrows on a 5 cm grid,
+    /// and 20 uniform (red) and 20 informed (blue) random walks from the scene's start with
+    /// their collision counts.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+    /// Random walks of each kind in the plot.
+    #[arg(long, default_value_t = 20, value_name = "N", requires = "plot")]
+    pub walks: usize,
+    /// Seed of the walks' random actions.
+    #[arg(long, default_value_t = 0, value_name = "S", requires = "plot")]
+    pub walk_seed: u64,
+    /// Side of the plot, pixels.
+    #[arg(long, default_value_t = 512, value_name = "PX", requires = "plot")]
+    pub size: usize,
 }
 
 #[derive(Serialize)]
@@ -57,6 +73,23 @@ fn parse_point(text: &str) -> Result<glam::Vec2> {
     Ok(glam::Vec2::from_array(xy))
 }
 
+/// The scene whose initial state is `s` (default physics).
+fn scene_of(s: &SimState) -> Scene {
+    let g = s.geometry;
+    Scene {
+        surface: g.surface,
+        tool_radius: g.tool_radius,
+        cube_size: g.cube_size,
+        target_size: g.target_size,
+        tool: s.tool,
+        object: Cube::from(s.object),
+        target: s.target,
+        obstacles: s.obstacles.iter().map(|&p| Cube::from(p)).collect(),
+        distractor: s.distractor.map(Cube::from),
+        physics: ScenePhysics::default(),
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(args: SamplerArgs) -> Result<()> {
     let config = match &args.config {
@@ -67,13 +100,49 @@ pub fn run(args: SamplerArgs) -> Result<()> {
     };
     let text = std::fs::read_to_string(&args.scene)
         .with_context(|| format!("cannot read scene file {}", args.scene.display()))?;
-    let scene: SimState = serde_json::from_str(&text)
-        .with_context(|| format!("scene file {} is not a JSON SimState", args.scene.display()))?;
+    // A scene file as `rearrange scene` writes it, or a plain SimState.
+    let full_scene = Scene::from_json(&text).ok();
+    let scene: SimState = match &full_scene {
+        Some(s) => s.initial_state(),
+        None => serde_json::from_str(&text).with_context(|| {
+            format!(
+                "scene file {} is neither a scene (rearrange scene) nor a JSON SimState",
+                args.scene.display()
+            )
+        })?,
+    };
     let point = match &args.at {
         Some(at) => parse_point(at)?,
         None => scene.tool,
     };
     let sampler = InformedSampler::from_config(&config.sampler);
+    if let Some(path) = &args.plot {
+        if !(1..=1000).contains(&args.walks) {
+            bail!("--walks {}: must lie in 1..=1000", args.walks);
+        }
+        if !(128..=4096).contains(&args.size) {
+            bail!("--size {}: must lie in 128..=4096", args.size);
+        }
+        let full = match full_scene {
+            Some(s) => s,
+            None => scene_of(&scene),
+        };
+        full.validate()
+            .with_context(|| format!("scene file {}", args.scene.display()))?;
+        let fig = sampler_figure(&full, &sampler, args.walks, args.walk_seed, args.size)?;
+        fig.image
+            .save_png(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!(
+            "wrote {}: uniform walks {}/{} collide, informed walks {}/{} collide",
+            path.display(),
+            fig.uniform_collisions,
+            fig.walks,
+            fig.informed_collisions,
+            fig.walks
+        );
+        return Ok(());
+    }
     let report = Report {
         point: point.to_array(),
         sigma: sampler.sigma,

@@ -562,3 +562,145 @@ pub fn fig5(
         d,
     ]
 }
+
+/// Result of [`sampler_figure`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SamplerFigure {
+    /// The picture.
+    pub image: Image,
+    /// Uniform random walks that ended in a collision.
+    pub uniform_collisions: usize,
+    /// Informed random walks that ended in a collision.
+    pub informed_collisions: usize,
+    /// Walks of each kind.
+    pub walks: usize,
+}
+
+/// The paper's Fig. 4 for `scene`: the potential field U (darker = higher) over the top-down
+/// view, the informed action probabilities as five arrows (length ∝ P(a|p)) at points of a
+/// 5 cm grid, and `walks` uniform (red) and `walks` informed (blue) random walks of the tool
+/// from the scene's start (pure exploration episodes in the simulator, until they end), with
+/// their collision counts. Walk `i` of either kind draws its actions from the Pcg64 stream
+/// `(seed, i)`, so the picture is a pure function of its arguments.
+pub fn sampler_figure(
+    scene: &crate::sim::Scene,
+    sampler: &crate::dqn::sampler::InformedSampler,
+    walks: usize,
+    seed: u64,
+    size: usize,
+) -> Result<SamplerFigure, super::figures::FigureError> {
+    use crate::dqn::sampler::ExplorationSampler;
+    use crate::render::{Camera, Renderer};
+    use crate::sim::{Env, EnvConfig, Outcome};
+    use glam::Vec3;
+    use rand_core::SeedableRng;
+
+    let state = scene.initial_state();
+    let g = state.geometry;
+    let camera = Camera::top_down(&g);
+    let mut renderer = Renderer::try_new(camera, size, size, 2)
+        .map_err(|e| super::figures::FigureError::Invalid(e.to_string()))?;
+    let mut img = Image::new(size, size);
+    renderer.render(&state, &mut img);
+    let project = |p: Vec2| {
+        camera
+            .project(Vec3::new(p.x, p.y, 0.0), size, size)
+            .map_or(Vec2::ZERO, |(q, _)| q)
+    };
+    // Step 1: the potential as a darkening of the surface pixels (pixel → surface point by
+    // inverting the linear top-down projection).
+    let (p0, p1) = (project(Vec2::ZERO), project(g.surface));
+    let to_world = |px: f32, py: f32| {
+        Vec2::new(
+            (px - p0.x) / (p1.x - p0.x) * g.surface.x,
+            (py - p0.y) / (p1.y - p0.y) * g.surface.y,
+        )
+    };
+    let peak = state
+        .obstacles
+        .iter()
+        .map(|o| sampler.potential(&state.obstacles, o.pos))
+        .fold(1e-12f64, f64::max);
+    for y in 0..size {
+        for x in 0..size {
+            let w = to_world(x as f32 + 0.5, y as f32 + 0.5);
+            if w.x < 0.0 || w.y < 0.0 || w.x > g.surface.x || w.y > g.surface.y {
+                continue;
+            }
+            let u = (sampler.potential(&state.obstacles, w) / peak).clamp(0.0, 1.0);
+            let k = 3 * (y * size + x);
+            for c in 0..3 {
+                let shade = [120.0, 40.0, 160.0][c];
+                let v = img.data[k + c] as f64;
+                img.data[k + c] = (v + (shade - v) * 0.8 * u.sqrt()) as u8;
+            }
+        }
+    }
+    // Step 2: the walks.
+    let env_cfg = EnvConfig::default();
+    let mut env = Env::new(env_cfg);
+    let informed = ExplorationSampler::Informed(*sampler);
+    let mut collisions = [0usize; 2];
+    let colors = [[220, 40, 30], [30, 70, 220]];
+    let scale = size as f32 / 256.0;
+    for (kind, explorer) in [ExplorationSampler::Uniform, informed].iter().enumerate() {
+        for i in 0..walks {
+            env.reset_to(scene)
+                .map_err(|e| super::figures::FigureError::Invalid(e.to_string()))?;
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed.wrapping_mul(1_000_003) ^ i as u64);
+            let mut path = vec![project(env.state().tool)];
+            loop {
+                let a = explorer.sample(env.state(), &mut rng);
+                let end = env.step(a).outcome;
+                path.push(project(env.state().tool));
+                if let Some(o) = end {
+                    collisions[kind] += (o == Outcome::Collision) as usize;
+                    break;
+                }
+            }
+            draw_polyline(&mut img, &path, scale.max(1.0), colors[kind]);
+        }
+    }
+    // Step 3: the arrows of P(a|p) on a 5 cm grid.
+    let mut y = 2.5f32;
+    while y < g.surface.y {
+        let mut x = 2.5f32;
+        while x < g.surface.x {
+            let p = Vec2::new(x, y);
+            let probs = sampler.probabilities(&state.obstacles, p);
+            let from = project(p);
+            for (a, pr) in crate::sim::Action::ALL.iter().zip(probs) {
+                let to = project(p + a.direction() * (4.0 * pr as f32));
+                draw_line(&mut img, from, to, scale.max(1.0), [20, 20, 20]);
+            }
+            x += 5.0;
+        }
+        y += 5.0;
+    }
+    // Step 4: legend with the counts.
+    let header = 2 * 7 + 2 * 12 + 16;
+    let mut out = blank(size, size + header, PAPER);
+    super::figures::blit(&mut out, &img, 0, header as i64);
+    draw_text(&mut out, 6, 4, "INFORMED ACTION SAMPLING", 2, INK);
+    let lines = [
+        (
+            format!("UNIFORM WALKS: {}/{walks} COLLIDE", collisions[0]),
+            colors[0],
+        ),
+        (
+            format!("INFORMED WALKS: {}/{walks} COLLIDE", collisions[1]),
+            colors[1],
+        ),
+    ];
+    for (i, (text, color)) in lines.iter().enumerate() {
+        let y = 24 + 12 * i as i64;
+        fill_rect(&mut out, 6, y + 2, 24, y + 5, *color);
+        draw_text(&mut out, 30, y, text, 1, INK);
+    }
+    Ok(SamplerFigure {
+        image: out,
+        uniform_collisions: collisions[0],
+        informed_collisions: collisions[1],
+        walks,
+    })
+}
