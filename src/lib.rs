@@ -12,12 +12,14 @@
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
 //! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
 //! - [`plan`]: the full-knowledge planner baseline and solvability labels;
+//! - [`play`]: the game logic of human play in the terminal;
 //! - [`util`]: small shared helpers (atomic file writes).
 
 pub mod dqn;
 pub mod eval;
 pub mod nn;
 pub mod plan;
+pub mod play;
 pub mod render;
 pub mod sim;
 pub mod util;

@@ -6,6 +6,7 @@
 pub mod act;
 pub mod eval;
 pub mod plan;
+pub mod play;
 pub mod plot;
 pub mod render;
 pub mod robustness;
@@ -48,6 +49,8 @@ pub enum Command {
     Robustness(robustness::RobustnessArgs),
     /// The paper's Fig. 5 (a-d) from run directories, as PNGs.
     Plot(plot::PlotArgs),
+    /// Play the task in the terminal with the agent's view (human baseline, paper Fig. 5c).
+    Play(play::PlayArgs),
 }
 
 /// Runs one parsed command line.
@@ -63,5 +66,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rollout(args) => rollout::run(args),
         Command::Robustness(args) => robustness::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Play(args) => play::run(args),
     }
 }
