@@ -3,6 +3,7 @@
 //! The library returns typed errors; here they get `anyhow` context (the file, the value) and
 //! travel up to `main`, which prints them once.
 
+pub mod ablation;
 pub mod act;
 pub mod eval;
 pub mod plan;
@@ -51,6 +52,8 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Play the task in the terminal with the agent's view (human baseline, paper Fig. 5c).
     Play(play::PlayArgs),
+    /// The paper's ablation (Sec. V-D): 3 configurations x seeds, resumable, then eval + plots.
+    Ablation(ablation::AblationArgs),
 }
 
 /// Runs one parsed command line.
@@ -67,5 +70,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Robustness(args) => robustness::run(args),
         Command::Plot(args) => plot::run(args),
         Command::Play(args) => play::run(args),
+        Command::Ablation(args) => ablation::run(args),
     }
 }

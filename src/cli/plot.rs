@@ -15,6 +15,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use rearrange::dqn::metrics::{EpisodeRow, EvalRow, read_rows};
+use rearrange::eval::Summary;
 use rearrange::eval::plots::{Group, fig5};
 
 /// Arguments of `rearrange plot`.
@@ -117,6 +118,11 @@ pub fn planner_mean_length(path: &Path) -> anyhow::Result<Option<f64>> {
 
 /// Runs `rearrange plot`.
 pub fn run(args: PlotArgs) -> anyhow::Result<()> {
+    plot_runs(&args)
+}
+
+/// Draws Fig. 5 for `args` (also called by `rearrange ablation`).
+pub fn plot_runs(args: &PlotArgs) -> anyhow::Result<()> {
     if !(200..=4000).contains(&args.width) || !(150..=4000).contains(&args.height) {
         bail!(
             "--width/--height {}x{}: must lie in 200..=4000 x 150..=4000",
@@ -135,13 +141,25 @@ pub fn run(args: PlotArgs) -> anyhow::Result<()> {
         if !groups.contains_key(&key) {
             order.push(key.clone());
         }
+        let final_path = dir.join("final-eval.json");
+        let final_eval: Option<Vec<Summary>> = if final_path.exists() {
+            let text = std::fs::read_to_string(&final_path)
+                .with_context(|| format!("cannot read {}", final_path.display()))?;
+            Some(serde_json::from_str(&text).with_context(|| {
+                format!("{} is not a list of eval summaries", final_path.display())
+            })?)
+        } else {
+            None
+        };
         let g = groups.entry(key).or_insert_with(|| Group {
             label,
             metrics: Vec::new(),
             eval: Vec::new(),
+            final_eval: Vec::new(),
         });
         g.metrics.push(metrics);
         g.eval.push(eval);
+        g.final_eval.extend(final_eval);
     }
     let groups: Vec<Group> = order.iter().map(|k| groups[k].clone()).collect();
     let human = args

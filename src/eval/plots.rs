@@ -378,6 +378,10 @@ pub struct Group {
     pub metrics: Vec<Vec<EpisodeRow>>,
     /// Per seed: `eval.csv` rows.
     pub eval: Vec<Vec<EvalRow>>,
+    /// Per seed: a final evaluation on several obstacle counts (`final-eval.json`, as written
+    /// by `rearrange ablation` or `eval --json`); when present, (d) uses it instead of the last
+    /// `eval.csv` rows.
+    pub final_eval: Vec<Vec<super::Summary>>,
 }
 
 /// At most this many points per line (rows are thinned evenly, keeping the last).

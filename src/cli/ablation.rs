@@ -1,0 +1,189 @@
+//! `rearrange ablation`: the paper's ablation (Sec. V-D): three configurations (buffer control
+//! + informed sampling; buffer control only; neither) × the given seeds, each an independent
+//! training run in its own directory, then a final evaluation on 2, 3 and 4 obstacles and the
+//! Fig. 5 plots.
+//!
+//! ```text
+//! rearrange ablation --seeds 7,8,9 --episodes 10000 --out ablation
+//! ```
+//!
+//! Resumable: a run that has a checkpoint is continued (a finished run costs nothing), a run
+//! directory without one is started again. Each run is an independent process-sized job with
+//! its own seed and directory (`OUT/<config>-seed-<S>`), so on a cluster the same runs can be
+//! spread as separate `rearrange train --seed S [--no-buffer-control] [--uniform-exploration]
+//! --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange ablation` (which then only
+//! evaluates and plots) or `rearrange plot --runs OUT/*`.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use rearrange::dqn::TrainConfig;
+use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
+use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
+use rearrange::render::Camera;
+use rearrange::sim::EnvConfig;
+use rearrange::util::write_atomic;
+
+/// The three configurations: (directory name, buffer control, informed exploration).
+pub const CONFIGS: [(&str, bool, bool); 3] = [
+    ("bc-informed", true, true),
+    ("bc-only", true, false),
+    ("neither", false, false),
+];
+
+/// Arguments of `rearrange ablation`.
+#[derive(Debug, Args)]
+pub struct AblationArgs {
+    /// Run seeds, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [7u64, 8, 9], value_name = "S,..")]
+    pub seeds: Vec<u64>,
+    /// Training episodes per run (paper: 10,000).
+    #[arg(long, value_name = "N")]
+    pub episodes: Option<u32>,
+    /// Base TOML config for every run (the ablation flags are set per configuration).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Output directory: one run directory per configuration and seed, plus figures/.
+    #[arg(long, default_value = "ablation", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Scenes per obstacle count in the final evaluation (paper: 300).
+    #[arg(long, default_value_t = 300, value_name = "N")]
+    pub eval_scenes: usize,
+    /// Save the training state every N episodes.
+    #[arg(long, default_value_t = 500, value_name = "N")]
+    pub checkpoint_every: u32,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+/// Trains (or continues, or skips) one run.
+fn train_one(config: TrainConfig, dir: &Path, checkpoint_every: u32) -> anyhow::Result<()> {
+    let stop = AtomicBool::new(false);
+    let opts = RunOptions {
+        dir: dir.to_path_buf(),
+        checkpoint_every,
+    };
+    let t = Instant::now();
+    let mut last = 0;
+    let mut on_event = |e: run::Event<'_>| {
+        if let run::Event::Episode(row, _) = e {
+            last = row.episode;
+        }
+    };
+    let result = if dir.join(STATE_FILE).exists() {
+        run::resume(Some(config.episodes), &opts, &stop, &mut on_event)
+    } else {
+        if dir.exists() {
+            // Stopped before its first checkpoint: nothing to keep.
+            std::fs::remove_dir_all(dir)
+                .with_context(|| format!("cannot clear {}", dir.display()))?;
+        }
+        run::start(config, &opts, &stop, &mut on_event)
+    };
+    let report = result.with_context(|| format!("run {}", dir.display()))?;
+    eprintln!(
+        "  {}: {} episodes done ({} this time) in {:.1} s",
+        dir.display(),
+        report.counters.episodes,
+        last,
+        t.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Evaluates the run's final policy on 2, 3 and 4 obstacles (test distribution).
+fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
+    let model = dir.join(POLICY_FILE);
+    let (arch, params) = rearrange::nn::load(&model)
+        .with_context(|| format!("cannot load the model {}", model.display()))?;
+    let env_cfg = EnvConfig::default();
+    let mut out = Vec::new();
+    for n in [2, 3, 4] {
+        let set = eval_scenes(0, scenes, n, Distribution::Test, &env_cfg.scenes);
+        let records = evaluate(
+            &arch,
+            &params,
+            Camera::oblique_default(),
+            &env_cfg,
+            &set,
+            false,
+        )?;
+        out.push(summarize(n, &records));
+    }
+    Ok(out)
+}
+
+/// Runs `rearrange ablation`.
+pub fn run(args: AblationArgs) -> anyhow::Result<()> {
+    super::train::init_threads(args.threads)?;
+    if args.seeds.is_empty() {
+        bail!("--seeds: give at least one seed");
+    }
+    if !(1..=100_000).contains(&args.eval_scenes) {
+        bail!("--eval-scenes {}: must lie in 1..=100000", args.eval_scenes);
+    }
+    if args.checkpoint_every == 0 {
+        bail!("--checkpoint-every 0: must be at least 1");
+    }
+    let base = match &args.config {
+        Some(path) => {
+            TrainConfig::load(path).with_context(|| format!("config {}", path.display()))?
+        }
+        None => TrainConfig::default(),
+    };
+    let t = Instant::now();
+    let mut dirs = Vec::new();
+    for &(name, buffer_control, informed) in &CONFIGS {
+        for &seed in &args.seeds {
+            let mut config = base.clone();
+            config.seed = seed;
+            config.buffer_control = buffer_control;
+            config.informed_exploration = informed;
+            if let Some(e) = args.episodes {
+                config.episodes = e;
+            }
+            config
+                .validate()
+                .with_context(|| format!("configuration {name}, seed {seed}"))?;
+            let dir = args.out.join(format!("{name}-seed-{seed}"));
+            eprintln!("training {name}, seed {seed}");
+            train_one(config, &dir, args.checkpoint_every)?;
+            dirs.push((name, seed, dir));
+        }
+    }
+    let trained = t.elapsed().as_secs_f64();
+    println!("configuration  seed  2 obstacles  3 obstacles  4 obstacles");
+    for (name, seed, dir) in &dirs {
+        let summaries = final_eval(dir, args.eval_scenes)?;
+        let path = dir.join("final-eval.json");
+        write_atomic(&path, serde_json::to_string_pretty(&summaries)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let cell = |s: &Summary| format!("{:>9.1} %", 100.0 * s.success_rate);
+        println!(
+            "{name:<13}  {seed:>4}  {}  {}  {}",
+            cell(&summaries[0]),
+            cell(&summaries[1]),
+            cell(&summaries[2])
+        );
+    }
+    super::plot::plot_runs(&super::plot::PlotArgs {
+        runs: dirs.iter().map(|d| d.2.clone()).collect(),
+        out: args.out.join("figures"),
+        human: None,
+        planner: None,
+        width: 720,
+        height: 440,
+    })?;
+    println!(
+        "training {:.1} s, total {:.1} s for {} runs",
+        trained,
+        t.elapsed().as_secs_f64(),
+        dirs.len()
+    );
+    Ok(())
+}
