@@ -1,0 +1,327 @@
+//! Contract: every experiment command (`plan`, `rollout`, `robustness`, `plot`, `sampler
+//! --plot`, `play`, `ablation`) runs end to end on a tiny budget and writes the files it
+//! announces (decoded here), and refuses bad input with a message instead of a panic; `play`
+//! refuses when stdin is not a terminal; `ablation` resumes without redoing finished runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use rearrange::nn::{Arch, QNet};
+use rearrange::render::Image;
+
+fn rearrange(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rearrange"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run rearrange")
+}
+
+fn ok(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "failed: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn refused(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success());
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rearrange-exp-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A freshly initialised network (no trained model is needed to exercise the commands).
+fn model(dir: &Path) -> PathBuf {
+    let path = dir.join("model.safetensors");
+    let net = QNet::new(&Arch::default(), 1).unwrap();
+    rearrange::nn::save(&path, &Arch::default(), net.params()).unwrap();
+    path
+}
+
+fn straight_scene(dir: &Path) -> PathBuf {
+    let scene = rearrange::sim::Scene::with_bodies(
+        glam::Vec2::new(25.0, 1.0),
+        glam::Vec2::new(25.0, 8.0),
+        glam::Vec2::new(25.0, 20.0),
+        &[glam::Vec2::new(45.0, 26.0)],
+    );
+    let path = dir.join("scene.json");
+    std::fs::write(&path, scene.to_json()).unwrap();
+    path
+}
+
+fn decode_gif_frames(path: &Path) -> (u16, u16, usize) {
+    let bytes = std::fs::read(path).unwrap();
+    let mut dec = gif::DecodeOptions::new().read_info(&bytes[..]).unwrap();
+    let (w, h) = (dec.width(), dec.height());
+    let mut n = 0;
+    while dec.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    (w, h, n)
+}
+
+#[test]
+fn plan_prints_the_plan_and_labels_sets() {
+    let d = temp_dir("plan");
+    let scene = straight_scene(&d);
+    let json = d.join("plan.json");
+    let out = ok(&rearrange(&[
+        "plan",
+        "--scene",
+        s(&scene),
+        "--json",
+        s(&json),
+    ]));
+    assert!(out.contains("solved: yes"), "{out}");
+    assert!(out.contains("plan:   3 3 3"), "{out}");
+    let plan: rearrange::plan::PlanResult =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(out.contains(&format!("length: {} actions", plan.actions.len())));
+    let out = ok(&rearrange(&[
+        "plan",
+        "--scenes",
+        "2",
+        "--obstacles",
+        "2",
+        "--budget",
+        "50",
+    ]));
+    assert!(
+        out.lines().nth(1).unwrap().trim_start().starts_with("2 "),
+        "{out}"
+    );
+    let err = refused(&rearrange(&["plan", "--scene", s(&scene), "--budget", "0"]));
+    assert!(err.contains("--budget"), "{err}");
+    let err = refused(&rearrange(&["plan", "--scene", s(&d.join("missing.json"))]));
+    assert!(err.contains("missing.json"), "{err}");
+}
+
+#[test]
+fn rollout_writes_gif_and_filmstrip() {
+    let d = temp_dir("rollout");
+    let m = model(&d);
+    let scene = straight_scene(&d);
+    let (gif, png) = (d.join("ep.gif"), d.join("ep.png"));
+    let out = ok(&rearrange(&[
+        "rollout",
+        "--model",
+        s(&m),
+        "--scene",
+        s(&scene),
+        "--gif",
+        s(&gif),
+        "--filmstrip",
+        s(&png),
+        "--size",
+        "128",
+    ]));
+    let steps: usize = out
+        .lines()
+        .find_map(|l| l.strip_prefix("steps:"))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    let (w, h, n) = decode_gif_frames(&gif);
+    assert_eq!((w, h), (128 + 6 + 128, 128 + 22));
+    assert_eq!(n, steps + 1, "one frame per state");
+    let strip = Image::decode_png(&std::fs::read(&png).unwrap()).unwrap();
+    assert_eq!(strip.width, 5 * 256 + 6 * 4);
+    let err = refused(&rearrange(&[
+        "rollout",
+        "--model",
+        s(&m),
+        "--seed",
+        "1",
+        "--size",
+        "9",
+    ]));
+    assert!(err.contains("--size"), "{err}");
+    let err = refused(&rearrange(&[
+        "rollout",
+        "--model",
+        s(&d.join("nope")),
+        "--seed",
+        "1",
+    ]));
+    assert!(err.contains("nope"), "{err}");
+}
+
+#[test]
+fn robustness_reports_every_scenario_with_pictures() {
+    let d = temp_dir("robustness");
+    let m = model(&d);
+    let out_dir = d.join("rob");
+    let out = ok(&rearrange(&[
+        "robustness",
+        "--model",
+        s(&m),
+        "--scenes",
+        "1",
+        "--out",
+        s(&out_dir),
+        "--size",
+        "64",
+    ]));
+    let names = [
+        "move-object",
+        "move-obstacle",
+        "move-target",
+        "low-friction",
+        "distractor",
+        "obstacles-3",
+        "obstacles-4",
+    ];
+    for n in names {
+        assert!(out.contains(n), "{out}");
+        Image::decode_png(&std::fs::read(out_dir.join(format!("{n}.png"))).unwrap()).unwrap();
+        let (w, _, frames) = decode_gif_frames(&out_dir.join(format!("{n}.gif")));
+        assert_eq!(w, 128 + 6 + 64);
+        assert!(frames >= 2);
+    }
+    let report: Vec<rearrange::eval::robustness::ScenarioReport> =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report.len(), 7);
+    assert_eq!(
+        report[3].perturbed, 1,
+        "low friction is applied from the start"
+    );
+}
+
+#[test]
+fn sampler_plot_draws_fig4() {
+    let d = temp_dir("sampler");
+    let scene = d.join("scene.json");
+    ok(&rearrange(&["scene", "--seed", "3", "--out", s(&scene)]));
+    let png = d.join("fig4.png");
+    let out = ok(&rearrange(&[
+        "sampler",
+        "--scene",
+        s(&scene),
+        "--plot",
+        s(&png),
+        "--walks",
+        "3",
+        "--size",
+        "256",
+    ]));
+    assert!(out.contains("/3 collide"), "{out}");
+    let img = Image::decode_png(&std::fs::read(&png).unwrap()).unwrap();
+    assert_eq!(img.width, 256);
+    assert!(img.height > 256);
+}
+
+#[test]
+fn play_refuses_without_a_terminal() {
+    let err = refused(&rearrange(&["play", "--episodes", "1"]));
+    assert!(err.contains("terminal"), "{err}");
+}
+
+#[test]
+fn ablation_trains_resumes_evaluates_and_plots() {
+    let d = temp_dir("ablation");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(&cfg, "[eval]\nevery = 2\nscenes = 1\n").unwrap();
+    let out_dir = d.join("abl");
+    let args = [
+        "ablation",
+        "--seeds",
+        "5",
+        "--episodes",
+        "2",
+        "--config",
+        s(&cfg),
+        "--eval-scenes",
+        "1",
+        "--out",
+        s(&out_dir),
+        "--threads",
+        "1",
+    ];
+    let out = ok(&rearrange(&args));
+    for name in ["bc-informed", "bc-only", "neither"] {
+        let run = out_dir.join(format!("{name}-seed-5"));
+        assert!(out.contains(name), "{out}");
+        let text = std::fs::read_to_string(run.join("config.toml")).unwrap();
+        let cfg: toml::Table = toml::from_str(&text).unwrap();
+        let flag = |k: &str| cfg[k].as_bool().unwrap();
+        assert_eq!(
+            (flag("buffer_control"), flag("informed_exploration")),
+            match name {
+                "bc-informed" => (true, true),
+                "bc-only" => (true, false),
+                _ => (false, false),
+            }
+        );
+        let summaries: Vec<rearrange::eval::Summary> =
+            serde_json::from_str(&std::fs::read_to_string(run.join("final-eval.json")).unwrap())
+                .unwrap();
+        assert_eq!(
+            summaries.iter().map(|s| s.obstacles).collect::<Vec<_>>(),
+            [2, 3, 4]
+        );
+    }
+    let metrics = out_dir.join("neither-seed-5/metrics.csv");
+    let before = std::fs::read(&metrics).unwrap();
+    for f in ["fig5a", "fig5b", "fig5c", "fig5d"] {
+        let img =
+            Image::decode_png(&std::fs::read(out_dir.join(format!("figures/{f}.png"))).unwrap())
+                .unwrap();
+        assert_eq!((img.width, img.height), (720, 440));
+    }
+    // Again: nothing is retrained.
+    ok(&rearrange(&args));
+    assert_eq!(std::fs::read(&metrics).unwrap(), before);
+
+    // `plot` on the same runs, with a planner line.
+    let plan = d.join("plan.json");
+    ok(&rearrange(&[
+        "plan",
+        "--scenes",
+        "1",
+        "--obstacles",
+        "2",
+        "--budget",
+        "200",
+        "--json",
+        s(&plan),
+    ]));
+    let runs: Vec<String> = ["bc-informed", "neither"]
+        .iter()
+        .map(|n| {
+            out_dir
+                .join(format!("{n}-seed-5"))
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    let figs = d.join("figs");
+    let out = ok(&rearrange(&[
+        "plot",
+        "--runs",
+        &runs[0],
+        &runs[1],
+        "--out",
+        s(&figs),
+        "--planner",
+        s(&plan),
+    ]));
+    assert!(out.contains("NEITHER: 1 run"), "{out}");
+    assert!(figs.join("fig5c.png").exists());
+    let err = refused(&rearrange(&["plot", "--runs", s(&d), "--out", s(&figs)]));
+    assert!(err.contains("config.toml"), "{err}");
+}
