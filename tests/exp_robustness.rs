@@ -95,7 +95,7 @@ fn low_friction_lets_the_object_slide() {
     let low = push_then_leave(Scenario::LowFriction);
     assert_eq!(low.perturbed_at, Some(0));
     assert_eq!(normal.perturbed_at, None);
-    assert!(LOW_FRICTION < 0.1);
+    const { assert!(LOW_FRICTION < 0.1) };
     // How far the object ends up ahead of the tool's front (tool at y = 8, radius 1; cube
     // half-edge 2): quasi-static pushes leave it touching, low friction lets it slide on.
     let ahead = |t: &Trace| t.states[12].object.pos.y - 2.0 - 9.0;

@@ -1,5 +1,5 @@
 //! `rearrange ablation`: the paper's ablation (Sec. V-D): three configurations (buffer control
-//! + informed sampling; buffer control only; neither) × the given seeds, each an independent
+//! with informed sampling; buffer control only; neither) × the given seeds, each an independent
 //! training run in its own directory, then a final evaluation on 2, 3 and 4 obstacles and the
 //! Fig. 5 plots.
 //!

@@ -425,6 +425,9 @@ fn eval_at_first_count(rows: &[EvalRow]) -> Vec<&EvalRow> {
     rows.iter().filter(|r| Some(r.obstacles) == first).collect()
 }
 
+/// Per seed of a group, the `(x, y)` points of one panel.
+type PointsOf = dyn Fn(&Group) -> Vec<Vec<(f64, f64)>>;
+
 /// The paper's Fig. 5: (a) success share in the replay buffer, (b) evaluation success rate,
 /// (c) mean actions per successful evaluation episode, with optional human and planner lines,
 /// (d) final success rate for each evaluated obstacle count. Each `width × height`.
@@ -436,7 +439,7 @@ pub fn fig5(
     height: usize,
 ) -> [Image; 4] {
     let color = |i: usize| COLORS[i % COLORS.len()];
-    let series = |f: &dyn Fn(&Group) -> Vec<Vec<(f64, f64)>>| -> Vec<Series> {
+    let series = |f: &PointsOf| -> Vec<Series> {
         groups
             .iter()
             .enumerate()
