@@ -3,9 +3,15 @@
 //! The library returns typed errors; here they get `anyhow` context (the file, the value) and
 //! travel up to `main`, which prints them once.
 
+pub mod ablation;
 pub mod act;
 pub mod eval;
+pub mod plan;
+pub mod play;
+pub mod plot;
 pub mod render;
+pub mod robustness;
+pub mod rollout;
 
 use clap::{Parser, Subcommand};
 
@@ -36,6 +42,18 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Informed action sampling probabilities of a scene, as JSON (paper Sec. IV-C).
     Sampler(sampler::SamplerArgs),
+    /// Full-knowledge planner baseline: best-first search over simulator states.
+    Plan(plan::PlanArgs),
+    /// One episode of a model as an animated GIF and a filmstrip, with the paths from above.
+    Rollout(rollout::RolloutArgs),
+    /// The paper's robustness scenarios (Sec. V-F) next to the unperturbed success rate.
+    Robustness(robustness::RobustnessArgs),
+    /// The paper's Fig. 5 (a-d) from run directories, as PNGs.
+    Plot(plot::PlotArgs),
+    /// Play the task in the terminal with the agent's view (human baseline, paper Fig. 5c).
+    Play(play::PlayArgs),
+    /// The paper's ablation (Sec. V-D): 3 configurations x seeds, resumable, then eval + plots.
+    Ablation(ablation::AblationArgs),
 }
 
 /// Runs one parsed command line.
@@ -47,5 +65,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scene(args) => scene::run(args),
         Command::Render(args) => render::run(args),
         Command::Sampler(args) => sampler::run(args),
+        Command::Plan(args) => plan::run(args),
+        Command::Rollout(args) => rollout::run(args),
+        Command::Robustness(args) => robustness::run(args),
+        Command::Plot(args) => plot::run(args),
+        Command::Play(args) => play::run(args),
+        Command::Ablation(args) => ablation::run(args),
     }
 }
