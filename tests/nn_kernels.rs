@@ -317,3 +317,85 @@ fn batch_agrees_with_single_images() {
     }
     assert_eq!(net.forward(&x, n), &batch[..], "same batch twice");
 }
+
+#[test]
+fn conv_backward_with_fused_relu_matches_reference() {
+    // The fused ReLU mask of the backward pass: dy is zeroed where the forward output y <= 0.
+    let mut rng = Pcg64::seed_from_u64(17);
+    for &(cin, h, w, cout, k, s, p) in CONV_SHAPES {
+        let g = ConvGeom::new(cin, h, w, cout, k, s, p);
+        let tag = format!("conv {cin}x{h}x{w} -> {cout} k{k} s{s} p{p} relu");
+        let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+        let wt = uniform(&mut rng, cout * g.kdim(), -0.5, 0.5);
+        let b = uniform(&mut rng, cout, -0.5, 0.5);
+        let (part, full) = scratch_len(&g);
+        let mut cols = [vec![0.0; part], vec![0.0; part]];
+        let mut y = vec![0.0; g.out_len()];
+        conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, true);
+        let dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
+        let dy_masked: Vec<f64> = dy
+            .iter()
+            .zip(&y)
+            .map(|(&d, &y)| if y > 0.0 { d as f64 } else { 0.0 })
+            .collect();
+        let r = Conv {
+            cin,
+            h,
+            w,
+            cout,
+            k,
+            stride: s,
+            pad: p,
+        };
+        let (dx_r, dw_r, db_r) = r.backward(&f64s(&x), &f64s(&wt), &dy_masked);
+        let (mut col, mut dcol) = (vec![0.0; full], vec![0.0; full]);
+        let (mut dw, mut db) = (vec![0.0; wt.len()], vec![0.0; cout]);
+        let mut dx = vec![f32::NAN; x.len()];
+        let mut dy_m = dy.clone();
+        conv_backward(
+            &x,
+            &wt,
+            &g,
+            Some(&y),
+            &mut dy_m,
+            &mut col,
+            &mut dcol,
+            &mut dw,
+            &mut db,
+            Some(&mut dx),
+        );
+        assert_close(&format!("{tag} masked dy"), &dy_m, &dy_masked, 0.0);
+        assert_close(&format!("{tag} dx"), &dx, &dx_r, 1e-5);
+        assert_close(&format!("{tag} dw"), &dw, &dw_r, 1e-5);
+        assert_close(&format!("{tag} db"), &db, &db_r, 1e-5);
+    }
+}
+
+#[test]
+fn mask_and_sum_matches_naive() {
+    use rearrange::nn::conv::mask_and_sum;
+    let mut rng = Pcg64::seed_from_u64(18);
+    for n in [0, 1, 7, 8, 9, 15, 16, 17, 64, 1023, 4096] {
+        let dy = uniform(&mut rng, n, -1.0, 1.0);
+        let y = uniform(&mut rng, n, -1.0, 1.0);
+        let want_masked: Vec<f64> = dy
+            .iter()
+            .zip(&y)
+            .map(|(&d, &y)| if y > 0.0 { d as f64 } else { 0.0 })
+            .collect();
+        let mut got = dy.clone();
+        let s = mask_and_sum(&mut got, Some(&y));
+        assert_close(&format!("mask n={n}"), &got, &want_masked, 0.0);
+        let want: f64 = want_masked.iter().sum();
+        let bound = 1e-6 * (n as f64 + 1.0);
+        assert!(
+            (s as f64 - want).abs() <= bound,
+            "masked sum n={n}: {s} vs {want}"
+        );
+        let mut plain = dy.clone();
+        let s = mask_and_sum(&mut plain, None);
+        assert_eq!(plain, dy, "no mask: dy unchanged");
+        let want: f64 = dy.iter().map(|&v| v as f64).sum();
+        assert!((s as f64 - want).abs() <= bound, "sum n={n}: {s} vs {want}");
+    }
+}

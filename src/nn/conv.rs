@@ -418,19 +418,10 @@ pub fn conv_backward(
 ) {
     let (hw, kd) = (g.hw_out(), g.kdim());
     let dy = &mut dy[..g.out_len()];
-    if let Some(y) = relu_out {
-        for (d, &y) in dy.iter_mut().zip(y) {
-            if y <= 0.0 {
-                *d = 0.0;
-            }
-        }
-    }
-    for (db, row) in dbias.iter_mut().zip(dy.chunks_exact(hw)) {
-        let mut s = 0.0f32;
-        for v in row {
-            s += v;
-        }
-        *db += s;
+    // ReLU mask and bias gradient in one pass over each output channel.
+    for (co, (db, row)) in dbias.iter_mut().zip(dy.chunks_exact_mut(hw)).enumerate() {
+        let y = relu_out.map(|y| &y[co * hw..(co + 1) * hw]);
+        *db += mask_and_sum(row, y);
     }
     // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
     // gradient accumulates over the blocks in order.
@@ -465,4 +456,50 @@ pub fn conv_backward(
         }
         p0 = p1;
     }
+}
+
+/// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).
+const SUM_LANES: usize = 8;
+
+/// Zeroes `dy[i]` where `y[i] <= 0` (if `y` is given) and returns `Σ dy` in a fixed order:
+/// lane `j` of [`SUM_LANES`] sums elements `j, j + 8, j + 16, …` of the whole chunks, the lanes
+/// are combined pairwise (`(l0 + l4) + (l2 + l6)` and so on), then the tail is added in order.
+pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
+    let mut acc = [0.0f32; SUM_LANES];
+    let split = dy.len() / SUM_LANES * SUM_LANES;
+    if let Some(y) = y {
+        let y = &y[..dy.len()];
+        for (d, y) in dy
+            .chunks_exact_mut(SUM_LANES)
+            .zip(y.chunks_exact(SUM_LANES))
+        {
+            for j in 0..SUM_LANES {
+                if y[j] <= 0.0 {
+                    d[j] = 0.0;
+                }
+            }
+        }
+        for (d, &y) in dy[split..].iter_mut().zip(&y[split..]) {
+            if y <= 0.0 {
+                *d = 0.0;
+            }
+        }
+    }
+    for d in dy.chunks_exact(SUM_LANES) {
+        for j in 0..SUM_LANES {
+            acc[j] += d[j];
+        }
+    }
+    let mut half = SUM_LANES / 2;
+    while half > 0 {
+        for j in 0..half {
+            acc[j] += acc[j + half];
+        }
+        half /= 2;
+    }
+    let mut s = acc[0];
+    for v in &dy[split..] {
+        s += v;
+    }
+    s
 }

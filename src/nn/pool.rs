@@ -30,24 +30,44 @@ pub fn maxpool_forward(x: &[f32], c: usize, h: usize, w: usize, out: &mut [f32])
 }
 
 /// Backward: overwrites `dx` (`C×H×W`) with `dy` routed to each window's first maximum of `x`.
+/// Each window's four entries are written directly (the gradient or 0); a last odd row or
+/// column, outside every window, is set to 0.
 pub fn maxpool_backward(x: &[f32], c: usize, h: usize, w: usize, dy: &[f32], dx: &mut [f32]) {
     let (ho, wo) = (h / 2, w / 2);
-    dx[..c * h * w].fill(0.0);
     for ch in 0..c {
         let plane = &x[ch * h * w..(ch + 1) * h * w];
         let dplane = &mut dx[ch * h * w..(ch + 1) * h * w];
         let g = &dy[ch * ho * wo..(ch + 1) * ho * wo];
         for oy in 0..ho {
-            for ox in 0..wo {
-                let i0 = 2 * oy * w + 2 * ox;
-                let mut best = i0;
-                for i in [i0 + 1, i0 + w, i0 + w + 1] {
-                    if plane[i] > plane[best] {
-                        best = i;
-                    }
+            let r0 = &plane[2 * oy * w..2 * oy * w + w];
+            let r1 = &plane[(2 * oy + 1) * w..(2 * oy + 1) * w + w];
+            let (d0, d1) = dplane[2 * oy * w..(2 * oy + 2) * w].split_at_mut(w);
+            for (ox, &gv) in g[oy * wo..(oy + 1) * wo].iter().enumerate() {
+                let i = 2 * ox;
+                // Index of the first maximum in row-major order (a, b / e, f).
+                let (a, b, e, f) = (r0[i], r0[i + 1], r1[i], r1[i + 1]);
+                let (mut m, mut best) = (a, 0u8);
+                if b > m {
+                    (m, best) = (b, 1);
                 }
-                dplane[best] += g[oy * wo + ox];
+                if e > m {
+                    (m, best) = (e, 2);
+                }
+                if f > m {
+                    best = 3;
+                }
+                d0[i] = if best == 0 { gv } else { 0.0 };
+                d0[i + 1] = if best == 1 { gv } else { 0.0 };
+                d1[i] = if best == 2 { gv } else { 0.0 };
+                d1[i + 1] = if best == 3 { gv } else { 0.0 };
             }
+            if w % 2 == 1 {
+                d0[w - 1] = 0.0;
+                d1[w - 1] = 0.0;
+            }
+        }
+        if h % 2 == 1 {
+            dplane[(h - 1) * w..].fill(0.0);
         }
     }
 }
