@@ -399,3 +399,22 @@ fn mask_and_sum_matches_naive() {
         assert!((s as f64 - want).abs() <= bound, "sum n={n}: {s} vs {want}");
     }
 }
+
+#[test]
+fn pool_with_ties_matches_reference() {
+    // After a ReLU many windows hold equal values (zeros); the first maximum in row-major order
+    // must get the gradient, as in the forward pass and PyTorch.
+    let mut rng = Pcg64::seed_from_u64(19);
+    for &(c, h, w) in &[(1, 2, 2), (3, 7, 9), (2, 16, 17), (16, 64, 64)] {
+        let x: Vec<f32> = (0..c * h * w)
+            .map(|_| ((rng.next_u32() % 3) as f32 - 1.0).max(0.0))
+            .collect();
+        let mut y = vec![0.0; c * (h / 2) * (w / 2)];
+        maxpool_forward(&x, c, h, w, &mut y);
+        let dy = uniform(&mut rng, y.len(), -1.0, 1.0);
+        let mut dx = vec![f32::NAN; x.len()];
+        maxpool_backward(&x, c, h, w, &dy, &mut dx);
+        let want = reference::maxpool_backward(&f64s(&x), c, h, w, &f64s(&dy));
+        assert_close(&format!("pool ties {c}x{h}x{w} backward"), &dx, &want, 0.0);
+    }
+}

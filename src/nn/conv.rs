@@ -208,11 +208,23 @@ fn same_size_tap(
     }
     row[b - p0..].fill(0.0);
     if lo > 0 || hi < g.wo {
-        for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
-            for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
-                row[off + ox - ox0] = 0.0;
+        zero_wrapped(row, g.wo, p0, lo, hi);
+    }
+}
+
+/// Zeroes the entries of `row` (output columns `[p0, p0 + row.len())`) whose column within
+/// its output row, `p mod wo`, lies outside `[lo, hi)`.
+fn zero_wrapped(row: &mut [f32], wo: usize, p0: usize, lo: usize, hi: usize) {
+    let p1 = p0 + row.len();
+    let mut base = p0 / wo * wo; // first output row touching the block
+    while base < p1 {
+        for ox in (0..lo).chain(hi..wo) {
+            let p = base + ox;
+            if p >= p0 && p < p1 {
+                row[p - p0] = 0.0;
             }
-        });
+        }
+        base += wo;
     }
 }
 
@@ -281,11 +293,7 @@ fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: 
                 let shift = kx as isize - pad;
                 let (lo, hi) = valid_columns(shift, 1, g.w, g.wo);
                 if lo > 0 || hi < g.wo {
-                    for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
-                        for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
-                            row[off + ox - ox0] = 0.0;
-                        }
-                    });
+                    zero_wrapped(row, g.wo, p0, lo, hi);
                 }
                 let delta = (ky as isize - pad) * g.w as isize + shift;
                 let a = (-delta).clamp(p0 as isize, p1 as isize) as usize;
@@ -474,9 +482,8 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
             .zip(y.chunks_exact(SUM_LANES))
         {
             for j in 0..SUM_LANES {
-                if y[j] <= 0.0 {
-                    d[j] = 0.0;
-                }
+                // A select, not a conditional store, so the loop vectorises.
+                d[j] = if y[j] > 0.0 { d[j] } else { 0.0 };
             }
         }
         for (d, &y) in dy[split..].iter_mut().zip(&y[split..]) {

@@ -44,22 +44,19 @@ pub fn maxpool_backward(x: &[f32], c: usize, h: usize, w: usize, dy: &[f32], dx:
             let (d0, d1) = dplane[2 * oy * w..(2 * oy + 2) * w].split_at_mut(w);
             for (ox, &gv) in g[oy * wo..(oy + 1) * wo].iter().enumerate() {
                 let i = 2 * ox;
-                // Index of the first maximum in row-major order (a, b / e, f).
+                // The first maximum in row-major order (a, b / e, f), as the forward pass
+                // picks it, written as selects (no data-dependent branches).
                 let (a, b, e, f) = (r0[i], r0[i + 1], r1[i], r1[i + 1]);
-                let (mut m, mut best) = (a, 0u8);
-                if b > m {
-                    (m, best) = (b, 1);
-                }
-                if e > m {
-                    (m, best) = (e, 2);
-                }
-                if f > m {
-                    best = 3;
-                }
-                d0[i] = if best == 0 { gv } else { 0.0 };
-                d0[i + 1] = if best == 1 { gv } else { 0.0 };
-                d1[i] = if best == 2 { gv } else { 0.0 };
-                d1[i + 1] = if best == 3 { gv } else { 0.0 };
+                let m1 = if b > a { b } else { a };
+                let m2 = if e > m1 { e } else { m1 };
+                let is_f = f > m2;
+                let is_e = !is_f && e > m1;
+                let is_b = !is_f && !is_e && b > a;
+                let is_a = !(is_f || is_e || is_b);
+                d0[i] = if is_a { gv } else { 0.0 };
+                d0[i + 1] = if is_b { gv } else { 0.0 };
+                d1[i] = if is_e { gv } else { 0.0 };
+                d1[i + 1] = if is_f { gv } else { 0.0 };
             }
             if w % 2 == 1 {
                 d0[w - 1] = 0.0;
