@@ -418,3 +418,45 @@ fn pool_with_ties_matches_reference() {
         assert_close(&format!("pool ties {c}x{h}x{w} backward"), &dx, &want, 0.0);
     }
 }
+
+#[test]
+fn pool_argmax_matches_reference() {
+    // Recorded window maxima, with and without the ReLU that precedes the pooling in the
+    // network (ties included: values after a ReLU are often 0).
+    use rearrange::nn::pool::{maxpool_backward_argmax, maxpool_forward_argmax};
+    let mut rng = Pcg64::seed_from_u64(20);
+    for &(c, h, w) in &[(1, 2, 2), (3, 7, 9), (2, 16, 17), (16, 64, 64), (64, 8, 8)] {
+        for ties in [false, true] {
+            let x: Vec<f32> = if ties {
+                (0..c * h * w)
+                    .map(|_| ((rng.next_u32() % 3) as f32 - 1.0).max(0.0))
+                    .collect()
+            } else {
+                uniform(&mut rng, c * h * w, -1.0, 1.0)
+            };
+            let tag = format!("pool argmax {c}x{h}x{w} ties={ties}");
+            let mut y = vec![0.0; c * (h / 2) * (w / 2)];
+            let mut idx = vec![9u8; y.len()];
+            maxpool_forward_argmax(&x, c, h, w, &mut y, &mut idx);
+            let want_y = reference::maxpool_forward(&f64s(&x), c, h, w);
+            assert_close(&tag, &y, &want_y, 0.0);
+            let dy = uniform(&mut rng, y.len(), -1.0, 1.0);
+            let mut dx = vec![f32::NAN; x.len()];
+            maxpool_backward_argmax(&idx, c, h, w, &dy, None, &mut dx);
+            let want = reference::maxpool_backward(&f64s(&x), c, h, w, &f64s(&dy));
+            assert_close(&format!("{tag} backward"), &dx, &want, 0.0);
+            // With the ReLU: x → relu(x) → pool; the gradient passes where relu(x) > 0.
+            let xr: Vec<f32> = x.iter().map(|v| v.max(0.0)).collect();
+            maxpool_forward_argmax(&xr, c, h, w, &mut y, &mut idx);
+            let mut dx = vec![f32::NAN; x.len()];
+            maxpool_backward_argmax(&idx, c, h, w, &dy, Some(&y), &mut dx);
+            let dxr = reference::maxpool_backward(&f64s(&xr), c, h, w, &f64s(&dy));
+            let want: Vec<f64> = dxr
+                .iter()
+                .zip(&xr)
+                .map(|(&d, &v)| if v > 0.0 { d } else { 0.0 })
+                .collect();
+            assert_close(&format!("{tag} backward through relu"), &dx, &want, 0.0);
+        }
+    }
+}

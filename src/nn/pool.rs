@@ -68,3 +68,79 @@ pub fn maxpool_backward(x: &[f32], c: usize, h: usize, w: usize, dy: &[f32], dx:
         }
     }
 }
+
+/// Forward that also records, for each window, which of its four entries is the first maximum
+/// (`0..4` in row-major order: top-left, top-right, bottom-left, bottom-right). `idx` has one
+/// entry per output. Gives the same `out` as [`maxpool_forward`].
+pub fn maxpool_forward_argmax(
+    x: &[f32],
+    c: usize,
+    h: usize,
+    w: usize,
+    out: &mut [f32],
+    idx: &mut [u8],
+) {
+    let (ho, wo) = (h / 2, w / 2);
+    for ch in 0..c {
+        let plane = &x[ch * h * w..(ch + 1) * h * w];
+        let dst = &mut out[ch * ho * wo..(ch + 1) * ho * wo];
+        let di = &mut idx[ch * ho * wo..(ch + 1) * ho * wo];
+        for oy in 0..ho {
+            let r0 = &plane[2 * oy * w..2 * oy * w + w];
+            let r1 = &plane[(2 * oy + 1) * w..(2 * oy + 1) * w + w];
+            let row = oy * wo..(oy + 1) * wo;
+            for (ox, (d, k)) in dst[row.clone()].iter_mut().zip(&mut di[row]).enumerate() {
+                let i = 2 * ox;
+                let (a, b, e, f) = (r0[i], r0[i + 1], r1[i], r1[i + 1]);
+                let (m1, k1) = if b > a { (b, 1) } else { (a, 0) };
+                let (m2, k2) = if e > m1 { (e, 2) } else { (m1, k1) };
+                let (m3, k3) = if f > m2 { (f, 3) } else { (m2, k2) };
+                *d = m3;
+                *k = k3;
+            }
+        }
+    }
+}
+
+/// Backward from recorded window maxima ([`maxpool_forward_argmax`]): overwrites `dx`
+/// (`C×H×W`) with `dy` at each window's recorded entry and 0 elsewhere. If `relu_out` (the
+/// pooled output `out`) is given, the gradient also passes a ReLU that preceded the pooling:
+/// it is routed only where `out > 0` (the max of ReLU outputs is positive exactly when the
+/// chosen entry is).
+pub fn maxpool_backward_argmax(
+    idx: &[u8],
+    c: usize,
+    h: usize,
+    w: usize,
+    dy: &[f32],
+    relu_out: Option<&[f32]>,
+    dx: &mut [f32],
+) {
+    let (ho, wo) = (h / 2, w / 2);
+    for ch in 0..c {
+        let dplane = &mut dx[ch * h * w..(ch + 1) * h * w];
+        let base = ch * ho * wo;
+        for oy in 0..ho {
+            let (d0, d1) = dplane[2 * oy * w..(2 * oy + 2) * w].split_at_mut(w);
+            let row = base + oy * wo..base + (oy + 1) * wo;
+            let g = &dy[row.clone()];
+            let k = &idx[row.clone()];
+            for ox in 0..wo {
+                let pass = relu_out.is_none_or(|y| y[row.start + ox] > 0.0);
+                let gv = if pass { g[ox] } else { 0.0 };
+                let i = 2 * ox;
+                d0[i] = if k[ox] == 0 { gv } else { 0.0 };
+                d0[i + 1] = if k[ox] == 1 { gv } else { 0.0 };
+                d1[i] = if k[ox] == 2 { gv } else { 0.0 };
+                d1[i + 1] = if k[ox] == 3 { gv } else { 0.0 };
+            }
+            if w % 2 == 1 {
+                d0[w - 1] = 0.0;
+                d1[w - 1] = 0.0;
+            }
+        }
+        if h % 2 == 1 {
+            dplane[(h - 1) * w..].fill(0.0);
+        }
+    }
+}

@@ -26,7 +26,9 @@ use super::ftz::FtzGuard;
 use super::layout::{Arch, ArchError, Layer, ParamLayout};
 use super::linear::{linear_backward, linear_forward};
 use super::loss::{TdLoss, row_max, td_loss, td_targets};
-use super::pool::{maxpool_backward, maxpool_forward};
+use super::pool::{
+    maxpool_backward, maxpool_backward_argmax, maxpool_forward, maxpool_forward_argmax,
+};
 
 /// Fixed number of image groups of a batch (the unit of parallel work and of gradient
 /// partials). Independent of the thread count by design.
@@ -73,8 +75,14 @@ impl Op {
 /// Workspace of one image group: stored activations of its images and scratch.
 #[derive(Default)]
 struct Group {
-    /// `acts[l]`: output of spatial op `l` for each image of the group, `cap × out_len`.
+    /// `acts[l]`: output of spatial op `l` for each image of the group, `cap × out_len`
+    /// (empty for a convolution fused with the pooling after it, see [`fused_with_pool`]).
     acts: Vec<Vec<f32>>,
+    /// `argmax[l]` for a pooling fused with the convolution before it: the window maxima
+    /// (`0..4`) of each image, `cap × out_len`; empty otherwise.
+    argmax: Vec<Vec<u8>>,
+    /// Output of a fused convolution for the current image (consumed by its pooling at once).
+    tmp: Vec<f32>,
     cap: usize,
     cols: [Vec<f32>; FORWARD_PARTS],
     col: Vec<f32>,
@@ -101,6 +109,15 @@ pub struct Engine {
     dd_a: Vec<f32>,
     dd_b: Vec<f32>,
     cap: usize,
+}
+
+/// Whether spatial op `l` is a convolution directly followed by a max pooling. Such a pair runs
+/// as one step: the convolution output (with its fused ReLU) goes to a per-group scratch that is
+/// still in cache when the pooling reads it, and only the pooled output and the window maxima
+/// (one byte per output) are kept for the backward pass, which routes the gradient through
+/// the recorded maxima and the ReLU mask (`pooled > 0`) without reading the full-size map.
+fn fused_with_pool(ops: &[Op], l: usize) -> bool {
+    matches!(ops[l], Op::Conv { .. }) && matches!(ops.get(l + 1), Some(Op::Pool { .. }))
 }
 
 fn group_range(g: usize, n: usize) -> (usize, usize) {
@@ -185,8 +202,15 @@ impl Engine {
             .chain([arch.input_len()])
             .max()
             .unwrap_or(0);
+        let tmp_len = (0..spatial.len())
+            .filter(|&l| fused_with_pool(&spatial, l))
+            .map(|l| spatial[l].out_len())
+            .max()
+            .unwrap_or(0);
         for grp in &mut groups {
             grp.acts = vec![Vec::new(); spatial.len()];
+            grp.argmax = vec![Vec::new(); spatial.len()];
+            grow(&mut grp.tmp, tmp_len);
             for op in &spatial {
                 if let Op::Conv { g, .. } = op {
                     let (part, full) = scratch_len(g);
@@ -228,8 +252,17 @@ impl Engine {
         for grp in &mut self.groups {
             if grp.cap < per_group {
                 grp.cap = per_group;
-                for (a, op) in grp.acts.iter_mut().zip(&self.spatial) {
-                    grow(a, per_group * op.out_len());
+                for (l, op) in self.spatial.iter().enumerate() {
+                    if fused_with_pool(&self.spatial, l) {
+                        continue;
+                    }
+                    grow(&mut grp.acts[l], per_group * op.out_len());
+                    if l > 0 && fused_with_pool(&self.spatial, l - 1) {
+                        let a = &mut grp.argmax[l];
+                        if a.len() < per_group * op.out_len() {
+                            a.resize(per_group * op.out_len(), 0);
+                        }
+                    }
                 }
             }
         }
@@ -426,17 +459,48 @@ impl Engine {
 
 /// Forward through the spatial ops for one image stored in `slot` of `grp`.
 fn spatial_forward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mut Group) {
-    for (l, op) in ops.iter().enumerate() {
+    let mut l = 0;
+    while l < ops.len() {
         let (before, rest) = grp.acts.split_at_mut(l);
+        // The op before `l` is never a fused convolution (it is consumed with its pooling).
         let input = if l == 0 {
             x
         } else {
             let len = ops[l - 1].out_len();
             &before[l - 1][slot * len..(slot + 1) * len]
         };
-        let len = op.out_len();
+        if fused_with_pool(ops, l) {
+            let (
+                Op::Conv {
+                    g,
+                    w_off,
+                    b_off,
+                    relu,
+                },
+                Op::Pool { c, h, w },
+            ) = (ops[l], ops[l + 1])
+            else {
+                unreachable!("fused_with_pool checked the pair")
+            };
+            conv_forward(
+                input,
+                &params[w_off..w_off + g.cout * g.kdim()],
+                &params[b_off..b_off + g.cout],
+                &g,
+                &mut grp.cols,
+                &mut grp.tmp,
+                relu,
+            );
+            let len = ops[l + 1].out_len();
+            let out = &mut rest[1][slot * len..(slot + 1) * len];
+            let idx = &mut grp.argmax[l + 1][slot * len..(slot + 1) * len];
+            maxpool_forward_argmax(&grp.tmp, c, h, w, out, idx);
+            l += 2;
+            continue;
+        }
+        let len = ops[l].out_len();
         let out = &mut rest[0][slot * len..(slot + 1) * len];
-        match *op {
+        match ops[l] {
             Op::Conv {
                 g,
                 w_off,
@@ -455,14 +519,60 @@ fn spatial_forward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mut
             Op::Relu { .. } => relu_forward(input, out),
             Op::Linear { .. } => unreachable!("linear before flatten"),
         }
+        l += 1;
     }
 }
 
 /// Backward through the spatial ops for one image in `slot`; the output gradient is in
 /// `grp.da`; parameter gradients go to `grp.partial`.
 fn spatial_backward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mut Group) {
-    for l in (0..ops.len()).rev() {
+    let mut l = ops.len();
+    while l > 0 {
+        l -= 1;
         let op = ops[l];
+        if l > 0 && fused_with_pool(ops, l - 1) {
+            // Pooling `l` with its convolution `l − 1`: unpool through the recorded maxima
+            // (and the ReLU mask) into `db`, then the convolution's backward writes its input
+            // gradient into `da`, ready for op `l − 2`.
+            let cl = l - 1;
+            let (
+                Op::Pool { c, h, w },
+                Op::Conv {
+                    g,
+                    w_off,
+                    b_off,
+                    relu,
+                },
+            ) = (op, ops[cl])
+            else {
+                unreachable!("fused_with_pool checked the pair")
+            };
+            let plen = op.out_len();
+            let pooled = &grp.acts[l][slot * plen..(slot + 1) * plen];
+            let idx = &grp.argmax[l][slot * plen..(slot + 1) * plen];
+            maxpool_backward_argmax(idx, c, h, w, &grp.da, relu.then_some(pooled), &mut grp.db);
+            let input = if cl == 0 {
+                x
+            } else {
+                let len = ops[cl - 1].out_len();
+                &grp.acts[cl - 1][slot * len..(slot + 1) * len]
+            };
+            let (pw, pb) = grp.partial.split_at_mut(b_off);
+            conv_backward(
+                input,
+                &params[w_off..w_off + g.cout * g.kdim()],
+                &g,
+                None,
+                &mut grp.db,
+                &mut grp.col,
+                &mut grp.dcol,
+                &mut pw[w_off..w_off + g.cout * g.kdim()],
+                &mut pb[..g.cout],
+                (cl > 0).then_some(&mut grp.da[..]),
+            );
+            l = cl;
+            continue;
+        }
         let input = if l == 0 {
             x
         } else {
