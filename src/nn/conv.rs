@@ -467,7 +467,7 @@ pub fn conv_backward(
 }
 
 /// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).
-const SUM_LANES: usize = 8;
+pub const SUM_LANES: usize = 8;
 
 /// Zeroes `dy[i]` where `y[i] <= 0` (if `y` is given) and returns `Σ dy` in a fixed order:
 /// lane `j` of [`SUM_LANES`] sums elements `j, j + 8, j + 16, …` of the whole chunks, the lanes

@@ -7,7 +7,9 @@
 //! image each convolution's GEMM is split into two fixed column parts that also run in
 //! parallel (so a single observation uses both cores). Dense layers (after `Flatten`) run on
 //! the whole batch as one GEMM each. A ReLU right after a convolution or linear layer is fused
-//! into that layer.
+//! into that layer, and a max pooling right after a convolution is fused with it (the full-size
+//! convolution output never leaves a per-group scratch; the backward pass routes the gradient
+//! through the recorded window maxima).
 //!
 //! ## Determinism
 //! Every output element is computed by one task in an order that does not depend on the
