@@ -208,11 +208,23 @@ fn same_size_tap(
     }
     row[b - p0..].fill(0.0);
     if lo > 0 || hi < g.wo {
-        for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
-            for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
-                row[off + ox - ox0] = 0.0;
+        zero_wrapped(row, g.wo, p0, lo, hi);
+    }
+}
+
+/// Zeroes the entries of `row` (output columns `[p0, p0 + row.len())`) whose column within
+/// its output row, `p mod wo`, lies outside `[lo, hi)`.
+fn zero_wrapped(row: &mut [f32], wo: usize, p0: usize, lo: usize, hi: usize) {
+    let p1 = p0 + row.len();
+    let mut base = p0 / wo * wo; // first output row touching the block
+    while base < p1 {
+        for ox in (0..lo).chain(hi..wo) {
+            let p = base + ox;
+            if p >= p0 && p < p1 {
+                row[p - p0] = 0.0;
             }
-        });
+        }
+        base += wo;
     }
 }
 
@@ -281,11 +293,7 @@ fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: 
                 let shift = kx as isize - pad;
                 let (lo, hi) = valid_columns(shift, 1, g.w, g.wo);
                 if lo > 0 || hi < g.wo {
-                    for_each_segment(g.wo, p0, p1, |off, _, ox0, ox1| {
-                        for ox in (ox0..ox1.min(lo)).chain(hi.max(ox0)..ox1) {
-                            row[off + ox - ox0] = 0.0;
-                        }
-                    });
+                    zero_wrapped(row, g.wo, p0, lo, hi);
                 }
                 let delta = (ky as isize - pad) * g.w as isize + shift;
                 let a = (-delta).clamp(p0 as isize, p1 as isize) as usize;
@@ -418,19 +426,10 @@ pub fn conv_backward(
 ) {
     let (hw, kd) = (g.hw_out(), g.kdim());
     let dy = &mut dy[..g.out_len()];
-    if let Some(y) = relu_out {
-        for (d, &y) in dy.iter_mut().zip(y) {
-            if y <= 0.0 {
-                *d = 0.0;
-            }
-        }
-    }
-    for (db, row) in dbias.iter_mut().zip(dy.chunks_exact(hw)) {
-        let mut s = 0.0f32;
-        for v in row {
-            s += v;
-        }
-        *db += s;
+    // ReLU mask and bias gradient in one pass over each output channel.
+    for (co, (db, row)) in dbias.iter_mut().zip(dy.chunks_exact_mut(hw)).enumerate() {
+        let y = relu_out.map(|y| &y[co * hw..(co + 1) * hw]);
+        *db += mask_and_sum(row, y);
     }
     // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
     // gradient accumulates over the blocks in order.
@@ -465,4 +464,49 @@ pub fn conv_backward(
         }
         p0 = p1;
     }
+}
+
+/// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).
+pub const SUM_LANES: usize = 8;
+
+/// Zeroes `dy[i]` where `y[i] <= 0` (if `y` is given) and returns `Σ dy` in a fixed order:
+/// lane `j` of [`SUM_LANES`] sums elements `j, j + 8, j + 16, …` of the whole chunks, the lanes
+/// are combined pairwise (`(l0 + l4) + (l2 + l6)` and so on), then the tail is added in order.
+pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
+    let mut acc = [0.0f32; SUM_LANES];
+    let split = dy.len() / SUM_LANES * SUM_LANES;
+    if let Some(y) = y {
+        let y = &y[..dy.len()];
+        for (d, y) in dy
+            .chunks_exact_mut(SUM_LANES)
+            .zip(y.chunks_exact(SUM_LANES))
+        {
+            for j in 0..SUM_LANES {
+                // A select, not a conditional store, so the loop vectorises.
+                d[j] = if y[j] > 0.0 { d[j] } else { 0.0 };
+            }
+        }
+        for (d, &y) in dy[split..].iter_mut().zip(&y[split..]) {
+            if y <= 0.0 {
+                *d = 0.0;
+            }
+        }
+    }
+    for d in dy.chunks_exact(SUM_LANES) {
+        for j in 0..SUM_LANES {
+            acc[j] += d[j];
+        }
+    }
+    let mut half = SUM_LANES / 2;
+    while half > 0 {
+        for j in 0..half {
+            acc[j] += acc[j + half];
+        }
+        half /= 2;
+    }
+    let mut s = acc[0];
+    for v in &dy[split..] {
+        s += v;
+    }
+    s
 }
