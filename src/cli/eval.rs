@@ -35,6 +35,10 @@ pub struct EvalArgs {
     /// Write one JSON line per episode (with its actions).
     #[arg(long, value_name = "FILE")]
     pub episodes_jsonl: Option<PathBuf>,
+    /// Also run the full-knowledge planner on every scene with this expansion budget (0: off)
+    /// and report success on planner-solvable scenes and the agent/planner action ratio.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub planner_budget: usize,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -76,6 +80,16 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             args.episodes_jsonl.is_some(),
         )?;
         let s = summarize(n, &records);
+        let planner = if args.planner_budget > 0 {
+            let cfg = rearrange::plan::PlanConfig {
+                budget: args.planner_budget,
+                ..Default::default()
+            };
+            let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
+            Some(rearrange::plan::compare(&records, &plans))
+        } else {
+            None
+        };
         println!(
             "{:>9}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
             n,
@@ -91,6 +105,19 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             s.object_out_of_bounds,
             s.timeouts
         );
+        if let Some(c) = &planner {
+            println!(
+                "           planner solved {}/{}; agent {}/{} on those ({}); agent/planner actions {}",
+                c.planner_solved,
+                c.scenes,
+                c.agent_successes_on_solvable,
+                c.planner_solved,
+                c.success_rate_on_solvable
+                    .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r)),
+                c.mean_action_ratio
+                    .map_or("-".into(), |r| format!("{r:.2}"))
+            );
+        }
         for r in &records {
             lines.push_str(&serde_json::to_string(r)?);
             lines.push('\n');
