@@ -7,7 +7,7 @@ use clap::Args;
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::sampler::InformedSampler;
 use rearrange::eval::plots::sampler_figure;
-use rearrange::sim::{Cube, Scene, ScenePhysics, SimState};
+use rearrange::sim::{Scene, ScenePhysics, SimState};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -75,19 +75,7 @@ fn parse_point(text: &str) -> Result<glam::Vec2> {
 
 /// The scene whose initial state is `s` (default physics).
 fn scene_of(s: &SimState) -> Scene {
-    let g = s.geometry;
-    Scene {
-        surface: g.surface,
-        tool_radius: g.tool_radius,
-        cube_size: g.cube_size,
-        target_size: g.target_size,
-        tool: s.tool,
-        object: Cube::from(s.object),
-        target: s.target,
-        obstacles: s.obstacles.iter().map(|&p| Cube::from(p)).collect(),
-        distractor: s.distractor.map(Cube::from),
-        physics: ScenePhysics::default(),
-    }
+    Scene::from_state(s, ScenePhysics::default())
 }
 
 /// Runs the subcommand.

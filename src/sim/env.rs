@@ -21,7 +21,7 @@
 use crate::sim::action::Action;
 use crate::sim::generate::{self, GenConfig};
 use crate::sim::reward::{self, EndRule, Outcome, Reward, RewardPoints, RewardWeights};
-use crate::sim::scene::{Cube, Scene, SceneError, ScenePhysics};
+use crate::sim::scene::{Scene, SceneError, ScenePhysics};
 use crate::sim::state::SimState;
 use crate::sim::world::World;
 use glam::Vec2;
@@ -228,19 +228,6 @@ impl Env {
     /// The current situation as a scene: starting an episode from it continues from here with
     /// cubes at rest (velocities are not part of a scene).
     pub fn current_scene(&self) -> Scene {
-        let s = &self.state;
-        let g = s.geometry;
-        Scene {
-            surface: g.surface,
-            tool_radius: g.tool_radius,
-            cube_size: g.cube_size,
-            target_size: g.target_size,
-            tool: s.tool,
-            object: Cube::from(s.object),
-            target: s.target,
-            obstacles: s.obstacles.iter().map(|&p| Cube::from(p)).collect(),
-            distractor: s.distractor.map(Cube::from),
-            physics: self.physics,
-        }
+        Scene::from_state(&self.state, self.physics)
     }
 }

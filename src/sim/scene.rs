@@ -234,6 +234,24 @@ impl Scene {
     }
 
     /// Parses and validates a scene.
+    /// The scene whose initial state is `state`, with `physics` (cubes at rest: velocities are
+    /// not part of a scene).
+    pub fn from_state(state: &SimState, physics: ScenePhysics) -> Scene {
+        let g = state.geometry;
+        Scene {
+            surface: g.surface,
+            tool_radius: g.tool_radius,
+            cube_size: g.cube_size,
+            target_size: g.target_size,
+            tool: state.tool,
+            object: Cube::from(state.object),
+            target: state.target,
+            obstacles: state.obstacles.iter().map(|&p| Cube::from(p)).collect(),
+            distractor: state.distractor.map(Cube::from),
+            physics,
+        }
+    }
+
     pub fn from_json(json: &str) -> Result<Scene, SceneError> {
         let scene: Scene = serde_json::from_str(json)?;
         scene.validate()?;
