@@ -7,7 +7,8 @@
 //! ```
 
 use anyhow::{Context, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
+pub use rearrange::sim::generate::Distribution;
 use rearrange::sim::generate::{self, GenConfig};
 use rearrange::sim::{Scene, reward};
 use rearrange::util::write_atomic;
@@ -15,15 +16,6 @@ use std::path::PathBuf;
 
 /// Largest `--obstacles`.
 const MAX_CLI_OBSTACLES: u64 = 8;
-
-/// Which scene distribution to draw from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Distribution {
-    /// Training scenes (paper Sec. V-C): an obstacle directly between object and target.
-    Train,
-    /// Test scenes: obstacles placed at random.
-    Test,
-}
 
 /// Arguments of `rearrange scene`.
 #[derive(Debug, Args)]
@@ -73,20 +65,18 @@ pub fn generated(
     obstacles: Option<u64>,
     distribution: Distribution,
 ) -> anyhow::Result<Scene> {
-    let mut cfg = GenConfig::default();
     let n = obstacles.unwrap_or(2) as usize;
-    Ok(match distribution {
-        Distribution::Train => {
-            if n == 0 {
-                bail!(
-                    "--obstacles 0: training scenes need at least 1 obstacle (allowed 1..={MAX_CLI_OBSTACLES})"
-                );
-            }
-            cfg.train_obstacles = n;
-            generate::try_train_scene(seed, &cfg)?
-        }
-        Distribution::Test => generate::try_test_scene(seed, n, &cfg)?,
-    })
+    if distribution == Distribution::Train && n == 0 {
+        bail!(
+            "--obstacles 0: training scenes need at least 1 obstacle (allowed 1..={MAX_CLI_OBSTACLES})"
+        );
+    }
+    Ok(generate::try_scene(
+        distribution,
+        seed,
+        n,
+        &GenConfig::default(),
+    )?)
 }
 
 /// One line describing a valid scene.

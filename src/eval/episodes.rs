@@ -6,23 +6,13 @@ use serde::{Deserialize, Serialize};
 use crate::dqn::seeds::eval_scene_seed;
 use crate::nn::Arch;
 use crate::render::Camera;
-use crate::sim::generate::{GenConfig, test_scene, train_scene};
+pub use crate::sim::generate::Distribution;
+use crate::sim::generate::{GenConfig, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome, Scene};
 
 use super::EvalError;
 use super::policy::GreedyPolicy;
 use super::stats::{Z95, wilson};
-
-/// Which generator makes evaluation scenes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Distribution {
-    /// The training generator (one obstacle between object and target); ignores the obstacle
-    /// count's "random placement" and uses `GenConfig::train_obstacles` = the given count.
-    Train,
-    /// Obstacles placed at random without the "between" rule (paper Sec. V-E.4).
-    Test,
-}
 
 /// The `n` evaluation scenes of eval seed `seed` with `obstacles` obstacles. Scene `i` comes
 /// from [`eval_scene_seed`]`(seed, i)`, disjoint from every training scene seed.
@@ -36,16 +26,7 @@ pub fn eval_scenes(
     (0..n as u64)
         .map(|i| {
             let s = eval_scene_seed(seed ^ (obstacles as u64) << 56, i);
-            match distribution {
-                Distribution::Train => {
-                    let cfg = GenConfig {
-                        train_obstacles: obstacles,
-                        ..scene_gen.clone()
-                    };
-                    train_scene(s, &cfg)
-                }
-                Distribution::Test => test_scene(s, obstacles, scene_gen),
-            }
+            try_scene(distribution, s, obstacles, scene_gen).unwrap_or_else(|e| panic!("{e}"))
         })
         .collect()
 }

@@ -138,6 +138,36 @@ fn rng_for(seed: u64, domain: u64) -> Pcg64 {
     Pcg64::seed_from_u64(seed ^ domain)
 }
 
+/// The two scene distributions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Distribution {
+    /// Training scenes (paper Sec. V-C): an obstacle directly between object and target.
+    Train,
+    /// Test scenes: obstacles placed at random, without the "between" rule (Sec. V-E.4).
+    Test,
+}
+
+/// The scene of `seed` with `n_obstacles` obstacles from `distribution` (for the training
+/// distribution, `n_obstacles` replaces `cfg.train_obstacles`), or an error if `cfg` admits none.
+pub fn try_scene(
+    distribution: Distribution,
+    seed: u64,
+    n_obstacles: usize,
+    cfg: &GenConfig,
+) -> Result<Scene, GenError> {
+    match distribution {
+        Distribution::Train => {
+            let cfg = GenConfig {
+                train_obstacles: n_obstacles,
+                ..cfg.clone()
+            };
+            try_train_scene(seed, &cfg)
+        }
+        Distribution::Test => try_test_scene(seed, n_obstacles, cfg),
+    }
+}
+
 /// A training-distribution scene (see the module docs).
 ///
 /// # Panics
