@@ -39,6 +39,7 @@ fn benches(c: &mut Criterion) {
         rewards: &rewards,
         next_obs: &next_obs,
         dones: &dones,
+        expert: &[],
     };
     let cfg = StepConfig::default();
     let mut bufs = StepBuffers::default();

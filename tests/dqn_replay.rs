@@ -381,7 +381,13 @@ fn full_buffer_of_200k_fits_in_64_mb() {
 fn binary_form_round_trips_after_wrapping() {
     let mut buffer = ReplayBuffer::new(10).unwrap();
     let mut rng = stream(7, Stream::ReplayStore);
-    let episode: Vec<Experience> = (0..13).map(|i| tagged(i as f32)).collect();
+    // Every third experience is a demonstration: the flag survives the round trip.
+    let episode: Vec<Experience> = (0..13)
+        .map(|i| Experience {
+            demo: i % 3 == 0,
+            ..tagged(i as f32)
+        })
+        .collect();
     buffer
         .store_episode(&episode, Geometry::default(), true, &STORE_ALL, &mut rng)
         .unwrap();
@@ -389,6 +395,8 @@ fn binary_form_round_trips_after_wrapping() {
     buffer.write_to(&mut bytes).unwrap();
     let mut back = ReplayBuffer::read_from(&mut bytes.as_slice()).unwrap();
     assert_eq!(back, buffer);
+    let demos = (0..back.len()).filter(|&i| back.get(i).demo).count();
+    assert!(demos > 0 && demos < back.len(), "{demos} demonstrations");
     // Continuing after the restore displaces the same slots as continuing without it.
     let more: Vec<Experience> = (13..17).map(|i| tagged(i as f32)).collect();
     buffer
@@ -450,6 +458,9 @@ fn corrupt_binary_forms_are_rejected() {
     let mut bad = good.clone();
     bad[rec(0) + 185] = 2; // terminal flag
     cases.push(("flag byte", bad));
+    let mut bad = good.clone();
+    bad[rec(0) + 186] = 5; // success/demonstration flags: only bits 0 and 1 are defined
+    cases.push(("flags byte", bad));
     let mut bad = good.clone();
     bad[20..28].copy_from_slice(&9u64.to_le_bytes()); // len > capacity
     cases.push(("length", bad));

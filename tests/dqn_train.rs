@@ -111,7 +111,7 @@ fn training_is_reproducible_across_runs_and_thread_counts() {
     // The run really learned something: some rows have learning steps.
     let learned: u32 = a.metrics[1..]
         .iter()
-        .map(|l| l.split(',').nth(10).unwrap().parse::<u32>().unwrap())
+        .map(|l| l.split(',').nth(11).unwrap().parse::<u32>().unwrap())
         .sum();
     assert!(learned > 0, "{:?}", a.metrics);
     assert_same(&a, &b, "two runs");
@@ -121,6 +121,39 @@ fn training_is_reproducible_across_runs_and_thread_counts() {
     other.seed = 8;
     let d = train_in_pool(other, &temp_dir("rep-d"), 2);
     assert_ne!(a.policy, d.policy);
+}
+
+/// Planner demonstrations (ours, off by default): a demonstration episode is the planner's
+/// plan played out, so it succeeds and every one of its actions is flagged; the run stays a pure
+/// function of its seed on 1 and 2 threads.
+#[test]
+fn demonstration_episodes_succeed_and_runs_stay_reproducible() {
+    let mut config = tiny_config();
+    config.episodes = 4;
+    config.task.max_steps = 150;
+    config.schedule.k1 = 4;
+    config.schedule.k2 = 8;
+    config.demonstrations.probability = 0.6;
+    config.demonstrations.margin_weight = 1.0;
+    let a = train_in_pool(config.clone(), &temp_dir("demo-a"), 2);
+    let b = train_in_pool(config, &temp_dir("demo-b"), 1);
+    assert_same(&a, &b, "1 and 2 threads with demonstrations");
+    let header: Vec<&str> = a.metrics[0].split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (demo, outcome) = (col("demo"), col("outcome"));
+    let rows: Vec<Vec<&str>> = a.metrics[1..]
+        .iter()
+        .map(|l| l.split(',').collect())
+        .collect();
+    let demos: Vec<_> = rows.iter().filter(|r| r[demo] == "true").collect();
+    assert!(
+        !demos.is_empty() && demos.len() < rows.len(),
+        "with p = 0.6 over 4 episodes both kinds occur: {:?}",
+        a.metrics
+    );
+    for r in &demos {
+        assert_eq!(r[outcome], "success", "a played-out plan succeeds: {r:?}");
+    }
 }
 
 #[test]

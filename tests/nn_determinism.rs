@@ -50,6 +50,7 @@ fn run() -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
             rewards: &rewards,
             next_obs: &next_obs,
             dones: &dones,
+            expert: &[],
         };
         let s = train_step(
             &mut primary,

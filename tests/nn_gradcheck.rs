@@ -10,7 +10,7 @@
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::reference::{self, Conv};
-use rearrange::nn::{Arch, Layer, QNet, TdLoss, td_loss};
+use rearrange::nn::{Arch, Layer, QNet, TdLoss, margin_loss, td_loss};
 
 fn uniform64(rng: &mut Pcg64, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..n)
@@ -288,4 +288,47 @@ fn td_loss_gradient() {
             }
         }
     }
+}
+
+/// Large-margin loss gradient (DQfD): piecewise linear in `q`, so central differences with a
+/// step smaller than every gap between the margin-shifted values are exact up to rounding.
+/// Rows: the expert action loses by more than the margin, wins by more than the margin
+/// (J = 0, no gradient), loses narrowly; and one non-expert row that must get nothing.
+#[test]
+fn margin_loss_gradient() {
+    let na = 3;
+    let q: Vec<f32> = vec![
+        0.3, -0.2, 0.9, // expert 0; max of shifted values is action 2 (1.7)
+        2.0, 0.1, 0.4, // expert 0 leads by more than 0.8: J = 0
+        0.5, 0.45, -1.0, // expert 1; action 0 shifted to 1.3 wins
+        0.0, 5.0, 1.0, // not an expert transition
+    ];
+    let actions = [0usize, 0, 1, 2];
+    let expert = [true, true, true, false];
+    let (margin, weight) = (0.8f32, 0.7f32);
+    let mut dq = vec![0.0; q.len()];
+    let loss = margin_loss(&q, na, &actions, &expert, margin, weight, &mut dq);
+    // By hand: J = (1.7 − 0.3) + 0 + (1.3 − 0.45) = 2.25, times λ/n = 0.7/4.
+    assert!((loss - 2.25 * 0.7 / 4.0).abs() < 1e-6, "loss {loss}");
+    let h = 1e-3f32;
+    let mut numeric = Vec::new();
+    for i in 0..q.len() {
+        let mut qq = q.clone();
+        let mut scratch = vec![0.0; q.len()];
+        qq[i] += h;
+        let up = margin_loss(&qq, na, &actions, &expert, margin, weight, &mut scratch) as f64;
+        qq[i] -= 2.0 * h;
+        let down = margin_loss(&qq, na, &actions, &expert, margin, weight, &mut scratch) as f64;
+        numeric.push((up - down) / (2.0 * h as f64));
+    }
+    let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
+    assert_grad("margin loss", &analytic, &numeric, 1e-3);
+    assert!(
+        dq[3..6].iter().all(|&g| g == 0.0),
+        "satisfied margin: no gradient"
+    );
+    assert!(
+        dq[9..].iter().all(|&g| g == 0.0),
+        "non-expert row: no gradient"
+    );
 }

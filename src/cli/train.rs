@@ -35,9 +35,14 @@ pub struct TrainArgs {
     /// Ablation: sample exploration actions uniformly instead of by the potential field.
     #[arg(long)]
     pub uniform_exploration: bool,
+    /// Ours, beyond the paper: make episode k a planner demonstration with probability
+    /// P·(1 − P_exploit(k)), with the large-margin loss on its actions (config section
+    /// `[demonstrations]`; 0 is the paper's method).
+    #[arg(long, value_name = "P")]
+    pub demonstrations: Option<f64>,
     /// Continue the run in DIR from its last checkpoint (its own config.toml is used; only
     /// --episodes may change, to extend it).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations"])]
     pub resume: Option<PathBuf>,
     /// Save the full training state every N episodes (also at the end and on Ctrl-C).
     #[arg(long, default_value_t = 500, value_name = "N")]
@@ -68,6 +73,9 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if args.uniform_exploration {
         config.informed_exploration = false;
+    }
+    if let Some(p) = args.demonstrations {
+        config.demonstrations.probability = p;
     }
     config.validate()?;
     Ok(config)

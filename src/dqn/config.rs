@@ -43,6 +43,48 @@ pub struct TrainConfig {
     pub sampler: SamplerConfig,
     /// Evaluation during training (Sec. V-E.2).
     pub eval: EvalConfig,
+    /// Planner demonstrations (ours, beyond the paper; off by default).
+    pub demonstrations: DemoConfig,
+}
+
+/// Planner demonstrations: ours, beyond the paper, switched off by default (`probability = 0`
+/// is the paper's method, bit for bit).
+///
+/// Why: measured on the default run (seed 7), pure exploration never succeeds (0 of 500
+/// episodes; 96 % end with the tool leaving the table), so the buffer's success share stays near
+/// 0, the update rule stays in its "rare" regime and the network learns from 0.27 sampled
+/// experiences per action (Mnih et al.: 8). A demonstration episode is driven by the
+/// full-knowledge planner ([`crate::plan`]) instead of the exploration sampler; its experiences
+/// are stored like any other (they are successes, so they feed the success share the buffer
+/// control needs) and carry a flag for the large-margin loss of DQfD (Hester et al., AAAI 2018),
+/// which pulls the greedy action towards the demonstrator's on the states it visited.
+///
+/// Episode k is a demonstration with probability `probability · (1 − P_exploit(k))`, so
+/// demonstrations fade out as the schedule hands control to the network. A scene the planner
+/// does not solve within `planner_budget` expansions is played as an ordinary episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DemoConfig {
+    /// Probability scale of a demonstration episode. 0: none (the paper).
+    pub probability: f64,
+    /// Planner node expansions per demonstration. Ours: 3000, which solves about 88 % of the
+    /// training scenes (`rearrange plan`).
+    pub planner_budget: u32,
+    /// Margin l(a_E, a) of the large-margin loss. DQfD: 0.8.
+    pub margin: f32,
+    /// Weight λ of the large-margin loss; 0 switches it off. DQfD: 1.
+    pub margin_weight: f32,
+}
+
+impl Default for DemoConfig {
+    fn default() -> Self {
+        DemoConfig {
+            probability: 0.0,
+            planner_budget: 3000,
+            margin: 0.8,
+            margin_weight: 1.0,
+        }
+    }
 }
 
 /// The task as the learner sees it (Sec. III-B, Table I). Passed on to the simulator.
@@ -90,6 +132,8 @@ pub struct LearningConfig {
     pub target_tau: f32,
     /// Network used for the greedy action during training. Alg. 1 line 6: the target network.
     pub exploit_network: ExploitNetwork,
+    /// Per-sample TD loss: `squared` (Eq. 2, the paper) or `huber` (δ = 1).
+    pub loss: crate::nn::TdLoss,
 }
 
 /// The exploit probability schedule, Eq. 8 (see [`crate::dqn::schedule::ExploitSchedule`]).
@@ -224,6 +268,7 @@ impl Default for TrainConfig {
             replay: ReplayConfig::default(),
             sampler: SamplerConfig::default(),
             eval: EvalConfig::default(),
+            demonstrations: DemoConfig::default(),
         }
     }
 }
@@ -249,6 +294,7 @@ impl Default for LearningConfig {
             batch_size: 32,
             target_tau: 0.001,
             exploit_network: ExploitNetwork::Target,
+            loss: crate::nn::TdLoss::Squared,
         }
     }
 }
@@ -499,6 +545,31 @@ impl TrainConfig {
             s.beta,
             s.beta.is_finite() && (0.0..=1e6).contains(&s.beta),
             "in [0, 1e6]",
+        )?;
+        let d = &self.demonstrations;
+        check(
+            "demonstrations.probability",
+            d.probability,
+            (0.0..=1.0).contains(&d.probability),
+            "in [0, 1]",
+        )?;
+        check(
+            "demonstrations.planner_budget",
+            d.planner_budget,
+            (1..=1_000_000).contains(&d.planner_budget),
+            "in 1..=1000000",
+        )?;
+        check(
+            "demonstrations.margin",
+            d.margin,
+            d.margin.is_finite() && (0.0..=100.0).contains(&d.margin),
+            "in [0, 100]",
+        )?;
+        check(
+            "demonstrations.margin_weight",
+            d.margin_weight,
+            d.margin_weight.is_finite() && (0.0..=100.0).contains(&d.margin_weight),
+            "in [0, 100]",
         )?;
         check(
             "eval.scenes",

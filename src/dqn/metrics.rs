@@ -27,6 +27,8 @@ pub struct EpisodeRow {
     pub episode_return: f32,
     /// P_exploit of this episode (Eq. 8).
     pub p_exploit: f64,
+    /// The planner drove this episode (a demonstration; always false with demonstrations off).
+    pub demo: bool,
     /// Actions chosen greedily by the network (the rest were exploration samples).
     pub exploit_actions: u32,
     /// Experiences of this episode that were stored (P_store).

@@ -191,6 +191,8 @@ pub struct Experience {
     pub terminal: bool,
     /// The episode this experience belongs to ended in success (set when it is stored).
     pub success: bool,
+    /// The action came from a demonstrator (the planner), not from the agent.
+    pub demo: bool,
 }
 
 impl Experience {
@@ -209,6 +211,7 @@ impl Experience {
             action,
             terminal,
             success: false,
+            demo: false,
         })
     }
 
@@ -221,7 +224,9 @@ impl Experience {
         out.extend_from_slice(&self.reward.to_le_bytes());
         out.push(self.action.index() as u8);
         out.push(u8::from(self.terminal));
-        out.push(u8::from(self.success));
+        // Flags byte: bit 0 success, bit 1 demonstration (files without demonstrations read
+        // the same as before the flag existed).
+        out.push(u8::from(self.success) | (u8::from(self.demo) << 1));
     }
 
     fn read(bytes: &[u8]) -> Result<Self, ReplayError> {
@@ -235,7 +240,11 @@ impl Experience {
             reward: f32::from_le_bytes(bytes[r..r + 4].try_into().unwrap()),
             action,
             terminal: read_bool(bytes[r + 5])?,
-            success: read_bool(bytes[r + 6])?,
+            success: bytes[r + 6] & 1 == 1,
+            demo: match bytes[r + 6] {
+                0..=3 => bytes[r + 6] & 2 == 2,
+                b => return Err(ReplayError::Corrupt(format!("flags byte {b}"))),
+            },
         })
     }
 }

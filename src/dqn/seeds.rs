@@ -31,6 +31,8 @@ pub enum Stream {
     ReplaySample,
     /// The "update with small probability" coin of the update rule.
     UpdateCoin,
+    /// The demonstration-episode coin (drawn only when demonstrations are on).
+    DemoCoin,
 }
 
 impl Stream {
@@ -43,6 +45,7 @@ impl Stream {
             Stream::ReplayStore => 4,
             Stream::ReplaySample => 5,
             Stream::UpdateCoin => 6,
+            Stream::DemoCoin => 7,
         }
     }
 }

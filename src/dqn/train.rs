@@ -33,9 +33,7 @@ use crate::dqn::sampler::ExplorationSampler;
 use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
 use crate::dqn::seeds::{self, RngState, Stream};
 use crate::eval::outcome_name;
-use crate::nn::{
-    Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, TdLoss, argmax, train_step,
-};
+use crate::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, argmax, train_step};
 use crate::render::{BatchRenderer, Camera, Renderer};
 use crate::sim::generate::{self, GenConfig};
 use crate::sim::{Action, Env, EnvConfig, RewardWeights, SceneError};
@@ -89,6 +87,7 @@ struct Streams {
     store: Pcg64,
     sample: Pcg64,
     update: Pcg64,
+    demo: Pcg64,
 }
 
 /// Where the wall time of training went, seconds.
@@ -104,6 +103,9 @@ pub struct TimeSplit {
     pub learning: f64,
     /// Evaluations during training.
     pub evaluation: f64,
+    /// Planning demonstrations (0 unless demonstrations are on).
+    #[serde(default)]
+    pub planning: f64,
 }
 
 /// Counters of a run (part of the training state, and as reproducible as the rest of it).
@@ -157,6 +159,7 @@ pub struct Trainer {
     batch_actions: Vec<usize>,
     batch_rewards: Vec<f32>,
     batch_dones: Vec<bool>,
+    batch_expert: Vec<bool>,
     step_bufs: StepBuffers,
     episode: Vec<Experience>,
     session_start: Instant,
@@ -199,7 +202,9 @@ impl Trainer {
             step_cfg: StepConfig {
                 gamma: l.gamma,
                 tau: l.target_tau,
-                loss: TdLoss::Squared,
+                loss: l.loss,
+                margin: config.demonstrations.margin,
+                margin_weight: config.demonstrations.margin_weight,
             },
             rng: Streams {
                 exploit: seeds::stream(config.seed, Stream::ExploitCoin),
@@ -207,6 +212,7 @@ impl Trainer {
                 store: seeds::stream(config.seed, Stream::ReplayStore),
                 sample: seeds::stream(config.seed, Stream::ReplaySample),
                 update: seeds::stream(config.seed, Stream::UpdateCoin),
+                demo: seeds::stream(config.seed, Stream::DemoCoin),
             },
             env: Env::new(env_cfg),
             scene_gen,
@@ -226,6 +232,7 @@ impl Trainer {
             batch_actions: Vec::with_capacity(batch),
             batch_rewards: Vec::with_capacity(batch),
             batch_dones: Vec::with_capacity(batch),
+            batch_expert: Vec::with_capacity(batch),
             step_bufs: StepBuffers::default(),
             episode: Vec::with_capacity(config.task.max_steps as usize),
             session_start: Instant::now(),
@@ -310,6 +317,31 @@ impl Trainer {
         let mut sim_time = t0.elapsed();
         let (mut render_time, mut act_time) = (Duration::ZERO, Duration::ZERO);
 
+        // Ours, beyond the paper: with probability p·(1 − P_exploit) the planner drives this
+        // episode (see `DemoConfig`). The coin is drawn only when demonstrations are on, so
+        // with them off the run is the paper's method, stream for stream.
+        let demo = &self.config.demonstrations;
+        let mut plan = Vec::new();
+        if demo.probability > 0.0
+            && self.rng.demo.random::<f64>() < demo.probability * (1.0 - p_exploit)
+        {
+            let t = Instant::now();
+            let result = crate::plan::plan_with(
+                &scene,
+                &crate::plan::PlanConfig {
+                    budget: demo.planner_budget as usize,
+                    env: self.env.config().clone(),
+                    ..crate::plan::PlanConfig::default()
+                },
+            )?;
+            if result.solved {
+                plan = result.actions;
+                plan.reverse(); // popped from the back, in order
+            }
+            self.time.planning += t.elapsed().as_secs_f64();
+        }
+        let is_demo = !plan.is_empty();
+
         // Lines 4–12: act until the episode ends, recording e_t = (x_t, a_t, r_t, x_{t+1}).
         self.episode.clear();
         let mut exploit_actions = 0;
@@ -319,7 +351,9 @@ impl Trainer {
             // Lines 5–9. The coin is drawn every step (also when P_exploit is 0 or 1), so the
             // streams do not depend on the schedule's value.
             let exploit = self.rng.exploit.random::<f64>() < p_exploit;
-            let action = if exploit {
+            let action = if let Some(a) = plan.pop() {
+                a
+            } else if exploit {
                 exploit_actions += 1;
                 let t = Instant::now();
                 self.renderer.render_chw(&state, &mut self.obs);
@@ -341,13 +375,15 @@ impl Trainer {
             let step = self.env.step(action);
             sim_time += t.elapsed();
             episode_return += step.reward.total;
-            self.episode.push(Experience::new(
+            let mut experience = Experience::new(
                 &state,
                 action,
                 step.reward.total,
                 self.env.state(),
                 step.outcome.is_some(),
-            )?);
+            )?;
+            experience.demo = is_demo;
+            self.episode.push(experience);
             if let Some(outcome) = step.outcome {
                 break outcome;
             }
@@ -393,6 +429,7 @@ impl Trainer {
             outcome: outcome_name(outcome).to_string(),
             episode_return,
             p_exploit,
+            demo: is_demo,
             exploit_actions,
             stored,
             buffer_len: self.replay.len() as u32,
@@ -427,11 +464,13 @@ impl Trainer {
         self.batch_actions.clear();
         self.batch_rewards.clear();
         self.batch_dones.clear();
+        self.batch_expert.clear();
         for &i in &self.batch_idx {
             let e = self.replay.get(i);
             self.batch_actions.push(e.action.index());
             self.batch_rewards.push(e.reward);
             self.batch_dones.push(e.terminal);
+            self.batch_expert.push(e.demo);
         }
         let t = Instant::now();
         let stats = train_step(
@@ -444,6 +483,7 @@ impl Trainer {
                 rewards: &self.batch_rewards,
                 next_obs: &self.batch_next,
                 dones: &self.batch_dones,
+                expert: &self.batch_expert,
             },
             &self.step_cfg,
             &mut self.step_bufs,
@@ -475,6 +515,7 @@ impl Trainer {
                 RngState::save(&self.rng.store),
                 RngState::save(&self.rng.sample),
                 RngState::save(&self.rng.update),
+                RngState::save(&self.rng.demo),
             ],
         };
         let head = serde_json::to_vec(&header).expect("plain data");
@@ -570,13 +611,14 @@ impl Trainer {
         if r.read(&mut rest).map_err(io)? != 0 {
             return Err(bad("trailing bytes after the replay buffer".into()));
         }
-        let [a, b, c, d, e] = header.streams;
+        let [a, b, c, d, e, f] = header.streams;
         trainer.rng = Streams {
             exploit: a.restore(),
             explore: b.restore(),
             store: c.restore(),
             sample: d.restore(),
             update: e.restore(),
+            demo: f.restore(),
         };
         trainer.counters = header.counters;
         Ok(trainer)
@@ -584,7 +626,7 @@ impl Trainer {
 }
 
 const STATE_MAGIC: &[u8; 8] = b"RRTRAIN1";
-const STATE_FORMAT: &str = "rearrange-train-state-v1";
+const STATE_FORMAT: &str = "rearrange-train-state-v2";
 
 #[derive(Serialize, Deserialize)]
 struct StateHeader {
@@ -593,5 +635,5 @@ struct StateHeader {
     arch: Arch,
     counters: Counters,
     adam_step: u64,
-    streams: [RngState; 5],
+    streams: [RngState; 6],
 }

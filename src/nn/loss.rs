@@ -84,3 +84,47 @@ pub fn td_loss(
     }
     total * inv_n
 }
+
+/// The large-margin imitation loss of DQfD (Hester et al., AAAI 2018, Eq. 2), *added* to `dq`.
+///
+/// For every transition with `expert[i]` (its action `a_E = actions[i]` came from a
+/// demonstrator), `J_i = max_a [Q(x_i, a) + l(a_E, a)] − Q(x_i, a_E)` with `l(a_E, a) = margin`
+/// for `a ≠ a_E` and 0 for `a = a_E`; `J = weight · (1/n) Σ_i J_i` over all `n` transitions (the
+/// non-expert ones contribute 0). `J_i ≥ 0`, and it is 0 exactly when the expert's action leads
+/// every other by at least `margin`, so the greedy policy imitates the demonstrator on its
+/// states. Its (sub)gradient is `+weight/n` at the maximising action `a*` (the first maximum)
+/// and `−weight/n` at `a_E`, which cancel when `a* = a_E`. `q` and `dq` are `[n, num_actions]`.
+pub fn margin_loss(
+    q: &[f32],
+    num_actions: usize,
+    actions: &[usize],
+    expert: &[bool],
+    margin: f32,
+    weight: f32,
+    dq: &mut [f32],
+) -> f32 {
+    let n = actions.len();
+    assert!(expert.len() == n && q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    let scale = weight / n as f32;
+    let mut total = 0.0f32;
+    for i in 0..n {
+        if !expert[i] {
+            continue;
+        }
+        let row = &q[i * num_actions..(i + 1) * num_actions];
+        let a_e = actions[i];
+        let mut best = 0;
+        let mut best_v = f32::NEG_INFINITY;
+        for (a, &v) in row.iter().enumerate() {
+            let v = if a == a_e { v } else { v + margin };
+            if v > best_v {
+                best_v = v;
+                best = a;
+            }
+        }
+        total += best_v - row[a_e];
+        dq[i * num_actions + best] += scale;
+        dq[i * num_actions + a_e] -= scale;
+    }
+    total * scale
+}

@@ -25,7 +25,7 @@
 //!
 //! let (obs32, next32) = (vec![0.5f32; 32 * 3 * 128 * 128], vec![0.5f32; 32 * 3 * 128 * 128]);
 //! let (actions, rewards, dones) = (vec![greedy; 32], vec![-0.01f32; 32], vec![false; 32]);
-//! let batch = Batch { obs: &obs32, actions: &actions, rewards: &rewards, next_obs: &next32, dones: &dones };
+//! let batch = Batch { obs: &obs32, actions: &actions, rewards: &rewards, next_obs: &next32, dones: &dones, expert: &[] };
 //! let stats = rearrange::nn::train_step(
 //!     &mut primary, &mut target, &mut adam, &batch, &StepConfig::default(), &mut bufs,
 //! );
@@ -50,5 +50,5 @@ pub mod reference;
 pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{CheckpointError, load, save};
 pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
-pub use loss::{TdLoss, argmax, td_loss, td_targets};
+pub use loss::{TdLoss, argmax, margin_loss, td_loss, td_targets};
 pub use qnet::{Batch, Engine, QNet, StepBuffers, StepConfig, StepStats, init_params, train_step};

@@ -27,7 +27,7 @@ use super::conv::{ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, scratch_
 use super::ftz::FtzGuard;
 use super::layout::{Arch, ArchError, Layer, ParamLayout};
 use super::linear::{linear_backward, linear_forward};
-use super::loss::{TdLoss, row_max, td_loss, td_targets};
+use super::loss::{TdLoss, margin_loss, row_max, td_loss, td_targets};
 use super::pool::{
     maxpool_backward, maxpool_backward_argmax, maxpool_forward, maxpool_forward_argmax,
 };
@@ -734,6 +734,9 @@ pub struct Batch<'a> {
     pub next_obs: &'a [f32],
     /// Episode ended with this transition (no bootstrap).
     pub dones: &'a [bool],
+    /// Per transition: its action came from a demonstrator, so the large-margin loss
+    /// ([`margin_loss`](crate::nn::margin_loss)) applies to it. Empty: no demonstrations.
+    pub expert: &'a [bool],
 }
 
 /// Settings of one learning step.
@@ -744,6 +747,10 @@ pub struct StepConfig {
     /// Soft-update rate τ.
     pub tau: f32,
     pub loss: TdLoss,
+    /// Margin `l` of the large-margin loss on expert transitions (DQfD; 0.8 there).
+    pub margin: f32,
+    /// Weight λ of the large-margin loss; 0 switches it off (the paper has none).
+    pub margin_weight: f32,
 }
 
 impl Default for StepConfig {
@@ -753,6 +760,8 @@ impl Default for StepConfig {
             gamma: 0.99,
             tau: 0.001,
             loss: TdLoss::Squared,
+            margin: 0.8,
+            margin_weight: 0.0,
         }
     }
 }
@@ -760,7 +769,7 @@ impl Default for StepConfig {
 /// What one learning step reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepStats {
-    /// TD loss before the update.
+    /// Loss before the update: TD loss, plus the weighted margin loss when it is on.
     pub loss: f32,
     /// Mean over the batch of `max_a Q_primary(obs, a)` before the update.
     pub mean_max_q: f32,
@@ -775,7 +784,8 @@ pub struct StepBuffers {
 
 /// One DQN learning step, exactly as the benchmark script's `train_step`:
 /// 1. `y = r + γ (1 − done) max_a Q_target(next_obs)` (target forward);
-/// 2. `Q = Q_primary(obs)`, loss on the taken actions (Eq. 2), `dQ`;
+/// 2. `Q = Q_primary(obs)`, loss on the taken actions (Eq. 2), `dQ`, plus the large-margin loss
+///    on expert transitions when `cfg.margin_weight > 0`;
 /// 3. zero the gradient, backward;
 /// 4. Adam step on the primary parameters;
 /// 5. soft update of the target: `θ_t ← (1 − τ) θ_t + τ θ_p`.
@@ -801,7 +811,18 @@ pub fn train_step(
         &mut bufs.y,
     );
     let q = primary.forward(batch.obs, n);
-    let loss = td_loss(q, na, batch.actions, &bufs.y, cfg.loss, &mut bufs.dq);
+    let mut loss = td_loss(q, na, batch.actions, &bufs.y, cfg.loss, &mut bufs.dq);
+    if cfg.margin_weight > 0.0 && !batch.expert.is_empty() {
+        loss += margin_loss(
+            q,
+            na,
+            batch.actions,
+            batch.expert,
+            cfg.margin,
+            cfg.margin_weight,
+            &mut bufs.dq,
+        );
+    }
     let mut sum_max = 0.0f32;
     for row in q.chunks_exact(na) {
         sum_max += row_max(row);
