@@ -118,7 +118,7 @@ pub fn load(path: &Path) -> Result<(Arch, Vec<f32>), CheckpointError> {
         path: path.to_path_buf(),
         source,
     })?;
-    parse(path, &data)
+    load_bytes(path, &data)
 }
 
 /// Like [`load`], but also requires the file's architecture to equal `expected`.
@@ -135,7 +135,10 @@ pub fn load_expecting(path: &Path, expected: &Arch) -> Result<Vec<f32>, Checkpoi
     Ok(params)
 }
 
-fn parse(path: &Path, data: &[u8]) -> Result<(Arch, Vec<f32>), CheckpointError> {
+/// Like [`load`], but from the bytes of a checkpoint already in memory (e.g. one embedded in
+/// the binary with `include_bytes!`), with the same checks. `path` names the bytes in errors
+/// (the file they came from, or a label such as `<built-in model>`).
+pub fn load_bytes(path: &Path, data: &[u8]) -> Result<(Arch, Vec<f32>), CheckpointError> {
     let p = || path.to_path_buf();
     let st = SafeTensors::deserialize(data).map_err(|e| CheckpointError::Format {
         path: p(),
