@@ -60,9 +60,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     let env_cfg = EnvConfig::default();
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
-    println!(
-        "obstacles  scenes  success            95% interval      mean actions  collision  tool-out  object-out  timeout"
-    );
+    println!("{TABLE_HEADER}");
     for &n in &args.obstacles {
         let scenes = eval_scenes(
             args.seed,
@@ -90,21 +88,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         } else {
             None
         };
-        println!(
-            "{:>9}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
-            n,
-            s.scenes,
-            s.successes,
-            100.0 * s.success_rate,
-            100.0 * s.wilson_low,
-            100.0 * s.wilson_high,
-            s.mean_steps_success
-                .map_or("-".into(), |m| format!("{m:.1}")),
-            s.collisions,
-            s.tool_out_of_bounds,
-            s.object_out_of_bounds,
-            s.timeouts
-        );
+        println!("{}", table_row(&s));
         if let Some(c) = &planner {
             println!(
                 "           planner solved {}/{}; agent {}/{} on those ({}); agent/planner actions {}",
@@ -134,4 +118,27 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Header of the table of [`table_row`]s.
+pub const TABLE_HEADER: &str = "obstacles  scenes  success            95% interval      mean actions  collision  tool-out  object-out  timeout";
+
+/// One line of the evaluation table: obstacles, scenes, successes (%), the 95 % Wilson
+/// interval (%), mean actions of the successes, and the count of each failure.
+pub fn table_row(s: &Summary) -> String {
+    format!(
+        "{:>9}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
+        s.obstacles,
+        s.scenes,
+        s.successes,
+        100.0 * s.success_rate,
+        100.0 * s.wilson_low,
+        100.0 * s.wilson_high,
+        s.mean_steps_success
+            .map_or("-".into(), |m| format!("{m:.1}")),
+        s.collisions,
+        s.tool_out_of_bounds,
+        s.object_out_of_bounds,
+        s.timeouts
+    )
 }

@@ -6,14 +6,15 @@
 //! rearrange rollout --model policy.safetensors --scene scene.json --size 256
 //! ```
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
 
 use rearrange::eval::figures::{encode_gif, episode_filmstrip, episode_frames};
-use rearrange::eval::robustness::{Scenario, run_traced};
+use rearrange::eval::robustness::{Scenario, Trace, run_traced};
 use rearrange::eval::{GreedyPolicy, outcome_name};
+use rearrange::nn::Arch;
 use rearrange::render::Camera;
 use rearrange::sim::generate::{test_scene, train_scene};
 use rearrange::sim::{Env, EnvConfig, Scene};
@@ -68,9 +69,38 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     };
     let (arch, params) = rearrange::nn::load(&args.model)
         .with_context(|| format!("cannot load the model {}", args.model.display()))?;
-    let mut policy = GreedyPolicy::new(&arch, params, Camera::oblique_default())?;
+    let figures = Figures {
+        gif: args.gif.as_deref(),
+        filmstrip: args.filmstrip.as_deref(),
+        size: args.size,
+    };
+    show_episode(&arch, params, &scene, &figures)?;
+    Ok(())
+}
+
+/// Where [`show_episode`] draws an episode.
+pub struct Figures<'a> {
+    /// Animated GIF: the agent's view beside the top-down view with the paths so far.
+    pub gif: Option<&'a Path>,
+    /// Filmstrip PNG: the agent's view at up to 10 steps, then the top-down view with the paths.
+    pub filmstrip: Option<&'a Path>,
+    /// Side of each view in the GIF, pixels (64..=2048).
+    pub size: usize,
+}
+
+/// Runs one greedy episode of the network `arch`/`params` from `scene` (unperturbed), prints
+/// its outcome, length and actions, and writes the figures asked for (atomically), printing
+/// where they went. Returns the trace.
+pub fn show_episode(
+    arch: &Arch,
+    params: Vec<f32>,
+    scene: &Scene,
+    figures: &Figures,
+) -> anyhow::Result<Trace> {
+    let env_cfg = EnvConfig::default();
+    let mut policy = GreedyPolicy::new(arch, params, Camera::oblique_default())?;
     let mut env = Env::new(env_cfg);
-    let trace = run_traced(&mut policy, &mut env, &scene, Scenario::Unperturbed)?;
+    let trace = run_traced(&mut policy, &mut env, scene, Scenario::Unperturbed)?;
     let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();
     println!("outcome: {}", outcome_name(trace.outcome));
     println!("steps:   {}", trace.actions.len());
@@ -81,13 +111,13 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         trace.actions.len()
     )
     .replace('_', " ");
-    if let Some(path) = &args.gif {
-        let frames = episode_frames(&trace.states, args.size, &caption)?;
+    if let Some(path) = figures.gif {
+        let frames = episode_frames(&trace.states, figures.size, &caption)?;
         let bytes = encode_gif(&frames, 8)?;
         write_atomic(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
         println!("gif:     {} ({} frames)", path.display(), frames.len());
     }
-    if let Some(path) = &args.filmstrip {
+    if let Some(path) = figures.filmstrip {
         let strip = episode_filmstrip(&trace.states, 10, &caption)?;
         strip
             .save_png(path)
@@ -99,5 +129,5 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
             strip.height
         );
     }
-    Ok(())
+    Ok(trace)
 }
