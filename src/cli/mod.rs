@@ -5,6 +5,7 @@
 
 pub mod ablation;
 pub mod act;
+pub mod demo;
 pub mod eval;
 pub mod plan;
 pub mod play;
@@ -54,6 +55,9 @@ pub enum Command {
     Play(play::PlayArgs),
     /// The paper's ablation (Sec. V-D): 3 configurations x seeds, resumable, then eval + plots.
     Ablation(ablation::AblationArgs),
+    /// The shipped trained model, without training: success on a few test scenes with 2, 3
+    /// and 4 obstacles, and one episode as an animated GIF and a filmstrip.
+    Demo(demo::DemoArgs),
 }
 
 /// Runs one parsed command line.
@@ -71,5 +75,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Plot(args) => plot::run(args),
         Command::Play(args) => play::run(args),
         Command::Ablation(args) => ablation::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }

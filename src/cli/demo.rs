@@ -1,0 +1,173 @@
+//! `rearrange demo`: the shipped trained model, without training. Evaluates it on a few test
+//! scenes with 2, 3 and 4 obstacles (success rates with 95 % Wilson intervals), then shows one
+//! episode as an animated GIF and a filmstrip PNG.
+//!
+//! ```text
+//! rearrange demo                              # built-in model, 20 scenes per count, into demo/
+//! rearrange demo --scenes 50 --out /tmp/demo --model runs/seed-7/policy.safetensors
+//! ```
+//!
+//! The model (`fixtures/model/policy.safetensors`) is compiled into the binary, so the command
+//! works from any directory. The table is the one of `rearrange eval`, the episode the one of
+//! `rearrange rollout`: this command only chains them.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use rearrange::eval::{
+    Distribution, EpisodeRecord, eval_scenes, evaluate, outcome_name, summarize,
+};
+use rearrange::nn::Arch;
+use rearrange::render::Camera;
+use rearrange::sim::{EnvConfig, Outcome, Scene};
+
+use super::eval::{TABLE_HEADER, table_row};
+use super::rollout::{Figures, show_episode};
+
+/// The shipped model, compiled in: `fixtures/model/policy.safetensors`.
+const BUILT_IN_MODEL: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/model/policy.safetensors"
+));
+
+/// What errors and the output call the built-in model.
+const BUILT_IN_NAME: &str = "<built-in fixtures/model/policy.safetensors>";
+
+/// Obstacle counts of the evaluation (the paper's test sets).
+const OBSTACLES: [usize; 3] = [2, 3, 4];
+
+/// Allowed `--scenes`: a demo is a quick look; `rearrange eval` runs the paper's 300.
+const SCENES: std::ops::RangeInclusive<usize> = 1..=1000;
+
+/// Side of each view in the GIF, pixels (as `rollout`'s default).
+const GIF_SIZE: usize = 256;
+
+/// Arguments of `rearrange demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Directory for the figures (created if missing): episode.gif and episode.png.
+    #[arg(long, default_value = "demo", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Test scenes per obstacle count (2, 3 and 4 obstacles), 1..=1000.
+    #[arg(long, default_value_t = 20, value_name = "N")]
+    pub scenes: usize,
+    /// Show this safetensors checkpoint instead of the built-in model.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Evaluation seed (as `rearrange eval --seed`; disjoint from every training scene).
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub seed: u64,
+}
+
+/// Runs `rearrange demo`.
+pub fn run(args: DemoArgs) -> anyhow::Result<()> {
+    if !SCENES.contains(&args.scenes) {
+        bail!(
+            "--scenes {}: must lie in {}..={} (use `rearrange eval` for more)",
+            args.scenes,
+            SCENES.start(),
+            SCENES.end()
+        );
+    }
+    let (name, (arch, params)) = load_model(args.model.as_deref())?;
+    // Fail on a bad --out before spending time on the evaluation.
+    create_out_dir(&args.out)?;
+    println!("model:  {name} ({} parameters)", params.len());
+    println!(
+        "scenes: {} per obstacle count, test distribution, eval seed {}",
+        args.scenes, args.seed
+    );
+    println!();
+
+    // --- The table of `rearrange eval` ---
+    let env_cfg = EnvConfig::default();
+    let mut sets: Vec<(Vec<Scene>, Vec<EpisodeRecord>)> = Vec::new();
+    println!("{TABLE_HEADER}");
+    for n in OBSTACLES {
+        let scenes = eval_scenes(
+            args.seed,
+            args.scenes,
+            n,
+            Distribution::Test,
+            &env_cfg.scenes,
+        );
+        let records = evaluate(
+            &arch,
+            &params,
+            Camera::oblique_default(),
+            &env_cfg,
+            &scenes,
+            false,
+        )?;
+        println!("{}", table_row(&summarize(n, &records)));
+        sets.push((scenes, records));
+    }
+    println!();
+
+    // --- One episode of `rearrange rollout` ---
+    let (set, index, why) = pick_episode(&sets);
+    let (scene, record) = (&sets[set].0[index], &sets[set].1[index]);
+    println!(
+        "episode: {} obstacles, scene {index} ({why})",
+        record.obstacles
+    );
+    let (gif, filmstrip) = (args.out.join("episode.gif"), args.out.join("episode.png"));
+    let figures = Figures {
+        gif: Some(&gif),
+        filmstrip: Some(&filmstrip),
+        size: GIF_SIZE,
+    };
+    let trace = show_episode(&arch, params, scene, &figures)?;
+    // Episodes are pure functions of scene and parameters: the replay must be the evaluated one.
+    if trace.outcome != record.outcome || trace.actions.len() != record.steps as usize {
+        bail!(
+            "internal error: the replayed episode ({}, {} steps) differs from the evaluated one \
+             ({}, {} steps); please report this",
+            outcome_name(trace.outcome),
+            trace.actions.len(),
+            outcome_name(record.outcome),
+            record.steps
+        );
+    }
+    println!();
+    println!("wrote {} and {}", gif.display(), filmstrip.display());
+    Ok(())
+}
+
+/// The model to show and its name: `--model FILE`, or the built-in one.
+fn load_model(model: Option<&Path>) -> anyhow::Result<(String, (Arch, Vec<f32>))> {
+    match model {
+        Some(path) => {
+            let loaded = rearrange::nn::load(path)
+                .with_context(|| format!("--model {}: cannot load the model", path.display()))?;
+            Ok((path.display().to_string(), loaded))
+        }
+        None => {
+            let loaded = rearrange::nn::load_bytes(Path::new(BUILT_IN_NAME), BUILT_IN_MODEL)
+                .context("the built-in model is broken; rebuild with a valid fixtures/model/policy.safetensors")?;
+            Ok((BUILT_IN_NAME.to_string(), loaded))
+        }
+    }
+}
+
+/// Creates `--out` (and its parents) unless it is already a directory.
+fn create_out_dir(out: &Path) -> anyhow::Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!("--out {}: exists and is not a directory", out.display());
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("--out {}: cannot create the directory", out.display()))
+}
+
+/// The episode to draw, as (set, scene index, why): the first success of the set with the most
+/// obstacles that has one; without any success, the first scene of the first set.
+fn pick_episode(sets: &[(Vec<Scene>, Vec<EpisodeRecord>)]) -> (usize, usize, &'static str) {
+    for (set, (_, records)) in sets.iter().enumerate().rev() {
+        if let Some(i) = records.iter().position(|r| r.outcome == Outcome::Success) {
+            return (set, i, "the first success with the most obstacles");
+        }
+    }
+    (0, 0, "no episode succeeded; the first scene")
+}
