@@ -1,12 +1,13 @@
 //! Contract: a checkpoint round-trips exactly (save, load, identical Q-values), carries its
 //! architecture, and a missing, corrupt, truncated or mismatched file is rejected with a typed
-//! error naming the problem, never a panic.
+//! error naming the problem, never a panic. `load_bytes` (a checkpoint in memory) is `load`
+//! without the file read: the same result, errors naming the source it is given.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 
 use rearrange::nn::checkpoint::{FORMAT, load_expecting};
-use rearrange::nn::{Arch, CheckpointError, Layer, QNet, load, save};
+use rearrange::nn::{Arch, CheckpointError, Layer, QNet, load, load_bytes, save};
 use safetensors::tensor::{Dtype, TensorView};
 
 fn dir() -> PathBuf {
@@ -179,6 +180,26 @@ fn rejects_bad_files() {
     // Saving parameters of the wrong length is refused.
     let r = save(&dir().join("wrong-len"), &arch, &[0.0; 3]);
     assert!(matches!(r, Err(CheckpointError::Invalid { .. })), "{r:?}");
+}
+
+#[test]
+fn load_bytes_is_load_without_the_file() {
+    let arch = small_arch();
+    let valid = raw(good_tensors(), meta(&arch));
+    let path = write("bytes-valid.safetensors", &valid);
+    let from_file = load(&path).unwrap();
+    let from_bytes = load_bytes(std::path::Path::new("<in memory>"), &valid).unwrap();
+    assert_eq!(from_bytes, from_file);
+
+    let mut t = good_tensors();
+    t.remove(3);
+    let r = load_bytes(std::path::Path::new("<in memory>"), &raw(t, meta(&arch)));
+    assert!(
+        matches!(&r, Err(CheckpointError::Tensor { name, .. }) if name == "fc1.bias"),
+        "{r:?}"
+    );
+    let msg = r.unwrap_err().to_string();
+    assert!(msg.starts_with("<in memory>: "), "names the source: {msg}");
 }
 
 /// Writes a checkpoint of the default network plus an input and its Q-values for
