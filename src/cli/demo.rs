@@ -16,14 +16,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::{
-    Distribution, EpisodeRecord, eval_scenes, evaluate, outcome_name, summarize,
-};
+use rearrange::eval::{Distribution, EpisodeRecord, outcome_name, summarize};
 use rearrange::nn::Arch;
-use rearrange::render::Camera;
-use rearrange::sim::{EnvConfig, Outcome, Scene};
+use rearrange::sim::{Outcome, Scene};
 
-use super::eval::{TABLE_HEADER, table_row};
+use super::eval::{EvalSet, TABLE_HEADER, evaluate_set, table_row};
 use super::rollout::{Figures, show_episode};
 
 /// The shipped model, compiled in: `fixtures/model/policy.safetensors`.
@@ -82,25 +79,16 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     println!();
 
     // --- The table of `rearrange eval` ---
-    let env_cfg = EnvConfig::default();
     let mut sets: Vec<(Vec<Scene>, Vec<EpisodeRecord>)> = Vec::new();
     println!("{TABLE_HEADER}");
     for n in OBSTACLES {
-        let scenes = eval_scenes(
-            args.seed,
-            args.scenes,
-            n,
-            Distribution::Test,
-            &env_cfg.scenes,
-        );
-        let records = evaluate(
-            &arch,
-            &params,
-            Camera::oblique_default(),
-            &env_cfg,
-            &scenes,
-            false,
-        )?;
+        let set = EvalSet {
+            seed: args.seed,
+            scenes: args.scenes,
+            obstacles: n,
+            distribution: Distribution::Test,
+        };
+        let (scenes, records) = evaluate_set(&arch, &params, &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));
         sets.push((scenes, records));
     }
@@ -170,4 +158,40 @@ fn pick_episode(sets: &[(Vec<Scene>, Vec<EpisodeRecord>)]) -> (usize, usize, &'s
         }
     }
     (0, 0, "no episode succeeded; the first scene")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(outcomes: &[Outcome]) -> (Vec<Scene>, Vec<EpisodeRecord>) {
+        let records = outcomes
+            .iter()
+            .enumerate()
+            .map(|(i, &outcome)| EpisodeRecord {
+                scene: i,
+                obstacles: 2,
+                outcome,
+                steps: 10,
+                episode_return: 0.0,
+                actions: None,
+            })
+            .collect();
+        (Vec::new(), records)
+    }
+
+    #[test]
+    fn picks_the_first_success_of_the_set_with_most_obstacles() {
+        use Outcome::*;
+        let sets = [
+            set(&[Success, Timeout]),
+            set(&[Collision, Success, Success]),
+            set(&[Timeout, Timeout]),
+        ];
+        let (set_index, scene, _) = pick_episode(&sets);
+        assert_eq!((set_index, scene), (1, 1));
+        let none = [set(&[Timeout]), set(&[Collision, ToolOutOfBounds])];
+        let (set_index, scene, _) = pick_episode(&none);
+        assert_eq!((set_index, scene), (0, 0));
+    }
 }

@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
+use rearrange::eval::{Distribution, EpisodeRecord, Summary, eval_scenes, evaluate, summarize};
+use rearrange::nn::Arch;
 use rearrange::render::Camera;
-use rearrange::sim::EnvConfig;
+use rearrange::sim::{EnvConfig, Scene};
 use rearrange::util::write_atomic;
 
 /// Arguments of `rearrange eval`.
@@ -57,26 +58,17 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     }
     let (arch, params) = rearrange::nn::load(&args.model)
         .with_context(|| format!("cannot load the model {}", args.model.display()))?;
-    let env_cfg = EnvConfig::default();
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");
     for &n in &args.obstacles {
-        let scenes = eval_scenes(
-            args.seed,
-            args.scenes,
-            n,
-            args.distribution,
-            &env_cfg.scenes,
-        );
-        let records = evaluate(
-            &arch,
-            &params,
-            Camera::oblique_default(),
-            &env_cfg,
-            &scenes,
-            args.episodes_jsonl.is_some(),
-        )?;
+        let set = EvalSet {
+            seed: args.seed,
+            scenes: args.scenes,
+            obstacles: n,
+            distribution: args.distribution,
+        };
+        let (scenes, records) = evaluate_set(&arch, &params, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);
         let planner = if args.planner_budget > 0 {
             let cfg = rearrange::plan::PlanConfig {
@@ -118,6 +110,43 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// One evaluation set: `scenes` scenes with `obstacles` obstacles from `distribution`, of
+/// eval seed `seed` (see [`eval_scenes`]).
+pub struct EvalSet {
+    pub seed: u64,
+    pub scenes: usize,
+    pub obstacles: usize,
+    pub distribution: Distribution,
+}
+
+/// The scenes of `set` and the greedy episodes of the network `arch`/`params` on them, with the
+/// default task and the observation camera (in scene order; the actions only if
+/// `keep_actions`).
+pub fn evaluate_set(
+    arch: &Arch,
+    params: &[f32],
+    set: &EvalSet,
+    keep_actions: bool,
+) -> anyhow::Result<(Vec<Scene>, Vec<EpisodeRecord>)> {
+    let env_cfg = EnvConfig::default();
+    let scenes = eval_scenes(
+        set.seed,
+        set.scenes,
+        set.obstacles,
+        set.distribution,
+        &env_cfg.scenes,
+    );
+    let records = evaluate(
+        arch,
+        params,
+        Camera::oblique_default(),
+        &env_cfg,
+        &scenes,
+        keep_actions,
+    )?;
+    Ok((scenes, records))
 }
 
 /// Header of the table of [`table_row`]s.
