@@ -26,6 +26,7 @@ fn row(episode: u32) -> EpisodeRow {
         },
         episode_return: 0.125 * episode as f32,
         p_exploit: 1.0 / 3.0,
+        demo: episode == 2,
         exploit_actions: episode,
         stored: 40,
         buffer_len: 40 * episode,
@@ -52,15 +53,30 @@ fn header_and_round_trip() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "episode,steps,outcome,episode_return,p_exploit,exploit_actions,stored,buffer_len,\
+        "episode,steps,outcome,episode_return,p_exploit,demo,exploit_actions,stored,buffer_len,\
          buffer_success_ratio,rounds,learning_steps,mean_loss,mean_max_q,wall_time_s"
     );
     // Episode 3 had no learning step: empty loss and max-Q cells.
     assert_eq!(
         lines.nth(2).unwrap(),
-        "3,43,collision,0.375,0.3333333333333333,3,40,120,0.3,0,0,,,4.5"
+        "3,43,collision,0.375,0.3333333333333333,false,3,40,120,0.3,0,0,,,4.5"
     );
     assert_eq!(read_rows::<EpisodeRow>(&path).unwrap(), rows);
+    // A log from before the `demo` column reads with `demo = false`.
+    let old = dir.join("old-metrics.csv");
+    let without_demo: String = text
+        .lines()
+        .map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells.remove(5);
+            cells.join(",") + "\n"
+        })
+        .collect();
+    fs::write(&old, without_demo).unwrap();
+    let old_rows = read_rows::<EpisodeRow>(&old).unwrap();
+    assert_eq!(old_rows.len(), 4);
+    assert!(old_rows.iter().all(|r| !r.demo));
+    assert_eq!(old_rows[2], rows[2], "row 3 was not a demonstration");
     // Never overwrites.
     assert!(matches!(
         CsvLog::<EpisodeRow>::create(&path),

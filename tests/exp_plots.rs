@@ -62,6 +62,7 @@ fn episode_row(k: u32, ratio: f64) -> EpisodeRow {
         outcome: "success".into(),
         episode_return: 1.0,
         p_exploit: 0.5,
+        demo: false,
         exploit_actions: 5,
         stored: 10,
         buffer_len: 10 * k,

@@ -28,6 +28,8 @@ pub struct EpisodeRow {
     /// P_exploit of this episode (Eq. 8).
     pub p_exploit: f64,
     /// The planner drove this episode (a demonstration; always false with demonstrations off).
+    /// Missing in logs written before demonstrations existed, and read as false there.
+    #[serde(default)]
     pub demo: bool,
     /// Actions chosen greedily by the network (the rest were exploration samples).
     pub exploit_actions: u32,
