@@ -87,6 +87,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             scenes: args.scenes,
             obstacles: n,
             distribution: Distribution::Test,
+            camera: rearrange::render::CameraView::Oblique,
         };
         let (scenes, records) = evaluate_set(&arch, &params, &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));

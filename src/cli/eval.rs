@@ -7,7 +7,6 @@ use clap::Args;
 
 use rearrange::eval::{Distribution, EpisodeRecord, Summary, eval_scenes, evaluate, summarize};
 use rearrange::nn::Arch;
-use rearrange::render::Camera;
 use rearrange::sim::{EnvConfig, Scene};
 use rearrange::util::write_atomic;
 
@@ -43,6 +42,9 @@ pub struct EvalArgs {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// The camera the model was trained with (config `task.camera`).
+    #[arg(long, value_enum, default_value_t = super::render::CameraChoice::Oblique)]
+    pub camera: super::render::CameraChoice,
 }
 
 /// Runs `rearrange eval`.
@@ -67,6 +69,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             scenes: args.scenes,
             obstacles: n,
             distribution: args.distribution,
+            camera: args.camera.view(),
         };
         let (scenes, records) = evaluate_set(&arch, &params, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);
@@ -119,6 +122,8 @@ pub struct EvalSet {
     pub scenes: usize,
     pub obstacles: usize,
     pub distribution: Distribution,
+    /// The camera the policy sees through (the one it was trained with).
+    pub camera: rearrange::render::CameraView,
 }
 
 /// The scenes of `set` and the greedy episodes of the network `arch`/`params` on them, with the
@@ -141,7 +146,7 @@ pub fn evaluate_set(
     let records = evaluate(
         arch,
         params,
-        Camera::oblique_default(),
+        set.camera.camera(&env_cfg.scenes.geometry),
         &env_cfg,
         &scenes,
         keep_actions,

@@ -60,9 +60,23 @@ fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
         (false, true) => "INFORMED ONLY",
         (false, false) => "NEITHER",
     };
+    // Our additions beyond the paper, so that their runs are told apart in the legend.
+    let mut label = label.to_string();
+    let section = |v: &toml::Table, s: &str, k: &str| {
+        v.get(s)
+            .and_then(toml::Value::as_table)
+            .and_then(|t| t.get(k))
+            .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+    };
+    if let Some(p) = section(&value, "demonstrations", "probability").filter(|p| *p > 0.0) {
+        label.push_str(&format!(" + DEMOS {p}"));
+    }
+    if let Some(lr) = section(&value, "learning", "learning_rate").filter(|lr| *lr != 1e-4) {
+        label.push_str(&format!(" LR {lr:.0e}").to_uppercase());
+    }
     value.remove("seed");
     value.remove("episodes");
-    Ok((toml::to_string(&value)?, label.to_string()))
+    Ok((toml::to_string(&value)?, label))
 }
 
 /// Mean actions of the successful episodes in a play record file.

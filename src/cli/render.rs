@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 
-use rearrange::render::{Camera, Image, MAX_SUPERSAMPLE, Renderer};
+use rearrange::render::{Image, MAX_SUPERSAMPLE, Renderer};
 use rearrange::sim::{Scene, SimState};
 
 use super::scene::{Distribution, generated};
@@ -68,6 +68,16 @@ pub enum CameraChoice {
     TopDown,
 }
 
+impl CameraChoice {
+    /// The library's name of this view.
+    pub fn view(self) -> rearrange::render::CameraView {
+        match self {
+            CameraChoice::Oblique => rearrange::render::CameraView::Oblique,
+            CameraChoice::TopDown => rearrange::render::CameraView::TopDown,
+        }
+    }
+}
+
 /// Runs `rearrange render`.
 pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     if !SIZES.contains(&args.size) {
@@ -85,10 +95,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
         );
     }
     let state = load_state(&args)?;
-    let camera = match args.camera {
-        CameraChoice::Oblique => Camera::oblique_default(),
-        CameraChoice::TopDown => Camera::top_down(&state.geometry),
-    };
+    let camera = args.camera.view().camera(&state.geometry);
     let mut renderer = Renderer::try_new(camera, args.size, args.size, args.supersample)?;
     let mut image = Image::new(args.size, args.size);
     renderer.render(&state, &mut image);

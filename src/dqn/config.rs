@@ -99,6 +99,10 @@ pub struct TaskConfig {
     /// Reward weights α1 (tool → object), α2 (object → target), α3 (terminal). Table I:
     /// 0.1, 0.2, 1.
     pub reward_weights: [f32; 3],
+    /// The observing camera. Ours: `oblique` (beside the robot, as the paper's figures), the
+    /// view every command uses; `top_down` is the alternative the camera experiment measures.
+    /// A policy trained with `top_down` must be evaluated with `eval --camera top-down`.
+    pub camera: crate::render::CameraView,
 }
 
 /// Which network picks the greedy action while training (Alg. 1 line 6).
@@ -279,6 +283,7 @@ impl Default for TaskConfig {
             max_steps: 150,
             step_cm: 1.0,
             reward_weights: [0.1, 0.2, 1.0],
+            camera: crate::render::CameraView::Oblique,
         }
     }
 }

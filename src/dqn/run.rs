@@ -23,7 +23,6 @@ use crate::dqn::metrics::{CsvLog, CsvLogError, EpisodeRow, EvalRow};
 use crate::dqn::train::{Counters, Timing, TrainError, Trainer, env_config};
 use crate::eval::{Distribution, EvalError, eval_scenes, evaluate, summarize};
 use crate::nn::CheckpointError;
-use crate::render::Camera;
 use crate::util::write_atomic;
 
 /// File names inside a run directory.
@@ -219,7 +218,7 @@ fn drive(
             let records = evaluate(
                 trainer.arch(),
                 trainer.primary_params(),
-                Camera::oblique_default(),
+                cfg.task.camera.camera(&env_cfg.scenes.geometry),
                 &env_cfg,
                 &scenes,
                 false,

@@ -34,7 +34,7 @@ use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
 use crate::dqn::seeds::{self, RngState, Stream};
 use crate::eval::outcome_name;
 use crate::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, argmax, train_step};
-use crate::render::{BatchRenderer, Camera, Renderer};
+use crate::render::{BatchRenderer, Renderer};
 use crate::sim::generate::{self, GenConfig};
 use crate::sim::{Action, Env, EnvConfig, RewardWeights, SceneError};
 
@@ -189,7 +189,10 @@ impl Trainer {
         );
         let replay = ReplayBuffer::new(config.replay.capacity as usize)?;
         let [_, h, w] = arch.input;
-        let camera = Camera::oblique_default();
+        let camera = config
+            .task
+            .camera
+            .camera(&env_config(&config).scenes.geometry);
         let batch = l.batch_size as usize;
         let frame = 3 * h * w;
         let env_cfg = env_config(&config);

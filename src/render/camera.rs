@@ -210,6 +210,27 @@ pub(crate) fn to_screen(clip: Vec4, width: f32, height: f32) -> (Vec2, f32) {
     (Vec2::new(x, y), clip.z * inv_w)
 }
 
+/// Which camera observes the scene: the named views a config or a command line can choose.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraView {
+    /// [`Camera::oblique_default`]: perspective, beside and above the robot (the default).
+    #[default]
+    Oblique,
+    /// [`Camera::top_down`]: orthographic, straight above the work surface.
+    TopDown,
+}
+
+impl CameraView {
+    /// The camera of this view for a surface of `geometry`.
+    pub fn camera(self, geometry: &Geometry) -> Camera {
+        match self {
+            CameraView::Oblique => Camera::oblique_default(),
+            CameraView::TopDown => Camera::top_down(geometry),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
