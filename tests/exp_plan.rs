@@ -2,11 +2,15 @@
 //! goes around an obstacle that blocks the straight push (its plan, replayed in a fresh
 //! simulator, succeeds without collision), reports a boxed-in object as unsolved, is a pure
 //! function of the scene (same plan twice, and with 1 or 2 threads), and `compare` counts the
-//! agent against the planner scene by scene.
+//! agent against the planner scene by scene, and `agreement` the agent's greedy actions against
+//! the planner's on its trajectories.
 
 use glam::Vec2;
 use rearrange::eval::EpisodeRecord;
-use rearrange::plan::{PlanConfig, compare, plan, plan_all, replay};
+use rearrange::eval::GreedyPolicy;
+use rearrange::nn::{Arch, QNet};
+use rearrange::plan::{PlanConfig, agreement, compare, plan, plan_all, replay};
+use rearrange::render::Camera;
 use rearrange::sim::{Action, EnvConfig, Outcome, Scene};
 
 fn straight_scene() -> Scene {
@@ -137,4 +141,57 @@ fn compare_counts_scene_by_scene() {
     assert_eq!(c.success_rate_on_solvable, Some(0.5));
     assert_eq!(c.both_solved, 1);
     assert_eq!(c.mean_action_ratio, Some(2.0 * n / n));
+}
+
+/// A network whose output ignores the image (fc2 weights 0) and whose bias favours FORWARD
+/// agrees with a plan exactly where the plan moves forward: everywhere on the straight push,
+/// only on the forward moves of the plan around an obstacle.
+#[test]
+fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
+    let arch = Arch::default();
+    let net = QNet::new(&arch, 1).unwrap();
+    let mut params = net.params().to_vec();
+    for (name, value) in [("fc2.weight", None), ("fc2.bias", Some(2usize))] {
+        let e = net.layout().get(name).unwrap();
+        for i in 0..e.len {
+            params[e.offset + i] = match value {
+                Some(a) if i == a => 1.0,
+                _ => 0.0,
+            };
+        }
+    }
+    let mut policy = GreedyPolicy::new(&arch, params, Camera::oblique_default()).unwrap();
+    let around = Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 24.0),
+        &[Vec2::new(25.0, 16.0)],
+    );
+    let scenes = vec![straight_scene(), around];
+    let plans: Vec<_> = scenes.iter().map(|s| plan(s, 3000).unwrap()).collect();
+    let env = EnvConfig::default();
+    let a = agreement(&mut policy, &scenes, &plans, &env).unwrap();
+    let forward = |p: &rearrange::plan::PlanResult| {
+        p.actions.iter().filter(|&&x| x == Action::FORWARD).count()
+    };
+    let total = plans[0].actions.len() + plans[1].actions.len();
+    assert_eq!(a.states, total);
+    assert_eq!(a.agree, forward(&plans[0]) + forward(&plans[1]));
+    assert_eq!(forward(&plans[0]), plans[0].actions.len(), "straight push");
+    assert!(a.agree < a.states, "the plan around the obstacle turns");
+    for (p, row) in a.confusion.iter().enumerate() {
+        let planned = plans
+            .iter()
+            .flat_map(|x| &x.actions)
+            .filter(|x| x.index() == p)
+            .count();
+        assert_eq!(row.iter().sum::<usize>(), planned, "row {p}");
+        for (g, &n) in row.iter().enumerate() {
+            assert!(
+                g == Action::FORWARD.index() || n == 0,
+                "greedy is always FORWARD"
+            );
+        }
+    }
+    assert_eq!(a.rate(), Some(a.agree as f64 / a.states as f64));
 }

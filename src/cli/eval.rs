@@ -79,12 +79,18 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
-            Some(rearrange::plan::compare(&records, &plans))
+            let mut policy = rearrange::eval::GreedyPolicy::new(
+                &arch,
+                params.clone(),
+                set.camera.camera(&cfg.env.scenes.geometry),
+            )?;
+            let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
+            Some((rearrange::plan::compare(&records, &plans), agreement))
         } else {
             None
         };
         println!("{}", table_row(&s));
-        if let Some(c) = &planner {
+        if let Some((c, a)) = &planner {
             println!(
                 "           planner solved {}/{}; agent {}/{} on those ({}); agent/planner actions {}",
                 c.planner_solved,
@@ -95,6 +101,13 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                     .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r)),
                 c.mean_action_ratio
                     .map_or("-".into(), |r| format!("{r:.2}"))
+            );
+            println!(
+                "           agent picks the planner's action in {}/{} of the planner's states ({})",
+                a.agree,
+                a.states,
+                a.rate()
+                    .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r))
             );
         }
         for r in &records {

@@ -363,3 +363,54 @@ pub fn compare(records: &[EpisodeRecord], plans: &[PlanResult]) -> PlannerCompar
     }
     out
 }
+
+/// How often a policy picks the planner's action on the planner's own trajectories: an
+/// imitation score that needs no episode to succeed, so it shows progress long before the
+/// success rate does (`eval --planner-budget`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Agreement {
+    /// States visited by the solved plans (one per planned action).
+    pub states: usize,
+    /// Of those, states where the policy's greedy action is the planner's.
+    pub agree: usize,
+    /// `confusion[p][g]`: states where the planner took action `p` and the policy's greedy
+    /// action is `g` (0-based action indices).
+    pub confusion: [[usize; crate::sim::NUM_ACTIONS]; crate::sim::NUM_ACTIONS],
+}
+
+impl Agreement {
+    /// `agree / states` (`None` without states).
+    pub fn rate(&self) -> Option<f64> {
+        (self.states > 0).then(|| self.agree as f64 / self.states as f64)
+    }
+}
+
+/// Plays every solved plan of `plans` on its scene (`scenes[i]` with `plans[i]`) and asks
+/// `policy` for its greedy action in each state before the planner's action is taken.
+/// Sequential and deterministic.
+///
+/// # Panics
+/// If the two slices differ in length.
+pub fn agreement(
+    policy: &mut crate::eval::GreedyPolicy,
+    scenes: &[Scene],
+    plans: &[PlanResult],
+    env_cfg: &EnvConfig,
+) -> Result<Agreement, SceneError> {
+    assert_eq!(scenes.len(), plans.len(), "one plan per scene");
+    let mut out = Agreement::default();
+    let mut env = Env::new(env_cfg.clone());
+    for (scene, plan) in scenes.iter().zip(plans).filter(|(_, p)| p.solved) {
+        env.reset_to(scene)?;
+        for &a in &plan.actions {
+            let g = policy.act(env.state());
+            out.states += 1;
+            out.agree += usize::from(g == a);
+            out.confusion[a.index()][g.index()] += 1;
+            if env.step(a).outcome.is_some() {
+                break;
+            }
+        }
+    }
+    Ok(out)
+}
