@@ -74,6 +74,14 @@ fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
     if let Some(lr) = section(&value, "learning", "learning_rate").filter(|lr| *lr != 1e-4) {
         label.push_str(&format!(" LR {lr:.0e}").to_uppercase());
     }
+    let camera = value
+        .get("task")
+        .and_then(toml::Value::as_table)
+        .and_then(|t| t.get("camera"))
+        .and_then(toml::Value::as_str);
+    if camera == Some("top_down") {
+        label.push_str(" TOP-DOWN");
+    }
     value.remove("seed");
     value.remove("episodes");
     Ok((toml::to_string(&value)?, label))
