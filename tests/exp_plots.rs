@@ -122,3 +122,38 @@ fn fig5_draws_four_figures() {
         );
     }
 }
+
+/// Fig. 5 (d) takes a run's final evaluation where it has one (all obstacle counts it covers),
+/// and the last `eval.csv` row of a count otherwise; seeds are averaged.
+#[test]
+fn final_evaluations_take_precedence_in_fig5d() {
+    let summary = |obstacles: usize, success_rate: f64| rearrange::eval::Summary {
+        obstacles,
+        success_rate,
+        ..Default::default()
+    };
+    let with_final = Group {
+        label: "F".into(),
+        metrics: vec![vec![episode_row(1, 0.1)]],
+        eval: vec![vec![eval_row(10, 2, 0.2)]],
+        final_eval: vec![vec![summary(2, 0.5), summary(4, 0.25)]],
+    };
+    let without = Group {
+        label: "E".into(),
+        metrics: vec![vec![episode_row(1, 0.1)], vec![episode_row(1, 0.1)]],
+        eval: vec![
+            vec![eval_row(10, 2, 0.2), eval_row(20, 2, 0.4)],
+            vec![eval_row(10, 2, 0.6)],
+        ],
+        final_eval: vec![],
+    };
+    let bars = rearrange::eval::plots::final_success_bars(&[with_final, without]);
+    let names: Vec<&str> = bars.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["2 OBSTACLES", "4 OBSTACLES"]);
+    assert_eq!(
+        bars[0].1,
+        vec![0.5, 0.5],
+        "final 0.5; mean of last rows 0.4 and 0.6"
+    );
+    assert_eq!(bars[1].1, vec![0.25, 0.0]);
+}

@@ -428,6 +428,60 @@ fn eval_at_first_count(rows: &[EvalRow]) -> Vec<&EvalRow> {
 /// Per seed of a group, the `(x, y)` points of one panel.
 type PointsOf = dyn Fn(&Group) -> Vec<Vec<(f64, f64)>>;
 
+/// The bars of Fig. 5 (d): for each obstacle count (ascending), one success rate per group, the
+/// mean over the group's seeds of the final evaluation (`final_eval`) where the group has one
+/// for that count, else of each seed's last `eval.csv` row of that count (0 if neither).
+pub fn final_success_bars(groups: &[Group]) -> Vec<(String, Vec<f64>)> {
+    let mut counts: Vec<u32> = groups
+        .iter()
+        .flat_map(|g| {
+            let during = g.eval.iter().flatten().map(|r| r.obstacles);
+            let finals = g.final_eval.iter().flatten().map(|s| s.obstacles as u32);
+            during.chain(finals).collect::<Vec<_>>()
+        })
+        .collect();
+    counts.sort_unstable();
+    counts.dedup();
+    counts
+        .iter()
+        .map(|&n| {
+            let vals = groups
+                .iter()
+                .map(|g| {
+                    let from_final: Vec<f64> = g
+                        .final_eval
+                        .iter()
+                        .filter_map(|set| {
+                            set.iter()
+                                .find(|s| s.obstacles as u32 == n)
+                                .map(|s| s.success_rate)
+                        })
+                        .collect();
+                    let finals: Vec<f64> = if from_final.is_empty() {
+                        g.eval
+                            .iter()
+                            .filter_map(|rows| {
+                                rows.iter()
+                                    .rev()
+                                    .find(|r| r.obstacles == n)
+                                    .map(|r| r.success_rate)
+                            })
+                            .collect()
+                    } else {
+                        from_final
+                    };
+                    if finals.is_empty() {
+                        0.0
+                    } else {
+                        finals.iter().sum::<f64>() / finals.len() as f64
+                    }
+                })
+                .collect();
+            (format!("{n} OBSTACLES"), vals)
+        })
+        .collect()
+}
+
 /// The paper's Fig. 5: (a) success share in the replay buffer, (b) evaluation success rate,
 /// (c) mean actions per successful evaluation episode, with optional human and planner lines,
 /// (d) final success rate for each evaluated obstacle count. Each `width × height`.
@@ -519,39 +573,7 @@ pub fn fig5(
         hlines,
         y_range: None,
     };
-    // (d): the last evaluation of each obstacle count, mean over seeds.
-    let mut counts: Vec<u32> = groups
-        .iter()
-        .flat_map(|g| g.eval.iter().flatten().map(|r| r.obstacles))
-        .collect();
-    counts.sort_unstable();
-    counts.dedup();
-    let bars: Vec<(String, Vec<f64>)> = counts
-        .iter()
-        .map(|&n| {
-            let vals = groups
-                .iter()
-                .map(|g| {
-                    let finals: Vec<f64> = g
-                        .eval
-                        .iter()
-                        .filter_map(|rows| {
-                            rows.iter()
-                                .rev()
-                                .find(|r| r.obstacles == n)
-                                .map(|r| r.success_rate)
-                        })
-                        .collect();
-                    if finals.is_empty() {
-                        0.0
-                    } else {
-                        finals.iter().sum::<f64>() / finals.len() as f64
-                    }
-                })
-                .collect();
-            (format!("{n} OBSTACLES"), vals)
-        })
-        .collect();
+    let bars = final_success_bars(groups);
     let labels: Vec<String> = groups.iter().map(|g| g.label.clone()).collect();
     let d = bar_chart(
         "(D) SUCCESS RATE BY OBSTACLES (LAST EVAL)",
