@@ -335,7 +335,13 @@ pub fn bar_chart(
     }
     draw_text(&mut img, 8, 8, title, 2, INK);
     draw_text(&mut img, 8, t as i64 - 14, y_label, 1, INK);
-    let lx = (l as f64 + pw) as i64 - 200;
+    let lw = bar_labels
+        .iter()
+        .map(|s| text_width(s, 1))
+        .max()
+        .unwrap_or(0)
+        + 30;
+    let lx = (l as f64 + pw) as i64 - lw as i64 - 6;
     for (i, label) in bar_labels.iter().enumerate() {
         let y = t as i64 + 8 + 12 * i as i64;
         fill_rect(&mut img, lx, y, lx + 18, y + 7, COLORS[i % COLORS.len()]);
