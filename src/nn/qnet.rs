@@ -735,7 +735,7 @@ pub struct Batch<'a> {
     /// Episode ended with this transition (no bootstrap).
     pub dones: &'a [bool],
     /// Per transition: its action came from a demonstrator, so the large-margin loss
-    /// ([`margin_loss`](crate::nn::margin_loss)) applies to it. Empty: no demonstrations.
+    /// ([`margin_loss`]) applies to it. Empty: no demonstrations.
     pub expert: &'a [bool],
 }
 
