@@ -7,33 +7,15 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use glam::Vec2;
 use rearrange::render::{BatchRenderer, Camera, Image, Renderer};
-use rearrange::sim::{Pose, SimState};
+use rearrange::sim::SimState;
 
-/// The canonical 2-obstacle scene.
-fn scene() -> SimState {
-    SimState {
-        geometry: Default::default(),
-        tool: Vec2::new(25.0, 1.0),
-        object: Pose::at(25.0, 8.0),
-        target: Vec2::new(25.0, 24.0),
-        obstacles: vec![
-            Pose {
-                pos: Vec2::new(18.0, 16.0),
-                yaw: 0.4,
-            },
-            Pose {
-                pos: Vec2::new(32.0, 15.0),
-                yaw: -0.25,
-            },
-        ],
-        distractor: None,
-    }
-}
+/// The render tests' scenes; the benchmark draws their canonical 2-obstacle scene.
+#[path = "../tests/render_common/mod.rs"]
+mod render_common;
 
 fn bench(c: &mut Criterion) {
-    let state = scene();
+    let state = render_common::canonical();
     let mut g = c.benchmark_group("render");
     g.throughput(Throughput::Elements(1));
 
@@ -69,7 +51,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(64));
     let states: Vec<SimState> = (0..64)
         .map(|k| {
-            let mut s = scene();
+            let mut s = render_common::canonical();
             s.object.pos.x += (k % 8) as f32;
             s.tool.y += (k / 8) as f32;
             s

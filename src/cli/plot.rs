@@ -14,9 +14,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args;
 
+use rearrange::dqn::TrainConfig;
+use rearrange::dqn::config::LearningConfig;
 use rearrange::dqn::metrics::{EpisodeRow, EvalRow, read_rows};
 use rearrange::eval::Summary;
 use rearrange::eval::plots::{Group, fig5};
+use rearrange::render::CameraView;
 
 /// Arguments of `rearrange plot`.
 #[derive(Debug, Args)]
@@ -43,48 +46,33 @@ pub struct PlotArgs {
     pub height: usize,
 }
 
-/// The configuration of a run without its seed and episode count, and a legend label.
+/// The configuration of a run without its seed and episode count (runs that differ only in
+/// those are seeds of one configuration), and a legend label.
 fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
-    let path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let mut value: toml::Table =
-        toml::from_str(&text).with_context(|| format!("{} is not TOML", path.display()))?;
-    let flag = |v: &toml::Table, k: &str| v.get(k).and_then(toml::Value::as_bool).unwrap_or(true);
-    let label = match (
-        flag(&value, "buffer_control"),
-        flag(&value, "informed_exploration"),
-    ) {
+    let mut config = TrainConfig::load(&dir.join("config.toml"))
+        .with_context(|| format!("run {}", dir.display()))?;
+    let mut label = match (config.buffer_control, config.informed_exploration) {
         (true, true) => "BUFFER CONTROL + INFORMED",
         (true, false) => "BUFFER CONTROL ONLY",
         (false, true) => "INFORMED ONLY",
         (false, false) => "NEITHER",
-    };
+    }
+    .to_string();
     // Our additions beyond the paper, so that their runs are told apart in the legend.
-    let mut label = label.to_string();
-    let section = |v: &toml::Table, s: &str, k: &str| {
-        v.get(s)
-            .and_then(toml::Value::as_table)
-            .and_then(|t| t.get(k))
-            .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
-    };
-    if let Some(p) = section(&value, "demonstrations", "probability").filter(|p| *p > 0.0) {
+    let p = config.demonstrations.probability;
+    if p > 0.0 {
         label.push_str(&format!(" + DEMOS {p}"));
     }
-    if let Some(lr) = section(&value, "learning", "learning_rate").filter(|lr| *lr != 1e-4) {
+    let lr = config.learning.learning_rate;
+    if lr != LearningConfig::default().learning_rate {
         label.push_str(&format!(" LR {lr:.0e}").to_uppercase());
     }
-    let camera = value
-        .get("task")
-        .and_then(toml::Value::as_table)
-        .and_then(|t| t.get("camera"))
-        .and_then(toml::Value::as_str);
-    if camera == Some("top_down") {
+    if config.task.camera == CameraView::TopDown {
         label.push_str(" TOP-DOWN");
     }
-    value.remove("seed");
-    value.remove("episodes");
-    Ok((toml::to_string(&value)?, label))
+    config.seed = 0;
+    config.episodes = 0;
+    Ok((config.to_toml_string(), label))
 }
 
 /// Mean actions of the successful episodes in a play record file.

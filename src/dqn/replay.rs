@@ -234,17 +234,18 @@ impl Experience {
         let r = 2 * c;
         let action = Action::from_index(bytes[r + 4] as usize)
             .ok_or_else(|| ReplayError::Corrupt(format!("action index {}", bytes[r + 4])))?;
+        let flags = bytes[r + 6];
+        if flags > 3 {
+            return Err(ReplayError::Corrupt(format!("flags byte {flags}")));
+        }
         Ok(Experience {
             state: CompactState::read(&bytes[..c])?,
             next_state: CompactState::read(&bytes[c..r])?,
             reward: f32::from_le_bytes(bytes[r..r + 4].try_into().unwrap()),
             action,
             terminal: read_bool(bytes[r + 5])?,
-            success: bytes[r + 6] & 1 == 1,
-            demo: match bytes[r + 6] {
-                0..=3 => bytes[r + 6] & 2 == 2,
-                b => return Err(ReplayError::Corrupt(format!("flags byte {b}"))),
-            },
+            success: flags & 1 != 0,
+            demo: flags & 2 != 0,
         })
     }
 }

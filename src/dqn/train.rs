@@ -324,7 +324,7 @@ impl Trainer {
         // episode (see `DemoConfig`). The coin is drawn only when demonstrations are on, so
         // with them off the run is the paper's method, stream for stream.
         let demo = &self.config.demonstrations;
-        let mut plan = Vec::new();
+        let mut plan = Vec::new().into_iter();
         if demo.probability > 0.0
             && self.rng.demo.random::<f64>() < demo.probability * (1.0 - p_exploit)
         {
@@ -338,12 +338,11 @@ impl Trainer {
                 },
             )?;
             if result.solved {
-                plan = result.actions;
-                plan.reverse(); // popped from the back, in order
+                plan = result.actions.into_iter();
             }
             self.time.planning += t.elapsed().as_secs_f64();
         }
-        let is_demo = !plan.is_empty();
+        let is_demo = plan.len() > 0;
 
         // Lines 4–12: act until the episode ends, recording e_t = (x_t, a_t, r_t, x_{t+1}).
         self.episode.clear();
@@ -354,7 +353,7 @@ impl Trainer {
             // Lines 5–9. The coin is drawn every step (also when P_exploit is 0 or 1), so the
             // streams do not depend on the schedule's value.
             let exploit = self.rng.exploit.random::<f64>() < p_exploit;
-            let action = if let Some(a) = plan.pop() {
+            let action = if let Some(a) = plan.next() {
                 a
             } else if exploit {
                 exploit_actions += 1;

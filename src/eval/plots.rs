@@ -438,13 +438,11 @@ type PointsOf = dyn Fn(&Group) -> Vec<Vec<(f64, f64)>>;
 /// mean over the group's seeds of the final evaluation (`final_eval`) where the group has one
 /// for that count, else of each seed's last `eval.csv` row of that count (0 if neither).
 pub fn final_success_bars(groups: &[Group]) -> Vec<(String, Vec<f64>)> {
-    let mut counts: Vec<u32> = groups
-        .iter()
-        .flat_map(|g| {
-            let during = g.eval.iter().flatten().map(|r| r.obstacles);
-            let finals = g.final_eval.iter().flatten().map(|s| s.obstacles as u32);
-            during.chain(finals).collect::<Vec<_>>()
-        })
+    let during = groups.iter().flat_map(|g| g.eval.iter().flatten());
+    let finals = groups.iter().flat_map(|g| g.final_eval.iter().flatten());
+    let mut counts: Vec<u32> = during
+        .map(|r| r.obstacles)
+        .chain(finals.map(|s| s.obstacles as u32))
         .collect();
     counts.sort_unstable();
     counts.dedup();

@@ -257,18 +257,7 @@ fn sample_base(rng: &mut Pcg64, cfg: &GenConfig) -> Option<Scene> {
         uniform(rng, te, g.surface.x - te),
         uniform(rng, target_y_lo, target_y_hi),
     ));
-    let scene = Scene {
-        surface: g.surface,
-        tool_radius: g.tool_radius,
-        cube_size: g.cube_size,
-        target_size: g.target_size,
-        tool,
-        object: Cube::at(object),
-        target,
-        obstacles: Vec::new(),
-        distractor: None,
-        physics: cfg.physics,
-    };
+    let scene = Scene::new(&g, cfg.physics, tool, Cube::at(object), target);
     let ok = cube_on_surface(&scene, object, cfg)
         && target.y - object.y >= cfg.target_ahead
         && geom::disc_square_separation(tool, g.tool_radius, object, 0.0, g.cube_size)

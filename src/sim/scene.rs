@@ -216,42 +216,60 @@ pub(crate) fn check_range(
 }
 
 impl Scene {
-    /// A scene with default sizes and physics and the given body positions (axis-aligned cubes).
-    pub fn with_bodies(tool: Vec2, object: Vec2, target: Vec2, obstacles: &[Vec2]) -> Scene {
-        let g = Geometry::default();
+    /// A scene on the surface of `geometry` with `physics`, the tool, the object and the target,
+    /// and no obstacles or distractor (add them with struct update syntax).
+    pub fn new(
+        geometry: &Geometry,
+        physics: ScenePhysics,
+        tool: Vec2,
+        object: Cube,
+        target: Vec2,
+    ) -> Scene {
         Scene {
-            surface: g.surface,
-            tool_radius: g.tool_radius,
-            cube_size: g.cube_size,
-            target_size: g.target_size,
+            surface: geometry.surface,
+            tool_radius: geometry.tool_radius,
+            cube_size: geometry.cube_size,
+            target_size: geometry.target_size,
             tool,
-            object: Cube::at(object),
+            object,
             target,
-            obstacles: obstacles.iter().map(|&p| Cube::at(p)).collect(),
+            obstacles: Vec::new(),
             distractor: None,
-            physics: ScenePhysics::default(),
-        }
-    }
-
-    /// Parses and validates a scene.
-    /// The scene whose initial state is `state`, with `physics` (cubes at rest: velocities are
-    /// not part of a scene).
-    pub fn from_state(state: &SimState, physics: ScenePhysics) -> Scene {
-        let g = state.geometry;
-        Scene {
-            surface: g.surface,
-            tool_radius: g.tool_radius,
-            cube_size: g.cube_size,
-            target_size: g.target_size,
-            tool: state.tool,
-            object: Cube::from(state.object),
-            target: state.target,
-            obstacles: state.obstacles.iter().map(|&p| Cube::from(p)).collect(),
-            distractor: state.distractor.map(Cube::from),
             physics,
         }
     }
 
+    /// A scene with default sizes and physics and the given body positions (axis-aligned cubes).
+    pub fn with_bodies(tool: Vec2, object: Vec2, target: Vec2, obstacles: &[Vec2]) -> Scene {
+        Scene {
+            obstacles: obstacles.iter().map(|&p| Cube::at(p)).collect(),
+            ..Scene::new(
+                &Geometry::default(),
+                ScenePhysics::default(),
+                tool,
+                Cube::at(object),
+                target,
+            )
+        }
+    }
+
+    /// The scene whose initial state is `state`, with `physics` (cubes at rest: velocities are
+    /// not part of a scene).
+    pub fn from_state(state: &SimState, physics: ScenePhysics) -> Scene {
+        Scene {
+            obstacles: state.obstacles.iter().map(|&p| Cube::from(p)).collect(),
+            distractor: state.distractor.map(Cube::from),
+            ..Scene::new(
+                &state.geometry,
+                physics,
+                state.tool,
+                Cube::from(state.object),
+                state.target,
+            )
+        }
+    }
+
+    /// Parses and validates a scene.
     pub fn from_json(json: &str) -> Result<Scene, SceneError> {
         let scene: Scene = serde_json::from_str(json)?;
         scene.validate()?;
