@@ -105,6 +105,18 @@ fn out_of_range_values_name_the_field_and_range() {
         ),
         ("[task]\nstep_cm = 0.0", "task.step_cm"),
         ("[eval]\nscenes = 0", "eval.scenes"),
+        (
+            "[demonstrations]\nprobability = 1.5",
+            "demonstrations.probability",
+        ),
+        (
+            "[demonstrations]\nagent_share = -0.1",
+            "demonstrations.agent_share",
+        ),
+        (
+            "[demonstrations]\nagent_share = nan",
+            "demonstrations.agent_share",
+        ),
     ];
     for (text, field) in cases {
         match TrainConfig::from_toml_str(text) {

@@ -156,6 +156,63 @@ fn demonstration_episodes_succeed_and_runs_stay_reproducible() {
     }
 }
 
+/// DAgger-style demonstrations (`agent_share`, ours): in a demonstration the network takes
+/// some steps, unflagged, and the planner plans again from wherever they lead; every planner
+/// step is flagged, and so is each label (the planner's step from a state where the agent left
+/// the plan), stored beside the episode's own steps. A demonstration that succeeds is made of
+/// exactly planner and agent steps. The run stays a pure function of its seed on 1 and 2
+/// threads.
+#[test]
+fn agent_steps_in_demonstrations_are_unflagged_and_the_planner_recovers() {
+    let mut config = tiny_config();
+    config.episodes = 3;
+    config.task.max_steps = 150;
+    config.schedule.k1 = 3;
+    config.schedule.k2 = 6;
+    config.demonstrations.probability = 1.0;
+    config.demonstrations.agent_share = 0.25;
+    config.demonstrations.planner_budget = 1000;
+    let a = train_in_pool(config.clone(), &temp_dir("dagger-a"), 2);
+    let b = train_in_pool(config.clone(), &temp_dir("dagger-b"), 1);
+    assert_same(&a, &b, "1 and 2 threads with agent steps in demonstrations");
+
+    let mut trainer = rearrange::dqn::Trainer::new(config).unwrap();
+    let (mut recovered, mut guided) = (0, 0);
+    while !trainer.finished() {
+        let flagged = |t: &rearrange::dqn::Trainer| {
+            let r = t.replay();
+            (0..r.len()).filter(|&i| r.get(i).demo).count()
+        };
+        let before = flagged(&trainer);
+        let row = trainer.run_episode().unwrap();
+        // Without buffer control everything is stored: the steps and the labels.
+        let labels = row.stored - row.steps;
+        let flagged = (flagged(&trainer) - before) as u32;
+        if row.demo {
+            guided += 1;
+            assert!(labels <= row.exploit_actions, "{row:?}");
+            let planner_steps = flagged - labels;
+            assert!(planner_steps + row.exploit_actions <= row.steps, "{row:?}");
+            if row.outcome == "success" {
+                assert_eq!(planner_steps + row.exploit_actions, row.steps, "{row:?}");
+                if labels > 0 {
+                    recovered += 1;
+                }
+            }
+        } else {
+            assert_eq!((flagged, labels), (0, 0), "{row:?}");
+        }
+    }
+    assert!(
+        guided > 0,
+        "with probability 1 before K1 every solvable scene is guided"
+    );
+    assert!(
+        recovered > 0,
+        "some demonstration left the plan, was labelled and still reached the target"
+    );
+}
+
 #[test]
 fn interrupted_and_resumed_run_equals_an_uninterrupted_one() {
     let straight = train_in_pool(tiny_config(), &temp_dir("res-a"), 2);

@@ -195,3 +195,45 @@ fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
     }
     assert_eq!(a.rate(), Some(a.agree as f64 / a.states as f64));
 }
+
+/// `plan_from` continues an episode in progress: from a fresh episode it is `plan_with`; after
+/// a detour (two steps sideways, mid-push contact included) it still reaches the target, and
+/// the plan played on in that very episode succeeds, within the episode's remaining steps.
+#[test]
+fn planning_from_an_episode_in_progress() {
+    use rearrange::plan::{plan_from, plan_with};
+    use rearrange::sim::Env;
+    let scene = Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 24.0),
+        &[Vec2::new(25.0, 16.0)],
+    );
+    let cfg = PlanConfig {
+        budget: 3000,
+        ..PlanConfig::default()
+    };
+    let mut env = Env::new(cfg.env.clone());
+    env.reset_to(&scene).unwrap();
+    assert_eq!(
+        plan_from(env.clone(), &cfg),
+        plan_with(&scene, &cfg).unwrap()
+    );
+    // Push the object 3 cm, then step aside twice: a state no scene file could start from
+    // while the tool touches the cube.
+    for a in [
+        [Action::FORWARD; 7].as_slice(),
+        &[Action::LEFT, Action::LEFT],
+    ]
+    .concat()
+    {
+        assert_eq!(env.step(a).outcome, None);
+    }
+    let plan = plan_from(env.clone(), &cfg);
+    assert!(plan.solved, "{plan:?}");
+    let mut last = None;
+    for &a in &plan.actions {
+        last = env.step(a).outcome;
+    }
+    assert_eq!(last, Some(Outcome::Success));
+}

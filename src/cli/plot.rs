@@ -62,6 +62,10 @@ fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
     let p = config.demonstrations.probability;
     if p > 0.0 {
         label.push_str(&format!(" + DEMOS {p}"));
+        let q = config.demonstrations.agent_share;
+        if q > 0.0 {
+            label.push_str(&format!(" (AGENT {q})"));
+        }
     }
     let lr = config.learning.learning_rate;
     if lr != LearningConfig::default().learning_rate {

@@ -40,9 +40,14 @@ pub struct TrainArgs {
     /// `[demonstrations]`; 0 is the paper's method).
     #[arg(long, value_name = "P")]
     pub demonstrations: Option<f64>,
+    /// Ours, DAgger-style: in a demonstration the network takes each step with probability Q
+    /// and the planner plans again from where it leads (`demonstrations.agent_share`; 0: the
+    /// planner plays the whole demonstration).
+    #[arg(long, value_name = "Q")]
+    pub agent_share: Option<f64>,
     /// Continue the run in DIR from its last checkpoint (its own config.toml is used; only
     /// --episodes may change, to extend it).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share"])]
     pub resume: Option<PathBuf>,
     /// Save the full training state every N episodes (also at the end and on Ctrl-C).
     #[arg(long, default_value_t = 500, value_name = "N")]
@@ -76,6 +81,9 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(p) = args.demonstrations {
         config.demonstrations.probability = p;
+    }
+    if let Some(q) = args.agent_share {
+        config.demonstrations.agent_share = q;
     }
     config.validate()?;
     Ok(config)
@@ -136,13 +144,16 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             .clone()
             .unwrap_or_else(|| PathBuf::from(format!("runs/seed-{}", config.seed)));
         eprintln!(
-            "training seed {} for {} episodes into {} (buffer control: {}, informed exploration: {}, {} threads)",
+            "training seed {} for {} episodes into {} (buffer control: {}, informed exploration: {}, {})",
             config.seed,
             config.episodes,
             dir.display(),
             config.buffer_control,
             config.informed_exploration,
-            rayon::current_num_threads()
+            match rayon::current_num_threads() {
+                1 => "1 thread".to_string(),
+                n => format!("{n} threads"),
+            }
         );
         let opts = RunOptions {
             dir,

@@ -74,6 +74,16 @@ pub struct DemoConfig {
     pub margin: f32,
     /// Weight λ of the large-margin loss; 0 switches it off. DQfD: 1.
     pub margin_weight: f32,
+    /// Ours, DAgger-style (Ross et al., AISTATS 2011): in a demonstration episode, each step is
+    /// taken by the network's greedy action (the `exploit_network`) with this probability
+    /// instead of the planner's. Such a step is an ordinary experience. When it leaves the
+    /// plan, the planner's own step from the same state (played on a copy of the episode) is
+    /// stored too, flagged, as the label of the agent's mistake, and the planner plans again
+    /// from the state the agent's step led to. So the flagged experiences cover the states the
+    /// agent itself visits, and how to recover from its mistakes, which plain demonstrations
+    /// never show. 0 (the default): the planner plays the whole episode. Measured on seed 7
+    /// with 0.3 it did not help (README, Results).
+    pub agent_share: f64,
 }
 
 impl Default for DemoConfig {
@@ -83,6 +93,7 @@ impl Default for DemoConfig {
             planner_budget: 3000,
             margin: 0.8,
             margin_weight: 1.0,
+            agent_share: 0.0,
         }
     }
 }
@@ -575,6 +586,12 @@ impl TrainConfig {
             d.margin_weight,
             d.margin_weight.is_finite() && (0.0..=100.0).contains(&d.margin_weight),
             "in [0, 100]",
+        )?;
+        check(
+            "demonstrations.agent_share",
+            d.agent_share,
+            (0.0..=1.0).contains(&d.agent_share),
+            "in [0, 1]",
         )?;
         check(
             "eval.scenes",

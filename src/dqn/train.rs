@@ -36,7 +36,7 @@ use crate::eval::outcome_name;
 use crate::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, argmax, train_step};
 use crate::render::{BatchRenderer, Renderer};
 use crate::sim::generate::{self, GenConfig};
-use crate::sim::{Action, Env, EnvConfig, RewardWeights, SceneError};
+use crate::sim::{Action, Env, EnvConfig, RewardWeights, SceneError, SimState};
 
 /// Why training could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -323,29 +323,18 @@ impl Trainer {
         // Ours, beyond the paper: with probability p·(1 − P_exploit) the planner drives this
         // episode (see `DemoConfig`). The coin is drawn only when demonstrations are on, so
         // with them off the run is the paper's method, stream for stream.
-        let demo = &self.config.demonstrations;
-        let mut plan = Vec::new().into_iter();
-        if demo.probability > 0.0
-            && self.rng.demo.random::<f64>() < demo.probability * (1.0 - p_exploit)
-        {
-            let t = Instant::now();
-            let result = crate::plan::plan_with(
-                &scene,
-                &crate::plan::PlanConfig {
-                    budget: demo.planner_budget as usize,
-                    env: self.env.config().clone(),
-                    ..crate::plan::PlanConfig::default()
-                },
-            )?;
-            if result.solved {
-                plan = result.actions.into_iter();
-            }
-            self.time.planning += t.elapsed().as_secs_f64();
+        let demo = self.config.demonstrations.clone();
+        let guided = demo.probability > 0.0
+            && self.rng.demo.random::<f64>() < demo.probability * (1.0 - p_exploit);
+        let mut plan = Vec::new().into_iter().peekable();
+        if guided {
+            plan = self.plan_from(self.env.clone()).into_iter().peekable();
         }
         let is_demo = plan.len() > 0;
 
         // Lines 4–12: act until the episode ends, recording e_t = (x_t, a_t, r_t, x_{t+1}).
         self.episode.clear();
+        let mut labels = Vec::new();
         let mut exploit_actions = 0;
         let mut episode_return = 0.0f32;
         let outcome = loop {
@@ -353,24 +342,45 @@ impl Trainer {
             // Lines 5–9. The coin is drawn every step (also when P_exploit is 0 or 1), so the
             // streams do not depend on the schedule's value.
             let exploit = self.rng.exploit.random::<f64>() < p_exploit;
-            let action = if let Some(a) = plan.next() {
-                a
+            // Ours: in a demonstration, the agent takes this step (`agent_share`). The coin is
+            // drawn only in demonstrations with a share, so runs without are unchanged.
+            let agent_turn = plan.len() > 0
+                && demo.agent_share > 0.0
+                && self.rng.demo.random::<f64>() < demo.agent_share;
+            let (action, planned) = if agent_turn {
+                exploit_actions += 1;
+                let a = self.greedy(&state, &mut render_time, &mut act_time);
+                match plan.next() {
+                    Some(planned) if planned != a => {
+                        // Off the plan. DAgger's label: what the planner would have done here,
+                        // played on a copy of the episode, is stored as a flagged experience
+                        // beside the agent's own; the planner plans again from wherever the
+                        // agent's step leads (below).
+                        let t = Instant::now();
+                        let mut fork = self.env.clone();
+                        let step = fork.step(planned);
+                        sim_time += t.elapsed();
+                        let mut label = Experience::new(
+                            &state,
+                            planned,
+                            step.reward.total,
+                            fork.state(),
+                            step.outcome.is_some(),
+                        )?;
+                        label.demo = true;
+                        labels.push(label);
+                        plan = Vec::new().into_iter().peekable();
+                    }
+                    _ => {}
+                }
+                (a, false)
+            } else if let Some(a) = plan.next() {
+                (a, true)
             } else if exploit {
                 exploit_actions += 1;
-                let t = Instant::now();
-                self.renderer.render_chw(&state, &mut self.obs);
-                render_time += t.elapsed();
-                let t = Instant::now();
-                // Alg. 1 line 6 uses the target network θᵗ; `exploit_network` can pick θᵖ.
-                let q = match self.config.learning.exploit_network {
-                    ExploitNetwork::Target => self.target.forward(&self.obs, 1),
-                    ExploitNetwork::Primary => self.primary.forward(&self.obs, 1),
-                };
-                let a = Action::from_index(argmax(q)).expect("5 Q-values");
-                act_time += t.elapsed();
-                a
+                (self.greedy(&state, &mut render_time, &mut act_time), false)
             } else {
-                self.sampler.sample(&state, &mut self.rng.explore)
+                (self.sampler.sample(&state, &mut self.rng.explore), false)
             };
             // Lines 10–11.
             let t = Instant::now();
@@ -384,13 +394,18 @@ impl Trainer {
                 self.env.state(),
                 step.outcome.is_some(),
             )?;
-            experience.demo = is_demo;
+            experience.demo = planned;
             self.episode.push(experience);
             if let Some(outcome) = step.outcome {
                 break outcome;
             }
+            if agent_turn && plan.len() == 0 {
+                plan = self.plan_from(self.env.clone()).into_iter().peekable();
+            }
         };
         let steps = self.episode.len() as u32;
+        // The planner's labels of the agent's off-plan steps are stored with the episode.
+        self.episode.append(&mut labels);
 
         // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1).
         let stored = self.replay.store_episode(
@@ -442,6 +457,41 @@ impl Trainer {
             mean_max_q: mean(q_sum),
             wall_time_s: self.wall_time(),
         })
+    }
+
+    /// The planner's actions onwards from `env` (empty when it finds no plan within the
+    /// budget).
+    fn plan_from(&mut self, env: Env) -> Vec<Action> {
+        let t = Instant::now();
+        let result = crate::plan::plan_from(
+            env,
+            &crate::plan::PlanConfig {
+                budget: self.config.demonstrations.planner_budget as usize,
+                ..crate::plan::PlanConfig::default()
+            },
+        );
+        self.time.planning += t.elapsed().as_secs_f64();
+        if result.solved {
+            result.actions
+        } else {
+            Vec::new()
+        }
+    }
+
+    /// Alg. 1 line 6: the greedy action argmax_a Q(x, a) of the target network θᵗ
+    /// (`exploit_network` can pick θᵖ), adding the time spent to the two counters.
+    fn greedy(&mut self, state: &SimState, render: &mut Duration, act: &mut Duration) -> Action {
+        let t = Instant::now();
+        self.renderer.render_chw(state, &mut self.obs);
+        *render += t.elapsed();
+        let t = Instant::now();
+        let q = match self.config.learning.exploit_network {
+            ExploitNetwork::Target => self.target.forward(&self.obs, 1),
+            ExploitNetwork::Primary => self.primary.forward(&self.obs, 1),
+        };
+        let a = Action::from_index(argmax(q)).expect("5 Q-values");
+        *act += t.elapsed();
+        a
     }
 
     /// One minibatch step: sample uniformly from D, re-render x and x', Eq. 2 loss, Adam, soft

@@ -220,6 +220,13 @@ fn priority(g: u32, h: f32, w: f32) -> i64 {
 pub fn plan_with(scene: &Scene, cfg: &PlanConfig) -> Result<PlanResult, SceneError> {
     let mut root = Env::new(cfg.env.clone());
     root.reset_to(scene)?;
+    Ok(plan_from(root, cfg))
+}
+
+/// Plans onwards from `root`, an episode in progress: its simulator state (contacts included)
+/// and its step count carry over, so the plan is exact for that very episode and respects its
+/// remaining step limit. `cfg.env` is not used; `root` has its own.
+pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
     let mut best_distance = (root.state().object.pos - root.state().target).length();
     let mut seen: HashSet<Vec<i32>> = HashSet::new();
     seen.insert(state_key(root.state()));
@@ -256,13 +263,13 @@ pub fn plan_with(scene: &Scene, cfg: &PlanConfig) -> Result<PlanResult, SceneErr
                         i = nodes[i as usize].parent;
                     }
                     actions.reverse();
-                    return Ok(PlanResult {
+                    return PlanResult {
                         solved: true,
                         actions,
                         expansions,
                         sim_steps,
                         best_distance,
-                    });
+                    };
                 }
                 Some(_) => continue,
                 None => {}
@@ -280,13 +287,13 @@ pub fn plan_with(scene: &Scene, cfg: &PlanConfig) -> Result<PlanResult, SceneErr
             });
         }
     }
-    Ok(PlanResult {
+    PlanResult {
         solved: false,
         actions: Vec::new(),
         expansions,
         sim_steps,
         best_distance,
-    })
+    }
 }
 
 /// Replays `actions` from `scene` and returns how the episode ended (`None` if it had not
