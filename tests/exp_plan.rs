@@ -146,8 +146,8 @@ fn compare_counts_scene_by_scene() {
 /// A network whose output ignores the image (fc2 weights 0) and whose bias favours FORWARD
 /// agrees with a plan exactly where the plan moves forward: everywhere on the straight push,
 /// only on the forward moves of the plan around an obstacle.
-#[test]
-fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
+/// A greedy policy that always pushes forward (action 3): fc2 zero but one bias.
+fn forward_policy() -> GreedyPolicy {
     let arch = Arch::default();
     let net = QNet::new(&arch, 1).unwrap();
     let mut params = net.params().to_vec();
@@ -160,7 +160,12 @@ fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
             };
         }
     }
-    let mut policy = GreedyPolicy::new(&arch, params, Camera::oblique_default()).unwrap();
+    GreedyPolicy::new(&arch, params, Camera::oblique_default()).unwrap()
+}
+
+#[test]
+fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
+    let mut policy = forward_policy();
     let around = Scene::with_bodies(
         Vec2::new(25.0, 1.0),
         Vec2::new(25.0, 8.0),
@@ -236,4 +241,50 @@ fn planning_from_an_episode_in_progress() {
         last = env.step(a).outcome;
     }
     assert_eq!(last, Some(Outcome::Success));
+}
+
+/// `on_policy` judges the agent's own states: pushing straight on with nothing in the way,
+/// every asked state is solvable and forward is the planner's next action; pushing straight
+/// into an obstacle, the agent reaches an unsolvable state before it collides.
+#[test]
+fn on_policy_asks_the_planner_about_the_agents_own_states() {
+    use rearrange::plan::on_policy;
+    let mut policy = forward_policy();
+    let cfg = PlanConfig {
+        budget: 3000,
+        ..PlanConfig::default()
+    };
+    let blocked = Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 24.0),
+        &[Vec2::new(25.0, 16.0)],
+    );
+    let straight = on_policy(&mut policy, &[straight_scene()], &cfg.env, &cfg, 2).unwrap();
+    let (_, steps) = replay(
+        &straight_scene(),
+        &[Action::FORWARD; 40],
+        &EnvConfig::default(),
+    )
+    .unwrap();
+    assert_eq!((straight.episodes, straight.successes), (1, 1));
+    assert_eq!(
+        straight.states,
+        steps.div_ceil(2) as usize,
+        "steps 0, 2, 4, …"
+    );
+    assert_eq!(straight.solvable, straight.states);
+    assert_eq!(straight.agree, straight.states);
+    assert_eq!(straight.first_unsolvable, vec![None]);
+    assert_eq!(straight.agreement_rate(), Some(1.0));
+
+    let both = on_policy(&mut policy, &[straight_scene(), blocked], &cfg.env, &cfg, 1).unwrap();
+    assert_eq!((both.episodes, both.successes), (2, 1));
+    let lost = both.first_unsolvable[1].expect("the straight push into the obstacle is doomed");
+    assert!(lost > 0, "the start is solvable (the planner goes around)");
+    assert!(
+        both.agree < both.solvable,
+        "around the obstacle the planner turns"
+    );
+    assert!(both.solvable < both.states);
 }

@@ -39,6 +39,17 @@ pub struct EvalArgs {
     /// and report success on planner-solvable scenes and the agent/planner action ratio.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub planner_budget: usize,
+    /// Also play the agent on the first N scenes of each set and ask the planner (budget from
+    /// --planner-budget) for its next action at every second state the agent visits: how many
+    /// of the agent's own states are still solvable, and how often its action is the
+    /// planner's there (0: off). About one plan per two actions, so keep N small.
+    #[arg(
+        long,
+        default_value_t = 0,
+        value_name = "N",
+        requires = "planner_budget"
+    )]
+    pub on_policy: usize,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -89,6 +100,27 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         } else {
             None
         };
+        let on_policy = if args.on_policy > 0 && args.planner_budget > 0 {
+            let cfg = rearrange::plan::PlanConfig {
+                budget: args.planner_budget,
+                ..Default::default()
+            };
+            let mut policy = rearrange::eval::GreedyPolicy::new(
+                &arch,
+                params.clone(),
+                set.camera.camera(&cfg.env.scenes.geometry),
+            )?;
+            let first = &scenes[..args.on_policy.min(scenes.len())];
+            Some(rearrange::plan::on_policy(
+                &mut policy,
+                first,
+                &cfg.env,
+                &cfg,
+                2,
+            )?)
+        } else {
+            None
+        };
         println!("{}", table_row(&s));
         if let Some((c, a)) = &planner {
             println!(
@@ -108,6 +140,23 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 a.states,
                 a.rate()
                     .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r))
+            );
+        }
+        if let Some(o) = &on_policy {
+            let lost = o.first_unsolvable.iter().filter(|l| l.is_some()).count();
+            println!(
+                "           on its own states (first {} scenes, every 2nd state): planner-solvable {}/{} ({}), agent picks the planner's action in {}/{} of those ({}); {} of {} episodes reach an unsolvable state",
+                o.episodes,
+                o.solvable,
+                o.states,
+                o.solvable_rate()
+                    .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r)),
+                o.agree,
+                o.solvable,
+                o.agreement_rate()
+                    .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r)),
+                lost,
+                o.episodes
             );
         }
         for r in &records {

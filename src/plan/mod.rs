@@ -421,3 +421,77 @@ pub fn agreement(
     }
     Ok(out)
 }
+
+/// How the planner judges the states the *agent* visits (see [`on_policy`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct OnPolicy {
+    /// Agent episodes played.
+    pub episodes: usize,
+    /// Of those, successes.
+    pub successes: usize,
+    /// Visited states the planner was asked about.
+    pub states: usize,
+    /// Of those, states from which the planner finds a plan within its budget.
+    pub solvable: usize,
+    /// Of the solvable states, those where the agent's greedy action is the plan's first.
+    pub agree: usize,
+    /// Per episode, the step of the first asked state the planner could not solve (`None`:
+    /// every asked state was solvable).
+    pub first_unsolvable: Vec<Option<u32>>,
+}
+
+impl OnPolicy {
+    /// `solvable / states` (`None` without states).
+    pub fn solvable_rate(&self) -> Option<f64> {
+        (self.states > 0).then(|| self.solvable as f64 / self.states as f64)
+    }
+    /// `agree / solvable` (`None` without solvable states).
+    pub fn agreement_rate(&self) -> Option<f64> {
+        (self.solvable > 0).then(|| self.agree as f64 / self.solvable as f64)
+    }
+}
+
+/// Plays `policy` greedily on every scene and, at every `every`-th state of each episode
+/// (steps 0, every, 2·every, …), plans onwards from a copy of the episode ([`plan_from`]). This
+/// measures the agent on its own state distribution, where imitation errors compound (the
+/// quantity DAgger trains on), while [`agreement`] measures it on the planner's. Sequential
+/// and deterministic; one plan per asked state, so it costs about `every`⁻¹ plans per action.
+///
+/// # Panics
+/// If `every` is 0.
+pub fn on_policy(
+    policy: &mut crate::eval::GreedyPolicy,
+    scenes: &[Scene],
+    env_cfg: &EnvConfig,
+    plan_cfg: &PlanConfig,
+    every: u32,
+) -> Result<OnPolicy, SceneError> {
+    assert!(every > 0, "every must be at least 1");
+    let mut out = OnPolicy::default();
+    let mut env = Env::new(env_cfg.clone());
+    for scene in scenes {
+        env.reset_to(scene)?;
+        let mut lost = None;
+        let outcome = loop {
+            let t = env.steps();
+            let greedy = policy.act(env.state());
+            if t % every == 0 {
+                let plan = plan_from(env.clone(), plan_cfg);
+                out.states += 1;
+                if plan.solved {
+                    out.solvable += 1;
+                    out.agree += usize::from(plan.actions[0] == greedy);
+                } else if lost.is_none() {
+                    lost = Some(t);
+                }
+            }
+            if let Some(o) = env.step(greedy).outcome {
+                break o;
+            }
+        };
+        out.episodes += 1;
+        out.successes += usize::from(outcome.is_success());
+        out.first_unsolvable.push(lost);
+    }
+    Ok(out)
+}
