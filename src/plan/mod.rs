@@ -475,7 +475,7 @@ pub fn on_policy(
         let outcome = loop {
             let t = env.steps();
             let greedy = policy.act(env.state());
-            if t % every == 0 {
+            if t.is_multiple_of(every) {
                 let plan = plan_from(env.clone(), plan_cfg);
                 out.states += 1;
                 if plan.solved {
