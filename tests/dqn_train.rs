@@ -123,18 +123,24 @@ fn training_is_reproducible_across_runs_and_thread_counts() {
     assert_ne!(a.policy, d.policy);
 }
 
+/// [`tiny_config`] with demonstrations of probability `p` over `episodes` episodes, all before
+/// K1 (so P_exploit is 0 and the coin is `p` itself), with room for a whole plan.
+fn demo_config(episodes: u32, p: f64) -> TrainConfig {
+    let mut config = tiny_config();
+    config.episodes = episodes;
+    config.task.max_steps = 150;
+    config.schedule.k1 = episodes;
+    config.schedule.k2 = 2 * episodes;
+    config.demonstrations.probability = p;
+    config
+}
+
 /// Planner demonstrations (ours, off by default): a demonstration episode is the planner's
 /// plan played out, so it succeeds and every one of its actions is flagged; the run stays a pure
 /// function of its seed on 1 and 2 threads.
 #[test]
 fn demonstration_episodes_succeed_and_runs_stay_reproducible() {
-    let mut config = tiny_config();
-    config.episodes = 4;
-    config.task.max_steps = 150;
-    config.schedule.k1 = 4;
-    config.schedule.k2 = 8;
-    config.demonstrations.probability = 0.6;
-    config.demonstrations.margin_weight = 1.0;
+    let config = demo_config(4, 0.6);
     let a = train_in_pool(config.clone(), &temp_dir("demo-a"), 2);
     let b = train_in_pool(config, &temp_dir("demo-b"), 1);
     assert_same(&a, &b, "1 and 2 threads with demonstrations");
@@ -164,12 +170,7 @@ fn demonstration_episodes_succeed_and_runs_stay_reproducible() {
 /// threads.
 #[test]
 fn agent_steps_in_demonstrations_are_unflagged_and_the_planner_recovers() {
-    let mut config = tiny_config();
-    config.episodes = 3;
-    config.task.max_steps = 150;
-    config.schedule.k1 = 3;
-    config.schedule.k2 = 6;
-    config.demonstrations.probability = 1.0;
+    let mut config = demo_config(3, 1.0);
     config.demonstrations.agent_share = 0.25;
     config.demonstrations.planner_budget = 1000;
     let a = train_in_pool(config.clone(), &temp_dir("dagger-a"), 2);

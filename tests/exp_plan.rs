@@ -22,6 +22,16 @@ fn straight_scene() -> Scene {
     )
 }
 
+/// An obstacle straight between object and target: the straight push collides.
+fn blocked_scene() -> Scene {
+    Scene::with_bodies(
+        Vec2::new(25.0, 1.0),
+        Vec2::new(25.0, 8.0),
+        Vec2::new(25.0, 24.0),
+        &[Vec2::new(25.0, 16.0)],
+    )
+}
+
 #[test]
 fn straight_push_without_obstacles() {
     let scene = straight_scene();
@@ -44,12 +54,7 @@ fn straight_push_without_obstacles() {
 /// around it.
 #[test]
 fn respects_collisions() {
-    let scene = Scene::with_bodies(
-        Vec2::new(25.0, 1.0),
-        Vec2::new(25.0, 8.0),
-        Vec2::new(25.0, 24.0),
-        &[Vec2::new(25.0, 16.0)],
-    );
+    let scene = blocked_scene();
     let straight = vec![Action::FORWARD; 40];
     let (outcome, _) = replay(&scene, &straight, &EnvConfig::default()).unwrap();
     assert_eq!(
@@ -166,12 +171,7 @@ fn forward_policy() -> GreedyPolicy {
 #[test]
 fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
     let mut policy = forward_policy();
-    let around = Scene::with_bodies(
-        Vec2::new(25.0, 1.0),
-        Vec2::new(25.0, 8.0),
-        Vec2::new(25.0, 24.0),
-        &[Vec2::new(25.0, 16.0)],
-    );
+    let around = blocked_scene();
     let scenes = vec![straight_scene(), around];
     let plans: Vec<_> = scenes.iter().map(|s| plan(s, 3000).unwrap()).collect();
     let env = EnvConfig::default();
@@ -208,12 +208,7 @@ fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
 fn planning_from_an_episode_in_progress() {
     use rearrange::plan::{plan_from, plan_with};
     use rearrange::sim::Env;
-    let scene = Scene::with_bodies(
-        Vec2::new(25.0, 1.0),
-        Vec2::new(25.0, 8.0),
-        Vec2::new(25.0, 24.0),
-        &[Vec2::new(25.0, 16.0)],
-    );
+    let scene = blocked_scene();
     let cfg = PlanConfig {
         budget: 3000,
         ..PlanConfig::default()
@@ -254,12 +249,7 @@ fn on_policy_asks_the_planner_about_the_agents_own_states() {
         budget: 3000,
         ..PlanConfig::default()
     };
-    let blocked = Scene::with_bodies(
-        Vec2::new(25.0, 1.0),
-        Vec2::new(25.0, 8.0),
-        Vec2::new(25.0, 24.0),
-        &[Vec2::new(25.0, 16.0)],
-    );
+    let blocked = blocked_scene();
     let straight = on_policy(&mut policy, &[straight_scene()], &cfg.env, &cfg, 2).unwrap();
     let (_, steps) = replay(
         &straight_scene(),
