@@ -174,8 +174,14 @@ pub struct ScheduleConfig {
 /// give about 4 experiences per action in the "once" regime and 12 in the "several" regime,
 /// bracketing Mnih's ratio: 80k minibatch steps over 10,000 episodes if every episode were in
 /// the "once" regime, 240k if every one were in the "several" regime (fewer while the buffer
-/// is unbalanced), numbers picked with the 2-hour budget on 2 CPU cores in mind. Neither the learning nor the time has been measured yet (the network and
-/// simulator were written in parallel); the training run will confirm or revise them.
+/// is unbalanced), numbers picked with the 2-hour budget on 2 CPU cores in mind.
+///
+/// Measured since (seed 7, this 2-core machine; README, Results): in the default run the
+/// buffer never leaves the rare regime (exploration almost never succeeds), so 10,000 episodes
+/// gave 7,448 minibatch steps; with planner demonstrations the buffer sits at the storing
+/// rule's 30 % edge, every episode gets one round, and 1,500 episodes gave 11,832 steps at
+/// 0.15–0.34 s each. So a round of 8 already fills the 2-hour budget once episodes learn at all
+/// (80k steps would take 3–7 hours); larger rounds would only help with a faster engine.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct UpdateConfig {
