@@ -148,9 +148,6 @@ fn compare_counts_scene_by_scene() {
     assert_eq!(c.mean_action_ratio, Some(2.0 * n / n));
 }
 
-/// A network whose output ignores the image (fc2 weights 0) and whose bias favours FORWARD
-/// agrees with a plan exactly where the plan moves forward: everywhere on the straight push,
-/// only on the forward moves of the plan around an obstacle.
 /// A greedy policy that always pushes forward (action 3): fc2 zero but one bias.
 fn forward_policy() -> GreedyPolicy {
     let arch = Arch::default();
@@ -168,6 +165,9 @@ fn forward_policy() -> GreedyPolicy {
     GreedyPolicy::new(&arch, params, Camera::oblique_default()).unwrap()
 }
 
+/// A network whose output ignores the image (fc2 weights 0) and whose bias favours FORWARD
+/// agrees with a plan exactly where the plan moves forward: everywhere on the straight push,
+/// only on the forward moves of the plan around an obstacle.
 #[test]
 fn agreement_counts_the_planner_states_where_the_greedy_action_matches() {
     let mut policy = forward_policy();
@@ -250,7 +250,7 @@ fn on_policy_asks_the_planner_about_the_agents_own_states() {
         ..PlanConfig::default()
     };
     let blocked = blocked_scene();
-    let straight = on_policy(&mut policy, &[straight_scene()], &cfg.env, &cfg, 2).unwrap();
+    let straight = on_policy(&mut policy, &[straight_scene()], &cfg, 2).unwrap();
     let (_, steps) = replay(
         &straight_scene(),
         &[Action::FORWARD; 40],
@@ -268,7 +268,7 @@ fn on_policy_asks_the_planner_about_the_agents_own_states() {
     assert_eq!(straight.first_unsolvable, vec![None]);
     assert_eq!(straight.agreement_rate(), Some(1.0));
 
-    let both = on_policy(&mut policy, &[straight_scene(), blocked], &cfg.env, &cfg, 1).unwrap();
+    let both = on_policy(&mut policy, &[straight_scene(), blocked], &cfg, 1).unwrap();
     assert_eq!((both.episodes, both.successes), (2, 1));
     let lost = both.first_unsolvable[1].expect("the straight push into the obstacle is doomed");
     assert!(lost > 0, "the start is solvable (the planner goes around)");

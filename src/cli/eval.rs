@@ -84,7 +84,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         };
         let (scenes, records) = evaluate_set(&arch, &params, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);
-        let planner = if args.planner_budget > 0 {
+        // With a planner budget: the planner's plans, and the agent judged against them on the
+        // planner's trajectories and (`--on-policy`) on its own.
+        let (planner, on_policy) = if args.planner_budget > 0 {
             let cfg = rearrange::plan::PlanConfig {
                 budget: args.planner_budget,
                 ..Default::default()
@@ -96,30 +98,18 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 set.camera.camera(&cfg.env.scenes.geometry),
             )?;
             let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
-            Some((rearrange::plan::compare(&records, &plans), agreement))
-        } else {
-            None
-        };
-        let on_policy = if args.on_policy > 0 && args.planner_budget > 0 {
-            let cfg = rearrange::plan::PlanConfig {
-                budget: args.planner_budget,
-                ..Default::default()
+            let on_policy = if args.on_policy > 0 {
+                let first = &scenes[..args.on_policy.min(scenes.len())];
+                Some(rearrange::plan::on_policy(&mut policy, first, &cfg, 2)?)
+            } else {
+                None
             };
-            let mut policy = rearrange::eval::GreedyPolicy::new(
-                &arch,
-                params.clone(),
-                set.camera.camera(&cfg.env.scenes.geometry),
-            )?;
-            let first = &scenes[..args.on_policy.min(scenes.len())];
-            Some(rearrange::plan::on_policy(
-                &mut policy,
-                first,
-                &cfg.env,
-                &cfg,
-                2,
-            )?)
+            (
+                Some((rearrange::plan::compare(&records, &plans), agreement)),
+                on_policy,
+            )
         } else {
-            None
+            (None, None)
         };
         println!("{}", table_row(&s));
         if let Some((c, a)) = &planner {

@@ -323,12 +323,14 @@ impl Trainer {
         // Ours, beyond the paper: with probability p·(1 − P_exploit) the planner drives this
         // episode (see `DemoConfig`). The coin is drawn only when demonstrations are on, so
         // with them off the run is the paper's method, stream for stream.
-        let demo = self.config.demonstrations.clone();
-        let guided = demo.probability > 0.0
-            && self.rng.demo.random::<f64>() < demo.probability * (1.0 - p_exploit);
-        let mut plan = Vec::new().into_iter().peekable();
+        let (p_demo, agent_share) = {
+            let d = &self.config.demonstrations;
+            (d.probability, d.agent_share)
+        };
+        let guided = p_demo > 0.0 && self.rng.demo.random::<f64>() < p_demo * (1.0 - p_exploit);
+        let mut plan = Vec::new().into_iter();
         if guided {
-            plan = self.plan_from(self.env.clone()).into_iter().peekable();
+            plan = self.plan_from(self.env.clone()).into_iter();
         }
         let is_demo = plan.len() > 0;
 
@@ -344,9 +346,8 @@ impl Trainer {
             let exploit = self.rng.exploit.random::<f64>() < p_exploit;
             // Ours: in a demonstration, the agent takes this step (`agent_share`). The coin is
             // drawn only in demonstrations with a share, so runs without are unchanged.
-            let agent_turn = plan.len() > 0
-                && demo.agent_share > 0.0
-                && self.rng.demo.random::<f64>() < demo.agent_share;
+            let agent_turn =
+                plan.len() > 0 && agent_share > 0.0 && self.rng.demo.random::<f64>() < agent_share;
             let (action, planned) = if agent_turn {
                 exploit_actions += 1;
                 let a = self.greedy(&state, &mut render_time, &mut act_time);
@@ -369,7 +370,7 @@ impl Trainer {
                         )?;
                         label.demo = true;
                         labels.push(label);
-                        plan = Vec::new().into_iter().peekable();
+                        plan = Vec::new().into_iter();
                     }
                     _ => {}
                 }
@@ -400,7 +401,7 @@ impl Trainer {
                 break outcome;
             }
             if agent_turn && plan.len() == 0 {
-                plan = self.plan_from(self.env.clone()).into_iter().peekable();
+                plan = self.plan_from(self.env.clone()).into_iter();
             }
         };
         let steps = self.episode.len() as u32;

@@ -451,7 +451,8 @@ impl OnPolicy {
     }
 }
 
-/// Plays `policy` greedily on every scene and, at every `every`-th state of each episode
+/// Plays `policy` greedily on every scene (in `plan_cfg.env`) and, at every `every`-th state of
+/// each episode
 /// (steps 0, every, 2·every, …), plans onwards from a copy of the episode ([`plan_from`]). This
 /// measures the agent on its own state distribution, where imitation errors compound (the
 /// quantity DAgger trains on), while [`agreement`] measures it on the planner's. Sequential
@@ -462,13 +463,12 @@ impl OnPolicy {
 pub fn on_policy(
     policy: &mut crate::eval::GreedyPolicy,
     scenes: &[Scene],
-    env_cfg: &EnvConfig,
     plan_cfg: &PlanConfig,
     every: u32,
 ) -> Result<OnPolicy, SceneError> {
     assert!(every > 0, "every must be at least 1");
     let mut out = OnPolicy::default();
-    let mut env = Env::new(env_cfg.clone());
+    let mut env = Env::new(plan_cfg.env.clone());
     for scene in scenes {
         env.reset_to(scene)?;
         let mut lost = None;
