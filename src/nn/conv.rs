@@ -22,7 +22,7 @@ pub const FORWARD_PARTS: usize = 2;
 pub const BLOCK: usize = 512;
 
 /// Largest column block of the backward GEMMs (col and dcol blocks together stay in L2).
-pub const BACKWARD_BLOCK: usize = 256;
+pub const BACKWARD_BLOCK: usize = 512;
 
 /// Geometry of one convolution layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -115,18 +115,30 @@ fn for_each_segment(
     }
 }
 
-/// im2col for output columns `[p0, p1)`: fills `col` (row-major `[K, p1 − p0]`) from the image
-/// `x` (`Cin×H×W`).
+/// Row stride of an im2col block of `n` columns: for blocks of at least 64 columns, `n` plus
+/// [`COL_PAD`], so that the rows of a block whose width is a power of two do not all map to the
+/// same few L1 cache sets (with a 2 KiB stride, only 2 of 64 sets are used). Narrow blocks stay
+/// dense: they fit in L1 anyway.
+pub fn col_ld(n: usize) -> usize {
+    if n >= 64 { n + COL_PAD } else { n }
+}
+
+/// Padding of an im2col row (floats; one 64-byte cache line).
+pub const COL_PAD: usize = 16;
+
+/// im2col for output columns `[p0, p1)`: fills `col` (row-major `[K, p1 − p0]`, row stride
+/// [`col_ld`]`(p1 − p0)`) from the image `x` (`Cin×H×W`).
 pub fn im2col(x: &[f32], g: &ConvGeom, p0: usize, p1: usize, col: &mut [f32]) {
     let n = p1 - p0;
+    let ld = col_ld(n);
     let (k, s, pad) = (g.k, g.stride, g.pad as isize);
-    debug_assert!(x.len() >= g.in_len() && col.len() >= g.kdim() * n);
+    debug_assert!(x.len() >= g.in_len() && col.len() >= g.kdim() * ld);
     for ci in 0..g.cin {
         let plane = &x[ci * g.h * g.w..(ci + 1) * g.h * g.w];
         for ky in 0..k {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
-                let row = &mut col[r * n..(r + 1) * n];
+                let row = &mut col[r * ld..r * ld + n];
                 let shift = kx as isize - pad; // ix = ox·s + shift
                 let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
                 if s == 1 && g.wo == g.w {
@@ -229,23 +241,24 @@ fn zero_wrapped(row: &mut [f32], wo: usize, p0: usize, lo: usize, hi: usize) {
 }
 
 /// col2im, the adjoint of [`im2col`] over all columns: `dx = scatter(dcol)`; overwrites `dx`
-/// (`Cin×H×W`). `dcol` is row-major `[K, Ho·Wo]`.
+/// (`Cin×H×W`). `dcol` is row-major `[K, Ho·Wo]` with row stride [`col_ld`]`(Ho·Wo)`.
 pub fn col2im(dcol: &[f32], g: &ConvGeom, dx: &mut [f32]) {
     dx[..g.in_len()].fill(0.0);
     col2im_add(dcol, g, 0, g.hw_out(), dx);
 }
 
 /// Adjoint of [`im2col`] for output columns `[p0, p1)`: adds the scattered `dcol` (row-major
-/// `[K, p1 − p0]`) into `dx` (`Cin×H×W`).
+/// `[K, p1 − p0]`, row stride [`col_ld`]`(p1 − p0)`) into `dx` (`Cin×H×W`).
 pub fn col2im_add(dcol: &[f32], g: &ConvGeom, p0: usize, p1: usize, dx: &mut [f32]) {
     let n = p1 - p0;
+    let ld = col_ld(n);
     let (k, s, pad) = (g.k, g.stride, g.pad as isize);
     for ci in 0..g.cin {
         let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
         for ky in 0..k {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
-                let row = &dcol[r * n..(r + 1) * n];
+                let row = &dcol[r * ld..r * ld + n];
                 let shift = kx as isize - pad;
                 let (lo, hi) = valid_columns(shift, s, g.w, g.wo);
                 for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
@@ -282,6 +295,7 @@ fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: 
         return col2im_add(dcol, g, p0, p1, dx);
     }
     let n = p1 - p0;
+    let ld = col_ld(n);
     let (k, pad) = (g.k, g.pad as isize);
     let len = (g.h * g.w) as isize;
     for ci in 0..g.cin {
@@ -289,7 +303,7 @@ fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: 
         for ky in 0..k {
             for kx in 0..k {
                 let r = (ci * k + ky) * k + kx;
-                let row = &mut dcol[r * n..(r + 1) * n];
+                let row = &mut dcol[r * ld..r * ld + n];
                 let shift = kx as isize - pad;
                 let (lo, hi) = valid_columns(shift, 1, g.w, g.wo);
                 if lo > 0 || hi < g.wo {
@@ -374,7 +388,7 @@ pub fn conv_forward(
                 dst.as_mut(),
                 Accum::Add,
                 mat(weight, g.cout, g.kdim()),
-                mat(col, g.kdim(), n),
+                MatRef::from_row_major_slice_with_stride(col, g.kdim(), n, col_ld(n)),
                 1.0f32,
                 Par::Seq,
             );
@@ -401,7 +415,8 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
         .map(|(a, b)| (b - a).min(BLOCK))
         .max()
         .unwrap_or(0);
-    (g.kdim() * part, g.kdim() * g.hw_out().min(BACKWARD_BLOCK))
+    let full = g.hw_out().min(BACKWARD_BLOCK);
+    (g.kdim() * col_ld(part), g.kdim() * col_ld(full))
 }
 
 /// Backward pass of one image.
@@ -443,24 +458,27 @@ pub fn conv_backward(
         let n = p1 - p0;
         let dy_blk = MatRef::from_row_major_slice_with_stride(&dy[p0..], g.cout, n, hw);
         im2col(x, g, p0, p1, col);
+        let ld = col_ld(n);
         matmul(
             mat_mut(dweight, g.cout, kd),
             Accum::Add,
             dy_blk,
-            mat(col, kd, n).transpose(),
+            MatRef::from_row_major_slice_with_stride(col, kd, n, ld).transpose(),
             1.0f32,
             Par::Seq,
         );
         if let Some(dx) = dx.as_deref_mut() {
             matmul(
-                mat_mut(dcol, kd, n),
+                // Row-major with stride `ld`, written as the transpose of a column-major view:
+                // faer 0.24.4's `from_row_major_slice_with_stride_mut` swaps the two strides.
+                MatMut::from_column_major_slice_with_stride_mut(dcol, n, kd, ld).transpose_mut(),
                 Accum::Replace,
                 mat(weight, g.cout, kd).transpose(),
                 dy_blk,
                 1.0f32,
                 Par::Seq,
             );
-            col2im_add_scratch(&mut dcol[..kd * n], g, p0, p1, dx);
+            col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
         }
         p0 = p1;
     }
