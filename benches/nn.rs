@@ -4,7 +4,8 @@
 //!   32 observations, Adam, soft update ([`rearrange::nn::train_step`]);
 //! - `forward_b1`: Q-values of one observation (greedy action choice);
 //! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread
-//!   (criterion reports elements/s = FLOP/s).
+//!   (criterion reports elements/s = FLOP/s);
+//! - `fma_peak/1thread`: the core's f32 FMA peak, to read the layer figures against.
 
 use std::time::Duration;
 
@@ -106,6 +107,46 @@ fn layers(c: &mut Criterion) {
     }
 }
 
+/// The machine's single-core f32 FMA peak, the yardstick for the GFLOP/s above: 12 independent
+/// 8-lane FMA chains (enough to hide the FMA latency), 2·8·12 FLOP per iteration, on one thread.
+/// Run two copies at once (two shells) to see the 2-core figure.
+#[cfg(target_arch = "x86_64")]
+fn fma_peak(c: &mut Criterion) {
+    use std::arch::x86_64::*;
+    const ITERS: u64 = 1 << 20;
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn chains(x: f32) -> f32 {
+        let mut acc = [_mm256_set1_ps(x); 12];
+        let (b, d) = (_mm256_set1_ps(0.999_999), _mm256_set1_ps(1e-7));
+        for _ in 0..ITERS {
+            for a in &mut acc {
+                *a = _mm256_fmadd_ps(*a, b, d);
+            }
+        }
+        let mut out = [0.0f32; 8];
+        let mut s = _mm256_setzero_ps();
+        for a in acc {
+            s = _mm256_add_ps(s, a);
+        }
+        // SAFETY: `out` holds 8 floats.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
+        out[0]
+    }
+    if !rearrange::nn::gemm::avx2_fma() {
+        return;
+    }
+    let mut group = c.benchmark_group("fma_peak");
+    group.throughput(Throughput::Elements(ITERS * 12 * 16));
+    group.bench_function("1thread", |b| {
+        // SAFETY: AVX2 and FMA are present (checked above).
+        b.iter(|| unsafe { chains(std::hint::black_box(1.0)) })
+    });
+    group.finish();
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn fma_peak(_: &mut Criterion) {}
+
 criterion_group! {
     name = nn;
     config = Criterion::default()
@@ -120,6 +161,6 @@ criterion_group! {
         .sample_size(20)
         .warm_up_time(Duration::from_millis(300))
         .measurement_time(Duration::from_secs(1));
-    targets = layers
+    targets = layers, fma_peak
 }
 criterion_main!(nn, nn_layers);

@@ -460,3 +460,80 @@ fn pool_argmax_matches_reference() {
         }
     }
 }
+
+/// The AVX2 GEMM of the convolutions against its naive reference (`gemm_naive`, the same
+/// formula one element at a time): bit-identical, since every path sums in the same order with
+/// fused multiply-adds; and within f32 rounding of an f64 product. Shapes cover every tile
+/// (6/4/2 rows × 16/8 columns, the scalar edge), row counts that leave 1–5 rows, both views of
+/// `A` (`W` and `Wᵀ`), padded strides, `k` = 0 and 1, with and without bias and ReLU.
+#[test]
+fn gemm_matches_naive() {
+    use rearrange::nn::gemm::{AView, gemm, gemm_naive};
+    let mut rng = Pcg64::seed_from_u64(21);
+    let ms = [1, 2, 3, 5, 6, 7, 16, 17, 32];
+    let ns = [1, 7, 8, 9, 15, 16, 17, 24, 33, 300];
+    let ks = [0, 1, 2, 9, 75, 144];
+    let mut cases = 0;
+    for &m in &ms {
+        for &n in &ns {
+            for &k in &ks {
+                let transposed = (m + n + k) % 2 == 1;
+                let relu = (m * n + k) % 3 == 0;
+                let biased = (m + k) % 2 == 0;
+                let (ldb, ldc) = (n + (k % 3), n + (m % 4));
+                let a = uniform(&mut rng, (m * k).max(1), -1.0, 1.0);
+                let view = if transposed {
+                    AView {
+                        data: &a,
+                        rs: 1,
+                        cs: m,
+                    }
+                } else {
+                    AView {
+                        data: &a,
+                        rs: k,
+                        cs: 1,
+                    }
+                };
+                let b = uniform(&mut rng, (k.max(1) - 1) * ldb + n, -1.0, 1.0);
+                let init = if biased {
+                    uniform(&mut rng, m, -1.0, 1.0)
+                } else {
+                    Vec::new()
+                };
+                let clen = (m - 1) * ldc + n;
+                let (mut fast, mut slow) = (vec![f32::NAN; clen], vec![f32::NAN; clen]);
+                gemm(m, n, k, view, &b, ldb, &mut fast, ldc, &init, relu);
+                gemm_naive(m, n, k, view, &b, ldb, &mut slow, ldc, &init, relu);
+                let mut want = Vec::with_capacity(m * n);
+                let mut got = Vec::with_capacity(m * n);
+                for i in 0..m {
+                    for j in 0..n {
+                        let (f, s) = (fast[i * ldc + j], slow[i * ldc + j]);
+                        assert_eq!(
+                            f.to_bits(),
+                            s.to_bits(),
+                            "m {m} n {n} k {k} transposed {transposed} relu {relu}: C[{i}, {j}] = {f}, naive {s}"
+                        );
+                        let mut e = init.get(i).copied().unwrap_or(0.0) as f64;
+                        for l in 0..k {
+                            e +=
+                                view.data[i * view.rs + l * view.cs] as f64 * b[l * ldb + j] as f64;
+                        }
+                        want.push(if relu { e.max(0.0) } else { e });
+                        got.push(f);
+                    }
+                }
+                assert_close(&format!("gemm m {m} n {n} k {k}"), &got, &want, 1e-5);
+                // Padding between rows is never written.
+                for i in 0..m.saturating_sub(1) {
+                    for j in n..ldc {
+                        assert!(fast[i * ldc + j].is_nan(), "wrote padding at ({i}, {j})");
+                    }
+                }
+                cases += 1;
+            }
+        }
+    }
+    assert_eq!(cases, ms.len() * ns.len() * ks.len());
+}

@@ -1,4 +1,6 @@
-//! 2-D convolution (PyTorch `nn.Conv2d` semantics) as im2col + faer GEMM, one image at a time.
+//! 2-D convolution (PyTorch `nn.Conv2d` semantics) as im2col + GEMM, one image at a time: the
+//! forward product and the input gradient's use [`gemm`](super::gemm) (AVX2), the weight
+//! gradient's uses faer.
 //!
 //! Tensors are row-major `C×H×W` per image. For one image the convolution is the matrix product
 //! `out[Cout, Ho·Wo] = W[Cout, K] · col[K, Ho·Wo] + b`, with `K = Cin·k·k` and `col` the im2col
@@ -13,6 +15,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::ftz::FtzGuard;
+use super::gemm::{AView, gemm, gemm_raw};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
 /// thread count).
@@ -377,30 +380,27 @@ pub fn conv_forward(
             // SAFETY: this block only touches columns [p0, p1) of each of the Cout rows of
             // `out`, which is at least Cout·hw long (asserted above); the parts' column ranges
             // are disjoint, and `out` is exclusively borrowed for the duration of the join.
-            let mut dst =
-                unsafe { MatMut::from_raw_parts_mut(base.add(p0), g.cout, n, hw as isize, 1) };
-            for (r, &b) in bias[..g.cout].iter().enumerate() {
-                // SAFETY: as above, row r of this block.
-                let row = unsafe { std::slice::from_raw_parts_mut(base.add(r * hw + p0), n) };
-                row.fill(b);
-            }
-            matmul(
-                dst.as_mut(),
-                Accum::Add,
-                mat(weight, g.cout, g.kdim()),
-                MatRef::from_row_major_slice_with_stride(col, g.kdim(), n, col_ld(n)),
-                1.0f32,
-                Par::Seq,
-            );
-            if relu {
-                for r in 0..g.cout {
-                    // SAFETY: as above.
-                    let row = unsafe { std::slice::from_raw_parts_mut(base.add(r * hw + p0), n) };
-                    for v in row {
-                        *v = v.max(0.0);
-                    }
-                }
-            }
+            // SAFETY: this block only writes columns [p0, p1) of each of the Cout rows of
+            // `out` (row stride hw), which is at least Cout·hw long (asserted above); the parts'
+            // column ranges are disjoint, and `out` is exclusively borrowed during the join.
+            unsafe {
+                gemm_raw(
+                    g.cout,
+                    n,
+                    g.kdim(),
+                    AView {
+                        data: weight,
+                        rs: g.kdim(),
+                        cs: 1,
+                    },
+                    col,
+                    col_ld(n),
+                    base.add(p0),
+                    hw,
+                    &bias[..g.cout],
+                    relu,
+                )
+            };
             p0 = p1;
         }
     };
@@ -468,15 +468,22 @@ pub fn conv_backward(
             Par::Seq,
         );
         if let Some(dx) = dx.as_deref_mut() {
-            matmul(
-                // Row-major with stride `ld`, written as the transpose of a column-major view:
-                // faer 0.24.4's `from_row_major_slice_with_stride_mut` swaps the two strides.
-                MatMut::from_column_major_slice_with_stride_mut(dcol, n, kd, ld).transpose_mut(),
-                Accum::Replace,
-                mat(weight, g.cout, kd).transpose(),
-                dy_blk,
-                1.0f32,
-                Par::Seq,
+            // dcol = Wᵀ · dy: A(i, l) = W[l, i].
+            gemm(
+                kd,
+                n,
+                g.cout,
+                AView {
+                    data: weight,
+                    rs: 1,
+                    cs: kd,
+                },
+                &dy[p0..],
+                hw,
+                dcol,
+                ld,
+                &[],
+                false,
             );
             col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
         }
