@@ -117,6 +117,14 @@ fn out_of_range_values_name_the_field_and_range() {
             "[demonstrations]\nagent_share = nan",
             "demonstrations.agent_share",
         ),
+        (
+            "episodes = 10\n[demonstrations]\npretrain_episodes = 11",
+            "demonstrations.pretrain_episodes",
+        ),
+        (
+            "[demonstrations]\npretrain_steps = 10000001",
+            "demonstrations.pretrain_steps",
+        ),
     ];
     for (text, field) in cases {
         match TrainConfig::from_toml_str(text) {

@@ -214,6 +214,62 @@ fn agent_steps_in_demonstrations_are_unflagged_and_the_planner_recovers() {
     );
 }
 
+/// DQfD's pre-training phase (ours, off by default): the first `pretrain_episodes` episodes
+/// are demonstrations even with `probability` 0, all stored whatever the storing rule; none of
+/// them learns except the last, which runs exactly `pretrain_steps` steps; after it
+/// Algorithm 1 learns by its update rule again.
+/// The run stays a pure function of its seed on 1 and 2 threads.
+#[test]
+fn pretraining_episodes_are_demonstrations_and_learn_once() {
+    let mut config = demo_config(3, 0.0);
+    config.demonstrations.pretrain_episodes = 2;
+    config.demonstrations.pretrain_steps = 5;
+    let a = train_in_pool(config.clone(), &temp_dir("pretrain-a"), 2);
+    let b = train_in_pool(config.clone(), &temp_dir("pretrain-b"), 1);
+    assert_same(&a, &b, "1 and 2 threads with pre-training");
+
+    let mut trainer = rearrange::dqn::Trainer::new(config).unwrap();
+    let mut rows = Vec::new();
+    while !trainer.finished() {
+        rows.push(trainer.run_episode().unwrap());
+    }
+    for r in &rows[..2] {
+        // (The planner solves both scenes of seed 7; an unsolved one would be played as an
+        // ordinary episode.)
+        assert!(r.demo, "a pre-training episode is a demonstration: {r:?}");
+        assert_eq!(r.rounds, 0, "{r:?}");
+    }
+    assert_eq!([rows[0].learning_steps, rows[1].learning_steps], [0, 5]);
+    let last = &rows[2];
+    assert!(!last.demo, "probability 0 after pre-training: {last:?}");
+    assert_eq!(
+        last.learning_steps,
+        last.rounds * 2,
+        "the update rule again (2 steps a round)"
+    );
+    assert!(
+        last.rounds >= 1,
+        "without buffer control every episode learns"
+    );
+    assert_eq!(
+        trainer.counters().learning_steps,
+        5 + u64::from(last.learning_steps)
+    );
+
+    // With buffer control on, the storing rule would keep only a quarter of an all-success
+    // buffer's successes; pre-training demonstrations are all kept.
+    let mut config = demo_config(2, 0.0);
+    config.buffer_control = true;
+    config.demonstrations.pretrain_episodes = 2;
+    config.demonstrations.pretrain_steps = 1;
+    let mut trainer = rearrange::dqn::Trainer::new(config).unwrap();
+    while !trainer.finished() {
+        let row = trainer.run_episode().unwrap();
+        assert!(row.demo && row.outcome == "success", "{row:?}");
+        assert_eq!(row.stored, row.steps, "{row:?}");
+    }
+}
+
 #[test]
 fn interrupted_and_resumed_run_equals_an_uninterrupted_one() {
     let straight = train_in_pool(tiny_config(), &temp_dir("res-a"), 2);

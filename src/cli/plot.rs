@@ -59,6 +59,13 @@ fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
     }
     .to_string();
     // Our additions beyond the paper, so that their runs are told apart in the legend.
+    let pre = &config.demonstrations;
+    if pre.pretrain_episodes > 0 {
+        label.push_str(&format!(
+            " + PRETRAIN {}x{}",
+            pre.pretrain_episodes, pre.pretrain_steps
+        ));
+    }
     let p = config.demonstrations.probability;
     if p > 0.0 {
         label.push_str(&format!(" + DEMOS {p}"));

@@ -45,9 +45,17 @@ pub struct TrainArgs {
     /// planner plays the whole demonstration).
     #[arg(long, value_name = "Q")]
     pub agent_share: Option<f64>,
+    /// Ours, DQfD's pre-training phase: the first M episodes are planner demonstrations that
+    /// learn nothing until the last, which runs the --pretrain-steps steps
+    /// (`demonstrations.pretrain_episodes`; 0: none).
+    #[arg(long, value_name = "M")]
+    pub pretrain_episodes: Option<u32>,
+    /// Minibatch steps at the end of the pre-training phase (`demonstrations.pretrain_steps`).
+    #[arg(long, value_name = "S")]
+    pub pretrain_steps: Option<u32>,
     /// Continue the run in DIR from its last checkpoint (its own config.toml is used; only
     /// --episodes may change, to extend it).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share", "pretrain_episodes", "pretrain_steps"])]
     pub resume: Option<PathBuf>,
     /// Save the full training state every N episodes (also at the end and on Ctrl-C).
     #[arg(long, default_value_t = 500, value_name = "N")]
@@ -84,6 +92,12 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(q) = args.agent_share {
         config.demonstrations.agent_share = q;
+    }
+    if let Some(m) = args.pretrain_episodes {
+        config.demonstrations.pretrain_episodes = m;
+    }
+    if let Some(s) = args.pretrain_steps {
+        config.demonstrations.pretrain_steps = s;
     }
     config.validate()?;
     Ok(config)

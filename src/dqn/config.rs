@@ -84,6 +84,15 @@ pub struct DemoConfig {
     /// never show. 0 (the default): the planner plays the whole episode. Measured on seed 7
     /// with 0.3 it did not help (README, Results).
     pub agent_share: f64,
+    /// Ours, DQfD's pre-training phase (Hester et al., AAAI 2018): the first
+    /// `pretrain_episodes` episodes are all demonstrations (whatever `probability` and the
+    /// schedule say), are all stored (the storing rule is not applied to them) and learn
+    /// nothing; at the end of the last of them, `pretrain_steps`
+    /// minibatch steps on the buffer they filled (TD loss plus the large-margin loss, as every
+    /// step). Then Algorithm 1 goes on as configured. 0 (the default): no pre-training.
+    pub pretrain_episodes: u32,
+    /// Minibatch steps of the pre-training phase (see `pretrain_episodes`).
+    pub pretrain_steps: u32,
 }
 
 impl Default for DemoConfig {
@@ -94,6 +103,8 @@ impl Default for DemoConfig {
             margin: 0.8,
             margin_weight: 1.0,
             agent_share: 0.0,
+            pretrain_episodes: 0,
+            pretrain_steps: 0,
         }
     }
 }
@@ -598,6 +609,18 @@ impl TrainConfig {
             d.agent_share,
             (0.0..=1.0).contains(&d.agent_share),
             "in [0, 1]",
+        )?;
+        check(
+            "demonstrations.pretrain_episodes",
+            d.pretrain_episodes,
+            d.pretrain_episodes <= self.episodes,
+            "in 0..=episodes",
+        )?;
+        check(
+            "demonstrations.pretrain_steps",
+            d.pretrain_steps,
+            d.pretrain_steps <= 10_000_000,
+            "in 0..=10000000",
         )?;
         check(
             "eval.scenes",

@@ -323,11 +323,19 @@ impl Trainer {
         // Ours, beyond the paper: with probability p·(1 − P_exploit) the planner drives this
         // episode (see `DemoConfig`). The coin is drawn only when demonstrations are on, so
         // with them off the run is the paper's method, stream for stream.
-        let (p_demo, agent_share) = {
+        let (p_demo, agent_share, pretrain_episodes, pretrain_steps) = {
             let d = &self.config.demonstrations;
-            (d.probability, d.agent_share)
+            (
+                d.probability,
+                d.agent_share,
+                d.pretrain_episodes,
+                d.pretrain_steps,
+            )
         };
-        let guided = p_demo > 0.0 && self.rng.demo.random::<f64>() < p_demo * (1.0 - p_exploit);
+        // Ours, DQfD's pre-training phase: the first `pretrain_episodes` are demonstrations.
+        let pretraining = k <= pretrain_episodes;
+        let guided = pretraining
+            || p_demo > 0.0 && self.rng.demo.random::<f64>() < p_demo * (1.0 - p_exploit);
         let mut plan = Vec::new().into_iter();
         if guided {
             plan = self.plan_from(self.env.clone()).into_iter();
@@ -408,22 +416,41 @@ impl Trainer {
         // The planner's labels of the agent's off-plan steps are stored with the episode.
         self.episode.append(&mut labels);
 
-        // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1).
+        // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1). The
+        // pre-training demonstrations (ours) are DQfD's demonstration set: all are kept.
+        let keep_all = StoringRule {
+            buffer_control: false,
+            ..self.storing_rule
+        };
         let stored = self.replay.store_episode(
             &self.episode,
             geometry,
             outcome.is_success(),
-            &self.storing_rule,
+            if pretraining {
+                &keep_all
+            } else {
+                &self.storing_rule
+            },
             &mut self.rng.store,
         )? as u32;
 
-        // Lines 14–15: learning rounds by the update policy (Sec. IV-D.2).
-        let rounds = self.update_rule.rounds(
-            self.replay.len(),
-            self.replay.success_ratio(),
-            &mut self.rng.update,
-        );
-        let learning_steps = rounds * self.config.update.round_steps;
+        // Lines 14–15: learning rounds by the update policy (Sec. IV-D.2). During pre-training
+        // (ours) there is none until its last episode, which runs all its steps at once.
+        let (rounds, learning_steps) = if pretraining {
+            let steps = if k == pretrain_episodes && !self.replay.is_empty() {
+                pretrain_steps
+            } else {
+                0
+            };
+            (0, steps)
+        } else {
+            let rounds = self.update_rule.rounds(
+                self.replay.len(),
+                self.replay.success_ratio(),
+                &mut self.rng.update,
+            );
+            (rounds, rounds * self.config.update.round_steps)
+        };
         let (mut loss_sum, mut q_sum) = (0.0f64, 0.0f64);
         for _ in 0..learning_steps {
             let (loss, max_q, r, l) = self.learn_step();
