@@ -461,14 +461,14 @@ fn pool_argmax_matches_reference() {
     }
 }
 
-/// The AVX2 GEMM of the convolutions against its naive reference (`gemm_naive`, the same
+/// The AVX2 GEMM of the convolutions against its naive reference (`Gemm::naive`, the same
 /// formula one element at a time): bit-identical, since every path sums in the same order with
 /// fused multiply-adds; and within f32 rounding of an f64 product. Shapes cover every tile
 /// (6/4/2 rows × 16/8 columns, the scalar edge), row counts that leave 1–5 rows, both views of
 /// `A` (`W` and `Wᵀ`), padded strides, `k` = 0 and 1, with and without bias and ReLU.
 #[test]
 fn gemm_matches_naive() {
-    use rearrange::nn::gemm::{AView, gemm, gemm_naive};
+    use rearrange::nn::gemm::{AView, Gemm};
     let mut rng = Pcg64::seed_from_u64(21);
     let ms = [1, 2, 3, 5, 6, 7, 16, 17, 32];
     let ns = [1, 7, 8, 9, 15, 16, 17, 24, 33, 300];
@@ -503,8 +503,19 @@ fn gemm_matches_naive() {
                 };
                 let clen = (m - 1) * ldc + n;
                 let (mut fast, mut slow) = (vec![f32::NAN; clen], vec![f32::NAN; clen]);
-                gemm(m, n, k, view, &b, ldb, &mut fast, ldc, &init, relu);
-                gemm_naive(m, n, k, view, &b, ldb, &mut slow, ldc, &init, relu);
+                let product = Gemm {
+                    m,
+                    n,
+                    k,
+                    a: view,
+                    b: &b,
+                    ldb,
+                    ldc,
+                    init: &init,
+                    relu,
+                };
+                product.run(&mut fast);
+                product.naive(&mut slow);
                 let mut want = Vec::with_capacity(m * n);
                 let mut got = Vec::with_capacity(m * n);
                 for i in 0..m {

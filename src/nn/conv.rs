@@ -15,7 +15,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::ftz::FtzGuard;
-use super::gemm::{AView, gemm, gemm_raw};
+use super::gemm::{AView, Gemm};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
 /// thread count).
@@ -380,27 +380,25 @@ pub fn conv_forward(
             // SAFETY: this block only touches columns [p0, p1) of each of the Cout rows of
             // `out`, which is at least Cout·hw long (asserted above); the parts' column ranges
             // are disjoint, and `out` is exclusively borrowed for the duration of the join.
+            let product = Gemm {
+                m: g.cout,
+                n,
+                k: g.kdim(),
+                a: AView {
+                    data: weight,
+                    rs: g.kdim(),
+                    cs: 1,
+                },
+                b: col,
+                ldb: col_ld(n),
+                ldc: hw,
+                init: &bias[..g.cout],
+                relu,
+            };
             // SAFETY: this block only writes columns [p0, p1) of each of the Cout rows of
             // `out` (row stride hw), which is at least Cout·hw long (asserted above); the parts'
             // column ranges are disjoint, and `out` is exclusively borrowed during the join.
-            unsafe {
-                gemm_raw(
-                    g.cout,
-                    n,
-                    g.kdim(),
-                    AView {
-                        data: weight,
-                        rs: g.kdim(),
-                        cs: 1,
-                    },
-                    col,
-                    col_ld(n),
-                    base.add(p0),
-                    hw,
-                    &bias[..g.cout],
-                    relu,
-                )
-            };
+            unsafe { product.run_raw(base.add(p0)) };
             p0 = p1;
         }
     };
@@ -469,22 +467,22 @@ pub fn conv_backward(
         );
         if let Some(dx) = dx.as_deref_mut() {
             // dcol = Wᵀ · dy: A(i, l) = W[l, i].
-            gemm(
-                kd,
+            Gemm {
+                m: kd,
                 n,
-                g.cout,
-                AView {
+                k: g.cout,
+                a: AView {
                     data: weight,
                     rs: 1,
                     cs: kd,
                 },
-                &dy[p0..],
-                hw,
-                dcol,
-                ld,
-                &[],
-                false,
-            );
+                b: &dy[p0..],
+                ldb: hw,
+                ldc: ld,
+                init: &[],
+                relu: false,
+            }
+            .run(dcol);
             col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
         }
         p0 = p1;

@@ -9,7 +9,7 @@
 //! ```
 //!
 //! in exactly that order, by every code path (the AVX2 tiles of 6, 4 or 2 rows by 16 or 8 columns, the scalar edge,
-//! the portable fallback and [`gemm_naive`]), so the result is bit-identical whichever path or
+//! the portable fallback and [`Gemm::naive`]), so the result is bit-identical whichever path or
 //! blocking computes an element. The convolutions call it once per column block of one image;
 //! it is single-threaded (the callers split work across threads).
 //!
@@ -31,76 +31,124 @@ pub struct AView<'a> {
     pub cs: usize,
 }
 
-/// Checks that every element the product touches is inside its slice.
-#[allow(clippy::too_many_arguments)]
-fn check(m: usize, n: usize, k: usize, a: &AView, b: &[f32], ldb: usize, c_len: usize, ldc: usize) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    assert!(n <= ldb && n <= ldc, "row stride shorter than a row");
-    if k > 0 {
-        let a_last = (m - 1) * a.rs + (k - 1) * a.cs;
-        assert!(a_last < a.data.len(), "A view out of bounds");
-        assert!((k - 1) * ldb + n <= b.len(), "B out of bounds");
-    }
-    assert!((m - 1) * ldc + n <= c_len, "C out of bounds");
+/// One product `C = init + A · B` (then `max(·, 0)` if `relu`): everything but `C`. `init`
+/// holds one value per row of `C`, or is empty for zeros. See the module docs for the shapes
+/// and the order of the sums.
+#[derive(Clone, Copy, Debug)]
+pub struct Gemm<'a> {
+    /// Rows of `A` and `C`.
+    pub m: usize,
+    /// Columns of `B` and `C`.
+    pub n: usize,
+    /// Columns of `A`, rows of `B` (the reduction).
+    pub k: usize,
+    pub a: AView<'a>,
+    /// Row-major `k × n`, row stride `ldb`.
+    pub b: &'a [f32],
+    pub ldb: usize,
+    /// Row stride of `C`.
+    pub ldc: usize,
+    pub init: &'a [f32],
+    pub relu: bool,
 }
 
-/// `C = init + A · B` (then `max(·, 0)` if `relu`); `init` holds one value per row of `C` or is
-/// empty for zeros. See the module docs for the shapes and the order of the sums.
-#[allow(clippy::too_many_arguments)]
-pub fn gemm(
-    m: usize,
-    n: usize,
-    k: usize,
-    a: AView,
-    b: &[f32],
-    ldb: usize,
-    c: &mut [f32],
-    ldc: usize,
-    init: &[f32],
-    relu: bool,
-) {
-    check(m, n, k, &a, b, ldb, c.len(), ldc);
-    assert!(init.is_empty() || init.len() >= m, "init shorter than m");
-    // SAFETY: bounds checked above; `c` is exclusively borrowed.
-    unsafe { gemm_raw(m, n, k, a, b, ldb, c.as_mut_ptr(), ldc, init, relu) }
-}
-
-/// [`gemm`] into a raw `C` (for callers that write disjoint column ranges of one output from
-/// two threads).
-///
-/// # Safety
-/// `c` must be valid for writes of rows `0..m`, columns `0..n` with row stride `ldc`, and no
-/// other thread may access those elements during the call. `A` and `B` are bounds-checked.
-#[allow(clippy::too_many_arguments)]
-pub unsafe fn gemm_raw(
-    m: usize,
-    n: usize,
-    k: usize,
-    a: AView,
-    b: &[f32],
-    ldb: usize,
-    c: *mut f32,
-    ldc: usize,
-    init: &[f32],
-    relu: bool,
-) {
-    check(m, n, k, &a, b, ldb, usize::MAX, ldc);
-    assert!(init.is_empty() || init.len() >= m, "init shorter than m");
-    if m == 0 || n == 0 {
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    {
-        if avx2_fma() {
-            // SAFETY: the CPU has AVX2 and FMA; bounds as documented and checked.
-            unsafe { x86::gemm(m, n, k, a, b, ldb, c, ldc, init, relu) };
+impl Gemm<'_> {
+    /// Checks that every element the product touches is inside its slice (`C` of `c_len`).
+    fn check(&self, c_len: usize) {
+        let (m, n, k) = (self.m, self.n, self.k);
+        assert!(
+            self.init.is_empty() || self.init.len() >= m,
+            "init shorter than m"
+        );
+        if m == 0 || n == 0 {
             return;
         }
+        assert!(
+            n <= self.ldb && n <= self.ldc,
+            "row stride shorter than a row"
+        );
+        if k > 0 {
+            let a_last = (m - 1) * self.a.rs + (k - 1) * self.a.cs;
+            assert!(a_last < self.a.data.len(), "A view out of bounds");
+            assert!((k - 1) * self.ldb + n <= self.b.len(), "B out of bounds");
+        }
+        assert!((m - 1) * self.ldc + n <= c_len, "C out of bounds");
     }
-    // SAFETY: as above.
-    unsafe { portable(m, n, k, a, b, ldb, c, ldc, init, relu) }
+
+    /// The initial value of row `i`.
+    fn start(&self, i: usize) -> f32 {
+        self.init.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// Computes `C` (row-major `m × n`, row stride `ldc`), on the AVX2 path where the CPU has it.
+    pub fn run(&self, c: &mut [f32]) {
+        self.check(c.len());
+        // SAFETY: bounds checked above; `c` is exclusively borrowed.
+        unsafe { self.run_raw(c.as_mut_ptr()) }
+    }
+
+    /// [`Gemm::run`] into a raw `C` (for callers that write disjoint column ranges of one
+    /// output from two threads).
+    ///
+    /// # Safety
+    /// `c` must be valid for writes of rows `0..m`, columns `0..n` with row stride `ldc`, and
+    /// no other thread may access those elements during the call. `A` and `B` are
+    /// bounds-checked.
+    pub unsafe fn run_raw(&self, c: *mut f32) {
+        self.check(usize::MAX);
+        if self.m == 0 || self.n == 0 {
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA; bounds as documented and checked.
+                unsafe { x86::gemm(self, c) };
+                return;
+            }
+        }
+        // SAFETY: as above.
+        unsafe { self.portable(c) }
+    }
+
+    /// The naive reference: the module's formula, one element at a time.
+    pub fn naive(&self, c: &mut [f32]) {
+        self.check(c.len());
+        let a = &self.a;
+        for i in 0..self.m {
+            for j in 0..self.n {
+                let mut s = self.start(i);
+                for l in 0..self.k {
+                    s = a.data[i * a.rs + l * a.cs].mul_add(self.b[l * self.ldb + j], s);
+                }
+                c[i * self.ldc + j] = if self.relu { s.max(0.0) } else { s };
+            }
+        }
+    }
+
+    /// Scalar path for machines without AVX2 + FMA: the same formula, row by row.
+    ///
+    /// # Safety
+    /// As [`Gemm::run_raw`].
+    unsafe fn portable(&self, c: *mut f32) {
+        let (a, n) = (&self.a, self.n);
+        for i in 0..self.m {
+            // SAFETY: row i of C, n elements (caller's contract).
+            let row = unsafe { std::slice::from_raw_parts_mut(c.add(i * self.ldc), n) };
+            row.fill(self.start(i));
+            for l in 0..self.k {
+                let av = a.data[i * a.rs + l * a.cs];
+                for (cv, &bv) in row.iter_mut().zip(&self.b[l * self.ldb..l * self.ldb + n]) {
+                    *cv = av.mul_add(bv, *cv);
+                }
+            }
+            if self.relu {
+                for v in row {
+                    *v = v.max(0.0);
+                }
+            }
+        }
+    }
 }
 
 /// Whether the AVX2 + FMA path runs on this CPU.
@@ -115,88 +163,27 @@ pub fn avx2_fma() -> bool {
     }
 }
 
-/// The naive reference: the module's formula, one element at a time.
-#[allow(clippy::too_many_arguments)]
-pub fn gemm_naive(
-    m: usize,
-    n: usize,
-    k: usize,
-    a: AView,
-    b: &[f32],
-    ldb: usize,
-    c: &mut [f32],
-    ldc: usize,
-    init: &[f32],
-    relu: bool,
-) {
-    check(m, n, k, &a, b, ldb, c.len(), ldc);
-    for i in 0..m {
-        for j in 0..n {
-            let mut s = init.get(i).copied().unwrap_or(0.0);
-            for l in 0..k {
-                s = a.data[i * a.rs + l * a.cs].mul_add(b[l * ldb + j], s);
-            }
-            c[i * ldc + j] = if relu { s.max(0.0) } else { s };
-        }
-    }
-}
-
-/// Scalar path for machines without AVX2 + FMA: the same formula, row by row.
-///
-/// # Safety
-/// As [`gemm_raw`].
-#[allow(clippy::too_many_arguments)]
-unsafe fn portable(
-    m: usize,
-    n: usize,
-    k: usize,
-    a: AView,
-    b: &[f32],
-    ldb: usize,
-    c: *mut f32,
-    ldc: usize,
-    init: &[f32],
-    relu: bool,
-) {
-    for i in 0..m {
-        // SAFETY: row i of C, n elements (caller's contract).
-        let row = unsafe { std::slice::from_raw_parts_mut(c.add(i * ldc), n) };
-        row.fill(init.get(i).copied().unwrap_or(0.0));
-        for l in 0..k {
-            let av = a.data[i * a.rs + l * a.cs];
-            for (cv, &bv) in row.iter_mut().zip(&b[l * ldb..l * ldb + n]) {
-                *cv = av.mul_add(bv, *cv);
-            }
-        }
-        if relu {
-            for v in row {
-                *v = v.max(0.0);
-            }
-        }
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{AView, MR, NR};
+    use super::{AView, Gemm, MR, NR};
     use std::arch::x86_64::*;
 
     /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns. Column strips outermost,
     /// so a strip of `B` (`k × 16` floats) stays in L1 while every row tile of `A` passes over it.
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn gemm(
-        m: usize,
-        n: usize,
-        k: usize,
-        a: AView,
-        b: &[f32],
-        ldb: usize,
-        c: *mut f32,
-        ldc: usize,
-        init: &[f32],
-        relu: bool,
-    ) {
+    pub(super) unsafe fn gemm(g: &Gemm, c: *mut f32) {
+        let Gemm {
+            m,
+            n,
+            k,
+            a,
+            b,
+            ldb,
+            ldc,
+            relu,
+            ..
+        } = *g;
         let mut j = 0;
         while j < n {
             let w = if n - j >= NR {
@@ -220,21 +207,31 @@ mod x86 {
                 let mr = h.min(rem);
                 // Rows past m repeat the last row (loaded, never stored).
                 let rows: [usize; MR] = std::array::from_fn(|r| (i + r.min(mr - 1)) * a.rs);
-                let start: [f32; MR] =
-                    std::array::from_fn(|r| init.get(i + r.min(mr - 1)).copied().unwrap_or(0.0));
+                let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
+                let t = Tile {
+                    k,
+                    a,
+                    rows,
+                    // SAFETY (both): column j of B and row i, column j of C are in bounds.
+                    b: unsafe { b.as_ptr().add(j) },
+                    ldb,
+                    c: unsafe { c.add(i * ldc + j) },
+                    ldc,
+                    start,
+                    mr,
+                    relu,
+                };
                 // SAFETY: A rows and B columns j..j+w are in bounds (checked by the caller);
                 // C rows i..i+mr, columns j..j+w are the caller's.
                 unsafe {
-                    let cp = c.add(i * ldc + j);
-                    let bp = b.as_ptr().add(j);
                     match (h, w) {
-                        (MR, NR) => tile::<MR, 2>(k, a, rows, bp, ldb, cp, ldc, start, mr, relu),
-                        (4, NR) => tile::<4, 2>(k, a, rows, bp, ldb, cp, ldc, start, mr, relu),
-                        (_, NR) => tile::<2, 2>(k, a, rows, bp, ldb, cp, ldc, start, mr, relu),
-                        (MR, 8) => tile::<MR, 1>(k, a, rows, bp, ldb, cp, ldc, start, mr, relu),
-                        (4, 8) => tile::<4, 1>(k, a, rows, bp, ldb, cp, ldc, start, mr, relu),
-                        (_, 8) => tile::<2, 1>(k, a, rows, bp, ldb, cp, ldc, start, mr, relu),
-                        _ => edge(k, a, rows, bp, ldb, cp, ldc, start, mr, w, relu),
+                        (MR, NR) => tile::<MR, 2>(&t),
+                        (4, NR) => tile::<4, 2>(&t),
+                        (_, NR) => tile::<2, 2>(&t),
+                        (MR, 8) => tile::<MR, 1>(&t),
+                        (4, 8) => tile::<4, 1>(&t),
+                        (_, 8) => tile::<2, 1>(&t),
+                        _ => edge(&t, w),
                     }
                 }
                 i += mr;
@@ -243,15 +240,12 @@ mod x86 {
         }
     }
 
-    /// One `R × 8·NV` tile: `NV` vectors of `B` per row `l`, one broadcast of `A` per tile row
-    /// (`R·NV` accumulators: 12 for the main 6 × 16 tile, which with 2 vectors of `B` and one
-    /// broadcast fits the 16 AVX registers without spilling).
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn tile<const R: usize, const NV: usize>(
+    /// One tile of `C`: rows `rows` of `A` (offsets; the last valid one repeated past `mr`),
+    /// columns starting at `b` in `B` and at `c` in `C`.
+    #[derive(Clone, Copy)]
+    struct Tile<'a> {
         k: usize,
-        a: AView,
+        a: AView<'a>,
         rows: [usize; MR],
         b: *const f32,
         ldb: usize,
@@ -260,7 +254,26 @@ mod x86 {
         start: [f32; MR],
         mr: usize,
         relu: bool,
-    ) {
+    }
+
+    /// One `R × 8·NV` tile: `NV` vectors of `B` per row `l`, one broadcast of `A` per tile row
+    /// (`R·NV` accumulators: 12 for the main 6 × 16 tile, which with 2 vectors of `B` and one
+    /// broadcast fits the 16 AVX registers without spilling).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn tile<const R: usize, const NV: usize>(t: &Tile) {
+        let Tile {
+            k,
+            a,
+            rows,
+            b,
+            ldb,
+            c,
+            ldc,
+            start,
+            mr,
+            relu,
+        } = *t;
         let ap = a.data.as_ptr();
         let mut acc = [[_mm256_setzero_ps(); NV]; R];
         for (row, &s) in acc.iter_mut().zip(&start) {
@@ -297,30 +310,17 @@ mod x86 {
 
     /// Fewer than 8 columns: scalar FMAs in the same order.
     #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn edge(
-        k: usize,
-        a: AView,
-        rows: [usize; MR],
-        b: *const f32,
-        ldb: usize,
-        c: *mut f32,
-        ldc: usize,
-        start: [f32; MR],
-        mr: usize,
-        w: usize,
-        relu: bool,
-    ) {
-        for r in 0..mr {
+    unsafe fn edge(t: &Tile, w: usize) {
+        for r in 0..t.mr {
             for jj in 0..w {
-                let mut s = start[r];
-                for l in 0..k {
+                let mut s = t.start[r];
+                for l in 0..t.k {
                     // SAFETY: as in `tile`.
-                    let bv = unsafe { *b.add(l * ldb + jj) };
-                    s = a.data[rows[r] + l * a.cs].mul_add(bv, s);
+                    let bv = unsafe { *t.b.add(l * t.ldb + jj) };
+                    s = t.a.data[t.rows[r] + l * t.a.cs].mul_add(bv, s);
                 }
                 // SAFETY: C row r, column jj of the tile.
-                unsafe { *c.add(r * ldc + jj) = if relu { s.max(0.0) } else { s } };
+                unsafe { *t.c.add(r * t.ldc + jj) = if t.relu { s.max(0.0) } else { s } };
             }
         }
     }
