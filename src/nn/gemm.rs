@@ -14,8 +14,10 @@
 //! it is single-threaded (the callers split work across threads).
 //!
 //! Why not faer here: these products are short and wide (`m` = 16–64 output channels, `k` =
-//! 75–576), and faer's general kernels reached about 45 % of one core's FMA peak on them,
-//! 60 % of that in the microkernel (`cargo bench --bench nn`, `conv*/forward_1thread`). faer
+//! 75–576). This kernel reads `A` in place and fuses the bias and the ReLU into the stores;
+//! with the padded im2col rows of [`conv`](super::conv) it makes each layer's forward 3–12 %
+//! faster than faer on unpadded rows did (`cargo bench --bench nn`, `conv*/forward_1thread`,
+//! one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %). faer
 //! keeps the weight-gradient product, whose reduction runs over the pixels.
 
 /// Rows of `C` per main microkernel tile (broadcasts of `A`).
