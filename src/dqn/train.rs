@@ -418,19 +418,19 @@ impl Trainer {
 
         // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1). The
         // pre-training demonstrations (ours) are DQfD's demonstration set: all are kept.
-        let keep_all = StoringRule {
-            buffer_control: false,
-            ..self.storing_rule
+        let rule = if pretraining {
+            StoringRule {
+                buffer_control: false,
+                ..self.storing_rule
+            }
+        } else {
+            self.storing_rule
         };
         let stored = self.replay.store_episode(
             &self.episode,
             geometry,
             outcome.is_success(),
-            if pretraining {
-                &keep_all
-            } else {
-                &self.storing_rule
-            },
+            &rule,
             &mut self.rng.store,
         )? as u32;
 

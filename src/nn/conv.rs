@@ -24,7 +24,12 @@ pub const FORWARD_PARTS: usize = 2;
 /// Largest column block of one forward GEMM (keeps the im2col block in L2).
 pub const BLOCK: usize = 512;
 
-/// Largest column block of the backward GEMMs (col and dcol blocks together stay in L2).
+/// Largest column block of the backward GEMMs. With 512 the col and dcol blocks of the wider
+/// layers (K = 288, 576) no longer fit in L2 together. Against 256, in one sitting
+/// (`conv*/backward_1thread`): conv1 2–3 % faster, conv3 the same (1.12 ms), conv5 5–6 % slower;
+/// 128 was slower on all three. The shipped model was trained with 512. The block also fixes
+/// the order in which the weight gradient sums over pixels, so changing it changes results in
+/// the last bits.
 pub const BACKWARD_BLOCK: usize = 512;
 
 /// Geometry of one convolution layer.
@@ -377,9 +382,6 @@ pub fn conv_forward(
             let p1 = q1.min(p0 + BLOCK);
             let n = p1 - p0;
             im2col(x, g, p0, p1, col);
-            // SAFETY: this block only touches columns [p0, p1) of each of the Cout rows of
-            // `out`, which is at least Cout·hw long (asserted above); the parts' column ranges
-            // are disjoint, and `out` is exclusively borrowed for the duration of the join.
             let product = Gemm {
                 m: g.cout,
                 n,

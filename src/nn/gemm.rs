@@ -8,9 +8,9 @@
 //! c = init[i];  for l in 0..k { c = fma(a[i, l], b[l, j], c) };  if relu { c = max(c, 0) }
 //! ```
 //!
-//! in exactly that order, by every code path (the AVX2 tiles of 6, 4 or 2 rows by 16 or 8 columns, the scalar edge,
-//! the portable fallback and [`Gemm::naive`]), so the result is bit-identical whichever path or
-//! blocking computes an element. The convolutions call it once per column block of one image;
+//! in exactly that order, by every code path (the AVX2 tiles of 6, 4 or 2 rows by 16 or 8
+//! columns, the scalar edge, the portable fallback and [`Gemm::naive`]), so the result is
+//! bit-identical whichever path or blocking computes an element. The convolutions call it once per column block of one image;
 //! it is single-threaded (the callers split work across threads).
 //!
 //! Why not faer here: these products are short and wide (`m` = 16–64 output channels, `k` =
@@ -86,7 +86,7 @@ impl Gemm<'_> {
     pub fn run(&self, c: &mut [f32]) {
         self.check(c.len());
         // SAFETY: bounds checked above; `c` is exclusively borrowed.
-        unsafe { self.run_raw(c.as_mut_ptr()) }
+        unsafe { self.dispatch(c.as_mut_ptr()) }
     }
 
     /// [`Gemm::run`] into a raw `C` (for callers that write disjoint column ranges of one
@@ -98,6 +98,15 @@ impl Gemm<'_> {
     /// bounds-checked.
     pub unsafe fn run_raw(&self, c: *mut f32) {
         self.check(usize::MAX);
+        // SAFETY: the caller's contract for `c`; `A` and `B` checked above.
+        unsafe { self.dispatch(c) }
+    }
+
+    /// The AVX2 path where the CPU has it, else the portable one.
+    ///
+    /// # Safety
+    /// [`Gemm::check`] has passed, and `c` is valid as [`Gemm::run_raw`] requires.
+    unsafe fn dispatch(&self, c: *mut f32) {
         if self.m == 0 || self.n == 0 {
             return;
         }
@@ -173,7 +182,6 @@ mod x86 {
     /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns. Column strips outermost,
     /// so a strip of `B` (`k × 16` floats) stays in L1 while every row tile of `A` passes over it.
     #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn gemm(g: &Gemm, c: *mut f32) {
         let Gemm {
             m,

@@ -3,7 +3,8 @@
 //! - [`layout`]: the architecture config ([`Arch`], default = the paper's network) and the
 //!   named layout of the one flat parameter buffer (PyTorch names and layouts);
 //! - [`conv`], [`pool`], [`activation`], [`linear`]: the layer kernels (forward/backward over
-//!   explicit buffers), [`gemm`]: the convolutions' AVX2 matrix product, [`reference`](mod@reference): naive f64 kernels they are tested against;
+//!   explicit buffers), [`gemm`]: the convolutions' AVX2 matrix product,
+//!   [`reference`](mod@reference): naive f64 kernels they are tested against;
 //! - [`loss`]: the TD loss of Eq. 2 (squared or Huber); [`adam`]: Adam and the soft update;
 //! - [`qnet`]: the compiled network ([`QNet`]) and the learning step ([`train_step`]);
 //! - [`checkpoint`]: safetensors files a PyTorch user can load into the same network.

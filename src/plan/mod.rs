@@ -452,11 +452,11 @@ impl OnPolicy {
 }
 
 /// Plays `policy` greedily on every scene (in `plan_cfg.env`) and, at every `every`-th state of
-/// each episode
-/// (steps 0, every, 2·every, …), plans onwards from a copy of the episode ([`plan_from`]). This
-/// measures the agent on its own state distribution, where imitation errors compound (the
-/// quantity DAgger trains on), while [`agreement`] measures it on the planner's. Sequential
-/// and deterministic; one plan per asked state, so it costs about `every`⁻¹ plans per action.
+/// each episode (steps 0, every, 2·every, …), plans onwards from a copy of the episode
+/// ([`plan_from`]). This measures the agent on its own state distribution, where imitation
+/// errors compound (the quantity DAgger trains on), while [`agreement`] measures it on the
+/// planner's. Sequential and deterministic; one plan per asked state, so it costs about
+/// `every`⁻¹ plans per action.
 ///
 /// # Panics
 /// If `every` is 0.
