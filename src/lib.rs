@@ -12,11 +12,13 @@
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
 //! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
 //! - [`plan`]: the full-knowledge planner baseline and solvability labels;
+//! - [`imitate`]: ours, beyond the paper: DAgger with the planner as the expert;
 //! - [`play`]: the game logic of human play in the terminal;
 //! - [`util`]: small shared helpers (atomic file writes).
 
 pub mod dqn;
 pub mod eval;
+pub mod imitate;
 pub mod nn;
 pub mod plan;
 pub mod play;

@@ -10,7 +10,7 @@
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::reference::{self, Conv};
-use rearrange::nn::{Arch, Layer, QNet, TdLoss, margin_loss, td_loss};
+use rearrange::nn::{Arch, Layer, QNet, TdLoss, cross_entropy_loss, margin_loss, td_loss};
 
 fn uniform64(rng: &mut Pcg64, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..n)
@@ -331,4 +331,43 @@ fn margin_loss_gradient() {
         dq[9..].iter().all(|&g| g == 0.0),
         "non-expert row: no gradient"
     );
+}
+
+/// Softmax cross-entropy gradient (behaviour cloning), against central differences in f64 of
+/// the loss, including a row with outputs large enough that an unshifted `exp` would overflow.
+/// Also checked by hand: uniform logits give `ln 5` per row.
+#[test]
+fn cross_entropy_gradient() {
+    let na = 5;
+    let q: Vec<f32> = vec![
+        0.3, -0.2, 0.9, 0.0, 0.1, //
+        2.0, 0.1, 0.4, -1.5, 0.7, //
+        95.0, 94.5, 96.0, 90.0, 95.2, // exp(96) overflows f32 without the max shift
+        0.0, 0.0, 0.0, 0.0, 0.0,
+    ];
+    let labels = [2usize, 4, 0, 3];
+    let mut dq = vec![0.0; q.len()];
+    let loss = cross_entropy_loss(&q, na, &labels, &mut dq);
+    assert!(loss.is_finite());
+    let mut uniform = vec![0.0; 5];
+    let l0 = cross_entropy_loss(&[0.0; 5], na, &[1], &mut uniform);
+    assert!((l0 - 5f32.ln()).abs() < 1e-6, "uniform row: {l0}");
+    assert!(uniform.iter().all(|&g| g != 0.0) && (uniform[1] + 0.8).abs() < 1e-6);
+    let h = 1e-2f32;
+    let mut numeric = Vec::new();
+    for i in 0..q.len() {
+        let mut qq = q.clone();
+        let mut scratch = vec![0.0; q.len()];
+        qq[i] += h;
+        let up = cross_entropy_loss(&qq, na, &labels, &mut scratch) as f64;
+        qq[i] -= 2.0 * h;
+        let down = cross_entropy_loss(&qq, na, &labels, &mut scratch) as f64;
+        numeric.push((up - down) / (2.0 * h as f64));
+    }
+    let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
+    assert_grad("cross-entropy", &analytic, &numeric, 2e-3);
+    for row in dq.chunks(na) {
+        let s: f32 = row.iter().sum();
+        assert!(s.abs() < 1e-6, "softmax gradient rows sum to 0: {s}");
+    }
 }

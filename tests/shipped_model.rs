@@ -3,14 +3,14 @@
 //! `fixtures/model/probe-q.json` on the committed camera image `fixtures/model/probe.png`
 //! (within 1e-5 relative + 1e-5 absolute per value) and the same greedy action, with 1 and 2
 //! threads alike, so an engine change that alters the model's behaviour is caught. Its training
-//! config `fixtures/model/config.toml` is a valid config.
+//! config `fixtures/model/config.toml` is a valid config (of `rearrange imitate`, which made it).
 //!
 //! The expected values come from `rearrange act` and are regenerated when the model is
 //! replaced: see fixtures/model/README.md. Nothing here depends on this particular model.
 
 use std::path::{Path, PathBuf};
 
-use rearrange::dqn::TrainConfig;
+use rearrange::imitate::ImitateConfig;
 use rearrange::nn::{QNet, argmax, load};
 use rearrange::render::Image;
 use rearrange::sim::NUM_ACTIONS;
@@ -102,7 +102,8 @@ fn probe_q_values_are_the_same_with_one_and_two_threads() {
 #[test]
 fn shipped_training_config_is_valid() {
     let path = fixture("config.toml");
-    if let Err(e) = TrainConfig::load(&path) {
+    let text = std::fs::read_to_string(&path).unwrap();
+    if let Err(e) = ImitateConfig::from_toml_str(&text) {
         panic!("{}: {e}", path.display());
     }
 }

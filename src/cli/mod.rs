@@ -7,6 +7,7 @@ pub mod ablation;
 pub mod act;
 pub mod demo;
 pub mod eval;
+pub mod imitate;
 pub mod plan;
 pub mod play;
 pub mod plot;
@@ -33,6 +34,9 @@ pub struct Cli {
 pub enum Command {
     /// Train the DQN as in the paper (Algorithm 1) into a run directory.
     Train(train::TrainArgs),
+    /// Ours, beyond the paper: DAgger with the planner as the expert (the network drives, the
+    /// planner labels the states it reaches), into a run directory.
+    Imitate(imitate::ImitateArgs),
     /// Evaluate a trained policy on fixed scene sets with 2, 3 and 4 obstacles.
     Eval(eval::EvalArgs),
     /// Q-values and greedy action of a trained policy for one camera image (JSON).
@@ -64,6 +68,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Train(args) => train::run(args),
+        Command::Imitate(args) => imitate::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Act(args) => act::run(args),
         Command::Scene(args) => scene::run(args),

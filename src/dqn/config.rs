@@ -7,6 +7,7 @@
 //! Reading a config rejects unknown keys (a typo must not silently fall back to a default) and
 //! checks every value against its allowed range, naming the field in the error.
 
+use crate::sim::{EnvConfig, RewardWeights};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -125,6 +126,23 @@ pub struct TaskConfig {
     /// view every command uses; `top_down` is the alternative the camera experiment measures.
     /// A policy trained with `top_down` must be evaluated with `eval --camera top-down`.
     pub camera: crate::render::CameraView,
+}
+
+impl TaskConfig {
+    /// The simulator's settings for this task: its episode limit, step length and reward
+    /// weights; the rest (ε_suc = 2 cm, ε_fail = 0.5 cm, physics) are the simulator's defaults.
+    pub fn env_config(&self) -> EnvConfig {
+        EnvConfig {
+            n_steps: self.max_steps,
+            d_a: self.step_cm,
+            weights: RewardWeights {
+                tool: self.reward_weights[0],
+                target: self.reward_weights[1],
+                term: self.reward_weights[2],
+            },
+            ..EnvConfig::default()
+        }
+    }
 }
 
 /// Which network picks the greedy action while training (Alg. 1 line 6).
@@ -633,12 +651,12 @@ impl TrainConfig {
 }
 
 /// `lo < x <= hi` and finite (NaN fails every comparison, so it is rejected too).
-fn finite_in<T: Into<f64>>(x: T, lo: f64, hi: f64) -> bool {
+pub(crate) fn finite_in<T: Into<f64>>(x: T, lo: f64, hi: f64) -> bool {
     let x = x.into();
     x.is_finite() && x > lo && x <= hi
 }
 
-fn check(
+pub(crate) fn check(
     field: &'static str,
     value: impl std::fmt::Display,
     ok: bool,

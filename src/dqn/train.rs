@@ -36,7 +36,7 @@ use crate::eval::outcome_name;
 use crate::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, argmax, train_step};
 use crate::render::{BatchRenderer, Renderer};
 use crate::sim::generate::{self, GenConfig};
-use crate::sim::{Action, Env, EnvConfig, RewardWeights, SceneError, SimState};
+use crate::sim::{Action, Env, EnvConfig, SceneError, SimState};
 
 /// Why training could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -59,22 +59,12 @@ pub enum TrainError {
 /// The simulator's settings for a training config: Table I's episode limit, step length and
 /// reward weights; the rest (ε_suc = 2 cm, ε_fail = 0.5 cm, physics) are the simulator's defaults.
 pub fn env_config(config: &TrainConfig) -> EnvConfig {
-    let t = &config.task;
-    EnvConfig {
-        n_steps: t.max_steps,
-        d_a: t.step_cm,
-        weights: RewardWeights {
-            tool: t.reward_weights[0],
-            target: t.reward_weights[1],
-            term: t.reward_weights[2],
-        },
-        ..EnvConfig::default()
-    }
+    config.task.env_config()
 }
 
 /// An f32 config value as the f64 it was written as (`1e-4f32` → `0.0001`, not
 /// `0.00009999999747…`), so Adam sees the learning rate a PyTorch user would type.
-fn decimal_f64(v: f32) -> f64 {
+pub(crate) fn decimal_f64(v: f32) -> f64 {
     v.to_string()
         .parse()
         .expect("a formatted f32 parses as f64")

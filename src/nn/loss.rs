@@ -128,3 +128,32 @@ pub fn margin_loss(
     }
     total * scale
 }
+
+/// Softmax cross-entropy of the network's outputs against expert labels (behaviour cloning):
+/// the outputs of row `i` are read as logits, `p_i = softmax(q[i, ·])`, and
+/// `L = (1/n) Σ_i −log p_i[labels[i]]`. `dq` (same shape as `q`, `[n, num_actions]`) is
+/// overwritten with `dL/dq[i, a] = (p_i[a] − [a = labels[i]]) / n`. The softmax subtracts the
+/// row maximum first, so large outputs do not overflow. Sums run in row order (deterministic).
+pub fn cross_entropy_loss(q: &[f32], num_actions: usize, labels: &[usize], dq: &mut [f32]) -> f32 {
+    let n = labels.len();
+    assert!(q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    let inv_n = 1.0 / n as f32;
+    let mut total = 0.0f32;
+    for (i, &y) in labels.iter().enumerate() {
+        assert!(y < num_actions, "label {y} out of range 0..{num_actions}");
+        let row = &q[i * num_actions..(i + 1) * num_actions];
+        let m = row_max(row);
+        let d = &mut dq[i * num_actions..(i + 1) * num_actions];
+        let mut z = 0.0f32;
+        for (g, &v) in d.iter_mut().zip(row) {
+            *g = (v - m).exp();
+            z += *g;
+        }
+        total += z.ln() - (row[y] - m);
+        for (a, g) in d.iter_mut().enumerate() {
+            let target = if a == y { 1.0 } else { 0.0 };
+            *g = (*g / z - target) * inv_n;
+        }
+    }
+    total * inv_n
+}

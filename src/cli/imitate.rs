@@ -1,0 +1,247 @@
+//! `rearrange imitate`: DAgger with the planner as the expert (ours, beyond the paper; see
+//! `rearrange::imitate`), into a run directory.
+//!
+//! ```text
+//! rearrange imitate --seed 7                                # 1,000 demos, BC, 4 iterations
+//! rearrange imitate --seed 7 --no-aggregate --out runs/c    # the step-matched control
+//! rearrange imitate --init fixtures/model/policy.safetensors --initial-steps 0
+//! rearrange eval --model runs/imitate-seed-7/policy.safetensors --planner-budget 3000
+//! ```
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use rearrange::imitate::{self, Event, ImitateConfig, ImitationLoss};
+
+/// The imitation loss, on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum LossChoice {
+    /// Softmax cross-entropy on the 5 outputs (behaviour cloning).
+    CrossEntropy,
+    /// DQfD's large-margin loss alone (margin `margin`).
+    Margin,
+}
+
+/// Arguments of `rearrange imitate`.
+#[derive(Debug, Args)]
+pub struct ImitateArgs {
+    /// Run seed: scenes, initial weights and minibatches derive from it.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// TOML file with config values (missing keys take the defaults; unknown keys are errors).
+    /// `rearrange imitate --print-config` shows every key.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Run directory (default: runs/imitate-seed-S). Must not exist or be empty.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Start from this model (e.g. a trained DQN) instead of fresh weights.
+    #[arg(long, value_name = "MODEL.safetensors")]
+    pub init: Option<PathBuf>,
+    /// Training scenes the planner demonstrates first (`demo_scenes`).
+    #[arg(long, value_name = "N")]
+    pub demo_scenes: Option<u32>,
+    /// Behaviour-cloning steps on the demonstrations before the first rollouts
+    /// (`initial_steps`).
+    #[arg(long, value_name = "N")]
+    pub initial_steps: Option<u32>,
+    /// DAgger iterations (`iterations`).
+    #[arg(long, value_name = "N")]
+    pub iterations: Option<u32>,
+    /// Episodes the network plays per iteration (`rollouts`).
+    #[arg(long, value_name = "N")]
+    pub rollouts: Option<u32>,
+    /// Minibatch steps per iteration (`steps_per_iteration`).
+    #[arg(long, value_name = "N")]
+    pub steps_per_iteration: Option<u32>,
+    /// The step-matched control: play and label the rollouts, but train on the
+    /// demonstrations only (`aggregate = false`).
+    #[arg(long)]
+    pub no_aggregate: bool,
+    /// The imitation loss (`loss`).
+    #[arg(long, value_enum, value_name = "LOSS")]
+    pub loss: Option<LossChoice>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Print the resolved config as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+}
+
+fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            ImitateConfig::from_toml_str(&text)
+                .with_context(|| format!("config {}", path.display()))?
+        }
+        None => ImitateConfig::default(),
+    };
+    let set = |field: &mut u32, v: Option<u32>| {
+        if let Some(v) = v {
+            *field = v;
+        }
+    };
+    if let Some(s) = args.seed {
+        config.seed = s;
+    }
+    set(&mut config.demo_scenes, args.demo_scenes);
+    set(&mut config.initial_steps, args.initial_steps);
+    set(&mut config.iterations, args.iterations);
+    set(&mut config.rollouts, args.rollouts);
+    set(&mut config.steps_per_iteration, args.steps_per_iteration);
+    if args.no_aggregate {
+        config.aggregate = false;
+    }
+    if let Some(l) = args.loss {
+        config.loss = match l {
+            LossChoice::CrossEntropy => ImitationLoss::CrossEntropy,
+            LossChoice::Margin => ImitationLoss::Margin,
+        };
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+/// Runs `rearrange imitate`.
+pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
+    let config = resolve_config(&args)?;
+    if args.print_config {
+        print!("{}", config.to_toml_string());
+        return Ok(());
+    }
+    super::train::init_threads(args.threads)?;
+    let init = match &args.init {
+        Some(path) => Some(
+            rearrange::nn::load(path)
+                .with_context(|| format!("cannot load the model {}", path.display()))?,
+        ),
+        None => None,
+    };
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/imitate-seed-{}", config.seed)));
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                eprintln!("\nsecond Ctrl-C: exiting");
+                std::process::exit(130);
+            }
+            eprintln!(
+                "\nCtrl-C: stopping; the run directory keeps the last finished iteration (Ctrl-C again to abort)"
+            );
+        })
+        .context("cannot install the Ctrl-C handler")?;
+    }
+    eprintln!(
+        "DAgger seed {} into {}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {} threads)",
+        config.seed,
+        dir.display(),
+        config.demo_scenes,
+        config.initial_steps,
+        config.iterations,
+        config.rollouts,
+        config.steps_per_iteration,
+        if config.aggregate { "" } else { "not " },
+        config.loss,
+        rayon::current_num_threads()
+    );
+    let state = Mutex::new(Lines::default());
+    let terminal = std::io::stderr().is_terminal();
+    let progress = |e: Event| state.lock().expect("progress lock").on(e, terminal);
+    let result = imitate::run(config, init, &dir, &stop, &progress);
+    if let Some(b) = state.lock().expect("progress lock").bar.take() {
+        b.finish_and_clear();
+    }
+    let finished = result.with_context(|| format!("DAgger run {}", dir.display()))?;
+    println!(
+        "iteration  data (on-policy)  rollout success  solvable  agree  loss  batch acc  seconds"
+    );
+    for r in &finished.rows {
+        let pct = |a: u64, b: u64| {
+            if b == 0 {
+                "-".to_string()
+            } else {
+                format!("{:.1} %", 100.0 * a as f64 / b as f64)
+            }
+        };
+        println!(
+            "{:>9}  {:>7} ({:>6})  {:>15}  {:>8}  {:>5}  {:.3}  {:.1} %  {:.0}",
+            r.iteration,
+            r.data,
+            r.on_policy_data,
+            format!("{}/{}", r.rollout_successes, r.rollouts),
+            pct(r.solvable, r.asked),
+            pct(r.agree, r.solvable),
+            r.loss,
+            100.0 * r.batch_accuracy,
+            r.seconds
+        );
+    }
+    if finished.stopped {
+        eprintln!(
+            "stopped early; {} holds the last finished iteration",
+            dir.display()
+        );
+    }
+    println!("model: {}", dir.join(imitate::MODEL_FILE).display());
+    Ok(())
+}
+
+/// Progress: a bar per phase on a terminal; otherwise a line per phase and one a minute.
+#[derive(Default)]
+struct Lines {
+    bar: Option<ProgressBar>,
+    name: &'static str,
+    done: u64,
+    total: u64,
+    last_line: Option<Instant>,
+}
+
+impl Lines {
+    fn on(&mut self, e: Event, terminal: bool) {
+        match e {
+            Event::Phase { name, total } => {
+                if let Some(b) = self.bar.take() {
+                    b.finish_and_clear();
+                }
+                (self.name, self.done, self.total) = (name, 0, total);
+                if terminal {
+                    let b = ProgressBar::new(total);
+                    b.set_style(
+                        ProgressStyle::with_template(&format!(
+                            "{{bar:30}} {{pos}}/{{len}} {name}  [{{elapsed_precise}}, ETA {{eta}}]"
+                        ))
+                        .expect("valid template"),
+                    );
+                    self.bar = Some(b);
+                } else {
+                    eprintln!("{name}: {total}");
+                    self.last_line = Some(Instant::now());
+                }
+            }
+            Event::Tick => {
+                self.done += 1;
+                if let Some(b) = self.bar.as_ref() {
+                    b.inc(1);
+                } else if self.last_line.is_some_and(|t| t.elapsed().as_secs() >= 60) {
+                    eprintln!("{}: {}/{}", self.name, self.done, self.total);
+                    self.last_line = Some(Instant::now());
+                }
+            }
+        }
+    }
+}

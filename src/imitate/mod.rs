@@ -1,0 +1,766 @@
+//! Ours, beyond the paper: DAgger (Ross, Gordon & Bagnell, AISTATS 2011) with the full-knowledge
+//! planner ([`crate::plan`]) as the expert and the paper's Q-network, seeing only pixels, as the
+//! learner.
+//!
+//! Why: measured on the DQN runs (README, issue 7), the network takes the planner's action on
+//! about 70 % of the planner's own states and almost all of its other choices there are harmless
+//! (the re-planned path is at most 2 actions longer), yet only 42 % of the states it reaches by
+//! itself are still solvable. Its errors compound on the states demonstrations never show. DAgger
+//! trains on exactly those: the network drives, and the planner says what it would do from every
+//! `label_every`-th state the network reaches. The network's outputs stay one value per action
+//! and the policy is still their argmax, so `eval`, `demo` and `rollout` take the model as is
+//! (the outputs are logits, not returns, when trained with the cross-entropy loss).
+//!
+//! One run ([`run`]), in the order of Ross et al.'s Algorithm 3.1:
+//!
+//! ```text
+//! D ← planner demonstrations on demo_scenes training scenes     (every state of every solved plan)
+//! π₀ ← initial_steps minibatch steps on D                       (behaviour cloning)
+//! for i = 1 … iterations:
+//!     play π_{i−1} greedily on `rollouts` new training scenes
+//!     at every label_every-th state, plan onwards from a copy of the episode;
+//!         if solved, label the state with the plan's first action
+//!         (stop_at_unsolvable: ask no more in this episode once a plan fails)
+//!     D ← D ∪ labels            (aggregate = false: the labels are counted, not added — the
+//!                                step-matched control, same steps on the demonstrations only)
+//!     π_i ← steps_per_iteration more minibatch steps on D
+//! ```
+//!
+//! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`]`(seed, k)`; rollout
+//! `j` (0-based) of iteration `i` continues the numbering, `demo_scenes + (i−1)·rollouts + j + 1`,
+//! so no scene is seen twice. Minibatches are drawn uniformly (with replacement) from `D` by the
+//! run's `ReplaySample` stream and the initial weights come from its `Init` stream, as in
+//! training. Planning and rollouts run in parallel over scenes, each a pure function of its scene
+//! and the current weights, and the results are gathered in scene order, so a run is the same bit
+//! for bit whatever the number of threads.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use rand::Rng;
+use rand_pcg::Pcg64;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dqn::config::{ConfigError, TaskConfig, check, finite_in};
+use crate::dqn::seeds::{self, Stream, train_scene_seed};
+use crate::dqn::train::decimal_f64;
+use crate::eval::GreedyPolicy;
+use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, margin_loss};
+use crate::plan::{PlanConfig, plan_from};
+use crate::render::{BatchRenderer, Camera};
+use crate::sim::generate::try_train_scene;
+use crate::sim::{Env, EnvConfig, Outcome, SimState};
+use crate::util::write_atomic;
+
+/// The imitation loss on the network's outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImitationLoss {
+    /// Softmax cross-entropy on the outputs as logits ([`cross_entropy_loss`]): plain behaviour
+    /// cloning.
+    #[default]
+    CrossEntropy,
+    /// DQfD's large-margin loss alone ([`margin_loss`], weight 1, margin `margin`): zero once
+    /// the expert's output leads every other by the margin.
+    Margin,
+}
+
+/// A DAgger run. Defaults: the recipe measured in the README (1,000 demonstrations, 4,000
+/// behaviour-cloning steps, then iterations of 150 rollouts labelled at every second state and
+/// 1,500 steps), with Table I's task, batch size 32 and learning rate 3·10⁻⁴.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImitateConfig {
+    /// Run seed: scenes, initial weights and minibatches derive from it.
+    pub seed: u64,
+    /// Training scenes the planner demonstrates before the first iteration (0: none; then the
+    /// first minibatches wait for the first rollouts' labels).
+    pub demo_scenes: u32,
+    /// Behaviour-cloning steps on the demonstrations before the first rollouts.
+    pub initial_steps: u32,
+    /// DAgger iterations.
+    pub iterations: u32,
+    /// Episodes the current network plays per iteration.
+    pub rollouts: u32,
+    /// Label every `label_every`-th state of a rollout (steps 0, k, 2k, …), one plan each.
+    pub label_every: u32,
+    /// Stop asking the planner in a rollout after the first asked state it cannot solve (the
+    /// episode still plays to its end). Later states are almost never solvable again (the
+    /// object is stuck, or an obstacle is about to be hit), and an unsolvable state costs the
+    /// whole `planner_budget`, so this makes labelling several times cheaper.
+    pub stop_at_unsolvable: bool,
+    /// Minibatch steps after each iteration's rollouts.
+    pub steps_per_iteration: u32,
+    /// Add the labels to the data set (DAgger). `false` is the step-matched control: the same
+    /// rollouts are played and labelled (so their statistics are still measured), but the
+    /// network keeps training on the demonstrations alone.
+    pub aggregate: bool,
+    /// Minibatch size.
+    pub batch_size: u32,
+    /// Adam's learning rate (β and ε as in Table I's optimiser: 0.9, 0.999, 1e-8).
+    pub learning_rate: f32,
+    /// The imitation loss.
+    pub loss: ImitationLoss,
+    /// Margin of [`ImitationLoss::Margin`] (DQfD: 0.8).
+    pub margin: f32,
+    /// Planner node expansions per labelled state and per demonstration.
+    pub planner_budget: u32,
+    /// The task: episode limit, step length, reward weights (unused here), camera.
+    pub task: TaskConfig,
+}
+
+impl Default for ImitateConfig {
+    fn default() -> Self {
+        ImitateConfig {
+            seed: 7,
+            demo_scenes: 1000,
+            initial_steps: 4000,
+            iterations: 4,
+            rollouts: 150,
+            label_every: 2,
+            stop_at_unsolvable: true,
+            steps_per_iteration: 1500,
+            aggregate: true,
+            batch_size: 32,
+            learning_rate: 3e-4,
+            loss: ImitationLoss::CrossEntropy,
+            margin: 0.8,
+            planner_budget: 3000,
+            task: TaskConfig::default(),
+        }
+    }
+}
+
+impl ImitateConfig {
+    /// Parses a TOML config (missing keys take defaults, unknown keys are errors) and validates it.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let config: ImitateConfig = toml::from_str(text)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The config as TOML (every field written).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("ImitateConfig is plain data and always serialises")
+    }
+
+    /// Checks every field against its allowed range; the error names the first bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let limit = 1_000_000;
+        check(
+            "demo_scenes",
+            self.demo_scenes,
+            self.demo_scenes <= limit,
+            "in 0..=1000000",
+        )?;
+        check(
+            "iterations",
+            self.iterations,
+            self.iterations <= 1000,
+            "in 0..=1000",
+        )?;
+        check(
+            "rollouts",
+            self.rollouts,
+            self.rollouts <= limit,
+            "in 0..=1000000",
+        )?;
+        check(
+            "label_every",
+            self.label_every,
+            (1..=1000).contains(&self.label_every),
+            "in 1..=1000",
+        )?;
+        check(
+            "batch_size",
+            self.batch_size,
+            (1..=4096).contains(&self.batch_size),
+            "in 1..=4096",
+        )?;
+        check(
+            "learning_rate",
+            self.learning_rate,
+            finite_in(self.learning_rate, 0.0, 1.0),
+            "in (0, 1]",
+        )?;
+        check(
+            "margin",
+            self.margin,
+            self.margin.is_finite() && self.margin >= 0.0,
+            "finite and >= 0",
+        )?;
+        check(
+            "planner_budget",
+            self.planner_budget,
+            (1..=10_000_000).contains(&self.planner_budget),
+            "in 1..=10000000",
+        )?;
+        check(
+            "task.max_steps",
+            self.task.max_steps,
+            (1..=100_000).contains(&self.task.max_steps),
+            "in 1..=100000",
+        )?;
+        check(
+            "task.step_cm",
+            self.task.step_cm,
+            finite_in(self.task.step_cm, 0.0, 10.0),
+            "in (0, 10] cm",
+        )?;
+        if self.demo_scenes == 0 && self.initial_steps > 0 {
+            return Err(ConfigError::OutOfRange {
+                field: "initial_steps",
+                value: self.initial_steps.to_string(),
+                allowed: "0 when demo_scenes = 0 (there is nothing to learn from yet)",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ImitateError {
+    /// The config was rejected.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The initial model does not fit the task (input size, outputs).
+    #[error("the network does not fit the task: {0}")]
+    Arch(String),
+    /// A training scene could not be generated.
+    #[error("cannot generate training scene {seed}: {reason}")]
+    Scene {
+        /// The scene seed.
+        seed: u64,
+        /// Why.
+        reason: String,
+    },
+    /// The run directory or a file in it could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The run directory exists and is not empty (a run is never overwritten).
+    #[error("run directory {path}: exists and is not empty; choose another --out")]
+    RunDir {
+        /// The directory.
+        path: PathBuf,
+    },
+    /// A model file could not be written.
+    #[error(transparent)]
+    Checkpoint(#[from] crate::nn::CheckpointError),
+}
+
+/// One labelled state of the data set.
+#[derive(Clone, Debug)]
+pub struct Labelled {
+    /// The state (rendered when sampled).
+    pub state: SimState,
+    /// The planner's action there (0-based).
+    pub action: u8,
+    /// `true` for a state the network reached itself (a DAgger label), `false` for a
+    /// demonstration state.
+    pub on_policy: bool,
+}
+
+/// What one iteration's rollouts measured (the network before that iteration's steps, on new
+/// training scenes).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RolloutStats {
+    /// Episodes played.
+    pub episodes: u32,
+    /// Of those, successes.
+    pub successes: u32,
+    /// States visited (actions taken).
+    pub states: u64,
+    /// States the planner was asked about (every `label_every`-th, up to the first unsolvable
+    /// one with `stop_at_unsolvable`).
+    pub asked: u64,
+    /// Of those, solved by the planner (each becomes a label).
+    pub solvable: u64,
+    /// Of the solvable, the network's greedy action was the planner's.
+    pub agree: u64,
+}
+
+/// One line of `iterations.csv`: the state after an iteration (iteration 0: after the
+/// demonstrations and the initial steps).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationRow {
+    /// 0 for the behaviour-cloning start, then 1, 2, ….
+    pub iteration: u32,
+    /// Labelled states in the data set.
+    pub data: u64,
+    /// Of those, states the network reached itself.
+    pub on_policy_data: u64,
+    /// The rollouts' episodes.
+    pub rollouts: u32,
+    /// The rollouts' successes.
+    pub rollout_successes: u32,
+    /// States asked about in the rollouts.
+    pub asked: u64,
+    /// Of those, solvable.
+    pub solvable: u64,
+    /// Of the solvable, where the network agreed with the planner.
+    pub agree: u64,
+    /// Minibatch steps so far, in all.
+    pub steps: u64,
+    /// Mean loss over this iteration's steps (NaN without steps).
+    pub loss: f64,
+    /// Share of this iteration's minibatch states where the greedy action was the label.
+    pub batch_accuracy: f64,
+    /// Wall seconds since the start of the run.
+    pub seconds: f64,
+}
+
+/// What [`run`] reports while it works. Called from worker threads too.
+#[derive(Clone, Copy, Debug)]
+pub enum Event {
+    /// A new phase with this many units of work (scenes or steps).
+    Phase {
+        /// What the phase is.
+        name: &'static str,
+        /// Its units of work.
+        total: u64,
+    },
+    /// One unit of the current phase done.
+    Tick,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finished {
+    /// One row per iteration done (iteration 0 included).
+    pub rows: Vec<IterationRow>,
+    /// `true` if the stop flag ended it early (the files hold the last finished iteration).
+    pub stopped: bool,
+}
+
+/// A DAgger learner: the network, its optimiser and the data set.
+pub struct Imitation {
+    config: ImitateConfig,
+    arch: Arch,
+    net: QNet,
+    adam: Adam,
+    sample: Pcg64,
+    camera: Camera,
+    env_cfg: EnvConfig,
+    plan_cfg: PlanConfig,
+    renderer: BatchRenderer,
+    data: Vec<Labelled>,
+    steps: u64,
+    /// Minibatch buffers: `[batch, 3, H, W]` images, `[batch, 5]` output gradients.
+    obs: Vec<f32>,
+    dq: Vec<f32>,
+    labels: Vec<usize>,
+    expert: Vec<bool>,
+}
+
+impl Imitation {
+    /// A learner for `config`, starting from `init` (architecture and parameters, e.g. a trained
+    /// DQN) or from fresh weights of the default architecture (the run's `Init` stream).
+    pub fn new(
+        config: ImitateConfig,
+        init: Option<(Arch, Vec<f32>)>,
+    ) -> Result<Self, ImitateError> {
+        config.validate()?;
+        let arch_err = |e: String| ImitateError::Arch(e);
+        let (arch, net) = match init {
+            Some((arch, params)) => {
+                let net = QNet::with_params(&arch, params).map_err(|e| arch_err(e.to_string()))?;
+                (arch, net)
+            }
+            None => {
+                let arch = Arch::default();
+                let init_seed = seeds::stream(config.seed, Stream::Init).next_u64();
+                let net = QNet::new(&arch, init_seed).map_err(|e| arch_err(e.to_string()))?;
+                (arch, net)
+            }
+        };
+        let [c, h, w] = arch.input;
+        if c != 3 || net.num_actions() != crate::sim::NUM_ACTIONS {
+            return Err(arch_err(format!(
+                "it takes {c} channels and has {} outputs; the task needs 3 and {}",
+                net.num_actions(),
+                crate::sim::NUM_ACTIONS
+            )));
+        }
+        let env_cfg = config.task.env_config();
+        let camera = config.task.camera.camera(&env_cfg.scenes.geometry);
+        let renderer = BatchRenderer::new(camera, w, h, 1, rayon::current_num_threads())
+            .map_err(|e| arch_err(e.to_string()))?;
+        let b = config.batch_size as usize;
+        let adam = Adam::new(
+            AdamConfig {
+                lr: decimal_f64(config.learning_rate),
+                ..AdamConfig::default()
+            },
+            net.params().len(),
+        );
+        let plan_cfg = PlanConfig {
+            budget: config.planner_budget as usize,
+            env: env_cfg.clone(),
+            ..PlanConfig::default()
+        };
+        Ok(Imitation {
+            sample: seeds::stream(config.seed, Stream::ReplaySample),
+            obs: vec![0.0; b * c * h * w],
+            dq: vec![0.0; b * crate::sim::NUM_ACTIONS],
+            labels: Vec::with_capacity(b),
+            expert: vec![true; b],
+            data: Vec::new(),
+            steps: 0,
+            config,
+            arch,
+            net,
+            adam,
+            camera,
+            env_cfg,
+            plan_cfg,
+            renderer,
+        })
+    }
+
+    /// The network's architecture.
+    pub fn arch(&self) -> &Arch {
+        &self.arch
+    }
+
+    /// The network's parameters.
+    pub fn params(&self) -> &[f32] {
+        self.net.params()
+    }
+
+    /// The data set, in the order it was gathered.
+    pub fn data(&self) -> &[Labelled] {
+        &self.data
+    }
+
+    /// Minibatch steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The training scene of scene number `k` (1-based, see the module docs).
+    fn scene(&self, k: u64) -> Result<crate::sim::Scene, ImitateError> {
+        let seed = train_scene_seed(self.config.seed, k);
+        try_train_scene(seed, &self.env_cfg.scenes).map_err(|e| ImitateError::Scene {
+            seed,
+            reason: e.to_string(),
+        })
+    }
+
+    /// Plans the demonstration scenes (in parallel) and adds every state of every solved plan
+    /// with its action. Returns how many scenes the planner solved.
+    pub fn collect_demonstrations(
+        &mut self,
+        progress: &(dyn Fn(Event) + Sync),
+    ) -> Result<u32, ImitateError> {
+        let n = self.config.demo_scenes as u64;
+        progress(Event::Phase {
+            name: "demonstrations",
+            total: n,
+        });
+        let scenes = (1..=n)
+            .map(|k| self.scene(k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let plan_cfg = &self.plan_cfg;
+        let env_cfg = &self.env_cfg;
+        let per_scene: Vec<Option<Vec<Labelled>>> = scenes
+            .par_iter()
+            .map(|scene| {
+                let mut env = Env::new(env_cfg.clone());
+                env.reset_to(scene).expect("generated scenes are valid");
+                let plan = plan_from(env.clone(), plan_cfg);
+                progress(Event::Tick);
+                plan.solved.then(|| {
+                    plan.actions
+                        .iter()
+                        .map(|&a| {
+                            let l = Labelled {
+                                state: env.state().clone(),
+                                action: a.index() as u8,
+                                on_policy: false,
+                            };
+                            env.step(a);
+                            l
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        let solved = per_scene.iter().filter(|p| p.is_some()).count() as u32;
+        self.data.extend(per_scene.into_iter().flatten().flatten());
+        Ok(solved)
+    }
+
+    /// Plays the network greedily on rollout scenes `first..first + count` (scene numbers, see
+    /// the module docs), in parallel, and labels every `label_every`-th state the planner
+    /// solves from. Returns the labels in scene and step order, and what was measured.
+    pub fn rollout(
+        &self,
+        first: u64,
+        count: u64,
+        stop: &AtomicBool,
+        progress: &(dyn Fn(Event) + Sync),
+    ) -> Result<(Vec<Labelled>, RolloutStats), ImitateError> {
+        progress(Event::Phase {
+            name: "rollouts",
+            total: count,
+        });
+        let scenes = (first..first + count)
+            .map(|k| self.scene(k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let every = self.config.label_every;
+        let stop_at_unsolvable = self.config.stop_at_unsolvable;
+        let params = self.net.params();
+        // Checked in `new`: the architecture fits the task.
+        GreedyPolicy::new(&self.arch, params.to_vec(), self.camera)
+            .map_err(|e| ImitateError::Arch(e.to_string()))?;
+        let per_scene: Vec<(Vec<Labelled>, RolloutStats)> = scenes
+            .par_iter()
+            .map_init(
+                || {
+                    GreedyPolicy::new(&self.arch, params.to_vec(), self.camera)
+                        .expect("checked above")
+                },
+                |policy, scene| {
+                    let mut stats = RolloutStats {
+                        episodes: 1,
+                        ..RolloutStats::default()
+                    };
+                    let mut labels = Vec::new();
+                    if stop.load(Ordering::Relaxed) {
+                        return (labels, RolloutStats::default());
+                    }
+                    let mut env = Env::new(self.env_cfg.clone());
+                    env.reset_to(scene).expect("generated scenes are valid");
+                    let mut t = 0u32;
+                    let mut asking = true;
+                    loop {
+                        let a = policy.act(env.state());
+                        if asking && t.is_multiple_of(every) {
+                            stats.asked += 1;
+                            let plan = plan_from(env.clone(), &self.plan_cfg);
+                            if let Some(&expert) = plan.actions.first().filter(|_| plan.solved) {
+                                stats.solvable += 1;
+                                stats.agree += u64::from(expert == a);
+                                labels.push(Labelled {
+                                    state: env.state().clone(),
+                                    action: expert.index() as u8,
+                                    on_policy: true,
+                                });
+                            } else if stop_at_unsolvable {
+                                asking = false;
+                            }
+                        }
+                        t += 1;
+                        stats.states += 1;
+                        if let Some(outcome) = env.step(a).outcome {
+                            stats.successes = u32::from(outcome == Outcome::Success);
+                            break;
+                        }
+                    }
+                    progress(Event::Tick);
+                    (labels, stats)
+                },
+            )
+            .collect();
+        let mut total = RolloutStats::default();
+        let mut labels = Vec::new();
+        for (l, s) in per_scene {
+            total.episodes += s.episodes;
+            total.successes += s.successes;
+            total.states += s.states;
+            total.asked += s.asked;
+            total.solvable += s.solvable;
+            total.agree += s.agree;
+            labels.extend(l);
+        }
+        Ok((labels, total))
+    }
+
+    /// Adds labels to the data set.
+    pub fn aggregate(&mut self, labels: Vec<Labelled>) {
+        self.data.extend(labels);
+    }
+
+    /// Up to `steps` minibatch steps on the data set (fewer if `stop` is raised). Returns the
+    /// steps taken, their summed loss and the number of minibatch states where the greedy
+    /// action was the label. Does nothing on an empty data set.
+    pub fn train(
+        &mut self,
+        steps: u32,
+        stop: &AtomicBool,
+        progress: &(dyn Fn(Event) + Sync),
+    ) -> (u32, f64, u64) {
+        progress(Event::Phase {
+            name: "learning",
+            total: steps as u64,
+        });
+        if self.data.is_empty() {
+            return (0, 0.0, 0);
+        }
+        let b = self.config.batch_size as usize;
+        let na = crate::sim::NUM_ACTIONS;
+        let (mut done, mut loss_sum, mut hits) = (0u32, 0.0f64, 0u64);
+        while done < steps && !stop.load(Ordering::Relaxed) {
+            self.labels.clear();
+            let n = self.data.len() as u64;
+            let picks: Vec<usize> = (0..b)
+                .map(|_| (self.sample.next_u64() % n) as usize)
+                .collect();
+            let states: Vec<&SimState> = picks.iter().map(|&i| &self.data[i].state).collect();
+            self.labels
+                .extend(picks.iter().map(|&i| self.data[i].action as usize));
+            self.renderer.render_chw(&states, &mut self.obs);
+            let q = self.net.forward(&self.obs, b);
+            for (row, &y) in q.chunks(na).zip(&self.labels) {
+                hits += u64::from(argmax(row) == y);
+            }
+            let loss = match self.config.loss {
+                ImitationLoss::CrossEntropy => {
+                    cross_entropy_loss(q, na, &self.labels, &mut self.dq)
+                }
+                ImitationLoss::Margin => {
+                    self.dq.fill(0.0);
+                    margin_loss(
+                        q,
+                        na,
+                        &self.labels,
+                        &self.expert,
+                        self.config.margin,
+                        1.0,
+                        &mut self.dq,
+                    )
+                }
+            };
+            loss_sum += loss as f64;
+            self.net.zero_grad();
+            self.net.backward(&self.obs, b, &self.dq);
+            let (p, g) = self.net.params_and_grad();
+            self.adam.step(p, g);
+            self.steps += 1;
+            done += 1;
+            progress(Event::Tick);
+        }
+        (done, loss_sum, hits)
+    }
+
+    /// Labelled states that came from the network's own rollouts.
+    fn on_policy_data(&self) -> u64 {
+        self.data.iter().filter(|l| l.on_policy).count() as u64
+    }
+}
+
+/// File names in a run directory.
+pub const CONFIG_FILE: &str = "config.toml";
+/// The per-iteration table.
+pub const ITERATIONS_FILE: &str = "iterations.csv";
+/// The latest network.
+pub const MODEL_FILE: &str = "policy.safetensors";
+
+/// Runs DAgger as the module docs describe into `dir` (created; must be empty or absent):
+/// `config.toml`, then after every iteration `iterations.csv`, `policy.safetensors` (the
+/// latest network) and `policy-itN.safetensors`, all written atomically. Raising `stop` ends the
+/// run after the current step or rollout scene; the files then hold the last finished
+/// iteration.
+pub fn run(
+    config: ImitateConfig,
+    init: Option<(Arch, Vec<f32>)>,
+    dir: &Path,
+    stop: &AtomicBool,
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<Finished, ImitateError> {
+    let start = Instant::now();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ImitateError::Io { path, source }
+    };
+    let mut me = Imitation::new(config.clone(), init)?;
+    if dir.exists() && std::fs::read_dir(dir).map_err(io(dir))?.next().is_some() {
+        return Err(ImitateError::RunDir {
+            path: dir.to_path_buf(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let config_path = dir.join(CONFIG_FILE);
+    write_atomic(&config_path, config.to_toml_string().as_bytes()).map_err(io(&config_path))?;
+    let mut rows: Vec<IterationRow> = Vec::new();
+    let mut save = |me: &Imitation, row: IterationRow| -> Result<(), ImitateError> {
+        rows.push(row);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &rows {
+            w.serialize(r).expect("rows serialise");
+        }
+        let bytes = w.into_inner().expect("in-memory writer");
+        let csv_path = dir.join(ITERATIONS_FILE);
+        write_atomic(&csv_path, &bytes).map_err(io(&csv_path))?;
+        let it = rows.last().map_or(0, |r| r.iteration);
+        crate::nn::save(
+            &dir.join(format!("policy-it{it}.safetensors")),
+            me.arch(),
+            me.params(),
+        )?;
+        crate::nn::save(&dir.join(MODEL_FILE), me.arch(), me.params())?;
+        Ok(())
+    };
+    let row = |me: &Imitation, iteration, r: RolloutStats, (done, loss, hits): (u32, f64, u64)| {
+        let b = me.config.batch_size as f64;
+        IterationRow {
+            iteration,
+            data: me.data.len() as u64,
+            on_policy_data: me.on_policy_data(),
+            rollouts: r.episodes,
+            rollout_successes: r.successes,
+            asked: r.asked,
+            solvable: r.solvable,
+            agree: r.agree,
+            steps: me.steps,
+            loss: if done > 0 {
+                loss / done as f64
+            } else {
+                f64::NAN
+            },
+            batch_accuracy: if done > 0 {
+                hits as f64 / (done as f64 * b)
+            } else {
+                f64::NAN
+            },
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    };
+    me.collect_demonstrations(progress)?;
+    let learned = me.train(config.initial_steps, stop, progress);
+    if stop.load(Ordering::Relaxed) {
+        return Ok(Finished {
+            rows,
+            stopped: true,
+        });
+    }
+    save(&me, row(&me, 0, RolloutStats::default(), learned))?;
+    let mut next_scene = config.demo_scenes as u64 + 1;
+    for iteration in 1..=config.iterations {
+        let (labels, stats) = me.rollout(next_scene, config.rollouts as u64, stop, progress)?;
+        next_scene += config.rollouts as u64;
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        if config.aggregate {
+            me.aggregate(labels);
+        }
+        let learned = me.train(config.steps_per_iteration, stop, progress);
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        save(&me, row(&me, iteration, stats, learned))?;
+    }
+    Ok(Finished {
+        stopped: stop.load(Ordering::Relaxed),
+        rows,
+    })
+}

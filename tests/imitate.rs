@@ -1,0 +1,279 @@
+//! DAgger (`rearrange::imitate`): labels are the planner's first action on the states the network
+//! itself reached, the control adds none, runs are bit-identical across runs and across 1 and 2
+//! threads, and configs are range-checked. Tiny runs (a few scenes, a few steps).
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use rearrange::imitate::{self, ImitateConfig, Imitation, ImitationLoss};
+use rearrange::plan::{PlanConfig, plan_from};
+use rearrange::sim::{Env, SimState};
+
+fn tiny() -> ImitateConfig {
+    let mut c = ImitateConfig {
+        seed: 5,
+        demo_scenes: 3,
+        initial_steps: 3,
+        iterations: 2,
+        rollouts: 2,
+        steps_per_iteration: 2,
+        batch_size: 4,
+        label_every: 5,
+        planner_budget: 3000,
+        ..ImitateConfig::default()
+    };
+    c.task.max_steps = 60;
+    c
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rearrange-imitate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn run_in(config: ImitateConfig, threads: usize, name: &str) -> (Vec<f32>, Vec<String>) {
+    let dir = temp_dir(name);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let stop = AtomicBool::new(false);
+    let done = pool
+        .install(|| imitate::run(config, None, &dir, &stop, &|_| {}))
+        .unwrap();
+    assert!(!done.stopped);
+    let (_, params) = rearrange::nn::load(&dir.join(imitate::MODEL_FILE)).unwrap();
+    // The table without its wall-time column (the last one).
+    let rows = std::fs::read_to_string(dir.join(imitate::ITERATIONS_FILE))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect();
+    std::fs::remove_dir_all(&dir).unwrap();
+    (params, rows)
+}
+
+#[test]
+fn runs_are_bit_identical_across_runs_and_thread_counts() {
+    // Two separate runs, on 1 and on 2 threads.
+    let (p1, r1) = run_in(tiny(), 1, "t1");
+    let (p2, r2) = run_in(tiny(), 2, "t2");
+    assert_eq!(
+        r1.len(),
+        1 + 1 + 2,
+        "header, iteration 0 and two iterations"
+    );
+    assert_eq!(r1, r2);
+    let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&p1) == bits(&p2), "1 and 2 threads differ");
+}
+
+/// A rollout's counts add up; its labels are flagged as the network's states; the start state
+/// of each rollout (always asked) carries the first action of a plan from that state exactly
+/// when the planner solves it; aggregation adds exactly the labels.
+#[test]
+fn rollout_labels_are_the_planners_actions_on_the_networks_states() {
+    let config = tiny();
+    let stop = AtomicBool::new(false);
+    let mut me = Imitation::new(config.clone(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    let demos = me.data().len();
+    assert!(demos > 0 && me.data().iter().all(|l| !l.on_policy));
+    me.train(config.initial_steps, &stop, &|_| {});
+    assert_eq!(me.steps(), u64::from(config.initial_steps));
+    let first = u64::from(config.demo_scenes) + 1;
+    let (labels, stats) = me.rollout(first, 3, &stop, &|_| {}).unwrap();
+    assert_eq!(stats.episodes, 3);
+    assert!(stats.asked >= 3, "step 0 of every episode is asked");
+    assert_eq!(stats.solvable, labels.len() as u64);
+    assert!(stats.agree <= stats.solvable && stats.solvable <= stats.asked);
+    assert!(stats.asked <= stats.states);
+    assert!(!labels.is_empty());
+    assert!(labels.iter().all(|l| l.on_policy));
+    let env_cfg = config.task.env_config();
+    let plan_cfg = PlanConfig {
+        budget: config.planner_budget as usize,
+        env: env_cfg.clone(),
+        ..PlanConfig::default()
+    };
+    // Scene by scene: the start state (step 0, always asked) is labelled with the plan's first
+    // action if the planner solves it from there, and not labelled otherwise.
+    let mut labelled_starts = 0;
+    for k in first..first + 3 {
+        let (one, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
+        let scene = rearrange::sim::generate::train_scene(
+            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
+            &env_cfg.scenes,
+        );
+        let mut env = Env::new(env_cfg.clone());
+        env.reset_to(&scene).unwrap();
+        let start: &SimState = env.state();
+        let plan = plan_from(env.clone(), &plan_cfg);
+        let first_label = one.first().filter(|l| &l.state == start);
+        match first_label {
+            Some(l) => {
+                assert!(plan.solved, "scene {k}: labelled, yet the planner fails");
+                assert_eq!(usize::from(l.action), plan.actions[0].index(), "scene {k}");
+                labelled_starts += 1;
+            }
+            None => assert!(!plan.solved, "scene {k}: solvable start not labelled"),
+        }
+    }
+    assert!(labelled_starts > 0);
+    me.aggregate(labels.clone());
+    assert_eq!(me.data().len(), demos + labels.len());
+}
+
+/// The control (`aggregate = false`) plays and labels the same rollouts but keeps only the
+/// demonstrations; with the same seed it measures the same iteration-1 rollouts as DAgger
+/// (both start from the same network) and then diverges.
+#[test]
+fn control_measures_the_same_rollouts_but_adds_nothing() {
+    let dagger = tiny();
+    let control = ImitateConfig {
+        aggregate: false,
+        ..tiny()
+    };
+    let (pd, rd) = run_in(dagger, 2, "dagger");
+    let (pc, rc) = run_in(control, 2, "control");
+    let field = |rows: &[String], i: usize, col: usize| -> String {
+        rows[i].split(',').nth(col).unwrap().to_string()
+    };
+    // Columns: iteration, data, on_policy_data, rollouts, rollout_successes, asked, ...
+    assert_eq!(rd[1], rc[1], "iteration 0 is shared");
+    assert_eq!(
+        field(&rd, 2, 5),
+        field(&rc, 2, 5),
+        "same iteration-1 rollouts"
+    );
+    assert!(field(&rd, 2, 2).parse::<u64>().unwrap() > 0);
+    for i in 1..rc.len() {
+        assert_eq!(
+            field(&rc, i, 2),
+            "0",
+            "the control adds no on-policy states"
+        );
+        assert_eq!(
+            field(&rc, i, 1),
+            field(&rc, 1, 1),
+            "its data set stays the demonstrations"
+        );
+    }
+    assert_ne!(pd, pc, "more data, different network");
+}
+
+#[test]
+fn margin_loss_trains_too_and_differs_from_cross_entropy() {
+    let mut margin = tiny();
+    margin.iterations = 0;
+    margin.loss = ImitationLoss::Margin;
+    let mut ce = tiny();
+    ce.iterations = 0;
+    let (pm, rm) = run_in(margin, 2, "margin");
+    let (pc, _) = run_in(ce, 2, "ce");
+    assert_ne!(pm, pc);
+    let loss: f64 = rm[1].split(',').nth(9).unwrap().parse().unwrap();
+    assert!(loss.is_finite() && loss >= 0.0, "margin loss {loss}");
+}
+
+#[test]
+fn a_raised_stop_flag_keeps_the_files_of_the_last_finished_iteration() {
+    let dir = temp_dir("stop");
+    let stop = AtomicBool::new(true);
+    let done = imitate::run(tiny(), None, &dir, &stop, &|_| {}).unwrap();
+    assert!(done.stopped && done.rows.is_empty());
+    assert!(dir.join(imitate::CONFIG_FILE).exists());
+    assert!(!dir.join(imitate::MODEL_FILE).exists());
+    // A run directory is never overwritten.
+    let err = imitate::run(tiny(), None, &dir, &AtomicBool::new(false), &|_| {})
+        .expect_err("non-empty directory");
+    assert!(err.to_string().contains("not empty"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn config_ranges_are_checked_and_named() {
+    let cases: [(&str, &str); 6] = [
+        ("label_every = 0", "label_every"),
+        ("batch_size = 0", "batch_size"),
+        ("learning_rate = 0.0", "learning_rate"),
+        ("planner_budget = 0", "planner_budget"),
+        ("demo_scenes = 0\ninitial_steps = 5", "initial_steps"),
+        ("margin = -1.0", "margin"),
+    ];
+    for (toml, field) in cases {
+        let err = ImitateConfig::from_toml_str(toml).unwrap_err().to_string();
+        assert!(err.contains(field), "{toml}: {err}");
+    }
+    let err = ImitateConfig::from_toml_str("no_such_key = 1")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no_such_key"), "{err}");
+    let text = ImitateConfig::default().to_toml_string();
+    assert_eq!(
+        ImitateConfig::from_toml_str(&text).unwrap(),
+        ImitateConfig::default()
+    );
+    insta::assert_snapshot!("imitate_default_config", text);
+}
+
+fn cli(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_rearrange"))
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap()
+}
+
+/// `imitate --print-config` shows the flags applied; a bad config names its file and field; an
+/// existing run directory is refused and left as it was. No panics, non-zero exits.
+#[test]
+fn the_command_line_reports_bad_input_clearly() {
+    let o = cli(&[
+        "imitate",
+        "--print-config",
+        "--seed",
+        "9",
+        "--no-aggregate",
+        "--loss",
+        "margin",
+    ]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    let config = ImitateConfig::from_toml_str(&text).unwrap();
+    assert_eq!(config.seed, 9);
+    assert!(!config.aggregate);
+    assert_eq!(config.loss, ImitationLoss::Margin);
+
+    let dir = temp_dir("cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "rollouts = 5\nlabel_every = 0\n").unwrap();
+    let o = cli(&["imitate", "--config", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("bad.toml") && err.contains("label_every") && err.contains("1..=1000"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+
+    // `dir` holds bad.toml: not empty, so it is not a place for a new run.
+    let o = cli(&[
+        "imitate",
+        "--out",
+        dir.to_str().unwrap(),
+        "--demo-scenes",
+        "1",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("not empty"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        1,
+        "nothing written"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
