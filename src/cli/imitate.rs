@@ -10,9 +10,7 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
@@ -132,20 +130,10 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/imitate-seed-{}", config.seed)));
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                eprintln!("\nsecond Ctrl-C: exiting");
-                std::process::exit(130);
-            }
-            eprintln!(
-                "\nCtrl-C: stopping; the run directory keeps the last finished iteration (Ctrl-C again to abort)"
-            );
-        })
-        .context("cannot install the Ctrl-C handler")?;
-    }
+    let stop = super::train::stop_on_ctrl_c(
+        "stopping; the run directory keeps the last finished iteration",
+        "exiting",
+    )?;
     eprintln!(
         "DAgger seed {} into {}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {} threads)",
         config.seed,

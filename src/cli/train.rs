@@ -117,6 +117,25 @@ pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A flag raised by the first Ctrl-C, which prints `Ctrl-C: {first} (Ctrl-C again to abort)`;
+/// a second Ctrl-C prints `second Ctrl-C: {second}` and exits with status 130.
+pub fn stop_on_ctrl_c(
+    first: &'static str,
+    second: &'static str,
+) -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond Ctrl-C: {second}");
+            std::process::exit(130);
+        }
+        eprintln!("\nCtrl-C: {first} (Ctrl-C again to abort)");
+    })
+    .context("cannot install the Ctrl-C handler")?;
+    Ok(stop)
+}
+
 /// Runs `rearrange train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     if args.checkpoint_every == 0 {
@@ -128,20 +147,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     init_threads(args.threads)?;
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                eprintln!("\nsecond Ctrl-C: exiting without saving");
-                std::process::exit(130);
-            }
-            eprintln!(
-                "\nCtrl-C: finishing the episode and saving a checkpoint (Ctrl-C again to abort)"
-            );
-        })
-        .context("cannot install the Ctrl-C handler")?;
-    }
+    let stop = stop_on_ctrl_c(
+        "finishing the episode and saving a checkpoint",
+        "exiting without saving",
+    )?;
 
     let mut progress = Progress::new();
     let result = if let Some(dir) = &args.resume {
