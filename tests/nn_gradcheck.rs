@@ -38,6 +38,21 @@ fn numeric_grad(v: &[f64], h: f64, mut f: impl FnMut(&[f64]) -> f64) -> Vec<f64>
         .collect()
 }
 
+/// Central differences `(L(q + h·e_i) − L(q − h·e_i)) / 2h` of a loss of the outputs, for every
+/// element `i` of `q` (steps in f32, the difference in f64).
+fn loss_differences(q: &[f32], h: f32, loss: impl Fn(&[f32]) -> f32) -> Vec<f64> {
+    (0..q.len())
+        .map(|i| {
+            let mut qq = q.to_vec();
+            qq[i] += h;
+            let up = loss(&qq) as f64;
+            qq[i] -= 2.0 * h;
+            let down = loss(&qq) as f64;
+            (up - down) / (2.0 * h as f64)
+        })
+        .collect()
+}
+
 fn assert_grad(what: &str, analytic: &[f64], numeric: &[f64], rel: f64) {
     let scale = numeric
         .iter()
@@ -269,17 +284,9 @@ fn td_loss_gradient() {
     for kind in [TdLoss::Squared, TdLoss::Huber] {
         let mut dq = vec![0.0; n * na];
         td_loss(q, na, actions, &y, kind, &mut dq);
-        let h = 1e-2f32;
-        let mut numeric = Vec::new();
-        for i in 0..q.len() {
-            let mut qq = q.to_vec();
-            let mut scratch = vec![0.0; n * na];
-            qq[i] += h;
-            let up = td_loss(&qq, na, actions, &y, kind, &mut scratch) as f64;
-            qq[i] -= 2.0 * h;
-            let down = td_loss(&qq, na, actions, &y, kind, &mut scratch) as f64;
-            numeric.push((up - down) / (2.0 * h as f64));
-        }
+        let numeric = loss_differences(q, 1e-2, |qq| {
+            td_loss(qq, na, actions, &y, kind, &mut vec![0.0; n * na])
+        });
         let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
         assert_grad(&format!("{kind:?} loss"), &analytic, &numeric, 1e-4);
         for (i, g) in dq.iter().enumerate() {
@@ -310,17 +317,17 @@ fn margin_loss_gradient() {
     let loss = margin_loss(&q, na, &actions, &expert, margin, weight, &mut dq);
     // By hand: J = (1.7 − 0.3) + 0 + (1.3 − 0.45) = 2.25, times λ/n = 0.7/4.
     assert!((loss - 2.25 * 0.7 / 4.0).abs() < 1e-6, "loss {loss}");
-    let h = 1e-3f32;
-    let mut numeric = Vec::new();
-    for i in 0..q.len() {
-        let mut qq = q.clone();
-        let mut scratch = vec![0.0; q.len()];
-        qq[i] += h;
-        let up = margin_loss(&qq, na, &actions, &expert, margin, weight, &mut scratch) as f64;
-        qq[i] -= 2.0 * h;
-        let down = margin_loss(&qq, na, &actions, &expert, margin, weight, &mut scratch) as f64;
-        numeric.push((up - down) / (2.0 * h as f64));
-    }
+    let numeric = loss_differences(&q, 1e-3, |qq| {
+        margin_loss(
+            qq,
+            na,
+            &actions,
+            &expert,
+            margin,
+            weight,
+            &mut vec![0.0; qq.len()],
+        )
+    });
     let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
     assert_grad("margin loss", &analytic, &numeric, 1e-3);
     assert!(
@@ -353,17 +360,9 @@ fn cross_entropy_gradient() {
     let l0 = cross_entropy_loss(&[0.0; 5], na, &[1], &mut uniform);
     assert!((l0 - 5f32.ln()).abs() < 1e-6, "uniform row: {l0}");
     assert!(uniform.iter().all(|&g| g != 0.0) && (uniform[1] + 0.8).abs() < 1e-6);
-    let h = 1e-2f32;
-    let mut numeric = Vec::new();
-    for i in 0..q.len() {
-        let mut qq = q.clone();
-        let mut scratch = vec![0.0; q.len()];
-        qq[i] += h;
-        let up = cross_entropy_loss(&qq, na, &labels, &mut scratch) as f64;
-        qq[i] -= 2.0 * h;
-        let down = cross_entropy_loss(&qq, na, &labels, &mut scratch) as f64;
-        numeric.push((up - down) / (2.0 * h as f64));
-    }
+    let numeric = loss_differences(&q, 1e-2, |qq| {
+        cross_entropy_loss(qq, na, &labels, &mut vec![0.0; qq.len()])
+    });
     let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
     assert_grad("cross-entropy", &analytic, &numeric, 2e-3);
     for row in dq.chunks(na) {

@@ -109,16 +109,12 @@ pub fn start(
 ) -> Result<RunReport, RunError> {
     config.validate()?;
     let dir = &opts.dir;
-    if dir.exists() {
-        let mut entries = std::fs::read_dir(dir).map_err(io_err(dir))?;
-        if entries.next().is_some() {
-            return Err(RunError::RunDir {
-                path: dir.clone(),
-                reason:
-                    "exists and is not empty: continue it with --resume, or choose another --out"
-                        .into(),
-            });
-        }
+    if crate::util::is_nonempty_dir(dir).map_err(io_err(dir))? {
+        return Err(RunError::RunDir {
+            path: dir.clone(),
+            reason: "exists and is not empty: continue it with --resume, or choose another --out"
+                .into(),
+        });
     }
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let cfg_path = dir.join(CONFIG_FILE);

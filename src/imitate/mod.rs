@@ -48,7 +48,7 @@ use crate::dqn::seeds::{self, Stream, train_scene_seed};
 use crate::dqn::train::decimal_f64;
 use crate::eval::GreedyPolicy;
 use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, margin_loss};
-use crate::plan::{PlanConfig, plan_from};
+use crate::plan::{PlanConfig, ask_along_episode, plan_from};
 use crate::render::{BatchRenderer, Camera};
 use crate::sim::generate::try_train_scene;
 use crate::sim::{Env, EnvConfig, Outcome, SimState};
@@ -287,6 +287,18 @@ pub struct RolloutStats {
     pub agree: u64,
 }
 
+impl RolloutStats {
+    /// Adds another rollout's counts to these.
+    fn add(&mut self, o: &RolloutStats) {
+        self.episodes += o.episodes;
+        self.successes += o.successes;
+        self.states += o.states;
+        self.asked += o.asked;
+        self.solvable += o.solvable;
+        self.agree += o.agree;
+    }
+}
+
 /// One line of `iterations.csv`: the state after an iteration (iteration 0: after the
 /// demonstrations and the initial steps).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -515,57 +527,47 @@ impl Imitation {
         let scenes = (first..first + count)
             .map(|k| self.scene(k))
             .collect::<Result<Vec<_>, _>>()?;
-        let every = self.config.label_every;
-        let stop_at_unsolvable = self.config.stop_at_unsolvable;
+        let (every, stop_at_unsolvable) = (self.config.label_every, self.config.stop_at_unsolvable);
         let params = self.net.params();
-        // Checked in `new`: the architecture fits the task.
-        GreedyPolicy::new(&self.arch, params.to_vec(), self.camera)
-            .map_err(|e| ImitateError::Arch(e.to_string()))?;
         let per_scene: Vec<(Vec<Labelled>, RolloutStats)> = scenes
             .par_iter()
             .map_init(
                 || {
-                    GreedyPolicy::new(&self.arch, params.to_vec(), self.camera)
-                        .expect("checked above")
+                    // `new` checked that the architecture fits the task and the camera.
+                    let policy = GreedyPolicy::new(&self.arch, params.to_vec(), self.camera)
+                        .expect("checked in Imitation::new");
+                    (policy, Env::new(self.env_cfg.clone()))
                 },
-                |policy, scene| {
-                    let mut stats = RolloutStats {
-                        episodes: 1,
-                        ..RolloutStats::default()
-                    };
-                    let mut labels = Vec::new();
+                |(policy, env), scene| {
                     if stop.load(Ordering::Relaxed) {
-                        return (labels, RolloutStats::default());
+                        return (Vec::new(), RolloutStats::default());
                     }
-                    let mut env = Env::new(self.env_cfg.clone());
-                    env.reset_to(scene).expect("generated scenes are valid");
-                    let mut t = 0u32;
-                    let mut asking = true;
-                    loop {
-                        let a = policy.act(env.state());
-                        if asking && t.is_multiple_of(every) {
-                            stats.asked += 1;
-                            let plan = plan_from(env.clone(), &self.plan_cfg);
-                            if let Some(&expert) = plan.actions.first().filter(|_| plan.solved) {
-                                stats.solvable += 1;
-                                stats.agree += u64::from(expert == a);
-                                labels.push(Labelled {
-                                    state: env.state().clone(),
-                                    action: expert.index() as u8,
-                                    on_policy: true,
-                                });
-                            } else if stop_at_unsolvable {
-                                asking = false;
-                            }
-                        }
-                        t += 1;
-                        stats.states += 1;
-                        if let Some(outcome) = env.step(a).outcome {
-                            stats.successes = u32::from(outcome == Outcome::Success);
-                            break;
-                        }
-                    }
+                    let episode = ask_along_episode(
+                        policy,
+                        env,
+                        scene,
+                        &self.plan_cfg,
+                        every,
+                        stop_at_unsolvable,
+                    )
+                    .expect("generated scenes are valid");
                     progress(Event::Tick);
+                    let solved = || episode.asked.iter().filter_map(|a| Some((a, a.expert?)));
+                    let stats = RolloutStats {
+                        episodes: 1,
+                        successes: u32::from(episode.outcome == Outcome::Success),
+                        states: u64::from(episode.steps),
+                        asked: episode.asked.len() as u64,
+                        solvable: solved().count() as u64,
+                        agree: solved().filter(|(a, e)| a.greedy == *e).count() as u64,
+                    };
+                    let labels = solved()
+                        .map(|(a, expert)| Labelled {
+                            state: a.state.clone(),
+                            action: expert.index() as u8,
+                            on_policy: true,
+                        })
+                        .collect();
                     (labels, stats)
                 },
             )
@@ -573,12 +575,7 @@ impl Imitation {
         let mut total = RolloutStats::default();
         let mut labels = Vec::new();
         for (l, s) in per_scene {
-            total.episodes += s.episodes;
-            total.successes += s.successes;
-            total.states += s.states;
-            total.asked += s.asked;
-            total.solvable += s.solvable;
-            total.agree += s.agree;
+            total.add(&s);
             labels.extend(l);
         }
         Ok((labels, total))
@@ -682,7 +679,7 @@ pub fn run(
         move |source| ImitateError::Io { path, source }
     };
     let mut me = Imitation::new(config.clone(), init)?;
-    if dir.exists() && std::fs::read_dir(dir).map_err(io(dir))?.next().is_some() {
+    if crate::util::is_nonempty_dir(dir).map_err(io(dir))? {
         return Err(ImitateError::RunDir {
             path: dir.to_path_buf(),
         });

@@ -451,12 +451,80 @@ impl OnPolicy {
     }
 }
 
+/// One state the planner was asked about in [`ask_along_episode`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Asked {
+    /// The state.
+    pub state: SimState,
+    /// Its step in the episode (0-based).
+    pub step: u32,
+    /// The agent's greedy action there (the one the episode took).
+    pub greedy: Action,
+    /// The first action of the planner's plan from there, if it solved the state.
+    pub expert: Option<Action>,
+}
+
+/// An agent episode with the planner's verdicts on the states it asked about.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AskedEpisode {
+    /// How the episode ended.
+    pub outcome: Outcome,
+    /// Actions taken.
+    pub steps: u32,
+    /// The asked states, in step order.
+    pub asked: Vec<Asked>,
+}
+
+/// Plays `policy` greedily in `env` from `scene` until the episode ends and, at every
+/// `every`-th state (steps 0, every, 2·every, …), plans onwards from a copy of the episode
+/// ([`plan_from`], so the plan is exact for that episode and its remaining step limit). With
+/// `stop_at_unsolvable`, no state is asked after the first one the planner does not solve.
+/// Deterministic: a pure function of the scene, the policy and the configuration.
+///
+/// # Panics
+/// If `every` is 0.
+pub fn ask_along_episode(
+    policy: &mut crate::eval::GreedyPolicy,
+    env: &mut Env,
+    scene: &Scene,
+    plan_cfg: &PlanConfig,
+    every: u32,
+    stop_at_unsolvable: bool,
+) -> Result<AskedEpisode, SceneError> {
+    assert!(every > 0, "every must be at least 1");
+    env.reset_to(scene)?;
+    let mut asked: Vec<Asked> = Vec::new();
+    let mut asking = true;
+    let outcome = loop {
+        let t = env.steps();
+        let greedy = policy.act(env.state());
+        if asking && t.is_multiple_of(every) {
+            let plan = plan_from(env.clone(), plan_cfg);
+            let expert = plan.actions.first().copied().filter(|_| plan.solved);
+            asking = expert.is_some() || !stop_at_unsolvable;
+            asked.push(Asked {
+                state: env.state().clone(),
+                step: t,
+                greedy,
+                expert,
+            });
+        }
+        if let Some(o) = env.step(greedy).outcome {
+            break o;
+        }
+    };
+    Ok(AskedEpisode {
+        outcome,
+        steps: env.steps(),
+        asked,
+    })
+}
+
 /// Plays `policy` greedily on every scene (in `plan_cfg.env`) and, at every `every`-th state of
-/// each episode (steps 0, every, 2·every, …), plans onwards from a copy of the episode
-/// ([`plan_from`]). This measures the agent on its own state distribution, where imitation
-/// errors compound (the quantity DAgger trains on), while [`agreement`] measures it on the
-/// planner's. Sequential and deterministic; one plan per asked state, so it costs about
-/// `every`⁻¹ plans per action.
+/// each episode, asks the planner ([`ask_along_episode`]). This measures the agent on its own
+/// state distribution, where imitation errors compound (the quantity DAgger trains on), while
+/// [`agreement`] measures it on the planner's. Sequential and deterministic; one plan per asked
+/// state, so it costs about `every`⁻¹ plans per action.
 ///
 /// # Panics
 /// If `every` is 0.
@@ -470,28 +538,18 @@ pub fn on_policy(
     let mut out = OnPolicy::default();
     let mut env = Env::new(plan_cfg.env.clone());
     for scene in scenes {
-        env.reset_to(scene)?;
-        let mut lost = None;
-        let outcome = loop {
-            let t = env.steps();
-            let greedy = policy.act(env.state());
-            if t.is_multiple_of(every) {
-                let plan = plan_from(env.clone(), plan_cfg);
-                out.states += 1;
-                if plan.solved {
-                    out.solvable += 1;
-                    out.agree += usize::from(plan.actions[0] == greedy);
-                } else if lost.is_none() {
-                    lost = Some(t);
-                }
-            }
-            if let Some(o) = env.step(greedy).outcome {
-                break o;
-            }
-        };
+        let episode = ask_along_episode(policy, &mut env, scene, plan_cfg, every, false)?;
         out.episodes += 1;
-        out.successes += usize::from(outcome.is_success());
-        out.first_unsolvable.push(lost);
+        out.successes += usize::from(episode.outcome.is_success());
+        out.states += episode.asked.len();
+        for a in &episode.asked {
+            if let Some(expert) = a.expert {
+                out.solvable += 1;
+                out.agree += usize::from(expert == a.greedy);
+            }
+        }
+        let lost = episode.asked.iter().find(|a| a.expert.is_none());
+        out.first_unsolvable.push(lost.map(|a| a.step));
     }
     Ok(out)
 }
