@@ -192,6 +192,36 @@ fn a_raised_stop_flag_keeps_the_files_of_the_last_finished_iteration() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--init MODEL --initial-steps 0` (how the shipped model was continued): iteration 0 is the
+/// given network unchanged, bit for bit, and the iterations then train it.
+#[test]
+fn a_run_can_start_from_a_given_network() {
+    let (first, _) = run_in(tiny(), 1, "first");
+    let arch = rearrange::nn::Arch::default();
+    let dir = temp_dir("init");
+    let config = ImitateConfig {
+        seed: 6,
+        initial_steps: 0,
+        iterations: 1,
+        ..tiny()
+    };
+    let done = imitate::run(
+        config,
+        Some((arch, first.clone())),
+        &dir,
+        &AtomicBool::new(false),
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(done.rows.len(), 2);
+    assert_eq!(done.rows[0].steps, 0);
+    let load = |name: &str| rearrange::nn::load(&dir.join(name)).unwrap().1;
+    let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&load("policy-it0.safetensors")) == bits(&first));
+    assert!(bits(&load("policy-it1.safetensors")) != bits(&first));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn config_ranges_are_checked_and_named() {
     let cases: [(&str, &str); 6] = [

@@ -135,9 +135,12 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "exiting",
     )?;
     eprintln!(
-        "DAgger seed {} into {}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {} threads)",
+        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {} thread{})",
         config.seed,
         dir.display(),
+        args.init
+            .as_ref()
+            .map_or(String::new(), |p| format!(" from {}", p.display())),
         config.demo_scenes,
         config.initial_steps,
         config.iterations,
@@ -145,7 +148,12 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         config.steps_per_iteration,
         if config.aggregate { "" } else { "not " },
         config.loss,
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        if rayon::current_num_threads() == 1 {
+            ""
+        } else {
+            "s"
+        }
     );
     let state = Mutex::new(Lines::default());
     let terminal = std::io::stderr().is_terminal();
