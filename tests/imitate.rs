@@ -196,8 +196,11 @@ fn a_raised_stop_flag_keeps_the_files_of_the_last_finished_iteration() {
 /// given network unchanged, bit for bit, and the iterations then train it.
 #[test]
 fn a_run_can_start_from_a_given_network() {
-    let (first, _) = run_in(tiny(), 1, "first");
     let arch = rearrange::nn::Arch::default();
+    let first = rearrange::nn::QNet::new(&arch, 11)
+        .unwrap()
+        .params()
+        .to_vec();
     let dir = temp_dir("init");
     let config = ImitateConfig {
         seed: 6,

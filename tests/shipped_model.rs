@@ -102,8 +102,7 @@ fn probe_q_values_are_the_same_with_one_and_two_threads() {
 #[test]
 fn shipped_training_config_is_valid() {
     let path = fixture("config.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    if let Err(e) = ImitateConfig::from_toml_str(&text) {
+    if let Err(e) = ImitateConfig::load(&path) {
         panic!("{}: {e}", path.display());
     }
 }

@@ -78,10 +78,7 @@ pub struct ImitateArgs {
 fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     let mut config = match &args.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read config {}", path.display()))?;
-            ImitateConfig::from_toml_str(&text)
-                .with_context(|| format!("config {}", path.display()))?
+            ImitateConfig::load(path).with_context(|| format!("config {}", path.display()))?
         }
         None => ImitateConfig::default(),
     };
@@ -135,7 +132,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "exiting",
     )?;
     eprintln!(
-        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {} thread{})",
+        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {})",
         config.seed,
         dir.display(),
         args.init
@@ -148,12 +145,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         config.steps_per_iteration,
         if config.aggregate { "" } else { "not " },
         config.loss,
-        rayon::current_num_threads(),
-        if rayon::current_num_threads() == 1 {
-            ""
-        } else {
-            "s"
-        }
+        super::train::threads_in_words()
     );
     let state = Mutex::new(Lines::default());
     let terminal = std::io::stderr().is_terminal();

@@ -117,6 +117,14 @@ pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The worker-thread count of the global pool in words: `1 thread`, `2 threads`.
+pub fn threads_in_words() -> String {
+    match rayon::current_num_threads() {
+        1 => "1 thread".to_string(),
+        n => format!("{n} threads"),
+    }
+}
+
 /// A flag raised by the first Ctrl-C, which prints `Ctrl-C: {first} (Ctrl-C again to abort)`;
 /// a second Ctrl-C prints `second Ctrl-C: {second}` and exits with status 130.
 pub fn stop_on_ctrl_c(
@@ -173,10 +181,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             dir.display(),
             config.buffer_control,
             config.informed_exploration,
-            match rayon::current_num_threads() {
-                1 => "1 thread".to_string(),
-                n => format!("{n} threads"),
-            }
+            threads_in_words()
         );
         let opts = RunOptions {
             dir,

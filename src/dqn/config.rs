@@ -436,11 +436,7 @@ impl TrainConfig {
 
     /// Reads and validates a TOML config file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::from_toml_str(&text)
+        Self::from_toml_str(&read_config_file(path)?)
     }
 
     /// The config as TOML (every field written, so the file is the resolved config).
@@ -648,6 +644,14 @@ impl TrainConfig {
         )?;
         Ok(())
     }
+}
+
+/// The text of a config file, or [`ConfigError::Io`] naming it.
+pub(crate) fn read_config_file(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 /// `lo < x <= hi` and finite (NaN fails every comparison, so it is rejected too).

@@ -43,7 +43,7 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dqn::config::{ConfigError, TaskConfig, check, finite_in};
+use crate::dqn::config::{ConfigError, TaskConfig, check, finite_in, read_config_file};
 use crate::dqn::seeds::{self, Stream, train_scene_seed};
 use crate::dqn::train::decimal_f64;
 use crate::eval::GreedyPolicy;
@@ -139,6 +139,11 @@ impl ImitateConfig {
         let config: ImitateConfig = toml::from_str(text)?;
         config.validate()?;
         Ok(config)
+    }
+
+    /// Reads and validates a TOML config file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Self::from_toml_str(&read_config_file(path)?)
     }
 
     /// The config as TOML (every field written).
