@@ -1,13 +1,16 @@
 //! Contract: a checkpoint round-trips exactly (save, load, identical Q-values), carries its
 //! architecture, and a missing, corrupt, truncated or mismatched file is rejected with a typed
 //! error naming the problem, never a panic. `load_bytes` (a checkpoint in memory) is `load`
-//! without the file read: the same result, errors naming the source it is given.
+//! without the file read: the same result, errors naming the source it is given. Averaging
+//! checkpoints gives the element-wise mean, in a fixed order, of files of one architecture only.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 
 use rearrange::nn::checkpoint::{FORMAT, load_expecting};
-use rearrange::nn::{Arch, CheckpointError, Layer, QNet, load, load_bytes, save};
+use rearrange::nn::{
+    Arch, CheckpointError, Layer, QNet, average_params, load, load_average, load_bytes, save,
+};
 use safetensors::tensor::{Dtype, TensorView};
 
 fn dir() -> PathBuf {
@@ -227,4 +230,54 @@ fn export_for_pytorch_check() {
         None,
     );
     std::fs::write(out.join("io.safetensors"), io).unwrap();
+}
+
+#[test]
+fn averaging_is_the_elementwise_mean_in_a_fixed_order() {
+    let a = [1.0f32, -2.0, 0.1, f32::MAX];
+    let b = [3.0f32, 2.0, 0.2, f32::MAX];
+    // f32::MAX twice would overflow in f32; the f64 sum does not.
+    assert_eq!(average_params(&[&a, &b]), vec![2.0, 0.0, 0.15, f32::MAX]);
+    // One vector, or the same one repeated, is itself bit for bit.
+    let odd = [0.1f32, 1e-30, -7.25, 3.0e38];
+    for k in 1..=5 {
+        let sets = vec![&odd[..]; k];
+        let mean = average_params(&sets);
+        assert!(
+            mean.iter()
+                .zip(&odd)
+                .all(|(m, o)| m.to_bits() == o.to_bits())
+        );
+    }
+    // Three values whose f32 sum would round differently from the f64 mean.
+    let (x, y, z) = ([1.0f32], [1e-8f32], [-1.0f32]);
+    assert_eq!(average_params(&[&x, &y, &z]), vec![(1e-8f64 / 3.0) as f32]);
+}
+
+#[test]
+fn load_average_reads_files_of_one_architecture() {
+    let d = dir();
+    let arch = small_arch();
+    let nets: Vec<QNet> = (0..3).map(|s| QNet::new(&arch, s).unwrap()).collect();
+    let paths: Vec<PathBuf> = (0..3)
+        .map(|i| d.join(format!("avg-{i}.safetensors")))
+        .collect();
+    for (net, p) in nets.iter().zip(&paths) {
+        save(p, &arch, net.params()).unwrap();
+    }
+    let (got_arch, mean) = load_average(&paths).unwrap();
+    assert_eq!(got_arch, arch);
+    let sets: Vec<&[f32]> = nets.iter().map(|n| n.params()).collect();
+    assert_eq!(mean, average_params(&sets));
+    assert_ne!(mean, nets[0].params());
+    // A file of another architecture is refused by name.
+    let other = Arch::default();
+    let odd = d.join("avg-other.safetensors");
+    save(&odd, &other, QNet::new(&other, 1).unwrap().params()).unwrap();
+    let err = load_average(&[paths[0].clone(), odd.clone()]).unwrap_err();
+    assert!(
+        matches!(&err, CheckpointError::ArchMismatch { path, .. } if path == &odd),
+        "{err}"
+    );
+    assert!(load_average(&[]).is_err());
 }

@@ -132,7 +132,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "exiting",
     )?;
     eprintln!(
-        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {:?} loss, {})",
+        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {} loss, learning rate {}, {})",
         config.seed,
         dir.display(),
         args.init
@@ -144,7 +144,11 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         config.rollouts,
         config.steps_per_iteration,
         if config.aggregate { "" } else { "not " },
-        config.loss,
+        match config.loss {
+            ImitationLoss::CrossEntropy => "cross-entropy",
+            ImitationLoss::Margin => "margin",
+        },
+        config.learning_rate,
         super::train::threads_in_words()
     );
     let state = Mutex::new(Lines::default());

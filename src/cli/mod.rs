@@ -5,6 +5,7 @@
 
 pub mod ablation;
 pub mod act;
+pub mod average;
 pub mod demo;
 pub mod eval;
 pub mod imitate;
@@ -41,6 +42,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Q-values and greedy action of a trained policy for one camera image (JSON).
     Act(act::ActArgs),
+    /// One checkpoint with the mean parameters of several (e.g. a run's last iterations).
+    Average(average::AverageArgs),
     /// Write a generated scene as JSON, or check a scene file.
     Scene(scene::SceneArgs),
     /// Draw a scene to a PNG with the observation camera (or from above).
@@ -71,6 +74,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Imitate(args) => imitate::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Act(args) => act::run(args),
+        Command::Average(args) => average::run(args),
         Command::Scene(args) => scene::run(args),
         Command::Render(args) => render::run(args),
         Command::Sampler(args) => sampler::run(args),

@@ -217,3 +217,48 @@ pub fn load_bytes(path: &Path, data: &[u8]) -> Result<(Arch, Vec<f32>), Checkpoi
     }
     Ok((arch, params))
 }
+
+/// The element-wise mean of several parameter vectors of one architecture: checkpoint
+/// averaging (Polyak & Juditsky 1992; stochastic weight averaging, Izmailov et al. 2018). For
+/// checkpoints of one run, which lie in one basin of the loss, the mean is usually at least as
+/// good as the best of them and swings less from one checkpoint to the next.
+///
+/// Each element is summed in `f64` in the order of `sets`, divided by their number, then
+/// rounded to `f32` once, so the result does not depend on threads and is symmetric only up to
+/// that fixed order. Panics if `sets` is empty or the lengths differ (callers check both).
+pub fn average_params(sets: &[&[f32]]) -> Vec<f32> {
+    assert!(!sets.is_empty(), "average of no parameter vectors");
+    let len = sets[0].len();
+    assert!(
+        sets.iter().all(|s| s.len() == len),
+        "parameter vectors of different lengths"
+    );
+    let n = sets.len() as f64;
+    (0..len)
+        .map(|i| {
+            let mut sum = 0.0f64;
+            for s in sets {
+                sum += f64::from(s[i]);
+            }
+            (sum / n) as f32
+        })
+        .collect()
+}
+
+/// Reads the checkpoints at `paths` (at least one; all of the first one's architecture) and
+/// returns that architecture and the mean of their parameters ([`average_params`]).
+pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>), CheckpointError> {
+    let Some((first, rest)) = paths.split_first() else {
+        return Err(CheckpointError::Invalid {
+            path: PathBuf::new(),
+            reason: "no checkpoints to average".into(),
+        });
+    };
+    let (arch, params) = load(first)?;
+    let mut all = vec![params];
+    for path in rest {
+        all.push(load_expecting(path, &arch)?);
+    }
+    let refs: Vec<&[f32]> = all.iter().map(Vec::as_slice).collect();
+    Ok((arch, average_params(&refs)))
+}
