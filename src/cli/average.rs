@@ -10,8 +10,9 @@ use clap::Args;
 #[derive(Debug, Args)]
 pub struct AverageArgs {
     /// The checkpoints to average (two or more, one architecture), e.g. the last few
-    /// `policy-itN.safetensors` of one run. Averaging networks of different runs is allowed
-    /// but rarely useful: they lie in different basins of the loss.
+    /// `policy-itN.safetensors` of one run, or of runs continued from one network (`imitate
+    /// --init`). Networks trained from different starts lie in different basins of the loss,
+    /// and their mean is rarely useful.
     #[arg(value_name = "MODEL.safetensors", num_args = 2.., required = true)]
     pub models: Vec<PathBuf>,
     /// Where to write the averaged checkpoint (written atomically; an existing file is kept
