@@ -144,10 +144,10 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         config.rollouts,
         config.steps_per_iteration,
         if config.aggregate { "" } else { "not " },
-        match config.loss {
-            ImitationLoss::CrossEntropy => "cross-entropy",
-            ImitationLoss::Margin => "margin",
-        },
+        // The config file's spelling (serde's), not a second table of names.
+        serde_json::to_value(config.loss)?
+            .as_str()
+            .unwrap_or_default(),
         config.learning_rate,
         super::train::threads_in_words()
     );
