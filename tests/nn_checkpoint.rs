@@ -279,5 +279,8 @@ fn load_average_reads_files_of_one_architecture() {
         matches!(&err, CheckpointError::ArchMismatch { path, .. } if path == &odd),
         "{err}"
     );
-    assert!(load_average(&[]).is_err());
+    assert!(matches!(
+        load_average(&[]),
+        Err(CheckpointError::NothingToAverage)
+    ));
 }

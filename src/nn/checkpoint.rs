@@ -46,6 +46,9 @@ pub enum CheckpointError {
     },
     #[error("{path}: {reason}")]
     Invalid { path: PathBuf, reason: String },
+    /// [`load_average`] was given no files.
+    #[error("no checkpoints to average (give at least one)")]
+    NothingToAverage,
 }
 
 /// Writes `params` (flat, [`Arch::layout`] order) of a network with architecture `arch` to
@@ -249,10 +252,7 @@ pub fn average_params(sets: &[&[f32]]) -> Vec<f32> {
 /// returns that architecture and the mean of their parameters ([`average_params`]).
 pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>), CheckpointError> {
     let Some((first, rest)) = paths.split_first() else {
-        return Err(CheckpointError::Invalid {
-            path: PathBuf::new(),
-            reason: "no checkpoints to average".into(),
-        });
+        return Err(CheckpointError::NothingToAverage);
     };
     let (arch, params) = load(first)?;
     let mut all = vec![params];
