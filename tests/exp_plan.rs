@@ -278,3 +278,52 @@ fn on_policy_asks_the_planner_about_the_agents_own_states() {
     );
     assert!(both.solvable < both.states);
 }
+
+/// `shortest_first_actions` is the set of first actions of the shortest plans, checked against
+/// a direct re-planning from every successor: on the straight push, forward is among them; in
+/// the blocked scene, the set is not empty, every action in it is as short as the best, and
+/// every action left out is longer, ends the episode or cannot be solved from.
+#[test]
+fn shortest_first_actions_are_the_ties_of_the_planner() {
+    use rearrange::plan::{plan_from, shortest_first_actions};
+    use rearrange::sim::Env;
+    let cfg = PlanConfig {
+        budget: 3000,
+        ..PlanConfig::default()
+    };
+    for (name, scene) in [("straight", straight_scene()), ("blocked", blocked_scene())] {
+        let mut env = Env::new(cfg.env.clone());
+        env.reset_to(&scene).unwrap();
+        let plan = plan_from(env.clone(), &cfg);
+        assert!(plan.solved, "{name}");
+        let mask = shortest_first_actions(&env, &plan, &cfg);
+        assert!(
+            mask != 0 && mask >> Action::ALL.len() == 0,
+            "{name}: {mask:#b}"
+        );
+        if name == "straight" {
+            assert!(mask >> Action::FORWARD.index() & 1 == 1, "{mask:#b}");
+        }
+        let length = |a: Action| -> Option<usize> {
+            if a == plan.actions[0] {
+                return Some(plan.actions.len());
+            }
+            let mut child = env.clone();
+            match child.step(a).outcome {
+                Some(Outcome::Success) => Some(1),
+                Some(_) => None,
+                None => plan_from(child, &cfg).length().map(|n| n + 1),
+            }
+        };
+        let lengths: Vec<Option<usize>> = Action::ALL.iter().map(|&a| length(a)).collect();
+        let best = lengths.iter().flatten().min().copied().unwrap();
+        assert!(best <= plan.actions.len());
+        for (i, l) in lengths.iter().enumerate() {
+            assert_eq!(
+                mask >> i & 1 == 1,
+                *l == Some(best),
+                "{name}: action {i}, length {l:?}, best {best}, mask {mask:#b}"
+            );
+        }
+    }
+}

@@ -163,6 +163,93 @@ fn control_measures_the_same_rollouts_but_adds_nothing() {
     assert_ne!(pd, pc, "more data, different network");
 }
 
+/// `label_ties`: demonstration labels stay single actions; each rollout label's set is the
+/// planner's ties at that state (re-planned here for every rollout's start state) and holds
+/// the shortest actions only; a run with it is bit-identical on 1 and 2 threads and differs
+/// from the single-label run; it needs the cross-entropy loss.
+#[test]
+fn tie_labels_name_every_shortest_first_action() {
+    let config = ImitateConfig {
+        label_ties: true,
+        ..tiny()
+    };
+    let stop = AtomicBool::new(false);
+    let mut me = Imitation::new(config.clone(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    assert!(me.data().iter().all(|l| l.shortest == 1 << l.action));
+    let env_cfg = config.task.env_config();
+    let plan_cfg = PlanConfig {
+        budget: config.planner_budget as usize,
+        env: env_cfg.clone(),
+        ..PlanConfig::default()
+    };
+    let first = u64::from(config.demo_scenes) + 1;
+    let (mut starts, mut ties_seen) = (0, 0);
+    for k in first..first + 3 {
+        let (labels, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
+        assert!(
+            labels
+                .iter()
+                .all(|l| l.shortest != 0 && l.shortest >> 5 == 0)
+        );
+        ties_seen += labels
+            .iter()
+            .filter(|l| l.shortest.count_ones() > 1)
+            .count();
+        let scene = rearrange::sim::generate::train_scene(
+            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
+            &env_cfg.scenes,
+        );
+        let mut env = Env::new(env_cfg.clone());
+        env.reset_to(&scene).unwrap();
+        if let Some(l) = labels.first().filter(|l| &l.state == env.state()) {
+            let plan = plan_from(env.clone(), &plan_cfg);
+            let ties = rearrange::plan::shortest_first_actions(&env, &plan, &plan_cfg);
+            assert_eq!(l.shortest, ties, "scene {k}");
+            assert_eq!(usize::from(l.action), plan.actions[0].index());
+            starts += 1;
+        }
+    }
+    assert!(starts > 0);
+    assert!(ties_seen > 0, "some states have several shortest actions");
+    // Learning from the rollouts alone, so that minibatches hold label sets (on a single
+    // label the set loss has exactly the plain gradient).
+    let rollouts_only = ImitateConfig {
+        demo_scenes: 0,
+        initial_steps: 0,
+        steps_per_iteration: 10,
+        ..tiny()
+    };
+    let (p1, r1) = run_in(
+        ImitateConfig {
+            label_ties: true,
+            ..rollouts_only.clone()
+        },
+        1,
+        "ties1",
+    );
+    let (p2, r2) = run_in(
+        ImitateConfig {
+            label_ties: true,
+            ..rollouts_only.clone()
+        },
+        2,
+        "ties2",
+    );
+    assert_eq!(r1, r2);
+    let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&p1) == bits(&p2), "1 and 2 threads differ");
+    let (p0, _) = run_in(rollouts_only, 2, "noties");
+    assert_ne!(p0, p1, "set labels train a different network");
+    let err = ImitateConfig::from_toml_str("label_ties = true\nloss = \"margin\"")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("label_ties") && err.contains("cross_entropy"),
+        "{err}"
+    );
+}
+
 #[test]
 fn margin_loss_trains_too_and_differs_from_cross_entropy() {
     let mut margin = tiny();

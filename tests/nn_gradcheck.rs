@@ -10,7 +10,9 @@
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::reference::{self, Conv};
-use rearrange::nn::{Arch, Layer, QNet, TdLoss, cross_entropy_loss, margin_loss, td_loss};
+use rearrange::nn::{
+    Arch, Layer, QNet, TdLoss, cross_entropy_loss, margin_loss, set_cross_entropy_loss, td_loss,
+};
 
 fn uniform64(rng: &mut Pcg64, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..n)
@@ -369,4 +371,50 @@ fn cross_entropy_gradient() {
         let s: f32 = row.iter().sum();
         assert!(s.abs() < 1e-6, "softmax gradient rows sum to 0: {s}");
     }
+}
+
+/// Set-valued cross-entropy (every shortest action is a label), against central differences
+/// in f64, on rows with one, two, three and all five labels and a row whose `exp` would
+/// overflow unshifted. By hand: the full set costs nothing and has no gradient, two of five
+/// uniform logits cost `ln 5/2`, and a one-action set is the plain cross-entropy.
+#[test]
+fn set_cross_entropy_gradient() {
+    let na = 5;
+    let q: Vec<f32> = vec![
+        0.3, -0.2, 0.9, 0.0, 0.1, //
+        2.0, 0.1, 0.4, -1.5, 0.7, //
+        95.0, 94.5, 96.0, 90.0, 95.2, //
+        -0.4, 1.1, 0.2, 0.6, -2.0, //
+        0.5, 0.2, -0.3, 0.8, 0.0,
+    ];
+    let masks = [0b00100u8, 0b10010, 0b00011, 0b11111, 0b01101];
+    let mut dq = vec![0.0; q.len()];
+    let loss = set_cross_entropy_loss(&q, na, &masks, &mut dq);
+    assert!(loss.is_finite());
+    let numeric = loss_differences(&q, 1e-2, |qq| {
+        set_cross_entropy_loss(qq, na, &masks, &mut vec![0.0; qq.len()])
+    });
+    let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
+    assert_grad("set cross-entropy", &analytic, &numeric, 2e-3);
+    for row in dq.chunks(na) {
+        let s: f32 = row.iter().sum();
+        assert!(s.abs() < 1e-6, "gradient rows sum to 0: {s}");
+    }
+    assert!(
+        dq[15..20].iter().all(|&g| g.abs() < 1e-7),
+        "a full set has no gradient"
+    );
+    let mut g = vec![0.0; 5];
+    let two = set_cross_entropy_loss(&[0.0; 5], na, &[0b00110], &mut g);
+    assert!(
+        (two - 2.5f32.ln()).abs() < 1e-6,
+        "two of five uniform: {two}"
+    );
+    let labels = [2usize, 1, 0, 4, 3];
+    let singles: Vec<u8> = labels.iter().map(|&a| 1 << a).collect();
+    let (mut d1, mut d2) = (vec![0.0; q.len()], vec![0.0; q.len()]);
+    let l1 = cross_entropy_loss(&q, na, &labels, &mut d1);
+    let l2 = set_cross_entropy_loss(&q, na, &singles, &mut d2);
+    assert!((l1 - l2).abs() < 1e-5, "{l1} vs {l2}");
+    assert!(d1.iter().zip(&d2).all(|(a, b)| (a - b).abs() < 1e-6));
 }

@@ -64,6 +64,10 @@ pub struct ImitateArgs {
     /// demonstrations only (`aggregate = false`).
     #[arg(long)]
     pub no_aggregate: bool,
+    /// Label rollout states with every first action of a shortest plan and learn with the
+    /// set-valued cross-entropy (`label_ties = true`; up to 4 more plans per label).
+    #[arg(long)]
+    pub label_ties: bool,
     /// The imitation loss (`loss`).
     #[arg(long, value_enum, value_name = "LOSS")]
     pub loss: Option<LossChoice>,
@@ -97,6 +101,9 @@ fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     set(&mut config.steps_per_iteration, args.steps_per_iteration);
     if args.no_aggregate {
         config.aggregate = false;
+    }
+    if args.label_ties {
+        config.label_ties = true;
     }
     if let Some(l) = args.loss {
         config.loss = match l {
@@ -132,7 +139,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "exiting",
     )?;
     eprintln!(
-        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {} loss, learning rate {}, {})",
+        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {} loss{}, learning rate {}, {})",
         config.seed,
         dir.display(),
         args.init
@@ -148,6 +155,11 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         serde_json::to_value(config.loss)?
             .as_str()
             .unwrap_or_default(),
+        if config.label_ties {
+            " on every shortest action"
+        } else {
+            ""
+        },
         config.learning_rate,
         super::train::threads_in_words()
     );

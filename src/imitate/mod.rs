@@ -20,6 +20,8 @@
 //!     play π_{i−1} greedily on `rollouts` new training scenes
 //!     at every label_every-th state, plan onwards from a copy of the episode;
 //!         if solved, label the state with the plan's first action
+//!         (label_ties: with every first action of a shortest plan, re-planning from each
+//!          successor, and learn with the set-valued cross-entropy)
 //!         (stop_at_unsolvable: ask no more in this episode once a plan fails)
 //!     D ← D ∪ labels            (aggregate = false: the labels are counted, not added — the
 //!                                step-matched control, same steps on the demonstrations only)
@@ -47,7 +49,9 @@ use crate::dqn::config::{ConfigError, TaskConfig, check, finite_in, read_config_
 use crate::dqn::seeds::{self, Stream, train_scene_seed};
 use crate::dqn::train::decimal_f64;
 use crate::eval::GreedyPolicy;
-use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, margin_loss};
+use crate::nn::{
+    Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, margin_loss, set_cross_entropy_loss,
+};
 use crate::plan::{PlanConfig, ask_along_episode, plan_from};
 use crate::render::{BatchRenderer, Camera};
 use crate::sim::generate::try_train_scene;
@@ -91,6 +95,13 @@ pub struct ImitateConfig {
     /// object is stuck, or an obstacle is about to be hit), and an unsolvable state costs the
     /// whole `planner_budget`, so this makes labelling several times cheaper.
     pub stop_at_unsolvable: bool,
+    /// Label each rollout state with *every* first action of a shortest plan, not only the
+    /// planner's own first action ([`crate::plan::shortest_first_actions`]: up to 4 more plans
+    /// per label), and learn with the set-valued cross-entropy ([`set_cross_entropy_loss`]).
+    /// On the agent's own states about two in three decisions are such ties (README), and the
+    /// single label calls the other shortest actions wrong. Demonstration states keep their
+    /// one label. Needs `loss = "cross_entropy"`. Off by default; not yet shown to help.
+    pub label_ties: bool,
     /// Minibatch steps after each iteration's rollouts.
     pub steps_per_iteration: u32,
     /// Add the labels to the data set (DAgger). `false` is the step-matched control: the same
@@ -121,6 +132,7 @@ impl Default for ImitateConfig {
             rollouts: 150,
             label_every: 2,
             stop_at_unsolvable: true,
+            label_ties: false,
             steps_per_iteration: 1500,
             aggregate: true,
             batch_size: 32,
@@ -214,6 +226,13 @@ impl ImitateConfig {
             finite_in(self.task.step_cm, 0.0, 10.0),
             "in (0, 10] cm",
         )?;
+        if self.label_ties && self.loss != ImitationLoss::CrossEntropy {
+            return Err(ConfigError::OutOfRange {
+                field: "label_ties",
+                value: "true".into(),
+                allowed: "false unless loss = \"cross_entropy\" (label sets need the set-valued cross-entropy)",
+            });
+        }
         if self.demo_scenes == 0 && self.initial_steps > 0 {
             return Err(ConfigError::OutOfRange {
                 field: "initial_steps",
@@ -268,6 +287,9 @@ pub struct Labelled {
     pub state: SimState,
     /// The planner's action there (0-based).
     pub action: u8,
+    /// Bit mask of the actions that count as right there (bit `a` for action `a`): every first
+    /// action of a shortest plan with `label_ties`, otherwise `1 << action`.
+    pub shortest: u8,
     /// `true` for a state the network reached itself (a DAgger label), `false` for a
     /// demonstration state.
     pub on_policy: bool,
@@ -374,6 +396,7 @@ pub struct Imitation {
     obs: Vec<f32>,
     dq: Vec<f32>,
     labels: Vec<usize>,
+    masks: Vec<u8>,
     expert: Vec<bool>,
 }
 
@@ -428,6 +451,7 @@ impl Imitation {
             obs: vec![0.0; b * c * h * w],
             dq: vec![0.0; b * crate::sim::NUM_ACTIONS],
             labels: Vec::with_capacity(b),
+            masks: Vec::with_capacity(b),
             expert: vec![true; b],
             data: Vec::new(),
             steps: 0,
@@ -501,6 +525,7 @@ impl Imitation {
                             let l = Labelled {
                                 state: env.state().clone(),
                                 action: a.index() as u8,
+                                shortest: 1 << a.index(),
                                 on_policy: false,
                             };
                             env.step(a);
@@ -532,7 +557,11 @@ impl Imitation {
         let scenes = (first..first + count)
             .map(|k| self.scene(k))
             .collect::<Result<Vec<_>, _>>()?;
-        let (every, stop_at_unsolvable) = (self.config.label_every, self.config.stop_at_unsolvable);
+        let (every, stop_at_unsolvable, ties) = (
+            self.config.label_every,
+            self.config.stop_at_unsolvable,
+            self.config.label_ties,
+        );
         let params = self.net.params();
         let per_scene: Vec<(Vec<Labelled>, RolloutStats)> = scenes
             .par_iter()
@@ -554,6 +583,7 @@ impl Imitation {
                         &self.plan_cfg,
                         every,
                         stop_at_unsolvable,
+                        ties,
                     )
                     .expect("generated scenes are valid");
                     progress(Event::Tick);
@@ -570,6 +600,11 @@ impl Imitation {
                         .map(|(a, expert)| Labelled {
                             state: a.state.clone(),
                             action: expert.index() as u8,
+                            shortest: if ties {
+                                a.shortest
+                            } else {
+                                1 << expert.index()
+                            },
                             on_policy: true,
                         })
                         .collect();
@@ -593,7 +628,7 @@ impl Imitation {
 
     /// Up to `steps` minibatch steps on the data set (fewer if `stop` is raised). Returns the
     /// steps taken, their summed loss and the number of minibatch states where the greedy
-    /// action was the label. Does nothing on an empty data set.
+    /// action was the label (with `label_ties`: one of the labels). Does nothing on an empty data set.
     pub fn train(
         &mut self,
         steps: u32,
@@ -619,12 +654,18 @@ impl Imitation {
             let states: Vec<&SimState> = picks.iter().map(|&i| &self.data[i].state).collect();
             self.labels
                 .extend(picks.iter().map(|&i| self.data[i].action as usize));
+            self.masks.clear();
+            self.masks
+                .extend(picks.iter().map(|&i| self.data[i].shortest));
             self.renderer.render_chw(&states, &mut self.obs);
             let q = self.net.forward(&self.obs, b);
-            for (row, &y) in q.chunks(na).zip(&self.labels) {
-                hits += u64::from(argmax(row) == y);
+            for (row, &mask) in q.chunks(na).zip(&self.masks) {
+                hits += u64::from(mask >> argmax(row) & 1 == 1);
             }
             let loss = match self.config.loss {
+                ImitationLoss::CrossEntropy if self.config.label_ties => {
+                    set_cross_entropy_loss(q, na, &self.masks, &mut self.dq)
+                }
                 ImitationLoss::CrossEntropy => {
                     cross_entropy_loss(q, na, &self.labels, &mut self.dq)
                 }

@@ -129,6 +129,49 @@ pub fn margin_loss(
     total * scale
 }
 
+/// Softmax cross-entropy against a *set* of equally good labels: the outputs of row `i` are
+/// logits, `p_i = softmax(q[i, ·])`, `S_i` is the set of actions whose bits are set in
+/// `masks[i]` (bit `a` for action `a`), and `L = (1/n) Σ_i −log Σ_{a ∈ S_i} p_i[a]`: the
+/// probability of picking *any* of them is what is maximised, so the network is not asked to
+/// break the expert's ties the way the expert happened to. `dq` (`[n, num_actions]`, like `q`)
+/// is overwritten with `dL/dq[i, a] = (p_i[a] − [a ∈ S_i] · p_i[a] / P_i) / n`, where
+/// `P_i = Σ_{a ∈ S_i} p_i[a]`. With one bit per mask this is [`cross_entropy_loss`] (up to
+/// rounding). The row maximum is subtracted first and sums run in row order (deterministic).
+///
+/// # Panics
+/// If a mask is empty or names an action `>= num_actions`.
+pub fn set_cross_entropy_loss(q: &[f32], num_actions: usize, masks: &[u8], dq: &mut [f32]) -> f32 {
+    let n = masks.len();
+    assert!(q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    assert!(num_actions <= 8, "masks hold at most 8 actions");
+    let inv_n = 1.0 / n as f32;
+    let mut total = 0.0f32;
+    for (i, &mask) in masks.iter().enumerate() {
+        assert!(
+            mask != 0 && u32::from(mask) >> num_actions == 0,
+            "label set {mask:#b} is empty or out of range 0..{num_actions}"
+        );
+        let row = &q[i * num_actions..(i + 1) * num_actions];
+        let m = row_max(row);
+        let d = &mut dq[i * num_actions..(i + 1) * num_actions];
+        let (mut z, mut z_set) = (0.0f32, 0.0f32);
+        for (a, (g, &v)) in d.iter_mut().zip(row).enumerate() {
+            *g = (v - m).exp();
+            z += *g;
+            if mask >> a & 1 == 1 {
+                z_set += *g;
+            }
+        }
+        total += z.ln() - z_set.ln();
+        for (a, g) in d.iter_mut().enumerate() {
+            let p = *g / z;
+            let in_set = if mask >> a & 1 == 1 { *g / z_set } else { 0.0 };
+            *g = (p - in_set) * inv_n;
+        }
+    }
+    total * inv_n
+}
+
 /// Softmax cross-entropy of the network's outputs against expert labels (behaviour cloning):
 /// the outputs of row `i` are read as logits, `p_i = softmax(q[i, ·])`, and
 /// `L = (1/n) Σ_i −log p_i[labels[i]]`. `dq` (same shape as `q`, `[n, num_actions]`) is

@@ -296,6 +296,45 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
     }
 }
 
+/// The planner's ties at `root`: a bit mask (bit `a` for action `a`) of the first actions
+/// after which the task is solved in the fewest actions. `plan` must be [`plan_from`]`(root)`
+/// and solved; its first action counts its length, and every other action is stepped once
+/// and planned onwards from there (a success in that one step counts 1; any other end, or a
+/// successor the planner cannot solve, is not a candidate). The mask holds every action of
+/// the shortest length found, so it is never empty, and it may leave out the plan's own first
+/// action when a successor finds a shorter way (the planner is weighted A*, not optimal).
+/// Costs up to `NUM_ACTIONS − 1` more plans. Deterministic.
+///
+/// # Panics
+/// If `plan` is not solved.
+pub fn shortest_first_actions(root: &Env, plan: &PlanResult, cfg: &PlanConfig) -> u8 {
+    let first = *plan
+        .actions
+        .first()
+        .filter(|_| plan.solved)
+        .expect("a solved plan");
+    let mut lengths = [usize::MAX; crate::sim::NUM_ACTIONS];
+    lengths[first.index()] = plan.actions.len();
+    for a in Action::ALL {
+        if a == first {
+            continue;
+        }
+        let mut child = root.clone();
+        lengths[a.index()] = match child.step(a).outcome {
+            Some(Outcome::Success) => 1,
+            Some(_) => continue,
+            None => match plan_from(child, cfg).length() {
+                Some(n) => n + 1,
+                None => continue,
+            },
+        };
+    }
+    let best = *lengths.iter().min().expect("NUM_ACTIONS > 0");
+    (0..lengths.len())
+        .filter(|&a| lengths[a] == best)
+        .fold(0u8, |m, a| m | 1 << a)
+}
+
 /// Replays `actions` from `scene` and returns how the episode ended (`None` if it had not
 /// ended after the last action) and the number of steps taken.
 pub fn replay(
@@ -462,6 +501,9 @@ pub struct Asked {
     pub greedy: Action,
     /// The first action of the planner's plan from there, if it solved the state.
     pub expert: Option<Action>,
+    /// With `ties` in [`ask_along_episode`] and a solved state: every first action of a
+    /// shortest plan ([`shortest_first_actions`]); otherwise 0.
+    pub shortest: u8,
 }
 
 /// An agent episode with the planner's verdicts on the states it asked about.
@@ -479,6 +521,7 @@ pub struct AskedEpisode {
 /// `every`-th state (steps 0, every, 2·every, …), plans onwards from a copy of the episode
 /// ([`plan_from`], so the plan is exact for that episode and its remaining step limit). With
 /// `stop_at_unsolvable`, no state is asked after the first one the planner does not solve.
+/// With `ties`, each solved state also gets [`shortest_first_actions`] (up to 4 more plans).
 /// Deterministic: a pure function of the scene, the policy and the configuration.
 ///
 /// # Panics
@@ -490,6 +533,7 @@ pub fn ask_along_episode(
     plan_cfg: &PlanConfig,
     every: u32,
     stop_at_unsolvable: bool,
+    ties: bool,
 ) -> Result<AskedEpisode, SceneError> {
     assert!(every > 0, "every must be at least 1");
     env.reset_to(scene)?;
@@ -502,11 +546,17 @@ pub fn ask_along_episode(
             let plan = plan_from(env.clone(), plan_cfg);
             let expert = plan.actions.first().copied().filter(|_| plan.solved);
             asking = expert.is_some() || !stop_at_unsolvable;
+            let shortest = if ties && plan.solved {
+                shortest_first_actions(env, &plan, plan_cfg)
+            } else {
+                0
+            };
             asked.push(Asked {
                 state: env.state().clone(),
                 step: t,
                 greedy,
                 expert,
+                shortest,
             });
         }
         if let Some(o) = env.step(greedy).outcome {
@@ -538,7 +588,7 @@ pub fn on_policy(
     let mut out = OnPolicy::default();
     let mut env = Env::new(plan_cfg.env.clone());
     for scene in scenes {
-        let episode = ask_along_episode(policy, &mut env, scene, plan_cfg, every, false)?;
+        let episode = ask_along_episode(policy, &mut env, scene, plan_cfg, every, false, false)?;
         out.episodes += 1;
         out.successes += usize::from(episode.outcome.is_success());
         out.states += episode.asked.len();
