@@ -280,12 +280,12 @@ fn on_policy_asks_the_planner_about_the_agents_own_states() {
 }
 
 /// `shortest_first_actions` is the set of first actions of the shortest plans, checked against
-/// a direct re-planning from every successor: on the straight push, forward is among them; in
+/// a direct re-planning from every successor (with the successors' budget): on the straight push, forward is among them; in
 /// the blocked scene, the set is not empty, every action in it is as short as the best, and
 /// every action left out is longer, ends the episode or cannot be solved from.
 #[test]
 fn shortest_first_actions_are_the_ties_of_the_planner() {
-    use rearrange::plan::{plan_from, shortest_first_actions};
+    use rearrange::plan::{plan_from, shortest_first_actions, successor_budget};
     use rearrange::sim::Env;
     let cfg = PlanConfig {
         budget: 3000,
@@ -297,6 +297,11 @@ fn shortest_first_actions_are_the_ties_of_the_planner() {
         let plan = plan_from(env.clone(), &cfg);
         assert!(plan.solved, "{name}");
         let mask = shortest_first_actions(&env, &plan, &cfg);
+        let successor_cfg = PlanConfig {
+            budget: successor_budget(&plan, &cfg),
+            ..cfg.clone()
+        };
+        assert!((100..=3000).contains(&successor_cfg.budget));
         assert!(
             mask != 0 && mask >> Action::ALL.len() == 0,
             "{name}: {mask:#b}"
@@ -312,7 +317,7 @@ fn shortest_first_actions_are_the_ties_of_the_planner() {
             match child.step(a).outcome {
                 Some(Outcome::Success) => Some(1),
                 Some(_) => None,
-                None => plan_from(child, &cfg).length().map(|n| n + 1),
+                None => plan_from(child, &successor_cfg).length().map(|n| n + 1),
             }
         };
         let lengths: Vec<Option<usize>> = Action::ALL.iter().map(|&a| length(a)).collect();

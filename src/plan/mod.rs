@@ -299,11 +299,12 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
 /// The planner's ties at `root`: a bit mask (bit `a` for action `a`) of the first actions
 /// after which the task is solved in the fewest actions. `plan` must be [`plan_from`]`(root)`
 /// and solved; its first action counts its length, and every other action is stepped once
-/// and planned onwards from there (a success in that one step counts 1; any other end, or a
-/// successor the planner cannot solve, is not a candidate). The mask holds every action of
-/// the shortest length found, so it is never empty, and it may leave out the plan's own first
-/// action when a successor finds a shorter way (the planner is weighted A*, not optimal).
-/// Costs up to `NUM_ACTIONS − 1` more plans. Deterministic.
+/// and planned onwards from there with [`successor_budget`] expansions (a success in that one
+/// step counts 1; any other end, or a successor not solved within that budget, is not a
+/// candidate). The mask holds every action of the shortest length found, so it is never
+/// empty, and it may leave out the plan's own first action when a successor finds a shorter
+/// way (the planner is weighted A*, not optimal). Costs up to `NUM_ACTIONS − 1` more plans.
+/// Deterministic.
 ///
 /// # Panics
 /// If `plan` is not solved.
@@ -313,6 +314,10 @@ pub fn shortest_first_actions(root: &Env, plan: &PlanResult, cfg: &PlanConfig) -
         .first()
         .filter(|_| plan.solved)
         .expect("a solved plan");
+    let successor_cfg = PlanConfig {
+        budget: successor_budget(plan, cfg),
+        ..cfg.clone()
+    };
     let mut lengths = [usize::MAX; crate::sim::NUM_ACTIONS];
     lengths[first.index()] = plan.actions.len();
     for a in Action::ALL {
@@ -323,7 +328,7 @@ pub fn shortest_first_actions(root: &Env, plan: &PlanResult, cfg: &PlanConfig) -
         lengths[a.index()] = match child.step(a).outcome {
             Some(Outcome::Success) => 1,
             Some(_) => continue,
-            None => match plan_from(child, cfg).length() {
+            None => match plan_from(child, &successor_cfg).length() {
                 Some(n) => n + 1,
                 None => continue,
             },
@@ -333,6 +338,16 @@ pub fn shortest_first_actions(root: &Env, plan: &PlanResult, cfg: &PlanConfig) -
     (0..lengths.len())
         .filter(|&a| lengths[a] == best)
         .fold(0u8, |m, a| m | 1 << a)
+}
+
+/// The expansion budget of each successor's plan in [`shortest_first_actions`]: twice what
+/// the root's plan took, at least 100, at most `cfg.budget`. A successor on an equally short
+/// way is about as easy to solve as the root, while a dead end (a step towards an obstacle,
+/// say) would otherwise burn the whole budget. With the full 3000 for every successor, one
+/// `imitate` iteration's rollouts and labels (150 episodes) took about 14 minutes instead of
+/// 2–3 without ties (one thread, on a machine shared by three runs).
+pub fn successor_budget(plan: &PlanResult, cfg: &PlanConfig) -> usize {
+    (2 * plan.expansions).max(100).min(cfg.budget)
 }
 
 /// Replays `actions` from `scene` and returns how the episode ended (`None` if it had not
