@@ -100,7 +100,8 @@ pub struct ImitateConfig {
     /// per label), and learn with the set-valued cross-entropy ([`set_cross_entropy_loss`]).
     /// On the agent's own states about two in three decisions are such ties (README), and the
     /// single label calls the other shortest actions wrong. Demonstration states keep their
-    /// one label. Needs `loss = "cross_entropy"`. Off by default; not yet shown to help.
+    /// one label. Needs `loss = "cross_entropy"`. Off by default: in the one run measured
+    /// (README, `fixtures/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
     pub label_ties: bool,
     /// Minibatch steps after each iteration's rollouts.
     pub steps_per_iteration: u32,
