@@ -220,22 +220,12 @@ fn tie_labels_name_every_shortest_first_action() {
         steps_per_iteration: 10,
         ..tiny()
     };
-    let (p1, r1) = run_in(
-        ImitateConfig {
-            label_ties: true,
-            ..rollouts_only.clone()
-        },
-        1,
-        "ties1",
-    );
-    let (p2, r2) = run_in(
-        ImitateConfig {
-            label_ties: true,
-            ..rollouts_only.clone()
-        },
-        2,
-        "ties2",
-    );
+    let with_ties = ImitateConfig {
+        label_ties: true,
+        ..rollouts_only.clone()
+    };
+    let (p1, r1) = run_in(with_ties.clone(), 1, "ties1");
+    let (p2, r2) = run_in(with_ties, 2, "ties2");
     assert_eq!(r1, r2);
     let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert!(bits(&p1) == bits(&p2), "1 and 2 threads differ");

@@ -342,6 +342,28 @@ fn margin_loss_gradient() {
     );
 }
 
+/// The output gradient `dq` (`[n, na]`) of a softmax loss against central differences of
+/// `loss` in f64 (step 1e-2, tolerance 2e-3 of the largest), and every row of `dq` summing
+/// to 0, as softmax gradients do.
+fn check_softmax_gradient(
+    what: &str,
+    q: &[f32],
+    na: usize,
+    dq: &[f32],
+    loss: impl Fn(&[f32]) -> f32,
+) {
+    let numeric = loss_differences(q, 1e-2, loss);
+    let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
+    assert_grad(what, &analytic, &numeric, 2e-3);
+    for row in dq.chunks(na) {
+        let s: f32 = row.iter().sum();
+        assert!(
+            s.abs() < 1e-6,
+            "{what}: softmax gradient rows sum to 0: {s}"
+        );
+    }
+}
+
 /// Softmax cross-entropy gradient (behaviour cloning), against central differences in f64 of
 /// the loss, including a row with outputs large enough that an unshifted `exp` would overflow.
 /// Also checked by hand: uniform logits give `ln 5` per row.
@@ -362,15 +384,9 @@ fn cross_entropy_gradient() {
     let l0 = cross_entropy_loss(&[0.0; 5], na, &[1], &mut uniform);
     assert!((l0 - 5f32.ln()).abs() < 1e-6, "uniform row: {l0}");
     assert!(uniform.iter().all(|&g| g != 0.0) && (uniform[1] + 0.8).abs() < 1e-6);
-    let numeric = loss_differences(&q, 1e-2, |qq| {
+    check_softmax_gradient("cross-entropy", &q, na, &dq, |qq| {
         cross_entropy_loss(qq, na, &labels, &mut vec![0.0; qq.len()])
     });
-    let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
-    assert_grad("cross-entropy", &analytic, &numeric, 2e-3);
-    for row in dq.chunks(na) {
-        let s: f32 = row.iter().sum();
-        assert!(s.abs() < 1e-6, "softmax gradient rows sum to 0: {s}");
-    }
 }
 
 /// Set-valued cross-entropy (every shortest action is a label), against central differences
@@ -391,15 +407,9 @@ fn set_cross_entropy_gradient() {
     let mut dq = vec![0.0; q.len()];
     let loss = set_cross_entropy_loss(&q, na, &masks, &mut dq);
     assert!(loss.is_finite());
-    let numeric = loss_differences(&q, 1e-2, |qq| {
+    check_softmax_gradient("set cross-entropy", &q, na, &dq, |qq| {
         set_cross_entropy_loss(qq, na, &masks, &mut vec![0.0; qq.len()])
     });
-    let analytic: Vec<f64> = dq.iter().map(|&g| g as f64).collect();
-    assert_grad("set cross-entropy", &analytic, &numeric, 2e-3);
-    for row in dq.chunks(na) {
-        let s: f32 = row.iter().sum();
-        assert!(s.abs() < 1e-6, "gradient rows sum to 0: {s}");
-    }
     assert!(
         dq[15..20].iter().all(|&g| g.abs() < 1e-7),
         "a full set has no gradient"

@@ -601,11 +601,7 @@ impl Imitation {
                         .map(|(a, expert)| Labelled {
                             state: a.state.clone(),
                             action: expert.index() as u8,
-                            shortest: if ties {
-                                a.shortest
-                            } else {
-                                1 << expert.index()
-                            },
+                            shortest: a.shortest,
                             on_policy: true,
                         })
                         .collect();

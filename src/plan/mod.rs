@@ -516,8 +516,9 @@ pub struct Asked {
     pub greedy: Action,
     /// The first action of the planner's plan from there, if it solved the state.
     pub expert: Option<Action>,
-    /// With `ties` in [`ask_along_episode`] and a solved state: every first action of a
-    /// shortest plan ([`shortest_first_actions`]); otherwise 0.
+    /// The actions that count as the planner's there, as a bit mask (bit `a` for action `a`):
+    /// with `ties` in [`ask_along_episode`], every first action of a shortest plan
+    /// ([`shortest_first_actions`]); without, the bit of `expert`; 0 if the state is unsolved.
     pub shortest: u8,
 }
 
@@ -561,10 +562,10 @@ pub fn ask_along_episode(
             let plan = plan_from(env.clone(), plan_cfg);
             let expert = plan.actions.first().copied().filter(|_| plan.solved);
             asking = expert.is_some() || !stop_at_unsolvable;
-            let shortest = if ties && plan.solved {
-                shortest_first_actions(env, &plan, plan_cfg)
-            } else {
-                0
+            let shortest = match expert {
+                Some(_) if ties => shortest_first_actions(env, &plan, plan_cfg),
+                Some(e) => 1 << e.index(),
+                None => 0,
             };
             asked.push(Asked {
                 state: env.state().clone(),
