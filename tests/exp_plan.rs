@@ -282,10 +282,15 @@ fn on_policy_asks_the_planner_about_the_agents_own_states() {
 /// `shortest_first_actions` is the set of first actions of the shortest plans, checked against
 /// a direct re-planning from every successor (with the successors' budget): on the straight push, forward is among them; in
 /// the blocked scene, the set is not empty, every action in it is as short as the best, and
-/// every action left out is longer, ends the episode or cannot be solved from.
+/// every action left out is longer, ends the episode or cannot be solved from. The lengths
+/// behind it (`first_action_lengths`) are the direct ones, and the dead ends are the actions
+/// without one.
 #[test]
 fn shortest_first_actions_are_the_ties_of_the_planner() {
-    use rearrange::plan::{plan_from, shortest_first_actions, successor_budget};
+    use rearrange::plan::{
+        dead_end_mask, first_action_lengths, plan_from, shortest_first_actions, shortest_mask,
+        successor_budget,
+    };
     use rearrange::sim::Env;
     let cfg = PlanConfig {
         budget: 3000,
@@ -296,7 +301,8 @@ fn shortest_first_actions_are_the_ties_of_the_planner() {
         env.reset_to(&scene).unwrap();
         let plan = plan_from(env.clone(), &cfg);
         assert!(plan.solved, "{name}");
-        let mask = shortest_first_actions(&env, &plan, &cfg);
+        let found = first_action_lengths(&env, &plan, &cfg);
+        let mask = shortest_mask(&found);
         let successor_cfg = PlanConfig {
             budget: successor_budget(&plan, &cfg),
             ..cfg.clone()
@@ -308,6 +314,7 @@ fn shortest_first_actions_are_the_ties_of_the_planner() {
         );
         if name == "straight" {
             assert!(mask >> Action::FORWARD.index() & 1 == 1, "{mask:#b}");
+            assert_eq!(shortest_first_actions(&env, &plan, &cfg), mask);
         }
         let length = |a: Action| -> Option<usize> {
             if a == plan.actions[0] {
@@ -321,6 +328,12 @@ fn shortest_first_actions_are_the_ties_of_the_planner() {
             }
         };
         let lengths: Vec<Option<usize>> = Action::ALL.iter().map(|&a| length(a)).collect();
+        assert_eq!(found.to_vec(), lengths, "{name}");
+        let dead = dead_end_mask(&lengths);
+        assert_eq!(dead & mask, 0, "{name}: a shortest action is no dead end");
+        for (i, l) in lengths.iter().enumerate() {
+            assert_eq!(dead >> i & 1 == 1, l.is_none(), "{name}: action {i}");
+        }
         let best = lengths.iter().flatten().min().copied().unwrap();
         assert!(best <= plan.actions.len());
         for (i, l) in lengths.iter().enumerate() {
@@ -331,4 +344,43 @@ fn shortest_first_actions_are_the_ties_of_the_planner() {
             );
         }
     }
+}
+
+/// `fatal_actions` names exactly the actions whose one step ends the episode in a collision or
+/// out of bounds: checked action by action on every state of a straight push into an
+/// obstacle; forward is not fatal at the start, and is at the state the collision is one step
+/// from.
+#[test]
+fn fatal_actions_are_the_ones_that_fail_at_once() {
+    use rearrange::plan::fatal_actions;
+    use rearrange::sim::Env;
+    let mut env = Env::new(EnvConfig::default());
+    env.reset_to(&blocked_scene()).unwrap();
+    let forward = 1u8 << Action::FORWARD.index();
+    assert_eq!(fatal_actions(&env) & forward, 0);
+    let mut seen_fatal = 0;
+    loop {
+        let mask = fatal_actions(&env);
+        for a in Action::ALL {
+            let mut child = env.clone();
+            let fails = matches!(
+                child.step(a).outcome,
+                Some(Outcome::Collision | Outcome::ToolOutOfBounds | Outcome::ObjectOutOfBounds)
+            );
+            assert_eq!(
+                mask >> a.index() & 1 == 1,
+                fails,
+                "step {}, action {a:?}",
+                env.steps()
+            );
+        }
+        seen_fatal += usize::from(mask != 0);
+        let before = mask;
+        if let Some(outcome) = env.step(Action::FORWARD).outcome {
+            assert_eq!(outcome, Outcome::Collision);
+            assert!(before & forward != 0, "the colliding step was fatal");
+            break;
+        }
+    }
+    assert!(seen_fatal >= 1);
 }

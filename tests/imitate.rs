@@ -140,11 +140,12 @@ fn control_measures_the_same_rollouts_but_adds_nothing() {
     let field = |rows: &[String], i: usize, col: usize| -> String {
         rows[i].split(',').nth(col).unwrap().to_string()
     };
-    // Columns: iteration, data, on_policy_data, rollouts, rollout_successes, asked, ...
+    // Columns: iteration, data, on_policy_data, fatal_data, rollouts, rollout_successes,
+    // asked, ...
     assert_eq!(rd[1], rc[1], "iteration 0 is shared");
     assert_eq!(
-        field(&rd, 2, 5),
-        field(&rc, 2, 5),
+        field(&rd, 2, 6),
+        field(&rc, 2, 6),
         "same iteration-1 rollouts"
     );
     assert!(field(&rd, 2, 2).parse::<u64>().unwrap() > 0);
@@ -240,6 +241,153 @@ fn tie_labels_name_every_shortest_first_action() {
     );
 }
 
+/// `fatal_weight`: a rollout label carries the actions that would fail at once there (at a
+/// rollout's start, what `plan::fatal_actions` says there), and with `fatal_lookahead` the
+/// dead ends of `plan::first_action_lengths` (which include those); training with the term on states
+/// that have such actions is bit-identical on 1 and 2 threads, adds to the loss and trains a
+/// different network; the weight is range-checked and needs the cross-entropy.
+#[test]
+fn the_fatal_action_term_acts_on_the_states_with_a_fatal_action() {
+    let stop = AtomicBool::new(false);
+    let config = tiny();
+    let mut me = Imitation::new(config.clone(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    let env_cfg = config.task.env_config();
+    let first = u64::from(config.demo_scenes) + 1;
+    for k in first..first + 2 {
+        let (labels, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
+        let scene = rearrange::sim::generate::train_scene(
+            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
+            &env_cfg.scenes,
+        );
+        let mut env = Env::new(env_cfg.clone());
+        env.reset_to(&scene).unwrap();
+        if let Some(l) = labels.first().filter(|l| &l.state == env.state()) {
+            assert_eq!(l.fatal, rearrange::plan::fatal_actions(&env), "scene {k}");
+        }
+    }
+    // With the lookahead, the dead ends of a rollout's start, which include the fatal actions.
+    let lookahead = ImitateConfig {
+        fatal_weight: 1.0,
+        fatal_lookahead: true,
+        ..tiny()
+    };
+    let plan_cfg = PlanConfig {
+        budget: config.planner_budget as usize,
+        env: env_cfg.clone(),
+        ..PlanConfig::default()
+    };
+    let me = Imitation::new(lookahead, None).unwrap();
+    let mut starts = 0;
+    for k in first..first + 3 {
+        let (labels, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
+        let scene = rearrange::sim::generate::train_scene(
+            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
+            &env_cfg.scenes,
+        );
+        let mut env = Env::new(env_cfg.clone());
+        env.reset_to(&scene).unwrap();
+        if let Some(l) = labels.first().filter(|l| &l.state == env.state()) {
+            let plan = plan_from(env.clone(), &plan_cfg);
+            let lengths = rearrange::plan::first_action_lengths(&env, &plan, &plan_cfg);
+            assert_eq!(
+                l.fatal,
+                rearrange::plan::dead_end_mask(&lengths),
+                "scene {k}"
+            );
+            let fatal = rearrange::plan::fatal_actions(&env);
+            assert_eq!(l.fatal & fatal, fatal, "scene {k}");
+            assert_eq!(
+                l.shortest,
+                1 << l.action,
+                "single labels without label_ties"
+            );
+            starts += 1;
+        }
+    }
+    assert!(starts > 0);
+    // A fresh network's own rollouts here end in states the planner cannot solve, so such
+    // labels are made by hand: every state of a walk of the tool to the table's left edge
+    // that the planner still solves, with its plan's first action and its fatal actions (the
+    // last ones before the edge have some).
+    let mut env = Env::new(env_cfg.clone());
+    env.reset_to(&rearrange::sim::Scene::with_bodies(
+        glam::Vec2::new(5.0, 1.0),
+        glam::Vec2::new(25.0, 8.0),
+        glam::Vec2::new(25.0, 20.0),
+        &[],
+    ))
+    .unwrap();
+    let mut walk = Vec::new();
+    while !env.is_done() {
+        let plan = plan_from(env.clone(), &plan_cfg);
+        if let Some(&a) = plan.actions.first().filter(|_| plan.solved) {
+            walk.push(imitate::Labelled {
+                state: env.state().clone(),
+                action: a.index() as u8,
+                shortest: 1 << a.index(),
+                fatal: rearrange::plan::fatal_actions(&env),
+                on_policy: true,
+            });
+        }
+        env.step(rearrange::sim::Action::LEFT);
+    }
+    assert!(
+        walk.iter().any(|l| l.fatal != 0),
+        "the walk ends at the edge"
+    );
+    assert!(
+        walk.iter().all(|l| l.fatal >> l.action & 1 == 0),
+        "labels are never fatal"
+    );
+    let trained = |weight: f32, threads: usize| {
+        let config = ImitateConfig {
+            demo_scenes: 0,
+            initial_steps: 0,
+            fatal_weight: weight,
+            batch_size: 32,
+            ..tiny()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut me = Imitation::new(config, None).unwrap();
+            me.aggregate(walk.clone());
+            let (_, first_loss, _) = me.train(1, &stop, &|_| {});
+            me.train(19, &stop, &|_| {});
+            let bits: Vec<u32> = me.params().iter().map(|v| v.to_bits()).collect();
+            (bits, first_loss)
+        })
+    };
+    let (with1, loss1) = trained(5.0, 1);
+    let (with2, loss2) = trained(5.0, 2);
+    assert!(with1 == with2 && loss1 == loss2, "1 and 2 threads differ");
+    let (without, loss0) = trained(0.0, 2);
+    assert!(without != with1, "the term trains a different network");
+    assert!(
+        loss1 > loss0,
+        "same first minibatch, the term added: {loss1} against {loss0}"
+    );
+    for (field, toml, needle) in [
+        ("fatal_weight", "fatal_weight = -1.0", "0..=100"),
+        (
+            "fatal_weight",
+            "fatal_weight = 1.0\nloss = \"margin\"",
+            "cross_entropy",
+        ),
+        (
+            "fatal_lookahead",
+            "fatal_lookahead = true",
+            "fatal_weight > 0",
+        ),
+    ] {
+        let err = ImitateConfig::from_toml_str(toml).unwrap_err().to_string();
+        assert!(err.contains(field) && err.contains(needle), "{err}");
+    }
+}
+
 #[test]
 fn margin_loss_trains_too_and_differs_from_cross_entropy() {
     let mut margin = tiny();
@@ -250,7 +398,8 @@ fn margin_loss_trains_too_and_differs_from_cross_entropy() {
     let (pm, rm) = run_in(margin, 2, "margin");
     let (pc, _) = run_in(ce, 2, "ce");
     assert_ne!(pm, pc);
-    let loss: f64 = rm[1].split(',').nth(9).unwrap().parse().unwrap();
+    let col = rm[0].split(',').position(|c| c == "loss").unwrap();
+    let loss: f64 = rm[1].split(',').nth(col).unwrap().parse().unwrap();
     assert!(loss.is_finite() && loss >= 0.0, "margin loss {loss}");
 }
 

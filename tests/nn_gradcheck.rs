@@ -11,7 +11,8 @@ use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::reference::{self, Conv};
 use rearrange::nn::{
-    Arch, Layer, QNet, TdLoss, cross_entropy_loss, margin_loss, set_cross_entropy_loss, td_loss,
+    Arch, Layer, QNet, TdLoss, cross_entropy_loss, fatal_action_loss, margin_loss,
+    set_cross_entropy_loss, td_loss,
 };
 
 fn uniform64(rng: &mut Pcg64, n: usize, lo: f64, hi: f64) -> Vec<f64> {
@@ -427,4 +428,70 @@ fn set_cross_entropy_gradient() {
     let l2 = set_cross_entropy_loss(&q, na, &singles, &mut d2);
     assert!((l1 - l2).abs() < 1e-5, "{l1} vs {l2}");
     assert!(d1.iter().zip(&d2).all(|(a, b)| (a - b).abs() < 1e-6));
+}
+
+/// The fatal-action term, against central differences in f64 of the loss, on rows with one and
+/// two fatal actions, none (no loss, no gradient), all five (nothing to choose: no loss, no
+/// gradient) and a row whose `exp` would overflow unshifted. It adds to `dq` rather than
+/// overwriting it. By hand: one fatal action of five uniform logits costs `weight · ln 5/4`;
+/// each row is `−log(1 − p(fatal))` in f64; and a fatal logit 200 above the rest (where a sum
+/// of exponentials shifted by the row maximum underflows to 0 on the safe actions) still gives
+/// a finite loss of about `weight · 200`.
+#[test]
+fn fatal_action_gradient() {
+    let na = 5;
+    let q: Vec<f32> = vec![
+        0.3, -0.2, 0.9, 0.0, 0.1, //
+        2.0, 0.1, 0.4, -1.5, 0.7, //
+        95.0, 94.5, 96.0, 90.0, 95.2, //
+        -0.4, 1.1, 0.2, 0.6, -2.0, //
+        0.5, 0.2, -0.3, 0.8, 0.0,
+    ];
+    let fatal = [0b00100u8, 0b10001, 0b00000, 0b11111, 0b01000];
+    let weight = 1.7f32;
+    let n = fatal.len();
+    let mut dq = vec![0.0; q.len()];
+    let loss = fatal_action_loss(&q, na, &fatal, weight, &mut dq);
+    check_softmax_gradient("fatal-action term", &q, na, &dq, |qq| {
+        fatal_action_loss(qq, na, &fatal, weight, &mut vec![0.0; qq.len()])
+    });
+    assert!(
+        dq[10..20].iter().all(|&g| g == 0.0),
+        "no fatal action, or no other choice: no gradient"
+    );
+    let by_row: f64 = q
+        .chunks(na)
+        .zip(&fatal)
+        .filter(|&(_, &f)| f != 0 && f != 0b11111)
+        .map(|(row, &f)| {
+            let e: Vec<f64> = row.iter().map(|&v| (v as f64).exp()).collect();
+            let z: f64 = e.iter().sum();
+            let p_fatal: f64 = (0..na).filter(|&a| f >> a & 1 == 1).map(|a| e[a] / z).sum();
+            -(1.0 - p_fatal).ln()
+        })
+        .sum();
+    let expected = weight as f64 * by_row / n as f64;
+    assert!(
+        ((loss as f64) - expected).abs() < 1e-5 * expected.max(1.0),
+        "{loss} vs {expected}"
+    );
+    // Fatal logits pushed down, safe ones up.
+    assert!(dq[2] > 0.0 && dq[0] < 0.0 && dq[5] > 0.0 && dq[9] > 0.0 && dq[7] < 0.0);
+    let mut acc = vec![0.25; q.len()];
+    fatal_action_loss(&q, na, &fatal, weight, &mut acc);
+    assert!(
+        acc.iter()
+            .zip(&dq)
+            .all(|(a, d)| (a - 0.25 - d).abs() < 1e-7)
+    );
+    let mut g = vec![0.0; 5];
+    let one = fatal_action_loss(&[0.0; 5], na, &[0b00010], weight, &mut g);
+    assert!(
+        (one - weight * 1.25f32.ln()).abs() < 1e-6,
+        "one of five uniform: {one}"
+    );
+    let mut g = vec![0.0; 5];
+    let far = fatal_action_loss(&[200.0, 0.0, 0.0, 0.0, 0.0], na, &[0b00001], 1.0, &mut g);
+    assert!((far - (200.0 - 4f32.ln())).abs() < 1e-3, "{far}");
+    assert!((g[0] - 1.0).abs() < 1e-6 && g[1..].iter().all(|&v| (v + 0.25).abs() < 1e-6));
 }

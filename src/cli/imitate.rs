@@ -68,6 +68,14 @@ pub struct ImitateArgs {
     /// set-valued cross-entropy (`label_ties = true`; up to 4 more plans per label).
     #[arg(long)]
     pub label_ties: bool,
+    /// Weight of the fatal-action term, `−W·log(1 − p(fatal))`, added to the cross-entropy
+    /// (`fatal_weight`; 0 leaves it out).
+    #[arg(long, value_name = "W")]
+    pub fatal_weight: Option<f32>,
+    /// Count as fatal also the actions after which the planner cannot solve, on the rollout
+    /// states (`fatal_lookahead = true`; up to 4 more plans per label; needs a fatal weight).
+    #[arg(long)]
+    pub fatal_lookahead: bool,
     /// The imitation loss (`loss`).
     #[arg(long, value_enum, value_name = "LOSS")]
     pub loss: Option<LossChoice>,
@@ -105,6 +113,12 @@ fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     if args.label_ties {
         config.label_ties = true;
     }
+    if let Some(w) = args.fatal_weight {
+        config.fatal_weight = w;
+    }
+    if args.fatal_lookahead {
+        config.fatal_lookahead = true;
+    }
     if let Some(l) = args.loss {
         config.loss = match l {
             LossChoice::CrossEntropy => ImitationLoss::CrossEntropy,
@@ -138,6 +152,16 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "stopping; the run directory keeps the last finished iteration",
         "exiting",
     )?;
+    let mut extras = String::new();
+    if config.label_ties {
+        extras.push_str(" on every shortest action");
+    }
+    if config.fatal_weight > 0.0 {
+        extras.push_str(&format!(", fatal-action weight {}", config.fatal_weight));
+        if config.fatal_lookahead {
+            extras.push_str(" with dead ends");
+        }
+    }
     eprintln!(
         "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {} loss{}, learning rate {}, {})",
         config.seed,
@@ -155,11 +179,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         serde_json::to_value(config.loss)?
             .as_str()
             .unwrap_or_default(),
-        if config.label_ties {
-            " on every shortest action"
-        } else {
-            ""
-        },
+        extras,
         config.learning_rate,
         super::train::threads_in_words()
     );
@@ -172,7 +192,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     }
     let finished = result.with_context(|| format!("DAgger run {}", dir.display()))?;
     println!(
-        "iteration  data (on-policy)  rollout success  solvable  agree  loss  batch acc  seconds"
+        "iteration  data (on-policy)  rollout success  solvable  agree  fatal  loss  batch acc  seconds"
     );
     for r in &finished.rows {
         let pct = |a: u64, b: u64| {
@@ -183,13 +203,14 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
             }
         };
         println!(
-            "{:>9}  {:>7} ({:>6})  {:>15}  {:>8}  {:>5}  {:.3}  {:.1} %  {:.0}",
+            "{:>9}  {:>7} ({:>6})  {:>15}  {:>8}  {:>5}  {:>5}  {:.3}  {:.1} %  {:.0}",
             r.iteration,
             r.data,
             r.on_policy_data,
             format!("{}/{}", r.rollout_successes, r.rollouts),
             pct(r.solvable, r.asked),
             pct(r.agree, r.solvable),
+            pct(r.fatal_chosen, r.asked),
             r.loss,
             100.0 * r.batch_accuracy,
             r.seconds

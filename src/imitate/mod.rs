@@ -23,6 +23,9 @@
 //!         (label_ties: with every first action of a shortest plan, re-planning from each
 //!          successor, and learn with the set-valued cross-entropy)
 //!         (stop_at_unsolvable: ask no more in this episode once a plan fails)
+//!         (fatal_weight > 0: also penalise the probability of the actions that would end
+//!          the episode in failure at once there; fatal_lookahead: or lead to a state the
+//!          planner cannot solve)
 //!     D ← D ∪ labels            (aggregate = false: the labels are counted, not added — the
 //!                                step-matched control, same steps on the demonstrations only)
 //!     π_i ← steps_per_iteration more minibatch steps on D
@@ -50,9 +53,10 @@ use crate::dqn::seeds::{self, Stream, train_scene_seed};
 use crate::dqn::train::decimal_f64;
 use crate::eval::GreedyPolicy;
 use crate::nn::{
-    Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, margin_loss, set_cross_entropy_loss,
+    Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, fatal_action_loss, margin_loss,
+    set_cross_entropy_loss,
 };
-use crate::plan::{PlanConfig, ask_along_episode, plan_from};
+use crate::plan::{PlanConfig, ask_along_episode, fatal_actions, plan_from};
 use crate::render::{BatchRenderer, Camera};
 use crate::sim::generate::try_train_scene;
 use crate::sim::{Env, EnvConfig, Outcome, SimState};
@@ -103,6 +107,19 @@ pub struct ImitateConfig {
     /// one label. Needs `loss = "cross_entropy"`. Off by default: in the one run measured
     /// (README, `fixtures/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
     pub label_ties: bool,
+    /// Weight of the fatal-action term ([`fatal_action_loss`]), added to the cross-entropy:
+    /// `−fatal_weight · log(1 − p(fatal))` on every data state where some action would end
+    /// the episode in failure at once (a collision, the tool or the object out of bounds). The
+    /// cross-entropy treats every non-label action alike, while almost all of the agent's
+    /// failures are one such action. 0 (the default) leaves it out, and the run is then the
+    /// same bit for bit as without the option. Needs `loss = "cross_entropy"`.
+    pub fatal_weight: f32,
+    /// Count as fatal, on the rollout states, also the actions after which the planner cannot
+    /// solve (the dead ends of [`crate::plan::first_action_lengths`], re-planning from each
+    /// successor as `label_ties` does: up to 4 more plans per label, and a successor not solved
+    /// within [`crate::plan::successor_budget`] counts as a dead end). Demonstration states
+    /// keep the immediate ones. Needs `fatal_weight > 0`.
+    pub fatal_lookahead: bool,
     /// Minibatch steps after each iteration's rollouts.
     pub steps_per_iteration: u32,
     /// Add the labels to the data set (DAgger). `false` is the step-matched control: the same
@@ -134,6 +151,8 @@ impl Default for ImitateConfig {
             label_every: 2,
             stop_at_unsolvable: true,
             label_ties: false,
+            fatal_weight: 0.0,
+            fatal_lookahead: false,
             steps_per_iteration: 1500,
             aggregate: true,
             batch_size: 32,
@@ -210,6 +229,12 @@ impl ImitateConfig {
             "finite and >= 0",
         )?;
         check(
+            "fatal_weight",
+            self.fatal_weight,
+            self.fatal_weight.is_finite() && (0.0..=100.0).contains(&self.fatal_weight),
+            "in 0..=100",
+        )?;
+        check(
             "planner_budget",
             self.planner_budget,
             (1..=10_000_000).contains(&self.planner_budget),
@@ -232,6 +257,20 @@ impl ImitateConfig {
                 field: "label_ties",
                 value: "true".into(),
                 allowed: "false unless loss = \"cross_entropy\" (label sets need the set-valued cross-entropy)",
+            });
+        }
+        if self.fatal_weight > 0.0 && self.loss != ImitationLoss::CrossEntropy {
+            return Err(ConfigError::OutOfRange {
+                field: "fatal_weight",
+                value: self.fatal_weight.to_string(),
+                allowed: "0 unless loss = \"cross_entropy\" (the term is on softmax probabilities)",
+            });
+        }
+        if self.fatal_lookahead && self.fatal_weight == 0.0 {
+            return Err(ConfigError::OutOfRange {
+                field: "fatal_lookahead",
+                value: "true".into(),
+                allowed: "false unless fatal_weight > 0 (the dead ends feed the fatal-action term)",
             });
         }
         if self.demo_scenes == 0 && self.initial_steps > 0 {
@@ -291,6 +330,9 @@ pub struct Labelled {
     /// Bit mask of the actions that count as right there (bit `a` for action `a`): every first
     /// action of a shortest plan with `label_ties`, otherwise `1 << action`.
     pub shortest: u8,
+    /// Bit mask of the actions that would end the episode in failure at once there
+    /// ([`fatal_actions`]).
+    pub fatal: u8,
     /// `true` for a state the network reached itself (a DAgger label), `false` for a
     /// demonstration state.
     pub on_policy: bool,
@@ -313,6 +355,13 @@ pub struct RolloutStats {
     pub solvable: u64,
     /// Of the solvable, the network's greedy action was the planner's.
     pub agree: u64,
+    /// Of the asked states, the network's greedy action would end the episode in failure at
+    /// once ([`fatal_actions`]).
+    pub fatal_chosen: u64,
+    /// Of the asked states, the network's greedy action was a known dead end
+    /// ([`crate::plan::Asked::dead_ends`]: with `fatal_lookahead`, an action the planner cannot
+    /// solve after; without, the same as `fatal_chosen`).
+    pub dead_end_chosen: u64,
 }
 
 impl RolloutStats {
@@ -324,6 +373,8 @@ impl RolloutStats {
         self.asked += o.asked;
         self.solvable += o.solvable;
         self.agree += o.agree;
+        self.fatal_chosen += o.fatal_chosen;
+        self.dead_end_chosen += o.dead_end_chosen;
     }
 }
 
@@ -337,6 +388,9 @@ pub struct IterationRow {
     pub data: u64,
     /// Of those, states the network reached itself.
     pub on_policy_data: u64,
+    /// Of those, states where some action would end the episode in failure at once (where
+    /// `fatal_weight` acts).
+    pub fatal_data: u64,
     /// The rollouts' episodes.
     pub rollouts: u32,
     /// The rollouts' successes.
@@ -347,6 +401,11 @@ pub struct IterationRow {
     pub solvable: u64,
     /// Of the solvable, where the network agreed with the planner.
     pub agree: u64,
+    /// Of the asked states, where the network's action would end the episode in failure at once.
+    pub fatal_chosen: u64,
+    /// Of the asked states, where the network's action was a known dead end (with
+    /// `fatal_lookahead`; otherwise the same as `fatal_chosen`).
+    pub dead_end_chosen: u64,
     /// Minibatch steps so far, in all.
     pub steps: u64,
     /// Mean loss over this iteration's steps (NaN without steps).
@@ -398,6 +457,7 @@ pub struct Imitation {
     dq: Vec<f32>,
     labels: Vec<usize>,
     masks: Vec<u8>,
+    fatal: Vec<u8>,
     expert: Vec<bool>,
 }
 
@@ -453,6 +513,7 @@ impl Imitation {
             dq: vec![0.0; b * crate::sim::NUM_ACTIONS],
             labels: Vec::with_capacity(b),
             masks: Vec::with_capacity(b),
+            fatal: Vec::with_capacity(b),
             expert: vec![true; b],
             data: Vec::new(),
             steps: 0,
@@ -527,6 +588,7 @@ impl Imitation {
                                 state: env.state().clone(),
                                 action: a.index() as u8,
                                 shortest: 1 << a.index(),
+                                fatal: fatal_actions(&env),
                                 on_policy: false,
                             };
                             env.step(a);
@@ -558,10 +620,11 @@ impl Imitation {
         let scenes = (first..first + count)
             .map(|k| self.scene(k))
             .collect::<Result<Vec<_>, _>>()?;
-        let (every, stop_at_unsolvable, ties) = (
+        let (every, stop_at_unsolvable, ties, lookahead) = (
             self.config.label_every,
             self.config.stop_at_unsolvable,
             self.config.label_ties,
+            self.config.fatal_lookahead,
         );
         let params = self.net.params();
         let per_scene: Vec<(Vec<Labelled>, RolloutStats)> = scenes
@@ -584,7 +647,7 @@ impl Imitation {
                         &self.plan_cfg,
                         every,
                         stop_at_unsolvable,
-                        ties,
+                        ties || lookahead,
                     )
                     .expect("generated scenes are valid");
                     progress(Event::Tick);
@@ -596,12 +659,27 @@ impl Imitation {
                         asked: episode.asked.len() as u64,
                         solvable: solved().count() as u64,
                         agree: solved().filter(|(a, e)| a.greedy == *e).count() as u64,
+                        fatal_chosen: episode
+                            .asked
+                            .iter()
+                            .filter(|a| a.fatal >> a.greedy.index() & 1 == 1)
+                            .count() as u64,
+                        dead_end_chosen: episode
+                            .asked
+                            .iter()
+                            .filter(|a| a.dead_ends >> a.greedy.index() & 1 == 1)
+                            .count() as u64,
                     };
                     let labels = solved()
                         .map(|(a, expert)| Labelled {
                             state: a.state.clone(),
                             action: expert.index() as u8,
-                            shortest: a.shortest,
+                            shortest: if ties {
+                                a.shortest
+                            } else {
+                                1 << expert.index()
+                            },
+                            fatal: if lookahead { a.dead_ends } else { a.fatal },
                             on_policy: true,
                         })
                         .collect();
@@ -654,6 +732,8 @@ impl Imitation {
             self.masks.clear();
             self.masks
                 .extend(picks.iter().map(|&i| self.data[i].shortest));
+            self.fatal.clear();
+            self.fatal.extend(picks.iter().map(|&i| self.data[i].fatal));
             self.renderer.render_chw(&states, &mut self.obs);
             let q = self.net.forward(&self.obs, b);
             for (row, &mask) in q.chunks(na).zip(&self.masks) {
@@ -678,6 +758,11 @@ impl Imitation {
                         &mut self.dq,
                     )
                 }
+            };
+            let loss = if self.config.fatal_weight > 0.0 {
+                loss + fatal_action_loss(q, na, &self.fatal, self.config.fatal_weight, &mut self.dq)
+            } else {
+                loss
             };
             loss_sum += loss as f64;
             self.net.zero_grad();
@@ -755,11 +840,14 @@ pub fn run(
             iteration,
             data: me.data.len() as u64,
             on_policy_data: me.on_policy_data(),
+            fatal_data: me.data.iter().filter(|l| l.fatal != 0).count() as u64,
             rollouts: r.episodes,
             rollout_successes: r.successes,
             asked: r.asked,
             solvable: r.solvable,
             agree: r.agree,
+            fatal_chosen: r.fatal_chosen,
+            dead_end_chosen: r.dead_end_chosen,
             steps: me.steps,
             loss: if done > 0 {
                 loss / done as f64

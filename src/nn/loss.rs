@@ -172,6 +172,74 @@ pub fn set_cross_entropy_loss(q: &[f32], num_actions: usize, masks: &[u8], dq: &
     total * inv_n
 }
 
+/// `ln Σ exp(v)` over the entries of `row` whose bits are set in `mask`, shifted by their own
+/// maximum (so it neither overflows nor underflows); `NEG_INFINITY` for an empty mask.
+fn masked_log_sum_exp(row: &[f32], mask: u8) -> f32 {
+    let in_mask = || (0..row.len()).filter(move |&a| mask >> a & 1 == 1);
+    let m = in_mask().map(|a| row[a]).fold(f32::NEG_INFINITY, f32::max);
+    if m == f32::NEG_INFINITY {
+        return m;
+    }
+    m + in_mask().map(|a| (row[a] - m).exp()).sum::<f32>().ln()
+}
+
+/// The fatal-action term, *added* to `dq` (ours, beyond the paper): for every row `i` with a
+/// non-empty set `F_i` of fatal actions (bits of `fatal[i]`, actions that would end the
+/// episode in failure at once) and at least one action outside it,
+/// `J_i = −log (1 − Σ_{a ∈ F_i} p_i[a]) = −log Σ_{a ∉ F_i} p_i[a]` with
+/// `p_i = softmax(q[i, ·])`, and `J = weight · (1/n) Σ_i J_i` over all `n` rows (the others
+/// contribute 0). It is the probability of a fatal choice that is penalised, on top of the
+/// cross-entropy's push towards the label: near zero once the fatal logits are far below the
+/// others, large when a fatal action leads. Gradient:
+/// `dJ/dq[i, a] = weight · (p_i[a] − [a ∉ F_i] · p_i[a] / P_i) / n` with
+/// `P_i = Σ_{a ∉ F_i} p_i[a]`. Both log-sum-exps are shifted by their own maximum, so no
+/// row over- or underflows. `q` and `dq` are `[n, num_actions]`. Sums run in row order
+/// (deterministic).
+///
+/// # Panics
+/// If a mask names an action `>= num_actions`.
+pub fn fatal_action_loss(
+    q: &[f32],
+    num_actions: usize,
+    fatal: &[u8],
+    weight: f32,
+    dq: &mut [f32],
+) -> f32 {
+    let n = fatal.len();
+    assert!(q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    assert!(num_actions <= 8, "masks hold at most 8 actions");
+    let all = ((1u32 << num_actions) - 1) as u8;
+    let scale = weight / n as f32;
+    let mut total = 0.0f32;
+    for (i, &f) in fatal.iter().enumerate() {
+        assert!(
+            u32::from(f) >> num_actions == 0,
+            "fatal set {f:#b} is out of range 0..{num_actions}"
+        );
+        let safe = all & !f;
+        if f == 0 || safe == 0 {
+            continue;
+        }
+        let row = &q[i * num_actions..(i + 1) * num_actions];
+        let (lse_all, lse_safe) = (masked_log_sum_exp(row, all), masked_log_sum_exp(row, safe));
+        total += lse_all - lse_safe;
+        for (a, (g, &v)) in dq[i * num_actions..(i + 1) * num_actions]
+            .iter_mut()
+            .zip(row)
+            .enumerate()
+        {
+            let p = (v - lse_all).exp();
+            let in_safe = if safe >> a & 1 == 1 {
+                (v - lse_safe).exp()
+            } else {
+                0.0
+            };
+            *g += (p - in_safe) * scale;
+        }
+    }
+    total * scale
+}
+
 /// Softmax cross-entropy of the network's outputs against expert labels (behaviour cloning):
 /// the outputs of row `i` are read as logits, `p_i = softmax(q[i, ·])`, and
 /// `L = (1/n) Σ_i −log p_i[labels[i]]`. `dq` (same shape as `q`, `[n, num_actions]`) is

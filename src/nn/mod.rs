@@ -53,6 +53,7 @@ pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{CheckpointError, average_params, load, load_average, load_bytes, save};
 pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
 pub use loss::{
-    TdLoss, argmax, cross_entropy_loss, margin_loss, set_cross_entropy_loss, td_loss, td_targets,
+    TdLoss, argmax, cross_entropy_loss, fatal_action_loss, margin_loss, set_cross_entropy_loss,
+    td_loss, td_targets,
 };
 pub use qnet::{Batch, Engine, QNet, StepBuffers, StepConfig, StepStats, init_params, train_step};

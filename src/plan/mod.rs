@@ -297,18 +297,32 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
 }
 
 /// The planner's ties at `root`: a bit mask (bit `a` for action `a`) of the first actions
-/// after which the task is solved in the fewest actions. `plan` must be [`plan_from`]`(root)`
-/// and solved; its first action counts its length, and every other action is stepped once
-/// and planned onwards from there with [`successor_budget`] expansions (a success in that one
-/// step counts 1; any other end, or a successor not solved within that budget, is not a
-/// candidate). The mask holds every action of the shortest length found, so it is never
-/// empty, and it may leave out the plan's own first action when a successor finds a shorter
-/// way (the planner is weighted A*, not optimal). Costs up to `NUM_ACTIONS − 1` more plans.
-/// Deterministic.
+/// after which the task is solved in the fewest actions ([`first_action_lengths`]). The mask
+/// holds every action of the shortest length found, so it is never empty, and it may leave out
+/// the plan's own first action when a successor finds a shorter way (the planner is weighted
+/// A*, not optimal). Costs up to `NUM_ACTIONS − 1` more plans. Deterministic.
 ///
 /// # Panics
 /// If `plan` is not solved.
 pub fn shortest_first_actions(root: &Env, plan: &PlanResult, cfg: &PlanConfig) -> u8 {
+    shortest_mask(&first_action_lengths(root, plan, cfg))
+}
+
+/// The length of the shortest way found to solve the task from `root` through each first
+/// action, indexed by action: `plan` must be [`plan_from`]`(root)` and solved; its first action
+/// counts its length, and every other action is stepped once and planned onwards from there
+/// with [`successor_budget`] expansions (a success in that one step counts 1). `None`: the step
+/// ends the episode otherwise, or the successor is not solved within that budget (a dead end,
+/// or a way much harder than the root's). Costs up to `NUM_ACTIONS − 1` more plans.
+/// Deterministic.
+///
+/// # Panics
+/// If `plan` is not solved.
+pub fn first_action_lengths(
+    root: &Env,
+    plan: &PlanResult,
+    cfg: &PlanConfig,
+) -> [Option<usize>; crate::sim::NUM_ACTIONS] {
     let first = *plan
         .actions
         .first()
@@ -318,26 +332,53 @@ pub fn shortest_first_actions(root: &Env, plan: &PlanResult, cfg: &PlanConfig) -
         budget: successor_budget(plan, cfg),
         ..cfg.clone()
     };
-    let mut lengths = [usize::MAX; crate::sim::NUM_ACTIONS];
-    lengths[first.index()] = plan.actions.len();
+    let mut lengths = [None; crate::sim::NUM_ACTIONS];
+    lengths[first.index()] = Some(plan.actions.len());
     for a in Action::ALL {
         if a == first {
             continue;
         }
         let mut child = root.clone();
         lengths[a.index()] = match child.step(a).outcome {
-            Some(Outcome::Success) => 1,
-            Some(_) => continue,
-            None => match plan_from(child, &successor_cfg).length() {
-                Some(n) => n + 1,
-                None => continue,
-            },
+            Some(Outcome::Success) => Some(1),
+            Some(_) => None,
+            None => plan_from(child, &successor_cfg).length().map(|n| n + 1),
         };
     }
-    let best = *lengths.iter().min().expect("NUM_ACTIONS > 0");
+    lengths
+}
+
+/// The bit mask of the shortest entries of [`first_action_lengths`] (never empty: the plan's
+/// own first action has a length).
+pub fn shortest_mask(lengths: &[Option<usize>]) -> u8 {
+    let best = lengths.iter().flatten().min().copied();
     (0..lengths.len())
-        .filter(|&a| lengths[a] == best)
+        .filter(|&a| lengths[a].is_some() && lengths[a] == best)
         .fold(0u8, |m, a| m | 1 << a)
+}
+
+/// The bit mask of the dead ends of [`first_action_lengths`]: the actions with no length.
+pub fn dead_end_mask(lengths: &[Option<usize>]) -> u8 {
+    (0..lengths.len())
+        .filter(|&a| lengths[a].is_none())
+        .fold(0u8, |m, a| m | 1 << a)
+}
+
+/// The actions that end the episode in failure at once from `env`: a bit mask (bit `a` for
+/// action `a`) of the actions whose one step ends it with a collision, the tool out of bounds
+/// or the object out of bounds. A timeout is not counted (at the last step every action times
+/// out alike). Costs one simulator step per action; deterministic.
+pub fn fatal_actions(env: &Env) -> u8 {
+    Action::ALL
+        .iter()
+        .filter(|&&a| {
+            let mut child = env.clone();
+            matches!(
+                child.step(a).outcome,
+                Some(Outcome::Collision | Outcome::ToolOutOfBounds | Outcome::ObjectOutOfBounds)
+            )
+        })
+        .fold(0u8, |m, a| m | 1 << a.index())
 }
 
 /// The expansion budget of each successor's plan in [`shortest_first_actions`]: twice what
@@ -517,9 +558,15 @@ pub struct Asked {
     /// The first action of the planner's plan from there, if it solved the state.
     pub expert: Option<Action>,
     /// The actions that count as the planner's there, as a bit mask (bit `a` for action `a`):
-    /// with `ties` in [`ask_along_episode`], every first action of a shortest plan
+    /// with `successors` in [`ask_along_episode`], every first action of a shortest plan
     /// ([`shortest_first_actions`]); without, the bit of `expert`; 0 if the state is unsolved.
     pub shortest: u8,
+    /// The actions that would end the episode in failure at once there ([`fatal_actions`]).
+    pub fatal: u8,
+    /// The actions known to lead nowhere there, as a bit mask: with `successors`, on a solved
+    /// state, the dead ends of [`first_action_lengths`] (which include `fatal`); otherwise
+    /// `fatal`.
+    pub dead_ends: u8,
 }
 
 /// An agent episode with the planner's verdicts on the states it asked about.
@@ -537,7 +584,8 @@ pub struct AskedEpisode {
 /// `every`-th state (steps 0, every, 2·every, …), plans onwards from a copy of the episode
 /// ([`plan_from`], so the plan is exact for that episode and its remaining step limit). With
 /// `stop_at_unsolvable`, no state is asked after the first one the planner does not solve.
-/// With `ties`, each solved state also gets [`shortest_first_actions`] (up to 4 more plans).
+/// With `successors`, each solved state is also planned from through every other first action
+/// ([`first_action_lengths`], up to 4 more plans), for its ties and its dead ends.
 /// Deterministic: a pure function of the scene, the policy and the configuration.
 ///
 /// # Panics
@@ -549,7 +597,7 @@ pub fn ask_along_episode(
     plan_cfg: &PlanConfig,
     every: u32,
     stop_at_unsolvable: bool,
-    ties: bool,
+    successors: bool,
 ) -> Result<AskedEpisode, SceneError> {
     assert!(every > 0, "every must be at least 1");
     env.reset_to(scene)?;
@@ -562,10 +610,14 @@ pub fn ask_along_episode(
             let plan = plan_from(env.clone(), plan_cfg);
             let expert = plan.actions.first().copied().filter(|_| plan.solved);
             asking = expert.is_some() || !stop_at_unsolvable;
-            let shortest = match expert {
-                Some(_) if ties => shortest_first_actions(env, &plan, plan_cfg),
-                Some(e) => 1 << e.index(),
-                None => 0,
+            let fatal = fatal_actions(env);
+            let (shortest, dead_ends) = match expert {
+                Some(_) if successors => {
+                    let lengths = first_action_lengths(env, &plan, plan_cfg);
+                    (shortest_mask(&lengths), dead_end_mask(&lengths))
+                }
+                Some(e) => (1 << e.index(), fatal),
+                None => (0, fatal),
             };
             asked.push(Asked {
                 state: env.state().clone(),
@@ -573,6 +625,8 @@ pub fn ask_along_episode(
                 greedy,
                 expert,
                 shortest,
+                fatal,
+                dead_ends,
             });
         }
         if let Some(o) = env.step(greedy).outcome {
