@@ -26,6 +26,27 @@ fn tiny() -> ImitateConfig {
     c
 }
 
+/// The planner as the run asks it (`config`'s budget and task).
+fn plan_config(config: &ImitateConfig) -> PlanConfig {
+    PlanConfig {
+        budget: config.planner_budget as usize,
+        env: config.task.env_config(),
+        ..PlanConfig::default()
+    }
+}
+
+/// An episode at the start of training scene number `k` of `config`'s run (a rollout's start).
+fn start_env(config: &ImitateConfig, k: u64) -> Env {
+    let env_cfg = config.task.env_config();
+    let scene = rearrange::sim::generate::train_scene(
+        rearrange::dqn::seeds::train_scene_seed(config.seed, k),
+        &env_cfg.scenes,
+    );
+    let mut env = Env::new(env_cfg);
+    env.reset_to(&scene).unwrap();
+    env
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rearrange-imitate-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -91,23 +112,13 @@ fn rollout_labels_are_the_planners_actions_on_the_networks_states() {
     assert!(stats.asked <= stats.states);
     assert!(!labels.is_empty());
     assert!(labels.iter().all(|l| l.on_policy));
-    let env_cfg = config.task.env_config();
-    let plan_cfg = PlanConfig {
-        budget: config.planner_budget as usize,
-        env: env_cfg.clone(),
-        ..PlanConfig::default()
-    };
+    let plan_cfg = plan_config(&config);
     // Scene by scene: the start state (step 0, always asked) is labelled with the plan's first
     // action if the planner solves it from there, and not labelled otherwise.
     let mut labelled_starts = 0;
     for k in first..first + 3 {
         let (one, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
-        let scene = rearrange::sim::generate::train_scene(
-            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
-            &env_cfg.scenes,
-        );
-        let mut env = Env::new(env_cfg.clone());
-        env.reset_to(&scene).unwrap();
+        let env = start_env(&config, k);
         let start: &SimState = env.state();
         let plan = plan_from(env.clone(), &plan_cfg);
         let first_label = one.first().filter(|l| &l.state == start);
@@ -178,12 +189,7 @@ fn tie_labels_name_every_shortest_first_action() {
     let mut me = Imitation::new(config.clone(), None).unwrap();
     me.collect_demonstrations(&|_| {}).unwrap();
     assert!(me.data().iter().all(|l| l.shortest == 1 << l.action));
-    let env_cfg = config.task.env_config();
-    let plan_cfg = PlanConfig {
-        budget: config.planner_budget as usize,
-        env: env_cfg.clone(),
-        ..PlanConfig::default()
-    };
+    let plan_cfg = plan_config(&config);
     let first = u64::from(config.demo_scenes) + 1;
     let (mut starts, mut ties_seen) = (0, 0);
     for k in first..first + 3 {
@@ -197,12 +203,7 @@ fn tie_labels_name_every_shortest_first_action() {
             .iter()
             .filter(|l| l.shortest.count_ones() > 1)
             .count();
-        let scene = rearrange::sim::generate::train_scene(
-            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
-            &env_cfg.scenes,
-        );
-        let mut env = Env::new(env_cfg.clone());
-        env.reset_to(&scene).unwrap();
+        let env = start_env(&config, k);
         if let Some(l) = labels.first().filter(|l| &l.state == env.state()) {
             let plan = plan_from(env.clone(), &plan_cfg);
             let ties = rearrange::plan::shortest_first_actions(&env, &plan, &plan_cfg);
@@ -256,12 +257,7 @@ fn the_fatal_action_term_acts_on_the_states_with_a_fatal_action() {
     let first = u64::from(config.demo_scenes) + 1;
     for k in first..first + 2 {
         let (labels, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
-        let scene = rearrange::sim::generate::train_scene(
-            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
-            &env_cfg.scenes,
-        );
-        let mut env = Env::new(env_cfg.clone());
-        env.reset_to(&scene).unwrap();
+        let env = start_env(&config, k);
         if let Some(l) = labels.first().filter(|l| &l.state == env.state()) {
             assert_eq!(l.fatal, rearrange::plan::fatal_actions(&env), "scene {k}");
         }
@@ -272,21 +268,12 @@ fn the_fatal_action_term_acts_on_the_states_with_a_fatal_action() {
         fatal_lookahead: true,
         ..tiny()
     };
-    let plan_cfg = PlanConfig {
-        budget: config.planner_budget as usize,
-        env: env_cfg.clone(),
-        ..PlanConfig::default()
-    };
+    let plan_cfg = plan_config(&config);
     let me = Imitation::new(lookahead, None).unwrap();
     let mut starts = 0;
     for k in first..first + 3 {
         let (labels, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
-        let scene = rearrange::sim::generate::train_scene(
-            rearrange::dqn::seeds::train_scene_seed(config.seed, k),
-            &env_cfg.scenes,
-        );
-        let mut env = Env::new(env_cfg.clone());
-        env.reset_to(&scene).unwrap();
+        let env = start_env(&config, k);
         if let Some(l) = labels.first().filter(|l| &l.state == env.state()) {
             let plan = plan_from(env.clone(), &plan_cfg);
             let lengths = rearrange::plan::first_action_lengths(&env, &plan, &plan_cfg);

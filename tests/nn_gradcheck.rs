@@ -390,6 +390,16 @@ fn cross_entropy_gradient() {
     });
 }
 
+/// Five rows of five logits for the set-valued losses: small mixed values, and a third row
+/// whose `exp` would overflow f32 unshifted.
+const FIVE_ROWS: [f32; 25] = [
+    0.3, -0.2, 0.9, 0.0, 0.1, //
+    2.0, 0.1, 0.4, -1.5, 0.7, //
+    95.0, 94.5, 96.0, 90.0, 95.2, //
+    -0.4, 1.1, 0.2, 0.6, -2.0, //
+    0.5, 0.2, -0.3, 0.8, 0.0,
+];
+
 /// Set-valued cross-entropy (every shortest action is a label), against central differences
 /// in f64, on rows with one, two, three and all five labels and a row whose `exp` would
 /// overflow unshifted. By hand: the full set costs nothing and has no gradient, two of five
@@ -397,13 +407,7 @@ fn cross_entropy_gradient() {
 #[test]
 fn set_cross_entropy_gradient() {
     let na = 5;
-    let q: Vec<f32> = vec![
-        0.3, -0.2, 0.9, 0.0, 0.1, //
-        2.0, 0.1, 0.4, -1.5, 0.7, //
-        95.0, 94.5, 96.0, 90.0, 95.2, //
-        -0.4, 1.1, 0.2, 0.6, -2.0, //
-        0.5, 0.2, -0.3, 0.8, 0.0,
-    ];
+    let q = FIVE_ROWS.to_vec();
     let masks = [0b00100u8, 0b10010, 0b00011, 0b11111, 0b01101];
     let mut dq = vec![0.0; q.len()];
     let loss = set_cross_entropy_loss(&q, na, &masks, &mut dq);
@@ -440,13 +444,7 @@ fn set_cross_entropy_gradient() {
 #[test]
 fn fatal_action_gradient() {
     let na = 5;
-    let q: Vec<f32> = vec![
-        0.3, -0.2, 0.9, 0.0, 0.1, //
-        2.0, 0.1, 0.4, -1.5, 0.7, //
-        95.0, 94.5, 96.0, 90.0, 95.2, //
-        -0.4, 1.1, 0.2, 0.6, -2.0, //
-        0.5, 0.2, -0.3, 0.8, 0.0,
-    ];
+    let q = FIVE_ROWS.to_vec();
     let fatal = [0b00100u8, 0b10001, 0b00000, 0b11111, 0b01000];
     let weight = 1.7f32;
     let n = fatal.len();

@@ -109,10 +109,12 @@ pub struct ImitateConfig {
     pub label_ties: bool,
     /// Weight of the fatal-action term ([`fatal_action_loss`]), added to the cross-entropy:
     /// `−fatal_weight · log(1 − p(fatal))` on every data state where some action would end
-    /// the episode in failure at once (a collision, the tool or the object out of bounds). The
-    /// cross-entropy treats every non-label action alike, while almost all of the agent's
-    /// failures are one such action. 0 (the default) leaves it out, and the run is then the
-    /// same bit for bit as without the option. Needs `loss = "cross_entropy"`.
+    /// the episode in failure at once (a collision, the tool or the object out of bounds; with
+    /// `fatal_lookahead`, also a dead end). The cross-entropy treats every non-label action
+    /// alike. Measured once (README), it did not help: such states are rare, and the agent's
+    /// failures are mostly decided before the last step. 0 (the default) leaves it out, and
+    /// the run is then the same bit for bit as without the option. Needs
+    /// `loss = "cross_entropy"`.
     pub fatal_weight: f32,
     /// Count as fatal, on the rollout states, also the actions after which the planner cannot
     /// solve (the dead ends of [`crate::plan::first_action_lengths`], re-planning from each
@@ -231,7 +233,7 @@ impl ImitateConfig {
         check(
             "fatal_weight",
             self.fatal_weight,
-            self.fatal_weight.is_finite() && (0.0..=100.0).contains(&self.fatal_weight),
+            (0.0..=100.0).contains(&self.fatal_weight),
             "in 0..=100",
         )?;
         check(
@@ -330,8 +332,9 @@ pub struct Labelled {
     /// Bit mask of the actions that count as right there (bit `a` for action `a`): every first
     /// action of a shortest plan with `label_ties`, otherwise `1 << action`.
     pub shortest: u8,
-    /// Bit mask of the actions that would end the episode in failure at once there
-    /// ([`fatal_actions`]).
+    /// Bit mask of the actions the fatal-action term pushes down there: those that would end
+    /// the episode in failure at once ([`fatal_actions`]), and with `fatal_lookahead`, on a
+    /// rollout state, its dead ends too ([`crate::plan::Asked::dead_ends`]).
     pub fatal: u8,
     /// `true` for a state the network reached itself (a DAgger label), `false` for a
     /// demonstration state.
@@ -652,6 +655,11 @@ impl Imitation {
                     .expect("generated scenes are valid");
                     progress(Event::Tick);
                     let solved = || episode.asked.iter().filter_map(|a| Some((a, a.expert?)));
+                    // Asked states where the greedy action is in the mask `of` picks.
+                    let chose = |of: fn(&crate::plan::Asked) -> u8| {
+                        let picked = |a: &&crate::plan::Asked| of(a) >> a.greedy.index() & 1 == 1;
+                        episode.asked.iter().filter(picked).count() as u64
+                    };
                     let stats = RolloutStats {
                         episodes: 1,
                         successes: u32::from(episode.outcome == Outcome::Success),
@@ -659,16 +667,8 @@ impl Imitation {
                         asked: episode.asked.len() as u64,
                         solvable: solved().count() as u64,
                         agree: solved().filter(|(a, e)| a.greedy == *e).count() as u64,
-                        fatal_chosen: episode
-                            .asked
-                            .iter()
-                            .filter(|a| a.fatal >> a.greedy.index() & 1 == 1)
-                            .count() as u64,
-                        dead_end_chosen: episode
-                            .asked
-                            .iter()
-                            .filter(|a| a.dead_ends >> a.greedy.index() & 1 == 1)
-                            .count() as u64,
+                        fatal_chosen: chose(|a| a.fatal),
+                        dead_end_chosen: chose(|a| a.dead_ends),
                     };
                     let labels = solved()
                         .map(|(a, expert)| Labelled {

@@ -351,9 +351,11 @@ pub fn first_action_lengths(
 /// The bit mask of the shortest entries of [`first_action_lengths`] (never empty: the plan's
 /// own first action has a length).
 pub fn shortest_mask(lengths: &[Option<usize>]) -> u8 {
-    let best = lengths.iter().flatten().min().copied();
+    let Some(best) = lengths.iter().flatten().min().copied() else {
+        return 0;
+    };
     (0..lengths.len())
-        .filter(|&a| lengths[a].is_some() && lengths[a] == best)
+        .filter(|&a| lengths[a] == Some(best))
         .fold(0u8, |m, a| m | 1 << a)
 }
 
