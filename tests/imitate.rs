@@ -545,3 +545,255 @@ fn every_committed_run_config_loads() {
         root.display()
     );
 }
+
+/// A run writes its data set as `data.jsonl` after every iteration; [`imitate::load_data`]
+/// reads back exactly the states, labels and masks that were gathered; a continuation with
+/// that data (`run_from`, `--init-data`) holds it first, then its own, and is bit-identical on
+/// 1 and 2 threads.
+#[test]
+fn the_data_set_is_saved_and_a_continuation_keeps_it() {
+    // In memory against the file format.
+    let mut me = Imitation::new(tiny(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    let (labels, _) = me.rollout(4, 2, &AtomicBool::new(false), &|_| {}).unwrap();
+    me.aggregate(labels);
+    assert!(me.data().iter().any(|l| l.on_policy) && me.data().iter().any(|l| !l.on_policy));
+    let dir = temp_dir("data");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("d.jsonl");
+    imitate::save_data(&path, me.data()).unwrap();
+    assert_eq!(imitate::load_data(&path).unwrap(), me.data());
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // A run's file counts what its table counts.
+    let first = temp_dir("data-first");
+    let stop = AtomicBool::new(false);
+    let done = imitate::run(tiny(), None, &first, &stop, &|_| {}).unwrap();
+    let data = imitate::load_data(&first.join(imitate::DATA_FILE)).unwrap();
+    let last = done.rows.last().unwrap();
+    assert_eq!(data.len() as u64, last.data);
+    assert_eq!(
+        data.iter().filter(|l| l.on_policy).count() as u64,
+        last.on_policy_data
+    );
+
+    // A continuation on another seed, on 1 and 2 threads.
+    let next = ImitateConfig {
+        seed: 6,
+        initial_steps: 0,
+        iterations: 1,
+        ..tiny()
+    };
+    let continued = |threads: usize, name: &str| {
+        let dir = temp_dir(name);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let done = pool
+            .install(|| imitate::run_from(next.clone(), None, data.clone(), &dir, &stop, &|_| {}))
+            .unwrap();
+        let (_, params) = rearrange::nn::load(&dir.join(imitate::MODEL_FILE)).unwrap();
+        let kept = imitate::load_data(&dir.join(imitate::DATA_FILE)).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        (done.rows, params, kept)
+    };
+    let (rows1, params1, kept1) = continued(1, "data-c1");
+    let (rows2, params2, kept2) = continued(2, "data-c2");
+    let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&params1) == bits(&params2), "1 and 2 threads differ");
+    assert_eq!(kept1, kept2);
+    assert_eq!(&kept1[..data.len()], &data[..], "the given data come first");
+    // Iteration 0 holds the given data and the new demonstrations.
+    let alone = temp_dir("data-alone");
+    let fresh = imitate::run(next.clone(), None, &alone, &stop, &|_| {}).unwrap();
+    std::fs::remove_dir_all(&alone).unwrap();
+    assert_eq!(rows1[0].data, data.len() as u64 + fresh.rows[0].data);
+    assert_eq!(rows1[0].on_policy_data, last.on_policy_data);
+    assert!(
+        rows1
+            .iter()
+            .zip(&rows2)
+            .all(|(a, b)| a.data == b.data && a.loss.to_bits() == b.loss.to_bits())
+    );
+    std::fs::remove_dir_all(&first).unwrap();
+}
+
+/// Bad data-set files are refused with the file, the line and the field named; states of
+/// another task's geometry are refused before a run starts; the command line exits non-zero
+/// without a panic and writes no run directory.
+#[test]
+fn bad_data_sets_are_refused_clearly() {
+    let dir = temp_dir("bad-data");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut me = Imitation::new(tiny(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    let good = serde_json::to_string(&me.data()[0]).unwrap();
+    let one = &me.data()[0];
+    let with = |f: &dyn Fn(&mut imitate::Labelled)| {
+        let mut l = one.clone();
+        f(&mut l);
+        serde_json::to_string(&l).unwrap()
+    };
+    let cases: Vec<(String, &str)> = vec![
+        (format!("{good}\n{{\"state\": 3}}\n"), "line 2"),
+        (
+            format!("{good}\n{}\n", with(&|l| l.action = 5)),
+            "field action must be in 0..=4",
+        ),
+        (
+            with(&|l| l.shortest = 1 << ((l.action + 1) % 5)),
+            "field shortest",
+        ),
+        (with(&|l| l.shortest |= 32), "field shortest"),
+        (with(&|l| l.fatal = 64), "field fatal"),
+        (
+            good.replace("\"on_policy\"", "\"extra\":1,\"on_policy\""),
+            "extra",
+        ),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let path = dir.join(format!("case{i}.jsonl"));
+        std::fs::write(&path, text).unwrap();
+        let err = imitate::load_data(&path).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("case{i}.jsonl")) && err.contains(want),
+            "{err}"
+        );
+    }
+    let err = imitate::load_data(&dir.join("missing.jsonl"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing.jsonl"), "{err}");
+
+    // Another geometry: refused by run_from before it writes anything.
+    let mut other = one.clone();
+    other.state.geometry.cube_size = 5.0;
+    let data = vec![one.clone(), other];
+    let err = imitate::check_data_fits(&tiny(), &data)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("line 2") && err.contains("geometry"), "{err}");
+    let out = dir.join("run");
+    let err = imitate::run_from(
+        tiny(),
+        None,
+        data.clone(),
+        &out,
+        &AtomicBool::new(false),
+        &|_| {},
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("line 2"), "{err}");
+    assert!(!out.exists());
+
+    // The command line, for a bad line and for another geometry.
+    let geometry = dir.join("geometry.jsonl");
+    imitate::save_data(&geometry, &data).unwrap();
+    for (file, want) in [
+        ("case1.jsonl", "field action"),
+        ("geometry.jsonl", "geometry"),
+    ] {
+        let out = dir.join("cli-run");
+        let o = cli(&[
+            "imitate",
+            "--init-data",
+            dir.join(file).to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success());
+        assert!(err.contains(file) && err.contains(want), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+mod data_file {
+    use proptest::prelude::*;
+    use proptest::test_runner::FileFailurePersistence;
+    use rearrange::dqn::replay::MAX_OBSTACLES;
+    use rearrange::imitate::{Labelled, load_data, save_data};
+    use rearrange::sim::{Geometry, Pose, SimState};
+
+    /// Any finite f32 (subnormals and −0 included): the states a run can reach.
+    fn finite() -> impl Strategy<Value = f32> {
+        any::<u32>()
+            .prop_map(f32::from_bits)
+            .prop_filter("finite", |v| v.is_finite())
+    }
+
+    fn pose() -> impl Strategy<Value = Pose> {
+        (finite(), finite(), finite()).prop_map(|(x, y, yaw)| Pose {
+            pos: glam::Vec2::new(x, y),
+            yaw,
+        })
+    }
+
+    fn labelled() -> impl Strategy<Value = Labelled> {
+        (
+            (finite(), finite(), pose(), finite(), finite()),
+            prop::collection::vec(pose(), 0..=MAX_OBSTACLES),
+            prop::option::of(pose()),
+            (0u8..5, 0u8..32, 0u8..32, any::<bool>()),
+        )
+            .prop_map(
+                |((tx, ty, object, gx, gy), obstacles, distractor, (a, s, f, on))| Labelled {
+                    state: SimState {
+                        geometry: Geometry::default(),
+                        tool: glam::Vec2::new(tx, ty),
+                        object,
+                        target: glam::Vec2::new(gx, gy),
+                        obstacles,
+                        distractor,
+                    },
+                    action: a,
+                    shortest: s | 1 << a,
+                    fatal: f,
+                    on_policy: on,
+                },
+            )
+    }
+
+    fn bits(l: &Labelled) -> Vec<u32> {
+        let s = &l.state;
+        let mut poses = vec![s.object];
+        poses.extend(&s.obstacles);
+        poses.extend(s.distractor);
+        let mut v = vec![s.tool.x.to_bits(), s.tool.y.to_bits(), s.target.x.to_bits()];
+        v.push(s.target.y.to_bits());
+        for p in poses {
+            v.extend([p.pos.x.to_bits(), p.pos.y.to_bits(), p.yaw.to_bits()]);
+        }
+        v.extend([l.action, l.shortest, l.fatal, u8::from(l.on_policy)].map(u32::from));
+        v
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 64,
+            failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
+                "tests/proptest-regressions/imitate_data.txt",
+            ))),
+            ..ProptestConfig::default()
+        })]
+
+        /// Every finite float of a state comes back bit for bit through `data.jsonl`.
+        #[test]
+        fn data_files_round_trip_bit_for_bit(data in prop::collection::vec(labelled(), 0..8)) {
+            let path = std::env::temp_dir().join(format!(
+                "rearrange-imitate-{}-roundtrip.jsonl",
+                std::process::id()
+            ));
+            save_data(&path, &data).unwrap();
+            let back = load_data(&path).unwrap();
+            std::fs::remove_file(&path).unwrap();
+            prop_assert_eq!(back.len(), data.len());
+            for (a, b) in data.iter().zip(&back) {
+                prop_assert_eq!(bits(a), bits(b));
+            }
+        }
+    }
+}

@@ -5,6 +5,7 @@
 //! rearrange imitate --seed 7                                # 1,000 demos, BC, 4 iterations
 //! rearrange imitate --seed 7 --no-aggregate --out runs/c    # the step-matched control
 //! rearrange imitate --init fixtures/model/policy.safetensors --initial-steps 0
+//! rearrange imitate --init runs/a/policy.safetensors --init-data runs/a/data.jsonl --seed 8
 //! rearrange eval --model runs/imitate-seed-7/policy.safetensors --planner-budget 3000
 //! ```
 
@@ -44,6 +45,10 @@ pub struct ImitateArgs {
     /// Start from this model (e.g. a trained DQN) instead of fresh weights.
     #[arg(long, value_name = "MODEL.safetensors")]
     pub init: Option<PathBuf>,
+    /// Start the data set with this one (an earlier run's `data.jsonl`), before the new
+    /// demonstrations: a continuation that keeps what earlier runs gathered.
+    #[arg(long, value_name = "DATA.jsonl")]
+    pub init_data: Option<PathBuf>,
     /// Training scenes the planner demonstrates first (`demo_scenes`).
     #[arg(long, value_name = "N")]
     pub demo_scenes: Option<u32>,
@@ -144,6 +149,15 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
+    let data = match &args.init_data {
+        Some(path) => {
+            let data = imitate::load_data(path)?;
+            imitate::check_data_fits(&config, &data)
+                .with_context(|| format!("data set {}", path.display()))?;
+            data
+        }
+        None => Vec::new(),
+    };
     let dir = args
         .out
         .clone()
@@ -163,12 +177,17 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         }
     }
     eprintln!(
-        "DAgger seed {} into {}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {} loss{}, learning rate {}, {})",
+        "DAgger seed {} into {}{}{}: {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps ({}aggregating, {} loss{}, learning rate {}, {})",
         config.seed,
         dir.display(),
         args.init
             .as_ref()
             .map_or(String::new(), |p| format!(" from {}", p.display())),
+        args.init_data.as_ref().map_or(String::new(), |p| format!(
+            " with the {} labelled states of {}",
+            data.len(),
+            p.display()
+        )),
         config.demo_scenes,
         config.initial_steps,
         config.iterations,
@@ -186,7 +205,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     let state = Mutex::new(Lines::default());
     let terminal = std::io::stderr().is_terminal();
     let progress = |e: Event| state.lock().expect("progress lock").on(e, terminal);
-    let result = imitate::run(config, init, &dir, &stop, &progress);
+    let result = imitate::run_from(config, init, data, &dir, &stop, &progress);
     if let Some(b) = state.lock().expect("progress lock").bar.take() {
         b.finish_and_clear();
     }

@@ -14,7 +14,8 @@
 //! One run ([`run`]), in the order of Ross et al.'s Algorithm 3.1:
 //!
 //! ```text
-//! D ← planner demonstrations on demo_scenes training scenes     (every state of every solved plan)
+//! D ← the given data set, if any                               (run_from: an earlier run's data.jsonl)
+//! D ← D ∪ planner demonstrations on demo_scenes training scenes (every state of every solved plan)
 //! π₀ ← initial_steps minibatch steps on D                       (behaviour cloning)
 //! for i = 1 … iterations:
 //!     play π_{i−1} greedily on `rollouts` new training scenes
@@ -320,10 +321,22 @@ pub enum ImitateError {
     /// A model file could not be written.
     #[error(transparent)]
     Checkpoint(#[from] crate::nn::CheckpointError),
+    /// A given data set does not fit the task ([`check_data_fits`]).
+    #[error("the data set does not fit the task: {0}")]
+    DataTask(String),
+    /// A data-set file ([`load_data`]) could not be read or holds a bad line.
+    #[error("data set {path}: {reason}")]
+    Data {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the line number where there is one.
+        reason: String,
+    },
 }
 
-/// One labelled state of the data set.
-#[derive(Clone, Debug)]
+/// One labelled state of the data set; one line of a run's [`DATA_FILE`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Labelled {
     /// The state (rendered when sampled).
     pub state: SimState,
@@ -788,15 +801,97 @@ pub const CONFIG_FILE: &str = "config.toml";
 pub const ITERATIONS_FILE: &str = "iterations.csv";
 /// The latest network.
 pub const MODEL_FILE: &str = "policy.safetensors";
+/// The data set `D` after the last finished iteration: one JSON [`Labelled`] per line, in the
+/// order it was gathered (loaded data first, then demonstrations, then each iteration's labels).
+pub const DATA_FILE: &str = "data.jsonl";
+
+/// Writes `data` to `path` as [`DATA_FILE`] does, atomically.
+pub fn save_data(path: &Path, data: &[Labelled]) -> std::io::Result<()> {
+    use std::io::Write;
+    crate::util::atomic::write_atomic_with(path, |w| {
+        for l in data {
+            serde_json::to_writer(&mut *w, l)?;
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    })
+}
+
+/// Reads a data set written by [`save_data`] (a run's [`DATA_FILE`]), checking every line: the
+/// action in `0..5`, the masks within the 5 actions and the label's own bit in `shortest`.
+/// Errors name the file and the line. Whether the states fit the run's task is checked by
+/// [`run_from`].
+pub fn load_data(path: &Path) -> Result<Vec<Labelled>, ImitateError> {
+    use std::io::BufRead;
+    let err = |reason: String| ImitateError::Data {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+    let all = (1u8 << crate::sim::NUM_ACTIONS) - 1;
+    let mut data = Vec::new();
+    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(|e| err(format!("line {}: {e}", i + 1)))?;
+        let l: Labelled =
+            serde_json::from_str(&line).map_err(|e| err(format!("line {}: {e}", i + 1)))?;
+        let bad = |field: &str, allowed: &str| {
+            err(format!("line {}: field {field} must be {allowed}", i + 1))
+        };
+        if usize::from(l.action) >= crate::sim::NUM_ACTIONS {
+            return Err(bad("action", "in 0..=4"));
+        }
+        if l.shortest & !all != 0 || l.shortest >> l.action & 1 == 0 {
+            return Err(bad(
+                "shortest",
+                "a mask of actions 0..=4 (in 1..=31) with the bit of `action` set",
+            ));
+        }
+        if l.fatal & !all != 0 {
+            return Err(bad("fatal", "a mask of actions 0..=4 (in 0..=31)"));
+        }
+        data.push(l);
+    }
+    Ok(data)
+}
 
 /// Runs DAgger as the module docs describe into `dir` (created; must be empty or absent):
 /// `config.toml`, then after every iteration `iterations.csv`, `policy.safetensors` (the
-/// latest network) and `policy-itN.safetensors`, all written atomically. Raising `stop` ends the
+/// latest network), `policy-itN.safetensors` and `data.jsonl` (the data set), all written
+/// atomically. Raising `stop` ends the
 /// run after the current step or rollout scene; the files then hold the last finished
 /// iteration.
 pub fn run(
     config: ImitateConfig,
     init: Option<(Arch, Vec<f32>)>,
+    dir: &Path,
+    stop: &AtomicBool,
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<Finished, ImitateError> {
+    run_from(config, init, Vec::new(), dir, stop, progress)
+}
+
+/// Whether every state of `data` has the geometry of `config`'s task (what [`run_from`]
+/// checks first). The error names the first state (1-based, the line of its file) that does not.
+pub fn check_data_fits(config: &ImitateConfig, data: &[Labelled]) -> Result<(), ImitateError> {
+    let geometry = config.task.env_config().scenes.geometry;
+    match data.iter().position(|l| l.state.geometry != geometry) {
+        None => Ok(()),
+        Some(i) => Err(ImitateError::DataTask(format!(
+            "line {}: the state's geometry is {:?}; the task's is {geometry:?}",
+            i + 1,
+            data[i].state.geometry
+        ))),
+    }
+}
+
+/// [`run`] with `data` (e.g. an earlier run's [`DATA_FILE`], from [`load_data`]) at the start of
+/// the data set, before the demonstrations: a continuation that keeps what earlier runs
+/// gathered. Every state must have the task's geometry (an error names the first that does
+/// not). The run's own [`DATA_FILE`] then holds `data` and what the run adds.
+pub fn run_from(
+    config: ImitateConfig,
+    init: Option<(Arch, Vec<f32>)>,
+    data: Vec<Labelled>,
     dir: &Path,
     stop: &AtomicBool,
     progress: &(dyn Fn(Event) + Sync),
@@ -807,6 +902,8 @@ pub fn run(
         move |source| ImitateError::Io { path, source }
     };
     let mut me = Imitation::new(config.clone(), init)?;
+    check_data_fits(&config, &data)?;
+    me.data = data;
     if crate::util::is_nonempty_dir(dir).map_err(io(dir))? {
         return Err(ImitateError::RunDir {
             path: dir.to_path_buf(),
@@ -832,6 +929,8 @@ pub fn run(
             me.params(),
         )?;
         crate::nn::save(&dir.join(MODEL_FILE), me.arch(), me.params())?;
+        let data_path = dir.join(DATA_FILE);
+        save_data(&data_path, &me.data).map_err(io(&data_path))?;
         Ok(())
     };
     let row = |me: &Imitation, iteration, r: RolloutStats, (done, loss, hits): (u32, f64, u64)| {
