@@ -9,12 +9,13 @@ use glam::Vec2;
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
 use rearrange::dqn::TrainConfig;
-use rearrange::dqn::replay::{
-    CompactState, Experience, MAX_OBSTACLES, ReplayBuffer, ReplayError, StoringRule,
-};
+use rearrange::dqn::replay::{CompactState, Experience, ReplayBuffer, ReplayError, StoringRule};
 use rearrange::dqn::seeds::{Stream, stream};
 use rearrange::sim::{Action, Geometry, Pose, SimState};
 use std::collections::VecDeque;
+
+mod state_common;
+use state_common::{any_f32, state_bits, states};
 
 fn state(tool: f32, n_obstacles: usize) -> SimState {
     SimState {
@@ -51,53 +52,8 @@ const STORE_ALL: StoringRule = StoringRule {
     minority_keep: 0.25,
 };
 
-fn pose_bits(p: &Pose) -> [u32; 3] {
-    [p.pos.x.to_bits(), p.pos.y.to_bits(), p.yaw.to_bits()]
-}
-
-fn state_bits(s: &SimState) -> Vec<u32> {
-    let mut v = vec![s.tool.x.to_bits(), s.tool.y.to_bits()];
-    v.extend(pose_bits(&s.object));
-    v.extend([s.target.x.to_bits(), s.target.y.to_bits()]);
-    for o in &s.obstacles {
-        v.extend(pose_bits(o));
-    }
-    v.push(s.obstacles.len() as u32);
-    match &s.distractor {
-        Some(d) => v.extend(pose_bits(d)),
-        None => v.push(u32::MAX),
-    }
-    v
-}
-
-/// Any f32 bit pattern, NaNs, infinities, subnormals and −0 included.
-fn any_f32() -> impl Strategy<Value = f32> {
-    any::<u32>().prop_map(f32::from_bits)
-}
-
-fn any_pose() -> impl Strategy<Value = Pose> {
-    (any_f32(), any_f32(), any_f32()).prop_map(|(x, y, yaw)| Pose {
-        pos: Vec2::new(x, y),
-        yaw,
-    })
-}
-
 fn any_state() -> impl Strategy<Value = SimState> {
-    (
-        (any_f32(), any_f32()),
-        any_pose(),
-        (any_f32(), any_f32()),
-        prop::collection::vec(any_pose(), 0..=MAX_OBSTACLES),
-        prop::option::of(any_pose()),
-    )
-        .prop_map(|(tool, object, target, obstacles, distractor)| SimState {
-            geometry: Geometry::default(),
-            tool: Vec2::new(tool.0, tool.1),
-            object,
-            target: Vec2::new(target.0, target.1),
-            obstacles,
-            distractor,
-        })
+    states(any_f32)
 }
 
 fn persistence(name: &'static str) -> Option<Box<dyn proptest::test_runner::FailurePersistence>> {

@@ -9,6 +9,8 @@ use rearrange::imitate::{self, ImitateConfig, Imitation, ImitationLoss};
 use rearrange::plan::{PlanConfig, plan_from};
 use rearrange::sim::{Env, SimState};
 
+mod state_common;
+
 fn tiny() -> ImitateConfig {
     let mut c = ImitateConfig {
         seed: 5,
@@ -53,16 +55,19 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn run_in(config: ImitateConfig, threads: usize, name: &str) -> (Vec<f32>, Vec<String>) {
-    let dir = temp_dir(name);
-    let pool = rayon::ThreadPoolBuilder::new()
+/// `f` on a pool of `threads` worker threads.
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .unwrap();
+        .unwrap()
+        .install(f)
+}
+
+fn run_in(config: ImitateConfig, threads: usize, name: &str) -> (Vec<f32>, Vec<String>) {
+    let dir = temp_dir(name);
     let stop = AtomicBool::new(false);
-    let done = pool
-        .install(|| imitate::run(config, None, &dir, &stop, &|_| {}))
-        .unwrap();
+    let done = on_threads(threads, || imitate::run(config, None, &dir, &stop, &|_| {})).unwrap();
     assert!(!done.stopped);
     let (_, params) = rearrange::nn::load(&dir.join(imitate::MODEL_FILE)).unwrap();
     // The table without its wall-time column (the last one).
@@ -586,13 +591,10 @@ fn the_data_set_is_saved_and_a_continuation_keeps_it() {
     };
     let continued = |threads: usize, name: &str| {
         let dir = temp_dir(name);
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        let done = pool
-            .install(|| imitate::run_from(next.clone(), None, data.clone(), &dir, &stop, &|_| {}))
-            .unwrap();
+        let done = on_threads(threads, || {
+            imitate::run_from(next.clone(), None, data.clone(), &dir, &stop, &|_| {})
+        })
+        .unwrap();
         let (_, params) = rearrange::nn::load(&dir.join(imitate::MODEL_FILE)).unwrap();
         let kept = imitate::load_data(&dir.join(imitate::DATA_FILE)).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
@@ -628,13 +630,13 @@ fn bad_data_sets_are_refused_clearly() {
     std::fs::create_dir_all(&dir).unwrap();
     let mut me = Imitation::new(tiny(), None).unwrap();
     me.collect_demonstrations(&|_| {}).unwrap();
-    let good = serde_json::to_string(&me.data()[0]).unwrap();
     let one = &me.data()[0];
     let with = |f: &dyn Fn(&mut imitate::Labelled)| {
         let mut l = one.clone();
         f(&mut l);
         serde_json::to_string(&l).unwrap()
     };
+    let good = with(&|_| {});
     let cases: Vec<(String, &str)> = vec![
         (format!("{good}\n{{\"state\": 3}}\n"), "line 2"),
         (
@@ -712,63 +714,29 @@ fn bad_data_sets_are_refused_clearly() {
 }
 
 mod data_file {
+    use super::state_common::{finite_f32, state_bits, states};
     use proptest::prelude::*;
     use proptest::test_runner::FileFailurePersistence;
-    use rearrange::dqn::replay::MAX_OBSTACLES;
     use rearrange::imitate::{Labelled, load_data, save_data};
-    use rearrange::sim::{Geometry, Pose, SimState};
-
-    /// Any finite f32 (subnormals and −0 included): the states a run can reach.
-    fn finite() -> impl Strategy<Value = f32> {
-        any::<u32>()
-            .prop_map(f32::from_bits)
-            .prop_filter("finite", |v| v.is_finite())
-    }
-
-    fn pose() -> impl Strategy<Value = Pose> {
-        (finite(), finite(), finite()).prop_map(|(x, y, yaw)| Pose {
-            pos: glam::Vec2::new(x, y),
-            yaw,
-        })
-    }
 
     fn labelled() -> impl Strategy<Value = Labelled> {
         (
-            (finite(), finite(), pose(), finite(), finite()),
-            prop::collection::vec(pose(), 0..=MAX_OBSTACLES),
-            prop::option::of(pose()),
+            states(finite_f32),
             (0u8..5, 0u8..32, 0u8..32, any::<bool>()),
         )
-            .prop_map(
-                |((tx, ty, object, gx, gy), obstacles, distractor, (a, s, f, on))| Labelled {
-                    state: SimState {
-                        geometry: Geometry::default(),
-                        tool: glam::Vec2::new(tx, ty),
-                        object,
-                        target: glam::Vec2::new(gx, gy),
-                        obstacles,
-                        distractor,
-                    },
-                    action: a,
-                    shortest: s | 1 << a,
-                    fatal: f,
-                    on_policy: on,
-                },
-            )
+            .prop_map(|(state, (a, s, f, on))| Labelled {
+                state,
+                action: a,
+                shortest: s | 1 << a,
+                fatal: f,
+                on_policy: on,
+            })
     }
 
-    fn bits(l: &Labelled) -> Vec<u32> {
-        let s = &l.state;
-        let mut poses = vec![s.object];
-        poses.extend(&s.obstacles);
-        poses.extend(s.distractor);
-        let mut v = vec![s.tool.x.to_bits(), s.tool.y.to_bits(), s.target.x.to_bits()];
-        v.push(s.target.y.to_bits());
-        for p in poses {
-            v.extend([p.pos.x.to_bits(), p.pos.y.to_bits(), p.yaw.to_bits()]);
-        }
-        v.extend([l.action, l.shortest, l.fatal, u8::from(l.on_policy)].map(u32::from));
-        v
+    /// A label's state as bits ([`state_bits`]) and its label fields.
+    fn bits(l: &Labelled) -> (Vec<u32>, [u8; 4]) {
+        let label = [l.action, l.shortest, l.fatal, u8::from(l.on_policy)];
+        (state_bits(&l.state), label)
     }
 
     proptest! {

@@ -857,9 +857,8 @@ pub fn load_data(path: &Path) -> Result<Vec<Labelled>, ImitateError> {
 /// Runs DAgger as the module docs describe into `dir` (created; must be empty or absent):
 /// `config.toml`, then after every iteration `iterations.csv`, `policy.safetensors` (the
 /// latest network), `policy-itN.safetensors` and `data.jsonl` (the data set), all written
-/// atomically. Raising `stop` ends the
-/// run after the current step or rollout scene; the files then hold the last finished
-/// iteration.
+/// atomically. Raising `stop` ends the run after the current step or rollout scene; the files
+/// then hold the last finished iteration.
 pub fn run(
     config: ImitateConfig,
     init: Option<(Arch, Vec<f32>)>,
