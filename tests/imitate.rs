@@ -7,6 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use rearrange::imitate::{self, ImitateConfig, Imitation, ImitationLoss};
 use rearrange::plan::{PlanConfig, plan_from};
+use rearrange::sim::generate::Distribution;
 use rearrange::sim::{Env, SimState};
 
 mod state_common;
@@ -39,11 +40,19 @@ fn plan_config(config: &ImitateConfig) -> PlanConfig {
 
 /// An episode at the start of training scene number `k` of `config`'s run (a rollout's start).
 fn start_env(config: &ImitateConfig, k: u64) -> Env {
+    start_env_of(config, k, Distribution::Train)
+}
+
+/// [`start_env`] with the scene drawn from `distribution` (with the training obstacle count).
+fn start_env_of(config: &ImitateConfig, k: u64, distribution: Distribution) -> Env {
     let env_cfg = config.task.env_config();
-    let scene = rearrange::sim::generate::train_scene(
+    let scene = rearrange::sim::generate::try_scene(
+        distribution,
         rearrange::dqn::seeds::train_scene_seed(config.seed, k),
+        env_cfg.scenes.train_obstacles,
         &env_cfg.scenes,
-    );
+    )
+    .unwrap();
     let mut env = Env::new(env_cfg);
     env.reset_to(&scene).unwrap();
     env
@@ -139,6 +148,47 @@ fn rollout_labels_are_the_planners_actions_on_the_networks_states() {
     assert!(labelled_starts > 0);
     me.aggregate(labels.clone());
     assert_eq!(me.data().len(), demos + labels.len());
+}
+
+/// With `rollout_scenes = "test"` the rollouts start from the test rule's scene of each
+/// training scene seed (obstacles at random), not the training rule's; the demonstrations are
+/// unchanged.
+#[test]
+fn rollout_scenes_can_follow_the_test_distribution() {
+    let train = tiny();
+    let test = ImitateConfig {
+        rollout_scenes: Distribution::Test,
+        ..tiny()
+    };
+    let stop = AtomicBool::new(false);
+    let mut me = Imitation::new(test.clone(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    let mut them = Imitation::new(train.clone(), None).unwrap();
+    them.collect_demonstrations(&|_| {}).unwrap();
+    assert_eq!(
+        me.data(),
+        them.data(),
+        "demonstrations follow the training rule"
+    );
+    let first = u64::from(test.demo_scenes) + 1;
+    let mut labelled_starts = 0;
+    for k in first..first + 4 {
+        let (one, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
+        let test_start = start_env_of(&test, k, Distribution::Test).state().clone();
+        let train_start = start_env(&test, k).state().clone();
+        assert_ne!(test_start.obstacles, train_start.obstacles, "scene {k}");
+        // Step 0 is always asked; it is labelled when the planner solves it.
+        if let Some(l) = one.first() {
+            assert_ne!(l.state, train_start, "scene {k}");
+            if l.state == test_start {
+                labelled_starts += 1;
+            }
+        }
+    }
+    assert!(
+        labelled_starts > 0,
+        "no rollout started from a test-rule scene"
+    );
 }
 
 /// The control (`aggregate = false`) plays and labels the same rollouts but keeps only the
@@ -461,6 +511,13 @@ fn config_ranges_are_checked_and_named() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("no_such_key"), "{err}");
+    let err = ImitateConfig::from_toml_str("rollout_scenes = \"uniform\"")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("rollout_scenes") && err.contains("train") && err.contains("test"),
+        "{err}"
+    );
     let text = ImitateConfig::default().to_toml_string();
     assert_eq!(
         ImitateConfig::from_toml_str(&text).unwrap(),
@@ -489,6 +546,8 @@ fn the_command_line_reports_bad_input_clearly() {
         "--no-aggregate",
         "--loss",
         "margin",
+        "--rollout-scenes",
+        "test",
     ]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
@@ -496,6 +555,7 @@ fn the_command_line_reports_bad_input_clearly() {
     assert_eq!(config.seed, 9);
     assert!(!config.aggregate);
     assert_eq!(config.loss, ImitationLoss::Margin);
+    assert_eq!(config.rollout_scenes, Distribution::Test);
 
     let dir = temp_dir("cli");
     std::fs::create_dir_all(&dir).unwrap();

@@ -89,7 +89,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             distribution: Distribution::Test,
             camera: rearrange::render::CameraView::Oblique,
         };
-        let (scenes, records) = evaluate_set(&arch, &params, &set, false)?;
+        let (scenes, records) = evaluate_set(&arch, &[&params], &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));
         sets.push((scenes, records));
     }

@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::{Distribution, EpisodeRecord, Summary, eval_scenes, evaluate, summarize};
+use rearrange::eval::{
+    Distribution, EpisodeRecord, Summary, eval_scenes, evaluate_ensemble, summarize,
+};
 use rearrange::nn::Arch;
 use rearrange::sim::{EnvConfig, Scene};
 use rearrange::util::write_atomic;
@@ -13,9 +15,11 @@ use rearrange::util::write_atomic;
 /// Arguments of `rearrange eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// The policy: a safetensors checkpoint written by `train`.
-    #[arg(long, value_name = "FILE")]
-    pub model: PathBuf,
+    /// The policy: a safetensors checkpoint written by `train`, `imitate` or `average`.
+    /// Repeat it for an ensemble that acts on the mean of the networks' outputs (all of one
+    /// architecture).
+    #[arg(long, value_name = "FILE", required = true)]
+    pub model: Vec<PathBuf>,
     /// Obstacle counts to evaluate, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [2usize, 3, 4], value_name = "N,..")]
     pub obstacles: Vec<usize>,
@@ -69,8 +73,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             bail!("--obstacles {n}: each count must lie in 0..=4");
         }
     }
-    let (arch, params) = rearrange::nn::load(&args.model)
-        .with_context(|| format!("cannot load the model {}", args.model.display()))?;
+    let (arch, members) = load_members(&args.model)?;
+    let members: Vec<&[f32]> = members.iter().map(Vec::as_slice).collect();
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");
@@ -82,7 +86,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             distribution: args.distribution,
             camera: args.camera.view(),
         };
-        let (scenes, records) = evaluate_set(&arch, &params, &set, args.episodes_jsonl.is_some())?;
+        let (scenes, records) = evaluate_set(&arch, &members, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);
         // With a planner budget: the planner's plans, and the agent judged against them on the
         // planner's trajectories and (`--on-policy`) on its own.
@@ -92,9 +96,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
-            let mut policy = rearrange::eval::GreedyPolicy::new(
+            let mut policy = rearrange::eval::GreedyPolicy::ensemble(
                 &arch,
-                params.clone(),
+                members.iter().map(|p| p.to_vec()).collect(),
                 set.camera.camera(&cfg.env.scenes.geometry),
             )?;
             let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
@@ -178,12 +182,31 @@ pub struct EvalSet {
     pub camera: rearrange::render::CameraView,
 }
 
-/// The scenes of `set` and the greedy episodes of the network `arch`/`params` on them, with the
-/// default task and the observation camera (in scene order; the actions only if
-/// `keep_actions`).
+/// The networks of `paths` (one, or an ensemble's members): their common architecture and each
+/// one's parameters, in order. Errors name the file that cannot be read or whose architecture
+/// is not the first one's.
+pub fn load_members(paths: &[PathBuf]) -> anyhow::Result<(Arch, Vec<Vec<f32>>)> {
+    let Some((first, rest)) = paths.split_first() else {
+        bail!("--model: give at least one model");
+    };
+    let (arch, params) = rearrange::nn::load(first)
+        .with_context(|| format!("cannot load the model {}", first.display()))?;
+    let mut members = vec![params];
+    for path in rest {
+        members.push(
+            rearrange::nn::load_expecting(path, &arch)
+                .with_context(|| format!("cannot load the ensemble member {}", path.display()))?,
+        );
+    }
+    Ok((arch, members))
+}
+
+/// The scenes of `set` and the greedy episodes on them of the network `arch` with parameters
+/// `members` (one, or an ensemble's), with the default task and the observation camera (in
+/// scene order; the actions only if `keep_actions`).
 pub fn evaluate_set(
     arch: &Arch,
-    params: &[f32],
+    members: &[&[f32]],
     set: &EvalSet,
     keep_actions: bool,
 ) -> anyhow::Result<(Vec<Scene>, Vec<EpisodeRecord>)> {
@@ -195,9 +218,9 @@ pub fn evaluate_set(
         set.distribution,
         &env_cfg.scenes,
     );
-    let records = evaluate(
+    let records = evaluate_ensemble(
         arch,
-        params,
+        members,
         set.camera.camera(&env_cfg.scenes.geometry),
         &env_cfg,
         &scenes,

@@ -19,6 +19,7 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use rearrange::imitate::{self, Event, ImitateConfig, ImitationLoss};
+use rearrange::sim::generate::Distribution;
 
 /// The imitation loss, on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -62,6 +63,10 @@ pub struct ImitateArgs {
     /// Episodes the network plays per iteration (`rollouts`).
     #[arg(long, value_name = "N")]
     pub rollouts: Option<u32>,
+    /// The rollout scenes' distribution (`rollout_scenes`): the training rule, or the test
+    /// sets' random obstacles (from training scene seeds, which no evaluation set uses).
+    #[arg(long, value_enum, value_name = "D")]
+    pub rollout_scenes: Option<Distribution>,
     /// Minibatch steps per iteration (`steps_per_iteration`).
     #[arg(long, value_name = "N")]
     pub steps_per_iteration: Option<u32>,
@@ -112,6 +117,9 @@ fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     set(&mut config.iterations, args.iterations);
     set(&mut config.rollouts, args.rollouts);
     set(&mut config.steps_per_iteration, args.steps_per_iteration);
+    if let Some(d) = args.rollout_scenes {
+        config.rollout_scenes = d;
+    }
     if args.no_aggregate {
         config.aggregate = false;
     }
@@ -167,6 +175,9 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "exiting",
     )?;
     let mut extras = String::new();
+    if config.rollout_scenes == Distribution::Test {
+        extras.push_str(", rollouts on test-distribution scenes");
+    }
     if config.label_ties {
         extras.push_str(" on every shortest action");
     }

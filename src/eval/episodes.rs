@@ -91,17 +91,30 @@ pub fn evaluate(
     scenes: &[Scene],
     keep_actions: bool,
 ) -> Result<Vec<EpisodeRecord>, EvalError> {
+    evaluate_ensemble(arch, &[params], camera, env_cfg, scenes, keep_actions)
+}
+
+/// Like [`evaluate`], for the ensemble of the networks `members` (each flat, `arch`'s layout;
+/// see [`GreedyPolicy::ensemble`]). One member is [`evaluate`].
+pub fn evaluate_ensemble(
+    arch: &Arch,
+    members: &[&[f32]],
+    camera: Camera,
+    env_cfg: &EnvConfig,
+    scenes: &[Scene],
+    keep_actions: bool,
+) -> Result<Vec<EpisodeRecord>, EvalError> {
+    let policy = || {
+        let members = members.iter().map(|p| p.to_vec()).collect();
+        GreedyPolicy::ensemble(arch, members, camera)
+    };
     // Fail early (and once) on a bad architecture rather than in every worker.
-    GreedyPolicy::new(arch, params.to_vec(), camera)?;
+    policy()?;
     scenes
         .par_iter()
         .enumerate()
         .map_init(
-            || {
-                let policy =
-                    GreedyPolicy::new(arch, params.to_vec(), camera).expect("checked above");
-                (policy, Env::new(env_cfg.clone()))
-            },
+            || (policy().expect("checked above"), Env::new(env_cfg.clone())),
             |(policy, env), (i, scene)| run_episode(policy, env, scene, i, keep_actions),
         )
         .collect()

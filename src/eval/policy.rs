@@ -1,5 +1,6 @@
 //! The greedy policy π(x) = argmax_a Q(x, a; θ) (paper Eq. 3) of a trained network, seeing the
-//! scene only through the camera image, as the agent does.
+//! scene only through the camera image, as the agent does; or of an ensemble of networks of one
+//! architecture, acting on the mean of their outputs.
 
 use crate::nn::{Arch, QNet, argmax};
 use crate::render::{Camera, Renderer};
@@ -9,8 +10,18 @@ use super::EvalError;
 
 /// A Q-network with its renderer and an input buffer: one call renders the state, runs the
 /// network on the image and picks the action. Allocates nothing per call.
+///
+/// An ensemble ([`GreedyPolicy::ensemble`]) runs every member on the same image and acts on
+/// the mean of their outputs, summed in member order (so the same on any thread count). For
+/// imitation models the outputs are logits, and their mean is the normalised geometric mean of
+/// the members' action probabilities; for DQN models it is the mean Q-value.
 pub struct GreedyPolicy {
+    /// The network, with the first member's parameters.
     net: QNet,
+    /// The other members' parameters, `net`'s layout (empty for a single network).
+    others: Vec<Vec<f32>>,
+    /// The members' mean output, one per action (used only by an ensemble).
+    mean: Vec<f32>,
     renderer: Renderer,
     /// One observation, `3 × H × W` CHW in [0, 1].
     obs: Vec<f32>,
@@ -20,6 +31,23 @@ impl GreedyPolicy {
     /// A policy with parameters `params` (flat, `arch`'s layout) seeing through `camera`. The
     /// image size is the architecture's input size.
     pub fn new(arch: &Arch, params: Vec<f32>, camera: Camera) -> Result<Self, EvalError> {
+        Self::ensemble(arch, vec![params], camera)
+    }
+
+    /// The ensemble of the networks `members` (each flat, `arch`'s layout; at least one),
+    /// seeing through `camera`. One member is the same policy as [`GreedyPolicy::new`], bit
+    /// for bit.
+    pub fn ensemble(
+        arch: &Arch,
+        members: Vec<Vec<f32>>,
+        camera: Camera,
+    ) -> Result<Self, EvalError> {
+        let mut members = members.into_iter();
+        let Some(params) = members.next() else {
+            return Err(EvalError::Arch(
+                "an ensemble needs at least one network".into(),
+            ));
+        };
         let [c, h, w] = arch.input;
         if c != 3 {
             return Err(EvalError::Arch(format!(
@@ -34,29 +62,70 @@ impl GreedyPolicy {
                 crate::sim::NUM_ACTIONS
             )));
         }
+        let others: Vec<Vec<f32>> = members.collect();
+        if let Some(bad) = others.iter().find(|p| p.len() != net.layout().len) {
+            return Err(EvalError::Arch(format!(
+                "an ensemble member has {} parameters, the architecture has {}",
+                bad.len(),
+                net.layout().len
+            )));
+        }
         let renderer =
             Renderer::try_new(camera, w, h, 1).map_err(|e| EvalError::Arch(e.to_string()))?;
         Ok(GreedyPolicy {
+            mean: vec![0.0; net.num_actions()],
             net,
+            others,
             renderer,
             obs: vec![0.0; c * h * w],
         })
     }
 
-    /// The network.
+    /// The network (with the first member's parameters, for an ensemble).
     pub fn net(&self) -> &QNet {
         &self.net
     }
 
-    /// Q-values of the image of `state` (one per action).
+    /// Networks in the ensemble (1 for a single network).
+    pub fn members(&self) -> usize {
+        1 + self.others.len()
+    }
+
+    /// Q-values of the image of `state` (one per action; an ensemble's mean).
     pub fn q_values(&mut self, state: &SimState) -> &[f32] {
         self.renderer.render_chw(state, &mut self.obs);
-        self.net.forward(&self.obs, 1)
+        Self::outputs(&mut self.net, &self.others, &mut self.mean, &self.obs)
     }
 
     /// Q-values of an observation already in the network's layout (`3 × H × W`, [0, 1]).
     pub fn q_values_of_image(&mut self, obs: &[f32]) -> &[f32] {
-        self.net.forward(obs, 1)
+        Self::outputs(&mut self.net, &self.others, &mut self.mean, obs)
+    }
+
+    /// The output of `net` on `obs`, or with `others`, the mean of the outputs of `net` and of
+    /// `net` with each of `others`' parameters: summed in member order into `mean`, then
+    /// divided by the member count.
+    fn outputs<'a>(
+        net: &'a mut QNet,
+        others: &[Vec<f32>],
+        mean: &'a mut [f32],
+        obs: &[f32],
+    ) -> &'a [f32] {
+        if others.is_empty() {
+            return net.forward(obs, 1);
+        }
+        mean.copy_from_slice(net.forward(obs, 1));
+        for params in others {
+            let q = net.forward_with(params, obs, 1);
+            for (m, &v) in mean.iter_mut().zip(q) {
+                *m += v;
+            }
+        }
+        let k = (1 + others.len()) as f32;
+        for m in mean.iter_mut() {
+            *m /= k;
+        }
+        mean
     }
 
     /// The greedy action in `state` (ties go to the lowest action index).

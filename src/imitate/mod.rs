@@ -34,7 +34,8 @@
 //!
 //! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`]`(seed, k)`; rollout
 //! `j` (0-based) of iteration `i` continues the numbering, `demo_scenes + (i−1)·rollouts + j + 1`,
-//! so no scene is seen twice. Minibatches are drawn uniformly (with replacement) from `D` by the
+//! so no scene is seen twice (rollout scenes follow `rollout_scenes`: the training rule by
+//! default, or the test sets' random obstacles). Minibatches are drawn uniformly (with replacement) from `D` by the
 //! run's `ReplaySample` stream and the initial weights come from its `Init` stream, as in
 //! training. Planning and rollouts run in parallel over scenes, each a pure function of its scene
 //! and the current weights, and the results are gathered in scene order, so a run is the same bit
@@ -59,7 +60,7 @@ use crate::nn::{
 };
 use crate::plan::{PlanConfig, ask_along_episode, fatal_actions, plan_from};
 use crate::render::{BatchRenderer, Camera};
-use crate::sim::generate::try_train_scene;
+use crate::sim::generate::{Distribution, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome, SimState};
 use crate::util::write_atomic;
 
@@ -93,6 +94,12 @@ pub struct ImitateConfig {
     pub iterations: u32,
     /// Episodes the current network plays per iteration.
     pub rollouts: u32,
+    /// The distribution of the rollout scenes: `train`, the paper's training rule (an obstacle
+    /// directly between object and target; the default), or `test`, obstacles placed at random
+    /// as the evaluation sets place them (with `task`'s training obstacle count, 2, and the
+    /// same training scene seeds, which no evaluation set uses). Demonstrations always use the
+    /// training rule.
+    pub rollout_scenes: Distribution,
     /// Label every `label_every`-th state of a rollout (steps 0, k, 2k, …), one plan each.
     pub label_every: u32,
     /// Stop asking the planner in a rollout after the first asked state it cannot solve (the
@@ -151,6 +158,7 @@ impl Default for ImitateConfig {
             initial_steps: 4000,
             iterations: 4,
             rollouts: 150,
+            rollout_scenes: Distribution::Train,
             label_every: 2,
             stop_at_unsolvable: true,
             label_ties: false,
@@ -564,12 +572,15 @@ impl Imitation {
         self.steps
     }
 
-    /// The training scene of scene number `k` (1-based, see the module docs).
-    fn scene(&self, k: u64) -> Result<crate::sim::Scene, ImitateError> {
+    /// The scene of scene number `k` (1-based, see the module docs) from `distribution`.
+    fn scene(&self, k: u64, distribution: Distribution) -> Result<crate::sim::Scene, ImitateError> {
         let seed = train_scene_seed(self.config.seed, k);
-        try_train_scene(seed, &self.env_cfg.scenes).map_err(|e| ImitateError::Scene {
-            seed,
-            reason: e.to_string(),
+        let scenes = &self.env_cfg.scenes;
+        try_scene(distribution, seed, scenes.train_obstacles, scenes).map_err(|e| {
+            ImitateError::Scene {
+                seed,
+                reason: e.to_string(),
+            }
         })
     }
 
@@ -585,7 +596,7 @@ impl Imitation {
             total: n,
         });
         let scenes = (1..=n)
-            .map(|k| self.scene(k))
+            .map(|k| self.scene(k, Distribution::Train))
             .collect::<Result<Vec<_>, _>>()?;
         let plan_cfg = &self.plan_cfg;
         let env_cfg = &self.env_cfg;
@@ -634,7 +645,7 @@ impl Imitation {
             total: count,
         });
         let scenes = (first..first + count)
-            .map(|k| self.scene(k))
+            .map(|k| self.scene(k, self.config.rollout_scenes))
             .collect::<Result<Vec<_>, _>>()?;
         let (every, stop_at_unsolvable, ties, lookahead) = (
             self.config.label_every,

@@ -50,7 +50,9 @@ pub mod qnet;
 pub mod reference;
 
 pub use adam::{Adam, AdamConfig, soft_update};
-pub use checkpoint::{CheckpointError, average_params, load, load_average, load_bytes, save};
+pub use checkpoint::{
+    CheckpointError, average_params, load, load_average, load_bytes, load_expecting, save,
+};
 pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
 pub use loss::{
     TdLoss, argmax, cross_entropy_loss, fatal_action_loss, margin_loss, set_cross_entropy_loss,
