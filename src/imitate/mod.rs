@@ -98,7 +98,9 @@ pub struct ImitateConfig {
     /// directly between object and target; the default), or `test`, obstacles placed at random
     /// as the evaluation sets place them (with `task`'s training obstacle count, 2, and the
     /// same training scene seeds, which no evaluation set uses). Demonstrations always use the
-    /// training rule.
+    /// training rule. Measured (README, the seventh round), `test` did better on both
+    /// validation sets and on test; the default stays `train` so that configs written before
+    /// the option (which lack the key) still make the runs they made.
     pub rollout_scenes: Distribution,
     /// Label every `label_every`-th state of a rollout (steps 0, k, 2k, …), one plan each.
     pub label_every: u32,
