@@ -6,28 +6,15 @@
 use std::path::PathBuf;
 
 use rearrange::eval::{Distribution, GreedyPolicy, eval_scenes, evaluate, evaluate_ensemble};
-use rearrange::nn::{Arch, Layer, argmax, init_params};
+use rearrange::nn::{Arch, argmax, init_params};
 use rearrange::render::Camera;
 use rearrange::sim::{Env, EnvConfig, SimState};
 
+mod arch_common;
+
 /// A network for 16×16 images with the task's 5 outputs.
 fn small_arch() -> Arch {
-    use Layer::*;
-    Arch {
-        input: [3, 16, 16],
-        layers: vec![
-            Conv2d {
-                out_channels: 4,
-                kernel: 3,
-                stride: 1,
-                padding: 1,
-            },
-            Relu,
-            MaxPool2d,
-            Flatten,
-            Linear { out_features: 5 },
-        ],
-    }
+    arch_common::small_arch([3, 16, 16])
 }
 
 /// The parameters of initial network `seed` of `arch`.

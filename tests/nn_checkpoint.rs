@@ -9,9 +9,11 @@ use std::path::PathBuf;
 
 use rearrange::nn::checkpoint::{FORMAT, load_expecting};
 use rearrange::nn::{
-    Arch, CheckpointError, Layer, QNet, average_params, load, load_average, load_bytes, save,
+    Arch, CheckpointError, QNet, average_params, load, load_average, load_bytes, save,
 };
 use safetensors::tensor::{Dtype, TensorView};
+
+mod arch_common;
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("rearrange-nn-ckpt-{}", std::process::id()));
@@ -20,22 +22,7 @@ fn dir() -> PathBuf {
 }
 
 fn small_arch() -> Arch {
-    use Layer::*;
-    Arch {
-        input: [3, 8, 8],
-        layers: vec![
-            Conv2d {
-                out_channels: 4,
-                kernel: 3,
-                stride: 1,
-                padding: 1,
-            },
-            Relu,
-            MaxPool2d,
-            Flatten,
-            Linear { out_features: 5 },
-        ],
-    }
+    arch_common::small_arch([3, 8, 8])
 }
 
 #[test]

@@ -73,8 +73,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             bail!("--obstacles {n}: each count must lie in 0..=4");
         }
     }
-    let (arch, members) = load_members(&args.model)?;
-    let members: Vec<&[f32]> = members.iter().map(Vec::as_slice).collect();
+    // One network, or the members of an ensemble (the first one's architecture).
+    let (arch, owned) = rearrange::nn::load_all(&args.model).context("cannot load the models")?;
+    let members: Vec<&[f32]> = owned.iter().map(Vec::as_slice).collect();
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");
@@ -98,7 +99,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
             let mut policy = rearrange::eval::GreedyPolicy::ensemble(
                 &arch,
-                members.iter().map(|p| p.to_vec()).collect(),
+                owned.clone(),
                 set.camera.camera(&cfg.env.scenes.geometry),
             )?;
             let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
@@ -180,25 +181,6 @@ pub struct EvalSet {
     pub distribution: Distribution,
     /// The camera the policy sees through (the one it was trained with).
     pub camera: rearrange::render::CameraView,
-}
-
-/// The networks of `paths` (one, or an ensemble's members): their common architecture and each
-/// one's parameters, in order. Errors name the file that cannot be read or whose architecture
-/// is not the first one's.
-pub fn load_members(paths: &[PathBuf]) -> anyhow::Result<(Arch, Vec<Vec<f32>>)> {
-    let Some((first, rest)) = paths.split_first() else {
-        bail!("--model: give at least one model");
-    };
-    let (arch, params) = rearrange::nn::load(first)
-        .with_context(|| format!("cannot load the model {}", first.display()))?;
-    let mut members = vec![params];
-    for path in rest {
-        members.push(
-            rearrange::nn::load_expecting(path, &arch)
-                .with_context(|| format!("cannot load the ensemble member {}", path.display()))?,
-        );
-    }
-    Ok((arch, members))
 }
 
 /// The scenes of `set` and the greedy episodes on them of the network `arch` with parameters

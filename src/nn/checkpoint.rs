@@ -248,9 +248,10 @@ pub fn average_params(sets: &[&[f32]]) -> Vec<f32> {
         .collect()
 }
 
-/// Reads the checkpoints at `paths` (at least one; all of the first one's architecture) and
-/// returns that architecture and the mean of their parameters ([`average_params`]).
-pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>), CheckpointError> {
+/// Reads the checkpoints at `paths` (at least one, else [`CheckpointError::NothingToAverage`];
+/// all of the first one's architecture, [`load_expecting`]) and returns that architecture and
+/// each file's parameters, in order.
+pub fn load_all(paths: &[PathBuf]) -> Result<(Arch, Vec<Vec<f32>>), CheckpointError> {
     let Some((first, rest)) = paths.split_first() else {
         return Err(CheckpointError::NothingToAverage);
     };
@@ -259,6 +260,13 @@ pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>), CheckpointErr
     for path in rest {
         all.push(load_expecting(path, &arch)?);
     }
+    Ok((arch, all))
+}
+
+/// Reads the checkpoints at `paths` ([`load_all`]) and returns their architecture and the mean
+/// of their parameters ([`average_params`]).
+pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>), CheckpointError> {
+    let (arch, all) = load_all(paths)?;
     let refs: Vec<&[f32]> = all.iter().map(Vec::as_slice).collect();
     Ok((arch, average_params(&refs)))
 }

@@ -51,7 +51,7 @@ pub mod reference;
 
 pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{
-    CheckpointError, average_params, load, load_average, load_bytes, load_expecting, save,
+    CheckpointError, average_params, load, load_all, load_average, load_bytes, load_expecting, save,
 };
 pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
 pub use loss::{
