@@ -14,7 +14,7 @@ use rearrange::dqn::seeds::{Stream, stream};
 use rearrange::sim::{Action, Geometry, Pose, SimState};
 use std::collections::VecDeque;
 
-mod state_common;
+use crate::state_common;
 use state_common::{any_f32, state_bits, states};
 
 fn state(tool: f32, n_obstacles: usize) -> SimState {

@@ -10,7 +10,7 @@ use rearrange::nn::{Arch, argmax, init_params};
 use rearrange::render::Camera;
 use rearrange::sim::{Env, EnvConfig, SimState};
 
-mod arch_common;
+use crate::arch_common;
 
 /// A network for 16×16 images with the task's 5 outputs.
 fn small_arch() -> Arch {

@@ -10,7 +10,7 @@ use rearrange::plan::{PlanConfig, plan_from};
 use rearrange::sim::generate::Distribution;
 use rearrange::sim::{Env, SimState};
 
-mod state_common;
+use crate::state_common;
 
 fn tiny() -> ImitateConfig {
     let mut c = ImitateConfig {

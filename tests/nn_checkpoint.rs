@@ -13,7 +13,7 @@ use rearrange::nn::{
 };
 use safetensors::tensor::{Dtype, TensorView};
 
-mod arch_common;
+use crate::arch_common;
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("rearrange-nn-ckpt-{}", std::process::id()));
@@ -194,7 +194,7 @@ fn load_bytes_is_load_without_the_file() {
 
 /// Writes a checkpoint of the default network plus an input and its Q-values for
 /// `fixtures/torch/check_checkpoint.py` (which loads the checkpoint into PyTorch's `QNet`).
-/// Run: `REARRANGE_EXPORT_DIR=/tmp/x cargo test --test nn_checkpoint -- --ignored`.
+/// Run: `REARRANGE_EXPORT_DIR=/tmp/x cargo test --test all nn_checkpoint:: -- --ignored`.
 #[test]
 #[ignore = "manual: produces files for the PyTorch-side check"]
 fn export_for_pytorch_check() {

@@ -2,7 +2,7 @@
 //! [--supersample N]`: writes the PNG the library renders; bad input gives a clear message
 //! (naming the flag or file and the allowed range) and a non-zero exit, never a panic.
 
-mod render_common;
+use crate::render_common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

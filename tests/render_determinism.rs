@@ -5,7 +5,7 @@
 //! - `BatchRenderer` gives the same bits as rendering frame by frame, with 1 worker on a 1-thread
 //!   rayon pool and with 2 workers on a 2-thread pool.
 
-mod render_common;
+use crate::render_common;
 
 use glam::Vec2;
 use rearrange::render::{BatchRenderer, Camera, Image, Renderer};

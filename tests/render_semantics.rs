@@ -9,7 +9,7 @@
 //! "A body's pixels" are found without looking at colours: they are the pixels that change when
 //! that body is removed from the state (moved far off the table).
 
-mod render_common;
+use crate::render_common;
 
 use glam::{Vec2, Vec3};
 use rearrange::render::scene::{ARM_BASE, CUBE_HEIGHT, TOOL_HEIGHT};

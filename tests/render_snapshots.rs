@@ -3,16 +3,16 @@
 //! Each scene is pinned twice:
 //! - an insta snapshot in a diff-friendly text form (size, a digest of the bytes, a colour
 //!   histogram by class, and a coarse ASCII thumbnail where each character is a 2×4 pixel block
-//!   classified by colour), under `tests/snapshots/render_snapshots__*.snap`;
+//!   classified by colour), under `tests/snapshots/all__render_snapshots__*.snap`;
 //! - the PNG itself under `tests/snapshots/render_*.png`, for people to look at; the test decodes
-//!   it and compares every pixel. `RENDER_UPDATE_PNGS=1 cargo test --test render_snapshots`
+//!   it and compares every pixel. `RENDER_UPDATE_PNGS=1 cargo test --test all render_snapshots::`
 //!   rewrites the PNGs after a deliberate change.
 //!
 //! Thumbnail legend: `B` blue (object), `R` red (obstacles), `G` green (target), `Y` yellow
 //! (distractor), `#` dark grey (arm, boundary strip, background), `:` mid grey (table, tool),
 //! `.` light grey (work surface).
 
-mod render_common;
+use crate::render_common;
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
