@@ -38,9 +38,10 @@ fn plan_config(config: &ImitateConfig) -> PlanConfig {
     }
 }
 
-/// An episode at the start of training scene number `k` of `config`'s run (a rollout's start).
+/// An episode at the start of training scene number `k` of `config`'s run (a rollout's start:
+/// the scene drawn by `config.rollout_scenes`' rule).
 fn start_env(config: &ImitateConfig, k: u64) -> Env {
-    start_env_of(config, k, Distribution::Train)
+    start_env_of(config, k, config.rollout_scenes)
 }
 
 /// [`start_env`] with the scene drawn from `distribution` (with the training obstacle count).
@@ -150,12 +151,16 @@ fn rollout_labels_are_the_planners_actions_on_the_networks_states() {
     assert_eq!(me.data().len(), demos + labels.len());
 }
 
-/// With `rollout_scenes = "test"` the rollouts start from the test rule's scene of each
-/// training scene seed (obstacles at random), not the training rule's; the demonstrations are
-/// unchanged.
+/// With `rollout_scenes = "test"` (the default) the rollouts start from the test rule's scene
+/// of each training scene seed (obstacles at random), not the training rule's; the
+/// demonstrations are the same as with `rollout_scenes = "train"`.
 #[test]
 fn rollout_scenes_can_follow_the_test_distribution() {
-    let train = tiny();
+    assert_eq!(ImitateConfig::default().rollout_scenes, Distribution::Test);
+    let train = ImitateConfig {
+        rollout_scenes: Distribution::Train,
+        ..tiny()
+    };
     let test = ImitateConfig {
         rollout_scenes: Distribution::Test,
         ..tiny()
@@ -175,7 +180,7 @@ fn rollout_scenes_can_follow_the_test_distribution() {
     for k in first..first + 4 {
         let (one, _) = me.rollout(k, 1, &stop, &|_| {}).unwrap();
         let test_start = start_env_of(&test, k, Distribution::Test).state().clone();
-        let train_start = start_env(&test, k).state().clone();
+        let train_start = start_env_of(&test, k, Distribution::Train).state().clone();
         assert_ne!(test_start.obstacles, train_start.obstacles, "scene {k}");
         // Step 0 is always asked; it is labelled when the planner solves it.
         if let Some(l) = one.first() {
@@ -547,7 +552,7 @@ fn the_command_line_reports_bad_input_clearly() {
         "--loss",
         "margin",
         "--rollout-scenes",
-        "test",
+        "train",
     ]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
@@ -555,7 +560,7 @@ fn the_command_line_reports_bad_input_clearly() {
     assert_eq!(config.seed, 9);
     assert!(!config.aggregate);
     assert_eq!(config.loss, ImitationLoss::Margin);
-    assert_eq!(config.rollout_scenes, Distribution::Test);
+    assert_eq!(config.rollout_scenes, Distribution::Train);
 
     let dir = temp_dir("cli");
     std::fs::create_dir_all(&dir).unwrap();

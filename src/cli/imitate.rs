@@ -63,8 +63,9 @@ pub struct ImitateArgs {
     /// Episodes the network plays per iteration (`rollouts`).
     #[arg(long, value_name = "N")]
     pub rollouts: Option<u32>,
-    /// The rollout scenes' distribution (`rollout_scenes`): the training rule, or the test
-    /// sets' random obstacles (from training scene seeds, which no evaluation set uses).
+    /// The rollout scenes' distribution (`rollout_scenes`): the test sets' random obstacles
+    /// (the default; from training scene seeds, which no evaluation set uses), or the training
+    /// rule.
     #[arg(long, value_enum, value_name = "D")]
     pub rollout_scenes: Option<Distribution>,
     /// Minibatch steps per iteration (`steps_per_iteration`).
@@ -175,8 +176,8 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         "exiting",
     )?;
     let mut extras = String::new();
-    if config.rollout_scenes == Distribution::Test {
-        extras.push_str(", rollouts on test-distribution scenes");
+    if config.rollout_scenes == Distribution::Train {
+        extras.push_str(", rollouts on training-rule scenes");
     }
     if config.label_ties {
         extras.push_str(" on every shortest action");

@@ -34,8 +34,8 @@
 //!
 //! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`]`(seed, k)`; rollout
 //! `j` (0-based) of iteration `i` continues the numbering, `demo_scenes + (i−1)·rollouts + j + 1`,
-//! so no scene is seen twice (rollout scenes follow `rollout_scenes`: the training rule by
-//! default, or the test sets' random obstacles). Minibatches are drawn uniformly (with replacement) from `D` by the
+//! so no scene is seen twice (rollout scenes follow `rollout_scenes`: the test sets' random
+//! obstacles by default, or the training rule). Minibatches are drawn uniformly (with replacement) from `D` by the
 //! run's `ReplaySample` stream and the initial weights come from its `Init` stream, as in
 //! training. Planning and rollouts run in parallel over scenes, each a pure function of its scene
 //! and the current weights, and the results are gathered in scene order, so a run is the same bit
@@ -94,13 +94,15 @@ pub struct ImitateConfig {
     pub iterations: u32,
     /// Episodes the current network plays per iteration.
     pub rollouts: u32,
-    /// The distribution of the rollout scenes: `train`, the paper's training rule (an obstacle
-    /// directly between object and target; the default), or `test`, obstacles placed at random
+    /// The distribution of the rollout scenes: `test` (the default), obstacles placed at random
     /// as the evaluation sets place them (with `task`'s training obstacle count, 2, and the
-    /// same training scene seeds, which no evaluation set uses). Demonstrations always use the
-    /// training rule. Measured (README, the seventh round), `test` did better on both
-    /// validation sets and on test; the default stays `train` so that configs written before
-    /// the option (which lack the key) still make the runs they made.
+    /// same training scene seeds, which no evaluation set uses), or `train`, the paper's
+    /// training rule (an obstacle directly between object and target). Demonstrations always
+    /// use the training rule. Measured against same-seed controls (README), `test` did better
+    /// on both validation sets and on test at every checkpoint, from a trained model (the
+    /// seventh round) and from scratch (seed 7: 72.0 % against 59.0 % on test after 6
+    /// iterations). Configs written before the option lack the key; the committed ones say
+    /// `train`, which they used.
     pub rollout_scenes: Distribution,
     /// Label every `label_every`-th state of a rollout (steps 0, k, 2k, …), one plan each.
     pub label_every: u32,
@@ -160,7 +162,7 @@ impl Default for ImitateConfig {
             initial_steps: 4000,
             iterations: 4,
             rollouts: 150,
-            rollout_scenes: Distribution::Train,
+            rollout_scenes: Distribution::Test,
             label_every: 2,
             stop_at_unsolvable: true,
             label_ties: false,
