@@ -1,7 +1,7 @@
 //! The integration tests, compiled as one test binary.
 //!
 //! Each file in `tests/` is a module of this crate (`tests/nn_kernels.rs` is `nn_kernels`), so
-//! the library's generic code is compiled and linked once rather than once per file: with 43
+//! the library's generic code is compiled and linked once rather than once per file: with 39
 //! binaries, linking and re-instantiating the same kernels was a large share of the test build.
 //! Run one file's tests with `cargo test --test all nn_kernels::`.
 //!
