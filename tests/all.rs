@@ -33,6 +33,7 @@ mod exp_play;
 mod exp_plots;
 mod exp_robustness;
 mod imitate;
+mod imitate_chain;
 mod nn_checkpoint;
 mod nn_determinism;
 mod nn_gradcheck;

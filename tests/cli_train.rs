@@ -13,6 +13,15 @@ fn run(args: &[&str]) -> Output {
     bin().args(args).output().unwrap()
 }
 
+/// `rearrange train --method dqn ARGS`: the paper's method (the default method is ours).
+fn dqn(args: &[&str]) -> Output {
+    bin()
+        .args(["train", "--method", "dqn"])
+        .args(args)
+        .output()
+        .unwrap()
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -63,15 +72,7 @@ fn train_eval_act_end_to_end() {
     let cfg = dir.join("tiny.toml");
     std::fs::write(&cfg, TINY).unwrap();
     let out = dir.join("run");
-    let o = run(&[
-        "train",
-        "--seed",
-        "3",
-        "--config",
-        p(&cfg),
-        "--out",
-        p(&out),
-    ]);
+    let o = dqn(&["--seed", "3", "--config", p(&cfg), "--out", p(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let summary = String::from_utf8_lossy(&o.stdout);
     assert!(summary.contains("episodes        4"), "{summary}");
@@ -94,15 +95,7 @@ fn train_eval_act_end_to_end() {
     assert!(resolved.contains("seed = 3"), "{resolved}");
 
     // Training again into the same directory is refused and changes nothing.
-    let o = run(&[
-        "train",
-        "--seed",
-        "3",
-        "--config",
-        p(&cfg),
-        "--out",
-        p(&out),
-    ]);
+    let o = dqn(&["--seed", "3", "--config", p(&cfg), "--out", p(&out)]);
     assert_clean_failure(&o, "not empty");
     assert_eq!(
         std::fs::read_to_string(out.join("metrics.csv")).unwrap(),
@@ -110,7 +103,7 @@ fn train_eval_act_end_to_end() {
     );
 
     // Extending the run with --resume.
-    let o = run(&["train", "--resume", p(&out), "--episodes", "6"]);
+    let o = dqn(&["--resume", p(&out), "--episodes", "6"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().count(), 7, "{metrics}");
@@ -166,18 +159,18 @@ fn bad_input_is_refused_clearly() {
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "episodes = 4\n[learning]\nlearning_rate = 7.0\n").unwrap();
     assert_clean_failure(
-        &run(&["train", "--config", p(&bad), "--out", p(&dir.join("r"))]),
+        &dqn(&["--config", p(&bad), "--out", p(&dir.join("r"))]),
         "learning.learning_rate",
     );
     std::fs::write(&bad, "episodes = 4\nepisodez = 3\n").unwrap();
     assert_clean_failure(
-        &run(&["train", "--config", p(&bad), "--out", p(&dir.join("r"))]),
+        &dqn(&["--config", p(&bad), "--out", p(&dir.join("r"))]),
         "episodez",
     );
     assert!(!dir.join("r").exists(), "a refused run left a directory");
-    assert_clean_failure(&run(&["train", "--resume", p(&dir)]), "not a run directory");
+    assert_clean_failure(&dqn(&["--resume", p(&dir)]), "not a run directory");
     assert_clean_failure(
-        &run(&["train", "--threads", "0", "--out", p(&dir.join("r"))]),
+        &dqn(&["--threads", "0", "--out", p(&dir.join("r"))]),
         "--threads",
     );
     let missing = dir.join("missing.safetensors");
@@ -200,7 +193,7 @@ fn bad_input_is_refused_clearly() {
 
 #[test]
 fn print_config_shows_the_paper_defaults() {
-    let o = run(&["train", "--print-config"]);
+    let o = dqn(&["--print-config"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     for needle in [
@@ -223,6 +216,8 @@ fn ctrl_c_saves_a_checkpoint_that_resumes() {
     let child = bin()
         .args([
             "train",
+            "--method",
+            "dqn",
             "--config",
             p(&cfg),
             "--out",
@@ -256,13 +251,7 @@ fn ctrl_c_saves_a_checkpoint_that_resumes() {
     );
     let rows = std::fs::read_to_string(&metrics).unwrap().lines().count() - 1;
     // Resuming continues from exactly the checkpointed episode.
-    let o = run(&[
-        "train",
-        "--resume",
-        p(&out),
-        "--episodes",
-        &(rows + 2).to_string(),
-    ]);
+    let o = dqn(&["--resume", p(&out), "--episodes", &(rows + 2).to_string()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let after = std::fs::read_to_string(&metrics).unwrap().lines().count() - 1;
     assert_eq!(after, rows + 2);

@@ -222,10 +222,23 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         b.finish_and_clear();
     }
     let finished = result.with_context(|| format!("DAgger run {}", dir.display()))?;
+    print_rows(&finished.rows);
+    if finished.stopped {
+        eprintln!(
+            "stopped early; {} holds the last finished iteration",
+            dir.display()
+        );
+    }
+    println!("model: {}", dir.join(imitate::MODEL_FILE).display());
+    Ok(())
+}
+
+/// The table of a run's iterations, on stdout.
+pub fn print_rows(rows: &[imitate::IterationRow]) {
     println!(
         "iteration  data (on-policy)  rollout success  solvable  agree  fatal  loss  batch acc  seconds"
     );
-    for r in &finished.rows {
+    for r in rows {
         let pct = |a: u64, b: u64| {
             if b == 0 {
                 "-".to_string()
@@ -247,20 +260,13 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
             r.seconds
         );
     }
-    if finished.stopped {
-        eprintln!(
-            "stopped early; {} holds the last finished iteration",
-            dir.display()
-        );
-    }
-    println!("model: {}", dir.join(imitate::MODEL_FILE).display());
-    Ok(())
 }
 
 /// Progress: a bar per phase on a terminal; otherwise a line per phase and one a minute.
 #[derive(Default)]
-struct Lines {
-    bar: Option<ProgressBar>,
+pub struct Lines {
+    /// The current phase's bar, on a terminal.
+    pub bar: Option<ProgressBar>,
     name: &'static str,
     done: u64,
     total: u64,
@@ -268,7 +274,8 @@ struct Lines {
 }
 
 impl Lines {
-    fn on(&mut self, e: Event, terminal: bool) {
+    /// Shows one event; `terminal`: stderr is a terminal.
+    pub fn on(&mut self, e: Event, terminal: bool) {
         match e {
             Event::Phase { name, total } => {
                 if let Some(b) = self.bar.take() {

@@ -33,7 +33,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Train the DQN as in the paper (Algorithm 1) into a run directory.
+    /// Train into a run directory: by default ours, a chain of DAgger runs with the planner as
+    /// the expert (about 2 hours on 2 cores); `--method dqn` is the paper's Algorithm 1.
     Train(train::TrainArgs),
     /// Ours, beyond the paper: DAgger with the planner as the expert (the network drives, the
     /// planner labels the states it reaches), into a run directory.

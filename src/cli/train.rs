@@ -1,29 +1,59 @@
-//! `rearrange train`: the paper's training run (Algorithm 1) into a run directory.
+//! `rearrange train`: a training run into a run directory, by the paper's method (Algorithm 1,
+//! `--method dqn`) or by ours (`--method dagger`: a chain of DAgger runs, `rearrange::imitate::chain`).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+use rearrange::imitate::ImitateConfig;
+use rearrange::imitate::chain::{self, Chain, ChainEvent};
+
+use super::imitate::{Lines, print_rows};
+
+/// The learner `train` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// The paper's method: Q-learning with informed exploration, buffer control and the
+    /// ratio-dependent update schedule (Algorithm 1; Table I's defaults), 10,000 episodes.
+    Dqn,
+    /// Ours, beyond the paper, and the default: the from-scratch DAgger recipe of the README,
+    /// three `imitate` runs chained, with the planner as the expert, and the last link's last 3
+    /// checkpoints averaged (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 85.0 %
+    /// of the 2-obstacle test scenes after 116 minutes on 2 cores.
+    Dagger,
+}
+
+impl Method {
+    /// The default of `--method`.
+    pub const DEFAULT: Method = Method::Dagger;
+}
 
 /// Arguments of `rearrange train`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// Run seed: scenes, initial weights and every random stream derive from it.
+    /// The learner.
+    #[arg(long, value_enum, default_value_t = Method::DEFAULT, value_name = "M")]
+    pub method: Method,
+    /// Run seed: scenes, initial weights and every random stream derive from it (with
+    /// `--method dagger`, the links' seeds are S, S + 2 and S + 4).
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
     /// TOML file with config values (missing keys take the paper's Table I defaults; unknown
-    /// keys are errors). `rearrange train --print-config` shows every key.
+    /// keys are errors). With `--method dagger`, a chain of imitate configs (`[[links]]`).
+    /// `rearrange train --print-config` shows every key.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// Run directory (default: runs/seed-S). Must not exist or be empty.
+    /// Run directory (default: runs/seed-S, or runs/dagger-seed-S). Must not exist or be
+    /// empty; with `--method dagger`, or hold this chain, whose finished links are kept.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Number of training episodes K (paper: 10,000).
@@ -57,9 +87,10 @@ pub struct TrainArgs {
     /// --episodes may change, to extend it).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share", "pretrain_episodes", "pretrain_steps"])]
     pub resume: Option<PathBuf>,
-    /// Save the full training state every N episodes (also at the end and on Ctrl-C).
-    #[arg(long, default_value_t = 500, value_name = "N")]
-    pub checkpoint_every: u32,
+    /// Save the full training state every N episodes (also at the end and on Ctrl-C; default
+    /// 500).
+    #[arg(long, value_name = "N")]
+    pub checkpoint_every: Option<u32>,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -146,7 +177,145 @@ pub fn stop_on_ctrl_c(
 
 /// Runs `rearrange train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
-    if args.checkpoint_every == 0 {
+    match args.method {
+        Method::Dqn => run_dqn(args),
+        Method::Dagger => run_dagger(args),
+    }
+}
+
+/// The chain `--method dagger` runs: the file's, or the from-scratch recipe for the seed.
+fn resolve_chain(args: &TrainArgs) -> anyhow::Result<Chain> {
+    let dqn_only = [
+        (args.episodes.is_some(), "--episodes"),
+        (args.no_buffer_control, "--no-buffer-control"),
+        (args.uniform_exploration, "--uniform-exploration"),
+        (args.demonstrations.is_some(), "--demonstrations"),
+        (args.agent_share.is_some(), "--agent-share"),
+        (args.pretrain_episodes.is_some(), "--pretrain-episodes"),
+        (args.pretrain_steps.is_some(), "--pretrain-steps"),
+        (args.resume.is_some(), "--resume"),
+        (args.checkpoint_every.is_some(), "--checkpoint-every"),
+    ];
+    if let Some((_, flag)) = dqn_only.iter().find(|(set, _)| *set) {
+        bail!(
+            "{flag} is an option of --method dqn (the paper's method), not of --method dagger \
+             (a stopped DAgger chain goes on when the same command is run again)"
+        );
+    }
+    match (&args.config, args.seed) {
+        (Some(_), Some(seed)) => bail!(
+            "--seed {seed} with --method dagger --config: the links' seeds are set in the file"
+        ),
+        (Some(path), None) => {
+            Ok(Chain::load(path).with_context(|| format!("config {}", path.display()))?)
+        }
+        (None, seed) => Ok(Chain::from_scratch(
+            seed.unwrap_or(ImitateConfig::default().seed),
+        )),
+    }
+}
+
+/// Runs `rearrange train --method dagger`: a chain of DAgger runs, then their average.
+fn run_dagger(args: TrainArgs) -> anyhow::Result<()> {
+    let chain = resolve_chain(&args)?;
+    if args.print_config {
+        print!("{}", chain.to_toml_string());
+        return Ok(());
+    }
+    init_threads(args.threads)?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/dagger-seed-{}", chain.links[0].seed)));
+    let stop = stop_on_ctrl_c(
+        "stopping after the current iteration; the finished links are kept",
+        "exiting",
+    )?;
+    eprintln!(
+        "DAgger with the planner as the expert (ours; --method dqn is the paper's method): {} runs chained into {}, then the mean of the last {} checkpoints ({})",
+        chain.links.len(),
+        dir.display(),
+        chain.average_last,
+        threads_in_words()
+    );
+    let start = Instant::now();
+    let lines = Mutex::new(Lines::default());
+    let terminal = std::io::stderr().is_terminal();
+    let progress = |e: ChainEvent<'_>| {
+        let mut lines = lines.lock().expect("progress lock");
+        match e {
+            ChainEvent::Link {
+                index,
+                total,
+                dir,
+                done,
+            } => {
+                if let Some(b) = lines.bar.take() {
+                    b.finish_and_clear();
+                }
+                let c = &chain.links[index];
+                if done {
+                    eprintln!(
+                        "link {}/{total}: {} is finished; kept",
+                        index + 1,
+                        dir.display()
+                    );
+                } else {
+                    eprintln!(
+                        "link {}/{total}: seed {}, {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps into {}{}",
+                        index + 1,
+                        c.seed,
+                        c.demo_scenes,
+                        c.initial_steps,
+                        c.iterations,
+                        c.rollouts,
+                        c.steps_per_iteration,
+                        dir.display(),
+                        if index == 0 {
+                            ""
+                        } else {
+                            ", from the last link's model"
+                        }
+                    );
+                }
+            }
+            ChainEvent::Run(e) => lines.on(e, terminal),
+        }
+    };
+    let result = chain::run_chain(&chain, &dir, &stop, &progress);
+    if let Some(b) = lines.lock().expect("progress lock").bar.take() {
+        b.finish_and_clear();
+    }
+    let finished = result.with_context(|| format!("DAgger chain {}", dir.display()))?;
+    for (k, f) in &finished.links {
+        println!("link {}:", k + 1);
+        print_rows(&f.rows);
+    }
+    match &finished.model {
+        Some(model) => {
+            let names: Vec<String> = chain
+                .averaged(&dir)
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect();
+            println!(
+                "model: {} (the mean of {})",
+                model.display(),
+                names.join(", ")
+            );
+        }
+        None => eprintln!(
+            "stopped early; run the same command again to go on (remove the unfinished link's directory first)"
+        ),
+    }
+    println!("wall time       {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Runs `rearrange train --method dqn`: the paper's Algorithm 1.
+fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
+    let checkpoint_every = args.checkpoint_every.unwrap_or(500);
+    if checkpoint_every == 0 {
         bail!("--checkpoint-every 0: must be at least 1");
     }
     if args.print_config {
@@ -164,7 +333,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let result = if let Some(dir) = &args.resume {
         let opts = RunOptions {
             dir: dir.clone(),
-            checkpoint_every: args.checkpoint_every,
+            checkpoint_every,
         };
         eprintln!("resuming {}", dir.display());
         run::resume(args.episodes, &opts, &stop, &mut |e| progress.on(e))
@@ -185,7 +354,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         );
         let opts = RunOptions {
             dir,
-            checkpoint_every: args.checkpoint_every,
+            checkpoint_every,
         };
         run::start(config, &opts, &stop, &mut |e| progress.on(e))
     };

@@ -18,7 +18,7 @@ use std::path::Path;
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     /// Run seed; every random stream of the run is derived from it (see [`crate::dqn::seeds`]).
-    /// Ours: 7, the seed of the reference run `train --seed 7`.
+    /// Ours: 7, the seed of the reference run `train --method dqn --seed 7`.
     pub seed: u64,
     /// Number of training episodes K. Paper Sec. V-C: 10k episodes (about 600k actions).
     pub episodes: u32,

@@ -41,6 +41,8 @@
 //! and the current weights, and the results are gathered in scene order, so a run is the same bit
 //! for bit whatever the number of threads.
 
+pub mod chain;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -330,7 +332,22 @@ pub enum ImitateError {
         /// The directory.
         path: PathBuf,
     },
-    /// A model file could not be written.
+    /// A chain's link directory holds a run that is not finished, or not of this link's
+    /// config ([`chain::run_chain`] never overwrites one).
+    #[error(
+        "{path} holds an unfinished run, or another config's; remove it to run the link again (the links before it are kept)"
+    )]
+    UnfinishedLink {
+        /// The link's directory.
+        path: PathBuf,
+    },
+    /// A chain directory holds another chain's `chain.toml`, or other files without one.
+    #[error("chain directory {path}: holds something else than this chain; choose another --out")]
+    OtherChain {
+        /// The directory.
+        path: PathBuf,
+    },
+    /// A model file could not be read or written.
     #[error(transparent)]
     Checkpoint(#[from] crate::nn::CheckpointError),
     /// A given data set does not fit the task ([`check_data_fits`]).
