@@ -52,42 +52,43 @@ pub struct TrainArgs {
     /// `rearrange train --print-config` shows every key.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// Run directory (default: runs/seed-S, or runs/dagger-seed-S). Must not exist or be
-    /// empty; with `--method dagger`, or hold this chain, whose finished links are kept.
+    /// Run directory (default: runs/dagger-seed-S, or runs/seed-S with `--method dqn`). Must not
+    /// exist or be empty; with `--method dagger` it may also hold the same chain, whose finished
+    /// links are then kept.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Number of training episodes K (paper: 10,000).
+    /// (dqn) Number of training episodes K (paper: 10,000).
     #[arg(long, value_name = "N")]
     pub episodes: Option<u32>,
-    /// Ablation: store every experience and learn after every episode (paper Sec. V-D).
+    /// (dqn) Ablation: store every experience and learn after every episode (paper Sec. V-D).
     #[arg(long)]
     pub no_buffer_control: bool,
-    /// Ablation: sample exploration actions uniformly instead of by the potential field.
+    /// (dqn) Ablation: sample exploration actions uniformly instead of by the potential field.
     #[arg(long)]
     pub uniform_exploration: bool,
-    /// Ours, beyond the paper: make episode k a planner demonstration with probability
+    /// (dqn) Ours, beyond the paper: make episode k a planner demonstration with probability
     /// P·(1 − P_exploit(k)), with the large-margin loss on its actions (config section
     /// `[demonstrations]`; 0 is the paper's method).
     #[arg(long, value_name = "P")]
     pub demonstrations: Option<f64>,
-    /// Ours, DAgger-style: in a demonstration the network takes each step with probability Q
+    /// (dqn) Ours, DAgger-style: in a demonstration the network takes each step with probability Q
     /// and the planner plans again from where it leads (`demonstrations.agent_share`; 0: the
     /// planner plays the whole demonstration).
     #[arg(long, value_name = "Q")]
     pub agent_share: Option<f64>,
-    /// Ours, DQfD's pre-training phase: the first M episodes are planner demonstrations that
+    /// (dqn) Ours, DQfD's pre-training phase: the first M episodes are planner demonstrations that
     /// learn nothing until the last, which runs the --pretrain-steps steps
     /// (`demonstrations.pretrain_episodes`; 0: none).
     #[arg(long, value_name = "M")]
     pub pretrain_episodes: Option<u32>,
-    /// Minibatch steps at the end of the pre-training phase (`demonstrations.pretrain_steps`).
+    /// (dqn) Minibatch steps at the end of the pre-training phase (`demonstrations.pretrain_steps`).
     #[arg(long, value_name = "S")]
     pub pretrain_steps: Option<u32>,
-    /// Continue the run in DIR from its last checkpoint (its own config.toml is used; only
+    /// (dqn) Continue the run in DIR from its last checkpoint (its own config.toml is used; only
     /// --episodes may change, to extend it).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share", "pretrain_episodes", "pretrain_steps"])]
     pub resume: Option<PathBuf>,
-    /// Save the full training state every N episodes (also at the end and on Ctrl-C; default
+    /// (dqn) Save the full training state every N episodes (also at the end and on Ctrl-C; default
     /// 500).
     #[arg(long, value_name = "N")]
     pub checkpoint_every: Option<u32>,
