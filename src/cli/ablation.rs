@@ -11,8 +11,8 @@
 //! directory without one is started again. Each run is an independent process-sized job with
 //! its own seed and directory (`OUT/<config>-seed-<S>`), so on a cluster the same runs can be
 //! spread as separate `rearrange train --method dqn --seed S [--no-buffer-control]
-//! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange ablation` (which then only
-//! evaluates and plots) or `rearrange plot --runs OUT/*`.
+//! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange
+//! ablation` (which then only evaluates and plots) or `rearrange plot --runs OUT/*`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;

@@ -1,5 +1,6 @@
 //! `rearrange train`: a training run into a run directory, by the paper's method (Algorithm 1,
-//! `--method dqn`) or by ours (`--method dagger`: a chain of DAgger runs, `rearrange::imitate::chain`).
+//! `--method dqn`) or by ours (`--method dagger`: a chain of DAgger runs,
+//! `rearrange::imitate::chain`).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;

@@ -168,8 +168,8 @@ fn link_finished(dir: &Path, config: &ImitateConfig) -> bool {
 /// Runs `chain` into `dir` (created if needed; see the module doc for its files). A `dir`
 /// that already holds a chain must hold this one ([`ImitateError::OtherChain`] otherwise), and
 /// its finished links are skipped; an unfinished link's directory must be removed first
-/// ([`ImitateError::UnfinishedLink`]; it is never overwritten). The stop flag ends the current link after its current iteration, and
-/// the chain there (no model is written).
+/// ([`ImitateError::UnfinishedLink`]; it is never overwritten). The stop flag ends the current
+/// link after its current iteration, and the chain there (no model is written).
 pub fn run_chain(
     chain: &Chain,
     dir: &Path,
@@ -182,22 +182,18 @@ pub fn run_chain(
         move |source| ImitateError::Io { path, source }
     };
     let chain_path = dir.join(CHAIN_FILE);
-    let text = chain.to_toml_string();
     match std::fs::read_to_string(&chain_path) {
         Ok(old) if Chain::from_toml_str(&old).is_ok_and(|c| &c == chain) => {}
-        Ok(_) => {
-            return Err(ImitateError::OtherChain {
-                path: dir.to_path_buf(),
-            });
-        }
-        Err(_) if crate::util::is_nonempty_dir(dir).map_err(io(dir))? => {
-            return Err(ImitateError::OtherChain {
-                path: dir.to_path_buf(),
-            });
-        }
-        Err(_) => {
+        Err(_) if !crate::util::is_nonempty_dir(dir).map_err(io(dir))? => {
             std::fs::create_dir_all(dir).map_err(io(dir))?;
-            write_atomic(&chain_path, text.as_bytes()).map_err(io(&chain_path))?;
+            write_atomic(&chain_path, chain.to_toml_string().as_bytes())
+                .map_err(io(&chain_path))?;
+        }
+        // Another chain's file, or files without one: never this chain's directory.
+        _ => {
+            return Err(ImitateError::OtherChain {
+                path: dir.to_path_buf(),
+            });
         }
     }
     let mut links = Vec::new();

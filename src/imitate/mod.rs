@@ -35,9 +35,9 @@
 //! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`]`(seed, k)`; rollout
 //! `j` (0-based) of iteration `i` continues the numbering, `demo_scenes + (i−1)·rollouts + j + 1`,
 //! so no scene is seen twice (rollout scenes follow `rollout_scenes`: the test sets' random
-//! obstacles by default, or the training rule). Minibatches are drawn uniformly (with replacement) from `D` by the
-//! run's `ReplaySample` stream and the initial weights come from its `Init` stream, as in
-//! training. Planning and rollouts run in parallel over scenes, each a pure function of its scene
+//! obstacles by default, or the training rule). Minibatches are drawn uniformly (with
+//! replacement) from `D` by the run's `ReplaySample` stream and the initial weights come from
+//! its `Init` stream, as in training. Planning and rollouts run in parallel over scenes, each a pure function of its scene
 //! and the current weights, and the results are gathered in scene order, so a run is the same bit
 //! for bit whatever the number of threads.
 
