@@ -384,3 +384,59 @@ fn fatal_actions_are_the_ones_that_fail_at_once() {
     }
     assert!(seen_fatal >= 1);
 }
+
+/// `plan::clearance` on a hand-placed state: the tool (radius 1) 3 cm right of an obstacle's
+/// centre is 3 − 2 − 1 = 0 cm from it, the object 6 cm left of it 6 − 4 = 2 cm; with a 1 cm
+/// margin only the tool intrudes, by 1 cm.
+#[test]
+fn clearance_measures_the_separations_to_the_obstacles() {
+    use rearrange::plan::clearance;
+    use rearrange::sim::Env;
+    let scene = Scene::with_bodies(
+        Vec2::new(28.0, 10.0),
+        Vec2::new(19.0, 10.0),
+        Vec2::new(25.0, 24.0),
+        &[Vec2::new(25.0, 10.0)],
+    );
+    let mut env = Env::new(EnvConfig::default());
+    env.reset_to(&scene).unwrap();
+    let (smallest, intrusion) = clearance(env.state(), 1.0);
+    assert!(smallest.abs() < 1e-4, "{smallest}");
+    assert!((intrusion - 1.0).abs() < 1e-4, "{intrusion}");
+    let (_, wide) = clearance(env.state(), 3.0);
+    assert!((wide - (3.0 + 1.0)).abs() < 1e-4, "{wide}");
+    env.reset_to(&straight_scene()).unwrap();
+    assert_eq!(clearance(env.state(), 1.0), (f32::INFINITY, 0.0));
+}
+
+/// With a clearance margin the plan around the blocking obstacle keeps farther from it than
+/// the plain plan, still succeeds when replayed, and is at most a few actions longer; with
+/// margin 0 the plan is the plain one whatever the penalty.
+#[test]
+fn a_clearance_margin_keeps_plans_away_from_obstacles() {
+    let scene = blocked_scene();
+    let plain_cfg = PlanConfig::default();
+    let plain = plan_all(std::slice::from_ref(&scene), &plain_cfg)
+        .unwrap()
+        .remove(0);
+    let wide_cfg = PlanConfig {
+        clearance: 1.5,
+        clearance_penalty: 2.0,
+        ..PlanConfig::default()
+    };
+    let wide = plan_all(std::slice::from_ref(&scene), &wide_cfg)
+        .unwrap()
+        .remove(0);
+    assert!(plain.solved && wide.solved, "{plain:?} {wide:?}");
+    let (p, w) = (plain.min_separation.unwrap(), wide.min_separation.unwrap());
+    assert!(p < 1.0, "the plain plan passes close: {p} cm");
+    assert!(w > p + 0.3, "plain {p} cm, with the margin {w} cm");
+    assert!(wide.actions.len() <= plain.actions.len() + 8);
+    let (outcome, _) = replay(&scene, &wide.actions, &EnvConfig::default()).unwrap();
+    assert_eq!(outcome, Some(Outcome::Success));
+    let off = PlanConfig {
+        clearance_penalty: 5.0,
+        ..PlanConfig::default()
+    };
+    assert_eq!(plan_all(&[scene], &off).unwrap()[0], plain);
+}

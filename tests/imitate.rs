@@ -33,6 +33,8 @@ fn tiny() -> ImitateConfig {
 fn plan_config(config: &ImitateConfig) -> PlanConfig {
     PlanConfig {
         budget: config.planner_budget as usize,
+        clearance: config.planner_clearance,
+        clearance_penalty: config.planner_clearance_penalty,
         env: config.task.env_config(),
         ..PlanConfig::default()
     }
@@ -149,6 +151,44 @@ fn rollout_labels_are_the_planners_actions_on_the_networks_states() {
     assert!(labelled_starts > 0);
     me.aggregate(labels.clone());
     assert_eq!(me.data().len(), demos + labels.len());
+}
+
+/// With `planner_clearance > 0` the expert is the clearance planner: the demonstrations are,
+/// scene by scene, its plans (every state with its action), and they differ from the plain
+/// planner's on some scene.
+#[test]
+fn a_clearance_margin_changes_the_experts_plans() {
+    let config = ImitateConfig {
+        demo_scenes: 6,
+        planner_clearance: 1.0,
+        planner_clearance_penalty: 2.0,
+        ..tiny()
+    };
+    let mut me = Imitation::new(config.clone(), None).unwrap();
+    me.collect_demonstrations(&|_| {}).unwrap();
+    let wide_cfg = plan_config(&config);
+    let plain_cfg = plan_config(&ImitateConfig {
+        planner_clearance: 0.0,
+        ..config.clone()
+    });
+    let mut expected = Vec::new();
+    let mut differ = 0;
+    for k in 1..=u64::from(config.demo_scenes) {
+        let env = start_env_of(&config, k, Distribution::Train);
+        let wide = plan_from(env.clone(), &wide_cfg);
+        let plain = plan_from(env, &plain_cfg);
+        differ += usize::from(wide.actions != plain.actions);
+        if wide.solved {
+            expected.extend(wide.actions.iter().map(|a| a.index() as u8));
+        }
+    }
+    let got: Vec<u8> = me.data().iter().map(|l| l.action).collect();
+    assert_eq!(got, expected);
+    assert!(
+        differ > 0,
+        "the margin changed no plan of {} scenes",
+        config.demo_scenes
+    );
 }
 
 /// With `rollout_scenes = "test"` (the default) the rollouts start from the test rule's scene
@@ -500,11 +540,17 @@ fn a_run_can_start_from_a_given_network() {
 
 #[test]
 fn config_ranges_are_checked_and_named() {
-    let cases: [(&str, &str); 6] = [
+    let cases: [(&str, &str); 9] = [
         ("label_every = 0", "label_every"),
         ("batch_size = 0", "batch_size"),
         ("learning_rate = 0.0", "learning_rate"),
         ("planner_budget = 0", "planner_budget"),
+        ("planner_clearance = -0.5", "planner_clearance"),
+        ("planner_clearance = 11.0", "planner_clearance"),
+        (
+            "planner_clearance_penalty = 101.0",
+            "planner_clearance_penalty",
+        ),
         ("demo_scenes = 0\ninitial_steps = 5", "initial_steps"),
         ("margin = -1.0", "margin"),
     ];
@@ -553,6 +599,10 @@ fn the_command_line_reports_bad_input_clearly() {
         "margin",
         "--rollout-scenes",
         "train",
+        "--planner-clearance",
+        "1.5",
+        "--planner-clearance-penalty",
+        "3",
     ]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
@@ -561,6 +611,18 @@ fn the_command_line_reports_bad_input_clearly() {
     assert!(!config.aggregate);
     assert_eq!(config.loss, ImitationLoss::Margin);
     assert_eq!(config.rollout_scenes, Distribution::Train);
+    assert_eq!(
+        (config.planner_clearance, config.planner_clearance_penalty),
+        (1.5, 3.0)
+    );
+    let o = cli(&["imitate", "--print-config", "--planner-clearance", "20"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("planner_clearance") && err.contains("0..=10"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
 
     let dir = temp_dir("cli");
     std::fs::create_dir_all(&dir).unwrap();

@@ -87,6 +87,13 @@ pub struct ImitateArgs {
     /// states (`fatal_lookahead = true`; up to 4 more plans per label; needs a fatal weight).
     #[arg(long)]
     pub fatal_lookahead: bool,
+    /// The expert's clearance margin, cm (`planner_clearance`; 0 = off): plan steps inside M cm
+    /// of an obstacle cost more, so the labels keep away from obstacles (README item 19).
+    #[arg(long, value_name = "M")]
+    pub planner_clearance: Option<f32>,
+    /// The expert's extra step cost per cm inside the margin (`planner_clearance_penalty`).
+    #[arg(long, value_name = "K")]
+    pub planner_clearance_penalty: Option<f32>,
     /// The imitation loss (`loss`).
     #[arg(long, value_enum, value_name = "LOSS")]
     pub loss: Option<LossChoice>,
@@ -132,6 +139,12 @@ fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     }
     if args.fatal_lookahead {
         config.fatal_lookahead = true;
+    }
+    if let Some(m) = args.planner_clearance {
+        config.planner_clearance = m;
+    }
+    if let Some(k) = args.planner_clearance_penalty {
+        config.planner_clearance_penalty = k;
     }
     if let Some(l) = args.loss {
         config.loss = match l {
@@ -181,6 +194,12 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     }
     if config.label_ties {
         extras.push_str(" on every shortest action");
+    }
+    if config.planner_clearance > 0.0 {
+        extras.push_str(&format!(
+            ", expert clearance {} cm (penalty {})",
+            config.planner_clearance, config.planner_clearance_penalty
+        ));
     }
     if config.fatal_weight > 0.0 {
         extras.push_str(&format!(", fatal-action weight {}", config.fatal_weight));

@@ -33,6 +33,13 @@ pub struct PlanArgs {
     /// Heuristic weight w of the weighted A* (1 = plain A*).
     #[arg(long, default_value_t = 2.0, value_name = "W")]
     pub weight: f32,
+    /// Clearance margin m, cm: each step costs 1 + K · (cm the tool and the object are inside m
+    /// of an obstacle), so plans keep away from obstacles where it is cheap (0 = off).
+    #[arg(long, default_value_t = 0.0, value_name = "M")]
+    pub clearance: f32,
+    /// K, the extra step cost per cm inside the clearance margin.
+    #[arg(long, default_value_t = 1.0, value_name = "K")]
+    pub clearance_penalty: f32,
     /// Obstacle counts of the generated sets, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [2usize, 3, 4], value_name = "N,..", conflicts_with = "scene")]
     pub obstacles: Vec<usize>,
@@ -79,9 +86,20 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     if !(args.weight.is_finite() && (1.0..=100.0).contains(&args.weight)) {
         bail!("--weight {}: must lie in [1, 100]", args.weight);
     }
+    if !(0.0..=10.0).contains(&args.clearance) {
+        bail!("--clearance {}: must lie in [0, 10] cm", args.clearance);
+    }
+    if !(0.0..=100.0).contains(&args.clearance_penalty) {
+        bail!(
+            "--clearance-penalty {}: must lie in [0, 100]",
+            args.clearance_penalty
+        );
+    }
     let cfg = PlanConfig {
         budget: args.budget,
         weight: args.weight,
+        clearance: args.clearance,
+        clearance_penalty: args.clearance_penalty,
         ..PlanConfig::default()
     };
     if let Some(path) = &args.scene {
@@ -102,6 +120,9 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             );
             println!("length: {} actions", result.actions.len());
             println!("plan:   {}", actions.join(" "));
+            if let Some(d) = result.min_separation {
+                println!("closest approach to an obstacle: {d:.2} cm");
+            }
         } else {
             println!(
                 "solved: no (budget of {} expansions used up; closest object-target distance {:.2} cm)",
@@ -131,7 +152,9 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         }
     }
     let env_cfg = EnvConfig::default();
-    println!("obstacles  scenes  solved            mean length  mean expansions  seconds");
+    println!(
+        "obstacles  scenes  solved            mean length  mean expansions  closest < 0.5 cm  seconds"
+    );
     let mut reports = Vec::new();
     for &n in &args.obstacles {
         let scenes = eval_scenes(
@@ -150,14 +173,20 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             .then(|| lengths.iter().sum::<usize>() as f64 / lengths.len() as f64);
         let mean_exp =
             plans.iter().map(|p| p.expansions).sum::<usize>() as f64 / plans.len() as f64;
+        // Solved plans that pass within 0.5 cm of an obstacle (tool or object).
+        let close = plans
+            .iter()
+            .filter(|p| p.min_separation.is_some_and(|d| d < 0.5))
+            .count();
         println!(
-            "{:>9}  {:>6}  {:>4} ({:>5.1} %)  {:>11}  {:>15.0}  {:>7.1}",
+            "{:>9}  {:>6}  {:>4} ({:>5.1} %)  {:>11}  {:>15.0}  {:>16}  {:>7.1}",
             n,
             scenes.len(),
             solved,
             100.0 * solved as f64 / scenes.len() as f64,
             mean_len.map_or("-".into(), |m| format!("{m:.1}")),
             mean_exp,
+            format!("{close} of {solved}"),
             seconds
         );
         reports.push(SetReport {

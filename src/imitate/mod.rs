@@ -152,6 +152,13 @@ pub struct ImitateConfig {
     pub margin: f32,
     /// Planner node expansions per labelled state and per demonstration.
     pub planner_budget: u32,
+    /// The planner's clearance margin `m`, cm ([`crate::plan::PlanConfig::clearance`]; default
+    /// 0: off). With `m > 0` the expert prefers, among plans of about the same length, those
+    /// that keep the tool and the object `m` away from the obstacles, so its labels leave room
+    /// for the network's errors of perception. Ours, beyond the paper; Results says what it did.
+    pub planner_clearance: f32,
+    /// `k_clear`, the planner's extra step cost per cm inside the margin (default 1).
+    pub planner_clearance_penalty: f32,
     /// The task: episode limit, step length, reward weights (unused here), camera.
     pub task: TaskConfig,
 }
@@ -177,6 +184,8 @@ impl Default for ImitateConfig {
             loss: ImitationLoss::CrossEntropy,
             margin: 0.8,
             planner_budget: 3000,
+            planner_clearance: 0.0,
+            planner_clearance_penalty: 1.0,
             task: TaskConfig::default(),
         }
     }
@@ -256,6 +265,18 @@ impl ImitateConfig {
             self.planner_budget,
             (1..=10_000_000).contains(&self.planner_budget),
             "in 1..=10000000",
+        )?;
+        check(
+            "planner_clearance",
+            self.planner_clearance,
+            (0.0..=10.0).contains(&self.planner_clearance),
+            "in 0..=10 cm",
+        )?;
+        check(
+            "planner_clearance_penalty",
+            self.planner_clearance_penalty,
+            (0.0..=100.0).contains(&self.planner_clearance_penalty),
+            "in 0..=100",
         )?;
         check(
             "task.max_steps",
@@ -549,6 +570,8 @@ impl Imitation {
         );
         let plan_cfg = PlanConfig {
             budget: config.planner_budget as usize,
+            clearance: config.planner_clearance,
+            clearance_penalty: config.planner_clearance_penalty,
             env: env_cfg.clone(),
             ..PlanConfig::default()
         };

@@ -15,7 +15,16 @@
 //! ```
 //!
 //! (`o` object, `t` target, `s` cube edge, `r` tool radius; all in cm, so `h` counts 1 cm
-//! actions.) `q` and `L` come from [`object_path`]: `q = t` and `L = |t − o|` when no obstacle
+//! actions.) The path cost `g` counts actions; with a clearance margin `m > 0`
+//! ([`PlanConfig::clearance`], off by default) each step instead costs
+//!
+//! ```text
+//! 1 + k_clear · Σ_i ( max(0, m − d(tool, obstacle_i)) + max(0, m − d(object, obstacle_i)) )
+//! ```
+//!
+//! at the state it reaches (`d` the separation of the footprints, cm; [`clearance`]), so of
+//! two plans of about the same length the search prefers the one that keeps `m` away from the
+//! obstacles. `q` and `L` come from [`object_path`]: `q = t` and `L = |t − o|` when no obstacle
 //! is near the straight segment from `o` to `t`, otherwise `q` is a waypoint beside the first
 //! obstacle in the way and `L` the length of the path through it. Successors whose step ends the episode in failure (collision, out of bounds,
 //! timeout) are dropped; the first successor that succeeds ends the search. States are merged
@@ -56,6 +65,11 @@ pub struct PlanConfig {
     pub contact_penalty: f32,
     /// `k_back`: heuristic cost per cm the tool is ahead (+Y) of the pushing point (default 3).
     pub back_penalty: f32,
+    /// `m`: the clearance margin, cm (default 0: off, every step costs 1). See the module docs.
+    pub clearance: f32,
+    /// `k_clear`: the extra step cost per cm a body is inside the margin of an obstacle
+    /// (default 1).
+    pub clearance_penalty: f32,
     /// The task (episode limit, thresholds, physics).
     pub env: EnvConfig,
 }
@@ -67,6 +81,8 @@ impl Default for PlanConfig {
             weight: 2.0,
             contact_penalty: 200.0,
             back_penalty: 3.0,
+            clearance: 0.0,
+            clearance_penalty: 1.0,
             env: EnvConfig::default(),
         }
     }
@@ -85,6 +101,11 @@ pub struct PlanResult {
     pub sim_steps: usize,
     /// Smallest object–target distance reached by any searched state, cm.
     pub best_distance: f32,
+    /// The smallest separation, cm, between the tool or the object and any obstacle along the
+    /// plan (every state after the start; [`clearance`]); `None` if not solved or with no
+    /// obstacles.
+    #[serde(default)]
+    pub min_separation: Option<f32>,
 }
 
 impl PlanResult {
@@ -126,6 +147,41 @@ struct Node {
     env: Option<Env>,
     parent: u32,
     action: Action,
+    /// Path cost `g` from the root (actions, plus clearance costs).
+    cost: f64,
+    /// Smallest tool/object–obstacle separation along the path, cm.
+    min_sep: f32,
+}
+
+/// The separations of `state`: `(smallest, intrusion)`, where `smallest` is the smallest
+/// separation, cm, between the tool (a disc) or the object (a square) and any obstacle
+/// (squares; touching is 0), and `intrusion = Σ_i max(0, m − d_tool,i) + max(0, m − d_obj,i)`
+/// for the margin `margin` (cm). With no obstacles, `(∞, 0)`.
+pub fn clearance(state: &SimState, margin: f32) -> (f32, f32) {
+    let g = state.geometry;
+    let mut smallest = f32::INFINITY;
+    let mut intrusion = 0.0;
+    for ob in &state.obstacles {
+        let d_tool = crate::sim::geom::disc_square_separation(
+            state.tool,
+            g.tool_radius,
+            ob.pos,
+            ob.yaw,
+            g.cube_size,
+        );
+        let d_obj = crate::sim::geom::square_square_separation(
+            state.object.pos,
+            state.object.yaw,
+            ob.pos,
+            ob.yaw,
+            g.cube_size,
+        );
+        for d in [d_tool, d_obj] {
+            smallest = smallest.min(d);
+            intrusion += (margin - d).max(0.0);
+        }
+    }
+    (smallest, intrusion)
 }
 
 /// The heuristic `h` of the module docs for `state`, with `obstacle_ref` the collision
@@ -212,8 +268,8 @@ fn state_key(state: &SimState) -> Vec<i32> {
 }
 
 /// Integer priority (f in 1/1000 action) so the heap has a total order without float keys.
-fn priority(g: u32, h: f32, w: f32) -> i64 {
-    ((g as f64 + w as f64 * h as f64) * 1000.0).round() as i64
+fn priority(g: f64, h: f32, w: f32) -> i64 {
+    ((g + w as f64 * h as f64) * 1000.0).round() as i64
 }
 
 /// Plans `scene` with `cfg` (see the module docs).
@@ -235,10 +291,12 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
         env: Some(root),
         parent: u32::MAX,
         action: Action::FORWARD,
+        cost: 0.0,
+        min_sep: f32::INFINITY,
     }];
-    // Min-heap on (f, insertion order): ties go to the earlier node.
+    // Min-heap on (f, depth, insertion order): ties go to the shallower, then the earlier node.
     let mut open = BinaryHeap::new();
-    open.push(Reverse((priority(0, h0, cfg.weight), 0u32, 0u32)));
+    open.push(Reverse((priority(0.0, h0, cfg.weight), 0u32, 0u32)));
     let mut expansions = 0;
     let mut sim_steps = 0;
 
@@ -248,12 +306,15 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
         }
         expansions += 1;
         let env = nodes[index as usize].env.take().expect("expanded once");
+        let (parent_cost, parent_sep) = (nodes[index as usize].cost, nodes[index as usize].min_sep);
         for a in Action::ALL {
             let mut child = env.clone();
             let step = child.step(a);
             sim_steps += 1;
             let s = child.state();
             best_distance = best_distance.min((s.object.pos - s.target).length());
+            let (sep, intrusion) = clearance(s, cfg.clearance);
+            let min_sep = parent_sep.min(sep);
             match step.outcome {
                 Some(Outcome::Success) => {
                     let mut actions = vec![a];
@@ -269,6 +330,7 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
                         expansions,
                         sim_steps,
                         best_distance,
+                        min_separation: min_sep.is_finite().then_some(min_sep),
                     };
                 }
                 Some(_) => continue,
@@ -278,12 +340,20 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
                 continue;
             }
             let h = heuristic(s, child.obstacle_reference(), cfg);
+            let step_cost = if cfg.clearance > 0.0 {
+                1.0 + cfg.clearance_penalty as f64 * intrusion as f64
+            } else {
+                1.0
+            };
+            let cost = parent_cost + step_cost;
             let id = nodes.len() as u32;
-            open.push(Reverse((priority(g + 1, h, cfg.weight), g + 1, id)));
+            open.push(Reverse((priority(cost, h, cfg.weight), g + 1, id)));
             nodes.push(Node {
                 env: Some(child),
                 parent: index,
                 action: a,
+                cost,
+                min_sep,
             });
         }
     }
@@ -293,6 +363,7 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
         expansions,
         sim_steps,
         best_distance,
+        min_separation: None,
     }
 }
 
