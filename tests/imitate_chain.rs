@@ -3,6 +3,7 @@
 //! finished links are kept when it is run again; the from-scratch recipe is the measured one
 //! (the committed configs of the README's runs); bad chains and flags are refused clearly.
 
+use rearrange::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::AtomicBool;

@@ -8,6 +8,7 @@
 //! The expected values come from `rearrange act` and are regenerated when the model is
 //! replaced: see fixtures/model/README.md. Nothing here depends on this particular model.
 
+use rearrange::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 
 use rearrange::imitate::ImitateConfig;

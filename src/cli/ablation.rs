@@ -14,6 +14,7 @@
 //! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange
 //! ablation` (which then only evaluates and plots) or `rearrange plot --runs OUT/*`.
 
+use rearrange::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;

@@ -9,6 +9,7 @@
 //! rearrange eval --model runs/imitate-seed-7/policy.safetensors --planner-budget 3000
 //! ```
 
+use rearrange::dqn::ConfigFile;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;

@@ -8,6 +8,7 @@
 //! Runs whose config.toml agree on everything but the seed form one configuration, drawn as the
 //! mean over seeds with a band from the lowest to the highest seed. Writes fig5a.png ... fig5d.png.
 
+use rearrange::dqn::ConfigFile;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

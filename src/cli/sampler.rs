@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use rearrange::dqn::ConfigFile;
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::sampler::InformedSampler;
 use rearrange::eval::plots::sampler_figure;

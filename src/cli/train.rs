@@ -2,6 +2,7 @@
 //! `--method dqn`) or by ours (`--method dagger`: a chain of DAgger runs,
 //! `rearrange::imitate::chain`).
 
+use rearrange::dqn::ConfigFile;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;

@@ -426,26 +426,33 @@ pub enum ConfigError {
     },
 }
 
-impl TrainConfig {
-    /// Parses a TOML config (missing keys take defaults, unknown keys are errors) and validates it.
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let config: TrainConfig = toml::from_str(text)?;
+/// A TOML config file ([`TrainConfig`], [`crate::imitate::ImitateConfig`],
+/// [`crate::imitate::chain::Chain`]): parsed with missing keys taking their defaults and unknown keys
+/// refused, then validated; written with every field, so a written file is the resolved config.
+pub trait ConfigFile: Serialize + serde::de::DeserializeOwned {
+    /// Checks every field against its allowed range; the error names the first bad field.
+    fn validate(&self) -> Result<(), ConfigError>;
+
+    /// Parses a TOML config and validates it.
+    fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let config: Self = toml::from_str(text)?;
         config.validate()?;
         Ok(config)
     }
 
     /// Reads and validates a TOML config file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+    fn load(path: &Path) -> Result<Self, ConfigError> {
         Self::from_toml_str(&read_config_file(path)?)
     }
 
-    /// The config as TOML (every field written, so the file is the resolved config).
-    pub fn to_toml_string(&self) -> String {
-        toml::to_string(self).expect("TrainConfig is plain data and always serialises")
+    /// The config as TOML (every field written).
+    fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("configs are plain data and always serialise")
     }
+}
 
-    /// Checks every field against its allowed range; the error names the first bad field.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+impl ConfigFile for TrainConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
         let t = &self.task;
         let l = &self.learning;
         let u = &self.update;

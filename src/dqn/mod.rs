@@ -31,7 +31,7 @@ pub mod schedule;
 pub mod seeds;
 pub mod train;
 
-pub use config::{ConfigError, TrainConfig};
+pub use config::{ConfigError, ConfigFile, TrainConfig};
 pub use replay::{Experience, ReplayBuffer, StoringRule};
 pub use sampler::{ExplorationSampler, InformedSampler};
 pub use schedule::{ExploitSchedule, UpdateRegime, UpdateRule};

@@ -14,6 +14,7 @@
 //! back to the rows the training state covers when a run resumes, so a crash or Ctrl-C at any
 //! moment leaves a directory that `--resume` continues bit for bit.
 
+use crate::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;

@@ -27,7 +27,7 @@ use super::{
     CONFIG_FILE, Event, Finished, ITERATIONS_FILE, ImitateConfig, ImitateError, MODEL_FILE,
     run_from,
 };
-use crate::dqn::config::{ConfigError, check, read_config_file};
+use crate::dqn::config::{ConfigError, ConfigFile, check};
 use crate::util::write_atomic;
 
 /// The chain's own file in its directory.
@@ -69,25 +69,24 @@ impl Chain {
         }
     }
 
-    /// Parses a TOML chain and validates it.
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let chain: Chain = toml::from_str(text)?;
-        chain.validate()?;
-        Ok(chain)
+    /// The directory of link `k` (0-based) in the chain directory `dir`: `dir/link-{k+1}`.
+    pub fn link_dir(dir: &Path, k: usize) -> PathBuf {
+        dir.join(format!("link-{}", k + 1))
     }
 
-    /// Reads and validates a TOML chain file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        Self::from_toml_str(&read_config_file(path)?)
+    /// The checkpoints the model averages, in `dir`'s last link.
+    pub fn averaged(&self, dir: &Path) -> Vec<PathBuf> {
+        let last_dir = Self::link_dir(dir, self.links.len() - 1);
+        let n = self.links.last().expect("validated").iterations;
+        (n + 1 - self.average_last..=n)
+            .map(|i| last_dir.join(format!("policy-it{i}.safetensors")))
+            .collect()
     }
+}
 
-    /// The chain as TOML (every field of every link written).
-    pub fn to_toml_string(&self) -> String {
-        toml::to_string(self).expect("Chain is plain data and always serialises")
-    }
-
+impl ConfigFile for Chain {
     /// Checks the chain and every link; the error names the first bad field.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    fn validate(&self) -> Result<(), ConfigError> {
         check(
             "links",
             self.links.len(),
@@ -105,20 +104,6 @@ impl Chain {
             "in 1..=(the last link's iterations + 1)",
         )?;
         Ok(())
-    }
-
-    /// The directory of link `k` (0-based) in the chain directory `dir`: `dir/link-{k+1}`.
-    pub fn link_dir(dir: &Path, k: usize) -> PathBuf {
-        dir.join(format!("link-{}", k + 1))
-    }
-
-    /// The checkpoints the model averages, in `dir`'s last link.
-    pub fn averaged(&self, dir: &Path) -> Vec<PathBuf> {
-        let last_dir = Self::link_dir(dir, self.links.len() - 1);
-        let n = self.links.last().expect("validated").iterations;
-        (n + 1 - self.average_last..=n)
-            .map(|i| last_dir.join(format!("policy-it{i}.safetensors")))
-            .collect()
     }
 }
 

@@ -52,7 +52,7 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dqn::config::{ConfigError, TaskConfig, check, finite_in, read_config_file};
+use crate::dqn::config::{ConfigError, ConfigFile, TaskConfig, check, finite_in};
 use crate::dqn::seeds::{self, Stream, train_scene_seed};
 use crate::dqn::train::decimal_f64;
 use crate::eval::GreedyPolicy;
@@ -191,26 +191,8 @@ impl Default for ImitateConfig {
     }
 }
 
-impl ImitateConfig {
-    /// Parses a TOML config (missing keys take defaults, unknown keys are errors) and validates it.
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let config: ImitateConfig = toml::from_str(text)?;
-        config.validate()?;
-        Ok(config)
-    }
-
-    /// Reads and validates a TOML config file.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        Self::from_toml_str(&read_config_file(path)?)
-    }
-
-    /// The config as TOML (every field written).
-    pub fn to_toml_string(&self) -> String {
-        toml::to_string(self).expect("ImitateConfig is plain data and always serialises")
-    }
-
-    /// Checks every field against its allowed range; the error names the first bad field.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+impl ConfigFile for ImitateConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
         let limit = 1_000_000;
         check(
             "demo_scenes",
