@@ -2,8 +2,7 @@
 //! (and Sec. V-C, V-E.2); an empty TOML file is the default; the resolved TOML round-trips;
 //! unknown keys, wrong types and out-of-range values are rejected with the field named.
 
-use rearrange::dqn::ConfigFile;
-use rearrange::dqn::config::{ConfigError, ExploitNetwork, TrainConfig};
+use rearrange::dqn::config::{ConfigError, ConfigFile, ExploitNetwork, TrainConfig};
 
 #[test]
 fn defaults_are_table_i() {

@@ -9,7 +9,7 @@ use glam::Vec2;
 use rearrange::eval::EpisodeRecord;
 use rearrange::eval::GreedyPolicy;
 use rearrange::nn::{Arch, QNet};
-use rearrange::plan::{PlanConfig, agreement, compare, plan, plan_all, replay};
+use rearrange::plan::{PlanConfig, agreement, compare, plan, plan_all, plan_with, replay};
 use rearrange::render::Camera;
 use rearrange::sim::{Action, EnvConfig, Outcome, Scene};
 
@@ -416,17 +416,13 @@ fn clearance_measures_the_separations_to_the_obstacles() {
 fn a_clearance_margin_keeps_plans_away_from_obstacles() {
     let scene = blocked_scene();
     let plain_cfg = PlanConfig::default();
-    let plain = plan_all(std::slice::from_ref(&scene), &plain_cfg)
-        .unwrap()
-        .remove(0);
+    let plain = plan_with(&scene, &plain_cfg).unwrap();
     let wide_cfg = PlanConfig {
         clearance: 1.5,
         clearance_penalty: 2.0,
         ..PlanConfig::default()
     };
-    let wide = plan_all(std::slice::from_ref(&scene), &wide_cfg)
-        .unwrap()
-        .remove(0);
+    let wide = plan_with(&scene, &wide_cfg).unwrap();
     assert!(plain.solved && wide.solved, "{plain:?} {wide:?}");
     let (p, w) = (plain.min_separation.unwrap(), wide.min_separation.unwrap());
     assert!(p < 1.0, "the plain plan passes close: {p} cm");
@@ -438,5 +434,5 @@ fn a_clearance_margin_keeps_plans_away_from_obstacles() {
         clearance_penalty: 5.0,
         ..PlanConfig::default()
     };
-    assert_eq!(plan_all(&[scene], &off).unwrap()[0], plain);
+    assert_eq!(plan_with(&scene, &off).unwrap(), plain);
 }

@@ -2,10 +2,10 @@
 //! itself reached, the control adds none, runs are bit-identical across runs and across 1 and 2
 //! threads, and configs are range-checked. Tiny runs (a few scenes, a few steps).
 
-use rearrange::dqn::ConfigFile;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
+use rearrange::dqn::ConfigFile;
 use rearrange::imitate::{self, ImitateConfig, Imitation, ImitationLoss};
 use rearrange::plan::{PlanConfig, plan_from};
 use rearrange::sim::generate::Distribution;

@@ -3,11 +3,11 @@
 //! finished links are kept when it is run again; the from-scratch recipe is the measured one
 //! (the committed configs of the README's runs); bad chains and flags are refused clearly.
 
-use rearrange::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::AtomicBool;
 
+use rearrange::dqn::ConfigFile;
 use rearrange::imitate::chain::{self, CHAIN_FILE, Chain, ChainEvent};
 use rearrange::imitate::{self, ImitateConfig};
 

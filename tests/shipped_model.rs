@@ -8,9 +8,9 @@
 //! The expected values come from `rearrange act` and are regenerated when the model is
 //! replaced: see fixtures/model/README.md. Nothing here depends on this particular model.
 
-use rearrange::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 
+use rearrange::dqn::ConfigFile;
 use rearrange::imitate::ImitateConfig;
 use rearrange::nn::{QNet, argmax, load};
 use rearrange::render::Image;

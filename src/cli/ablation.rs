@@ -14,7 +14,6 @@
 //! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange
 //! ablation` (which then only evaluates and plots) or `rearrange plot --runs OUT/*`.
 
-use rearrange::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -22,8 +21,8 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::dqn::TrainConfig;
 use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
+use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
 use rearrange::render::Camera;
 use rearrange::sim::EnvConfig;

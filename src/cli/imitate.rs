@@ -9,7 +9,6 @@
 //! rearrange eval --model runs/imitate-seed-7/policy.safetensors --planner-budget 3000
 //! ```
 
-use rearrange::dqn::ConfigFile;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -19,6 +18,7 @@ use anyhow::Context;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use rearrange::dqn::ConfigFile;
 use rearrange::imitate::{self, Event, ImitateConfig, ImitationLoss};
 use rearrange::sim::generate::Distribution;
 

@@ -8,16 +8,15 @@
 //! Runs whose config.toml agree on everything but the seed form one configuration, drawn as the
 //! mean over seeds with a band from the lowest to the highest seed. Writes fig5a.png ... fig5d.png.
 
-use rearrange::dqn::ConfigFile;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::dqn::TrainConfig;
 use rearrange::dqn::config::LearningConfig;
 use rearrange::dqn::metrics::{EpisodeRow, EvalRow, read_rows};
+use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::Summary;
 use rearrange::eval::plots::{Group, fig5};
 use rearrange::render::CameraView;

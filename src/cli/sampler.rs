@@ -4,9 +4,8 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rearrange::dqn::ConfigFile;
-use rearrange::dqn::TrainConfig;
 use rearrange::dqn::sampler::InformedSampler;
+use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::plots::sampler_figure;
 use rearrange::sim::{Scene, ScenePhysics, SimState};
 use serde::Serialize;

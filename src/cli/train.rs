@@ -2,7 +2,6 @@
 //! `--method dqn`) or by ours (`--method dagger`: a chain of DAgger runs,
 //! `rearrange::imitate::chain`).
 
-use rearrange::dqn::ConfigFile;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -14,8 +13,8 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use rearrange::dqn::TrainConfig;
 use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::imitate::ImitateConfig;
 use rearrange::imitate::chain::{self, Chain, ChainEvent};
 

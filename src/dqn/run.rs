@@ -14,12 +14,11 @@
 //! back to the rows the training state covers when a run resumes, so a crash or Ctrl-C at any
 //! moment leaves a directory that `--resume` continues bit for bit.
 
-use crate::dqn::ConfigFile;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use crate::dqn::config::{ConfigError, TrainConfig};
+use crate::dqn::config::{ConfigError, ConfigFile, TrainConfig};
 use crate::dqn::metrics::{CsvLog, CsvLogError, EpisodeRow, EvalRow};
 use crate::dqn::train::{Counters, Timing, TrainError, Trainer, env_config};
 use crate::eval::{Distribution, EvalError, eval_scenes, evaluate, summarize};

@@ -313,8 +313,6 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
             sim_steps += 1;
             let s = child.state();
             best_distance = best_distance.min((s.object.pos - s.target).length());
-            let (sep, intrusion) = clearance(s, cfg.clearance);
-            let min_sep = parent_sep.min(sep);
             match step.outcome {
                 Some(Outcome::Success) => {
                     let mut actions = vec![a];
@@ -324,6 +322,7 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
                         i = nodes[i as usize].parent;
                     }
                     actions.reverse();
+                    let min_sep = parent_sep.min(clearance(s, 0.0).0);
                     return PlanResult {
                         solved: true,
                         actions,
@@ -339,6 +338,9 @@ pub fn plan_from(root: Env, cfg: &PlanConfig) -> PlanResult {
             if !seen.insert(state_key(s)) {
                 continue;
             }
+            // Separations only for the successors that are kept (not for failures or merges).
+            let (sep, intrusion) = clearance(s, cfg.clearance);
+            let min_sep = parent_sep.min(sep);
             let h = heuristic(s, child.obstacle_reference(), cfg);
             let step_cost = if cfg.clearance > 0.0 {
                 1.0 + cfg.clearance_penalty as f64 * intrusion as f64
