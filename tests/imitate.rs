@@ -237,6 +237,61 @@ fn rollout_scenes_can_follow_the_test_distribution() {
     );
 }
 
+/// With `demo_test_share = 0.5` the last half of the demonstrations are, scene by scene, the
+/// planner's plans from the test rule's scene of each demonstration seed (obstacles at random),
+/// and the first half its plans from the training rule's; with 0 (the default) every scene
+/// follows the training rule.
+#[test]
+fn a_share_of_the_demonstrations_can_follow_the_test_distribution() {
+    assert_eq!(ImitateConfig::default().demo_test_share, 0.0);
+    let config = ImitateConfig {
+        demo_scenes: 4,
+        demo_test_share: 0.5,
+        ..tiny()
+    };
+    let plan_cfg = plan_config(&config);
+    let demonstrations = |rules: &[Distribution]| {
+        let mut expected = Vec::new();
+        for (k, &rule) in (1..).zip(rules) {
+            let mut env = start_env_of(&config, k, rule);
+            let plan = plan_from(env.clone(), &plan_cfg);
+            if plan.solved {
+                for &a in &plan.actions {
+                    expected.push((env.state().clone(), a.index() as u8));
+                    env.step(a);
+                }
+            }
+        }
+        expected
+    };
+    let data = |config: ImitateConfig| {
+        let mut me = Imitation::new(config, None).unwrap();
+        me.collect_demonstrations(&|_| {}).unwrap();
+        me.data()
+            .iter()
+            .map(|l| (l.state.clone(), l.action))
+            .collect::<Vec<(SimState, u8)>>()
+    };
+    use Distribution::{Test, Train};
+    for k in 3..=4 {
+        let test = start_env_of(&config, k, Test).state().clone();
+        let train = start_env_of(&config, k, Train).state().clone();
+        assert_ne!(test.obstacles, train.obstacles, "scene {k}");
+    }
+    let mixed = demonstrations(&[Train, Train, Test, Test]);
+    assert!(!mixed.is_empty(), "the planner solved no scene");
+    assert_eq!(data(config.clone()), mixed);
+    let plain = demonstrations(&[Train, Train, Train, Train]);
+    assert_ne!(plain, mixed);
+    assert_eq!(
+        data(ImitateConfig {
+            demo_test_share: 0.0,
+            ..config
+        }),
+        plain
+    );
+}
+
 /// The control (`aggregate = false`) plays and labels the same rollouts but keeps only the
 /// demonstrations; with the same seed it measures the same iteration-1 rollouts as DAgger
 /// (both start from the same network) and then diverges.
@@ -541,11 +596,13 @@ fn a_run_can_start_from_a_given_network() {
 
 #[test]
 fn config_ranges_are_checked_and_named() {
-    let cases: [(&str, &str); 9] = [
+    let cases: [(&str, &str); 11] = [
         ("label_every = 0", "label_every"),
         ("batch_size = 0", "batch_size"),
         ("learning_rate = 0.0", "learning_rate"),
         ("planner_budget = 0", "planner_budget"),
+        ("demo_test_share = 1.5", "demo_test_share"),
+        ("demo_test_share = -0.1", "demo_test_share"),
         ("planner_clearance = -0.5", "planner_clearance"),
         ("planner_clearance = 11.0", "planner_clearance"),
         (
@@ -600,6 +657,8 @@ fn the_command_line_reports_bad_input_clearly() {
         "margin",
         "--rollout-scenes",
         "train",
+        "--demo-test-share",
+        "0.25",
         "--planner-clearance",
         "1.5",
         "--planner-clearance-penalty",
@@ -612,6 +671,7 @@ fn the_command_line_reports_bad_input_clearly() {
     assert!(!config.aggregate);
     assert_eq!(config.loss, ImitationLoss::Margin);
     assert_eq!(config.rollout_scenes, Distribution::Train);
+    assert_eq!(config.demo_test_share, 0.25);
     assert_eq!(
         (config.planner_clearance, config.planner_clearance_penalty),
         (1.5, 3.0)

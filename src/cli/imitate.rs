@@ -51,7 +51,7 @@ pub struct ImitateArgs {
     /// demonstrations: a continuation that keeps what earlier runs gathered.
     #[arg(long, value_name = "DATA.jsonl")]
     pub init_data: Option<PathBuf>,
-    /// Training scenes the planner demonstrates first (`demo_scenes`).
+    /// Scenes the planner demonstrates first (`demo_scenes`).
     #[arg(long, value_name = "N")]
     pub demo_scenes: Option<u32>,
     /// Behaviour-cloning steps on the demonstrations before the first rollouts
@@ -69,6 +69,10 @@ pub struct ImitateArgs {
     /// rule.
     #[arg(long, value_enum, value_name = "D")]
     pub rollout_scenes: Option<Distribution>,
+    /// The share of the demonstration scenes whose obstacles are placed at random, as in the
+    /// test sets (`demo_test_share`, 0..=1; the others follow the training rule).
+    #[arg(long, value_name = "S")]
+    pub demo_test_share: Option<f32>,
     /// Minibatch steps per iteration (`steps_per_iteration`).
     #[arg(long, value_name = "N")]
     pub steps_per_iteration: Option<u32>,
@@ -128,6 +132,9 @@ fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     set(&mut config.steps_per_iteration, args.steps_per_iteration);
     if let Some(d) = args.rollout_scenes {
         config.rollout_scenes = d;
+    }
+    if let Some(s) = args.demo_test_share {
+        config.demo_test_share = s;
     }
     if args.no_aggregate {
         config.aggregate = false;
@@ -192,6 +199,12 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     let mut extras = String::new();
     if config.rollout_scenes == Distribution::Train {
         extras.push_str(", rollouts on training-rule scenes");
+    }
+    if config.demo_test_share > 0.0 {
+        extras.push_str(&format!(
+            ", {} % of the demonstrations on test-rule scenes",
+            100.0 * config.demo_test_share
+        ));
     }
     if config.label_ties {
         extras.push_str(" on every shortest action");

@@ -35,7 +35,8 @@
 //! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`]`(seed, k)`; rollout
 //! `j` (0-based) of iteration `i` continues the numbering, `demo_scenes + (i−1)·rollouts + j + 1`,
 //! so no scene is seen twice (rollout scenes follow `rollout_scenes`: the test sets' random
-//! obstacles by default, or the training rule). Minibatches are drawn uniformly (with
+//! obstacles by default, or the training rule; demonstration scenes follow the training rule,
+//! except the last `demo_test_share` of them). Minibatches are drawn uniformly (with
 //! replacement) from `D` by the run's `ReplaySample` stream and the initial weights come from
 //! its `Init` stream, as in training. Planning and rollouts run in parallel over scenes, each a pure function of its scene
 //! and the current weights, and the results are gathered in scene order, so a run is the same bit
@@ -90,6 +91,15 @@ pub struct ImitateConfig {
     /// Training scenes the planner demonstrates before the first iteration (0: none; then the
     /// first minibatches wait for the first rollouts' labels).
     pub demo_scenes: u32,
+    /// The share of the demonstration scenes drawn by the test rule (default 0): the last
+    /// `round(demo_test_share · demo_scenes)` of them place their obstacles at random, as the
+    /// evaluation sets do (with `task`'s training obstacle count, 2, and the same training
+    /// scene seeds, which no evaluation set uses); the others follow the paper's training rule
+    /// (an obstacle directly between object and target). Random placement puts an obstacle
+    /// just ahead of the tool's start more often, where the shipped models collide early
+    /// (README item 20). Ours, beyond the paper; Results says what it did. Configs written
+    /// before the option lack the key and used the training rule only.
+    pub demo_test_share: f32,
     /// Behaviour-cloning steps on the demonstrations before the first rollouts.
     pub initial_steps: u32,
     /// DAgger iterations.
@@ -99,8 +109,8 @@ pub struct ImitateConfig {
     /// The distribution of the rollout scenes: `test` (the default), obstacles placed at random
     /// as the evaluation sets place them (with `task`'s training obstacle count, 2, and the
     /// same training scene seeds, which no evaluation set uses), or `train`, the paper's
-    /// training rule (an obstacle directly between object and target). Demonstrations always
-    /// use the training rule. Measured against same-seed controls (README), `test` did better
+    /// training rule (an obstacle directly between object and target). Demonstrations follow
+    /// the training rule, but for `demo_test_share`. Measured against same-seed controls (README), `test` did better
     /// on both validation sets and on test at every checkpoint, from a trained model (the
     /// seventh round) and from scratch (seed 7: 72.0 % against 59.0 % on test after 6
     /// iterations). Configs written before the option lack the key; the committed ones say
@@ -168,6 +178,7 @@ impl Default for ImitateConfig {
         ImitateConfig {
             seed: 7,
             demo_scenes: 1000,
+            demo_test_share: 0.0,
             initial_steps: 4000,
             iterations: 4,
             rollouts: 150,
@@ -199,6 +210,12 @@ impl ConfigFile for ImitateConfig {
             self.demo_scenes,
             self.demo_scenes <= limit,
             "in 0..=1000000",
+        )?;
+        check(
+            "demo_test_share",
+            self.demo_test_share,
+            (0.0..=1.0).contains(&self.demo_test_share),
+            "in 0..=1",
         )?;
         check(
             "iterations",
@@ -598,6 +615,18 @@ impl Imitation {
         self.steps
     }
 
+    /// The rule of demonstration scene `k` (1-based): the test rule for the last
+    /// `round(demo_test_share · demo_scenes)` scenes, the training rule for the others.
+    fn demo_rule(&self, k: u64) -> Distribution {
+        let n = u64::from(self.config.demo_scenes);
+        let test = (f64::from(self.config.demo_test_share) * n as f64).round() as u64;
+        if k + test > n {
+            Distribution::Test
+        } else {
+            Distribution::Train
+        }
+    }
+
     /// The scene of scene number `k` (1-based, see the module docs) from `distribution`.
     fn scene(&self, k: u64, distribution: Distribution) -> Result<crate::sim::Scene, ImitateError> {
         let seed = train_scene_seed(self.config.seed, k);
@@ -622,7 +651,7 @@ impl Imitation {
             total: n,
         });
         let scenes = (1..=n)
-            .map(|k| self.scene(k, Distribution::Train))
+            .map(|k| self.scene(k, self.demo_rule(k)))
             .collect::<Result<Vec<_>, _>>()?;
         let plan_cfg = &self.plan_cfg;
         let env_cfg = &self.env_cfg;
