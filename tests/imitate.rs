@@ -244,6 +244,23 @@ fn rollout_scenes_can_follow_the_test_distribution() {
 #[test]
 fn a_share_of_the_demonstrations_can_follow_the_test_distribution() {
     assert_eq!(ImitateConfig::default().demo_test_share, 0.0);
+    let count = |demo_scenes, demo_test_share| {
+        ImitateConfig {
+            demo_scenes,
+            demo_test_share,
+            ..ImitateConfig::default()
+        }
+        .demo_test_scenes()
+    };
+    assert_eq!(
+        [
+            count(1000, 0.0),
+            count(1000, 0.3),
+            count(1000, 1.0),
+            count(3, 0.5)
+        ],
+        [0, 300, 1000, 2]
+    );
     let config = ImitateConfig {
         demo_scenes: 4,
         demo_test_share: 0.5,

@@ -200,10 +200,10 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     if config.rollout_scenes == Distribution::Train {
         extras.push_str(", rollouts on training-rule scenes");
     }
-    if config.demo_test_share > 0.0 {
+    if config.demo_test_scenes() > 0 {
         extras.push_str(&format!(
-            ", {} % of the demonstrations on test-rule scenes",
-            100.0 * config.demo_test_share
+            ", {} of the demonstrations on test-rule scenes",
+            config.demo_test_scenes()
         ));
     }
     if config.label_ties {

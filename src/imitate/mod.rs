@@ -89,7 +89,8 @@ pub struct ImitateConfig {
     /// Run seed: scenes, initial weights and minibatches derive from it.
     pub seed: u64,
     /// Training scenes the planner demonstrates before the first iteration (0: none; then the
-    /// first minibatches wait for the first rollouts' labels).
+    /// first minibatches wait for the first rollouts' labels), by the training rule but for
+    /// the last [`ImitateConfig::demo_test_scenes`].
     pub demo_scenes: u32,
     /// The share of the demonstration scenes drawn by the test rule (default 0): the last
     /// `round(demo_test_share · demo_scenes)` of them place their obstacles at random, as the
@@ -110,11 +111,11 @@ pub struct ImitateConfig {
     /// as the evaluation sets place them (with `task`'s training obstacle count, 2, and the
     /// same training scene seeds, which no evaluation set uses), or `train`, the paper's
     /// training rule (an obstacle directly between object and target). Demonstrations follow
-    /// the training rule, but for `demo_test_share`. Measured against same-seed controls (README), `test` did better
-    /// on both validation sets and on test at every checkpoint, from a trained model (the
-    /// seventh round) and from scratch (seed 7: 72.0 % against 59.0 % on test after 6
-    /// iterations). Configs written before the option lack the key; the committed ones say
-    /// `train`, which they used.
+    /// the training rule, but for `demo_test_share`. Measured against same-seed controls
+    /// (README), `test` did better on both validation sets and on test at every checkpoint,
+    /// from a trained model (the seventh round) and from scratch (seed 7: 72.0 % against
+    /// 59.0 % on test after 6 iterations). Configs written before the option lack the key;
+    /// the committed ones say `train`, which they used.
     pub rollout_scenes: Distribution,
     /// Label every `label_every`-th state of a rollout (steps 0, k, 2k, …), one plan each.
     pub label_every: u32,
@@ -199,6 +200,14 @@ impl Default for ImitateConfig {
             planner_clearance_penalty: 1.0,
             task: TaskConfig::default(),
         }
+    }
+}
+
+impl ImitateConfig {
+    /// How many demonstration scenes follow the test rule: `round(demo_test_share ·
+    /// demo_scenes)`, the last ones.
+    pub fn demo_test_scenes(&self) -> u32 {
+        (f64::from(self.demo_test_share) * f64::from(self.demo_scenes)).round() as u32
     }
 }
 
@@ -616,11 +625,10 @@ impl Imitation {
     }
 
     /// The rule of demonstration scene `k` (1-based): the test rule for the last
-    /// `round(demo_test_share · demo_scenes)` scenes, the training rule for the others.
+    /// [`ImitateConfig::demo_test_scenes`] scenes, the training rule for the others.
     fn demo_rule(&self, k: u64) -> Distribution {
         let n = u64::from(self.config.demo_scenes);
-        let test = (f64::from(self.config.demo_test_share) * n as f64).round() as u64;
-        if k + test > n {
+        if k + u64::from(self.config.demo_test_scenes()) > n {
             Distribution::Test
         } else {
             Distribution::Train
