@@ -62,6 +62,31 @@ fn start_env_of(config: &ImitateConfig, k: u64, distribution: Distribution) -> E
     env
 }
 
+/// The planner's demonstrations of `config`'s scenes 1, 2, … drawn by `rules` (one per
+/// scene), with `plan_cfg`: per scene, every state of the solved plan with its action (none if
+/// unsolved), as `collect_demonstrations` gathers them.
+fn planner_demonstrations(
+    config: &ImitateConfig,
+    plan_cfg: &PlanConfig,
+    rules: &[Distribution],
+) -> Vec<Vec<(SimState, u8)>> {
+    (1..)
+        .zip(rules)
+        .map(|(k, &rule)| {
+            let mut env = start_env_of(config, k, rule);
+            let plan = plan_from(env.clone(), plan_cfg);
+            let mut states = Vec::new();
+            if plan.solved {
+                for &a in &plan.actions {
+                    states.push((env.state().clone(), a.index() as u8));
+                    env.step(a);
+                }
+            }
+            states
+        })
+        .collect()
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rearrange-imitate-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -172,17 +197,16 @@ fn a_clearance_margin_changes_the_experts_plans() {
         planner_clearance: 0.0,
         ..config.clone()
     });
-    let mut expected = Vec::new();
-    let mut differ = 0;
-    for k in 1..=u64::from(config.demo_scenes) {
-        let env = start_env_of(&config, k, Distribution::Train);
-        let wide = plan_from(env.clone(), &wide_cfg);
-        let plain = plan_from(env, &plain_cfg);
-        differ += usize::from(wide.actions != plain.actions);
-        if wide.solved {
-            expected.extend(wide.actions.iter().map(|a| a.index() as u8));
-        }
-    }
+    let rules = [Distribution::Train; 6];
+    let wide = planner_demonstrations(&config, &wide_cfg, &rules);
+    let plain = planner_demonstrations(&config, &plain_cfg, &rules);
+    let actions = |plan: &[(SimState, u8)]| plan.iter().map(|&(_, a)| a).collect::<Vec<u8>>();
+    let differ = wide
+        .iter()
+        .zip(&plain)
+        .filter(|(w, p)| actions(w) != actions(p))
+        .count();
+    let expected: Vec<u8> = wide.iter().flat_map(|plan| actions(plan)).collect();
     let got: Vec<u8> = me.data().iter().map(|l| l.action).collect();
     assert_eq!(got, expected);
     assert!(
@@ -267,20 +291,8 @@ fn a_share_of_the_demonstrations_can_follow_the_test_distribution() {
         ..tiny()
     };
     let plan_cfg = plan_config(&config);
-    let demonstrations = |rules: &[Distribution]| {
-        let mut expected = Vec::new();
-        for (k, &rule) in (1..).zip(rules) {
-            let mut env = start_env_of(&config, k, rule);
-            let plan = plan_from(env.clone(), &plan_cfg);
-            if plan.solved {
-                for &a in &plan.actions {
-                    expected.push((env.state().clone(), a.index() as u8));
-                    env.step(a);
-                }
-            }
-        }
-        expected
-    };
+    let demonstrations =
+        |rules: &[Distribution]| planner_demonstrations(&config, &plan_cfg, rules).concat();
     let data = |config: ImitateConfig| {
         let mut me = Imitation::new(config, None).unwrap();
         me.collect_demonstrations(&|_| {}).unwrap();

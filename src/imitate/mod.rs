@@ -209,6 +209,16 @@ impl ImitateConfig {
     pub fn demo_test_scenes(&self) -> u32 {
         (f64::from(self.demo_test_share) * f64::from(self.demo_scenes)).round() as u32
     }
+
+    /// The rule of demonstration scene `k` (1-based): the test rule for the last
+    /// [`Self::demo_test_scenes`] scenes, the training rule for the others.
+    fn demo_rule(&self, k: u64) -> Distribution {
+        if k + u64::from(self.demo_test_scenes()) > u64::from(self.demo_scenes) {
+            Distribution::Test
+        } else {
+            Distribution::Train
+        }
+    }
 }
 
 impl ConfigFile for ImitateConfig {
@@ -624,17 +634,6 @@ impl Imitation {
         self.steps
     }
 
-    /// The rule of demonstration scene `k` (1-based): the test rule for the last
-    /// [`ImitateConfig::demo_test_scenes`] scenes, the training rule for the others.
-    fn demo_rule(&self, k: u64) -> Distribution {
-        let n = u64::from(self.config.demo_scenes);
-        if k + u64::from(self.config.demo_test_scenes()) > n {
-            Distribution::Test
-        } else {
-            Distribution::Train
-        }
-    }
-
     /// The scene of scene number `k` (1-based, see the module docs) from `distribution`.
     fn scene(&self, k: u64, distribution: Distribution) -> Result<crate::sim::Scene, ImitateError> {
         let seed = train_scene_seed(self.config.seed, k);
@@ -659,7 +658,7 @@ impl Imitation {
             total: n,
         });
         let scenes = (1..=n)
-            .map(|k| self.scene(k, self.demo_rule(k)))
+            .map(|k| self.scene(k, self.config.demo_rule(k)))
             .collect::<Result<Vec<_>, _>>()?;
         let plan_cfg = &self.plan_cfg;
         let env_cfg = &self.env_cfg;

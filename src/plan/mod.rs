@@ -48,7 +48,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::eval::EpisodeRecord;
-use crate::sim::{Action, Env, EnvConfig, Outcome, Scene, SceneError, SimState};
+use crate::sim::{Action, Env, EnvConfig, Outcome, Scene, SceneError, SimState, geom};
 
 /// How the planner searches.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -162,14 +162,9 @@ pub fn clearance(state: &SimState, margin: f32) -> (f32, f32) {
     let mut smallest = f32::INFINITY;
     let mut intrusion = 0.0;
     for ob in &state.obstacles {
-        let d_tool = crate::sim::geom::disc_square_separation(
-            state.tool,
-            g.tool_radius,
-            ob.pos,
-            ob.yaw,
-            g.cube_size,
-        );
-        let d_obj = crate::sim::geom::square_square_separation(
+        let d_tool =
+            geom::disc_square_separation(state.tool, g.tool_radius, ob.pos, ob.yaw, g.cube_size);
+        let d_obj = geom::square_square_separation(
             state.object.pos,
             state.object.yaw,
             ob.pos,
@@ -228,7 +223,7 @@ pub fn object_path(state: &SimState) -> (Vec2, f32) {
         .obstacles
         .iter()
         .map(|ob| ob.pos)
-        .filter(|&c| crate::sim::geom::point_segment_distance(c, o, t) < clearance)
+        .filter(|&c| geom::point_segment_distance(c, o, t) < clearance)
         .map(|c| ((c - o).dot(dir), c))
         .filter(|&(along, _)| along > 0.0)
         .min_by(|a, b| a.0.total_cmp(&b.0));
