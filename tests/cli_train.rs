@@ -205,6 +205,11 @@ fn print_config_shows_the_paper_defaults() {
     ] {
         assert!(text.contains(needle), "{needle} missing from\n{text}");
     }
+    assert!(text.contains("camera = \"oblique\""), "{text}");
+    let o = dqn(&["--print-config", "--camera", "top-down"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("camera = \"top_down\""), "{text}");
 }
 
 #[test]

@@ -160,6 +160,84 @@ fn rollout_writes_gif_and_filmstrip() {
     assert!(err.contains("nope"), "{err}");
 }
 
+/// A checkpoint that records the top-down camera (`task.camera = "top_down"`) is seen through
+/// it by `eval` and `rollout` without `--camera`; an explicit `--camera` wins, with a warning
+/// when it contradicts the checkpoint.
+#[test]
+fn eval_and_rollout_see_through_the_camera_the_checkpoint_records() {
+    let d = temp_dir("camera");
+    let (top, plain) = (d.join("top.safetensors"), model(&d));
+    let net = QNet::new(&Arch::default(), 1).unwrap();
+    let tags = rearrange::render::CameraView::TopDown.tags();
+    rearrange::nn::save_tagged(&top, &Arch::default(), net.params(), &tags).unwrap();
+    let scene = straight_scene(&d);
+    let strip = |model: &Path, camera: Option<&str>, name: &str| {
+        let png = d.join(name);
+        let mut args = vec!["rollout", "--model", s(model), "--scene", s(&scene)];
+        args.extend(["--filmstrip", s(&png)]);
+        if let Some(c) = camera {
+            args.extend(["--camera", c]);
+        }
+        let o = rearrange(&args);
+        ok(&o);
+        let warned = String::from_utf8_lossy(&o.stderr).contains("warning");
+        (
+            Image::decode_png(&std::fs::read(&png).unwrap()).unwrap(),
+            warned,
+        )
+    };
+    let (recorded, warned) = strip(&top, None, "recorded.png");
+    assert!(!warned);
+    assert_eq!(
+        strip(&top, Some("top-down"), "asked.png"),
+        (recorded.clone(), false)
+    );
+    let (oblique, warned) = strip(&top, Some("oblique"), "overridden.png");
+    assert!(warned, "--camera contradicting the checkpoint warns");
+    assert_ne!(oblique, recorded);
+    assert_eq!(
+        strip(&plain, None, "plain.png"),
+        (oblique, false),
+        "no tag: oblique"
+    );
+
+    let eval = |camera: Option<&str>, name: &str| {
+        let jsonl = d.join(name);
+        let mut args = vec![
+            "eval",
+            "--model",
+            s(&top),
+            "--obstacles",
+            "2",
+            "--scenes",
+            "2",
+        ];
+        args.extend(["--episodes-jsonl", s(&jsonl)]);
+        if let Some(c) = camera {
+            args.extend(["--camera", c]);
+        }
+        let o = rearrange(&args);
+        ok(&o);
+        let warned = String::from_utf8_lossy(&o.stderr).contains("warning");
+        (std::fs::read_to_string(&jsonl).unwrap(), warned)
+    };
+    let (recorded, warned) = eval(None, "recorded.jsonl");
+    assert!(!warned);
+    assert_eq!(eval(Some("top-down"), "asked.jsonl"), (recorded, false));
+    assert!(eval(Some("oblique"), "overridden.jsonl").1);
+    // An ensemble or average of checkpoints of two cameras is refused, naming the odd file.
+    let err = refused(&rearrange(&[
+        "eval",
+        "--model",
+        s(&plain),
+        "--model",
+        s(&top),
+        "--scenes",
+        "1",
+    ]));
+    assert!(err.contains("top.safetensors"), "{err}");
+}
+
 #[test]
 fn robustness_reports_every_scenario_with_pictures() {
     let d = temp_dir("robustness");

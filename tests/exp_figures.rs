@@ -5,11 +5,12 @@
 
 use glam::Vec2;
 use rearrange::eval::figures::{
-    self, INK, OBJECT_TRACE, PAPER, TOOL_TRACE, blank, draw_text, encode_gif, episode_filmstrip,
-    episode_frames, filmstrip, gif_palette, palette_index, sample_indices, text_width,
+    self, INK, OBJECT_TRACE, PAPER, TOOL_TRACE, agent_renderer, agent_view, blank, draw_text,
+    encode_gif, episode_filmstrip, episode_frames, filmstrip, gif_palette, palette_index,
+    sample_indices, text_width,
 };
 use rearrange::eval::robustness::{Scenario, run_traced_with};
-use rearrange::render::Image;
+use rearrange::render::{Camera, Image};
 use rearrange::sim::{Action, Env, EnvConfig, Scene};
 
 fn states() -> Vec<rearrange::sim::SimState> {
@@ -81,7 +82,7 @@ fn gif_decodes_to_the_quantised_frames() {
 #[test]
 fn episode_gif_has_one_frame_per_state() {
     let states = states();
-    let frames = episode_frames(&states, 128, "TEST").unwrap();
+    let frames = episode_frames(&states, Camera::oblique_default(), 128, "TEST").unwrap();
     assert_eq!(frames.len(), states.len());
     let bytes = encode_gif(&frames, 8).unwrap();
     let (w, h, decoded) = decode_gif(&bytes);
@@ -93,13 +94,42 @@ fn episode_gif_has_one_frame_per_state() {
         decoded[decoded.len() - 1].0,
         "the scene changes"
     );
-    assert!(episode_frames(&states, 10, "").is_err());
+    assert!(episode_frames(&states, Camera::oblique_default(), 10, "").is_err());
+}
+
+#[test]
+fn episode_frames_show_the_policys_camera() {
+    // The agent panel (top left, 128 px at size 128) is the observation through the camera
+    // given: a top-down policy's frames are not drawn with the oblique camera.
+    let states = states();
+    let geometry = EnvConfig::default().scenes.geometry;
+    for camera in [Camera::oblique_default(), Camera::top_down(&geometry)] {
+        let frames = episode_frames(&states, camera, 128, "").unwrap();
+        for (k, state) in [
+            (0, &states[0]),
+            (states.len() - 1, &states[states.len() - 1]),
+        ] {
+            let want = agent_view(&mut agent_renderer(camera), state, 1);
+            for y in 0..128 {
+                for x in 0..128 {
+                    assert_eq!(
+                        frames[k].pixel(x, y),
+                        want.pixel(x, y),
+                        "frame {k} at {x},{y}"
+                    );
+                }
+            }
+        }
+    }
+    let oblique = episode_frames(&states, Camera::oblique_default(), 128, "").unwrap();
+    let top = episode_frames(&states, Camera::top_down(&geometry), 128, "").unwrap();
+    assert_ne!(oblique[0], top[0]);
 }
 
 #[test]
 fn filmstrip_png_has_the_documented_layout() {
     let states = states();
-    let strip = episode_filmstrip(&states, 10, "FORWARD").unwrap();
+    let strip = episode_filmstrip(&states, Camera::oblique_default(), 10, "FORWARD").unwrap();
     let decoded = Image::decode_png(&strip.encode_png()).unwrap();
     assert_eq!(decoded, strip);
     // 10 agent frames (256 px) + the top-down view = 11 frames in rows of 5: 3 rows.

@@ -133,6 +133,34 @@ fn runs_are_bit_identical_across_runs_and_thread_counts() {
     assert!(bits(&p1) == bits(&p2), "1 and 2 threads differ");
 }
 
+/// A run's checkpoints record the camera its network was trained through (`task.camera`), so
+/// `eval` and `rollout` see through the same one; the default oblique camera adds no tag.
+#[test]
+fn checkpoints_record_the_camera() {
+    let mut config = tiny();
+    config.iterations = 0;
+    config.task.camera = rearrange::render::CameraView::TopDown;
+    let dir = temp_dir("camera");
+    let stop = AtomicBool::new(false);
+    imitate::run(config, None, &dir, &stop, &|_| {}).unwrap();
+    for name in ["policy-it0.safetensors", imitate::MODEL_FILE] {
+        let tags = rearrange::nn::load_tags(&dir.join(name)).unwrap();
+        assert_eq!(
+            rearrange::render::CameraView::from_tags(&tags),
+            Ok(rearrange::render::CameraView::TopDown),
+            "{name}: {tags:?}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    let mut config = tiny();
+    config.iterations = 0;
+    let dir = temp_dir("camera-default");
+    imitate::run(config, None, &dir, &stop, &|_| {}).unwrap();
+    let tags = rearrange::nn::load_tags(&dir.join(imitate::MODEL_FILE)).unwrap();
+    assert!(tags.is_empty(), "{tags:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A rollout's counts add up; its labels are flagged as the network's states; the start state
 /// of each rollout (always asked) carries the first action of a plan from that state exactly
 /// when the planner solves it; aggregation adds exactly the labels.

@@ -256,6 +256,22 @@ fn train_method_dagger_runs_a_chain() {
     assert!(o.status.success(), "{}", stderr(&o));
     let printed = Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
     assert_eq!(printed, Chain::from_scratch(7));
+    // `--camera` sets every link's camera, and nothing else.
+    let o = cli(&[
+        "train",
+        "--seed",
+        "9",
+        "--camera",
+        "top-down",
+        "--print-config",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed = Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
+    let mut want = Chain::from_scratch(9);
+    for link in &mut want.links {
+        link.task.camera = rearrange::render::CameraView::TopDown;
+    }
+    assert_eq!(printed, want);
 
     let dir = temp_dir("cli");
     std::fs::create_dir_all(&dir).unwrap();

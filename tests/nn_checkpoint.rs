@@ -9,7 +9,8 @@ use std::path::PathBuf;
 
 use rearrange::nn::checkpoint::{FORMAT, load_expecting};
 use rearrange::nn::{
-    Arch, CheckpointError, QNet, average_params, load, load_average, load_bytes, save,
+    Arch, CheckpointError, QNet, Tags, average_params, load, load_all, load_average, load_bytes,
+    load_tags, save, save_tagged,
 };
 use safetensors::tensor::{Dtype, TensorView};
 
@@ -270,4 +271,47 @@ fn load_average_reads_files_of_one_architecture() {
         load_average(&[]),
         Err(CheckpointError::NothingToAverage)
     ));
+}
+
+#[test]
+fn tags_are_kept_checked_and_absent_by_default() {
+    let d = dir();
+    let arch = small_arch();
+    let net = QNet::new(&arch, 3).unwrap();
+    let (plain, none, tagged) = (
+        d.join("tags-plain.safetensors"),
+        d.join("tags-none.safetensors"),
+        d.join("tags-camera.safetensors"),
+    );
+    save(&plain, &arch, net.params()).unwrap();
+    // No tags: the very bytes of `save`.
+    save_tagged(&none, &arch, net.params(), &Tags::new()).unwrap();
+    assert_eq!(
+        std::fs::read(&plain).unwrap(),
+        std::fs::read(&none).unwrap()
+    );
+    assert_eq!(load_tags(&plain).unwrap(), Tags::new());
+    let tags = Tags::from([("camera".to_string(), "top_down".to_string())]);
+    save_tagged(&tagged, &arch, net.params(), &tags).unwrap();
+    assert_eq!(load_tags(&tagged).unwrap(), tags);
+    assert_eq!(
+        load(&tagged).unwrap().1,
+        net.params(),
+        "tags leave the tensors alone"
+    );
+    // `format` and `arch` are the format's own keys.
+    for key in ["format", "arch"] {
+        let bad = Tags::from([(key.to_string(), "x".to_string())]);
+        let err =
+            save_tagged(&d.join("tags-bad.safetensors"), &arch, net.params(), &bad).unwrap_err();
+        assert!(err.to_string().contains(key), "{err}");
+    }
+    // Averages and ensembles never mix files of different tags, and name the odd one.
+    let err = load_all(&[plain.clone(), tagged.clone()]).unwrap_err();
+    assert!(
+        matches!(&err, CheckpointError::Invalid { path, .. } if path == &tagged),
+        "{err}"
+    );
+    assert!(load_average(&[tagged.clone(), tagged.clone()]).is_ok());
+    assert!(load_tags(&d.join("tags-missing.safetensors")).is_err());
 }

@@ -24,7 +24,6 @@ use clap::Args;
 use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
-use rearrange::render::Camera;
 use rearrange::sim::EnvConfig;
 use rearrange::util::write_atomic;
 
@@ -102,17 +101,11 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
     let (arch, params) = rearrange::nn::load(&model)
         .with_context(|| format!("cannot load the model {}", model.display()))?;
     let env_cfg = EnvConfig::default();
+    let camera = super::render::model_camera(&model, None)?.camera(&env_cfg.scenes.geometry);
     let mut out = Vec::new();
     for n in [2, 3, 4] {
         let set = eval_scenes(0, scenes, n, Distribution::Test, &env_cfg.scenes);
-        let records = evaluate(
-            &arch,
-            &params,
-            Camera::oblique_default(),
-            &env_cfg,
-            &set,
-            false,
-        )?;
+        let records = evaluate(&arch, &params, camera, &env_cfg, &set, false)?;
         out.push(summarize(n, &records));
     }
     Ok(out)

@@ -40,7 +40,9 @@ pub fn run(args: AverageArgs) -> anyhow::Result<()> {
         );
     }
     let (arch, params) = rearrange::nn::load_average(&args.models).context("cannot average")?;
-    rearrange::nn::save(&args.out, &arch, &params)
+    // The inputs' tags (e.g. their camera), which `load_average` checked are one.
+    let tags = rearrange::nn::load_tags(&args.models[0]).context("cannot average")?;
+    rearrange::nn::save_tagged(&args.out, &arch, &params, &tags)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     println!(
         "{}: mean of {} checkpoints ({} parameters each)",

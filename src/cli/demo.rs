@@ -69,6 +69,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         );
     }
     let (name, (arch, params)) = load_model(args.model.as_deref())?;
+    // The camera the model was trained through (the built-in model's is the oblique one).
+    let camera = match &args.model {
+        Some(path) => super::render::model_camera(path, None)?,
+        None => rearrange::render::CameraView::Oblique,
+    };
     // Fail on a bad --out before spending time on the evaluation.
     create_out_dir(&args.out)?;
     println!("model:  {name} ({} parameters)", params.len());
@@ -87,7 +92,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             scenes: args.scenes,
             obstacles: n,
             distribution: Distribution::Test,
-            camera: rearrange::render::CameraView::Oblique,
+            camera,
         };
         let (scenes, records) = evaluate_set(&arch, &[&params], &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));
@@ -107,6 +112,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         gif: Some(&gif),
         filmstrip: Some(&filmstrip),
         size: GIF_SIZE,
+        camera: camera.camera(&rearrange::sim::EnvConfig::default().scenes.geometry),
     };
     let trace = show_episode(&arch, params, scene, &figures)?;
     // Episodes are pure functions of scene and parameters: the replay must be the evaluated one.

@@ -57,9 +57,10 @@ pub struct EvalArgs {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
-    /// The camera the model was trained with (config `task.camera`).
-    #[arg(long, value_enum, default_value_t = super::render::CameraChoice::Oblique)]
-    pub camera: super::render::CameraChoice,
+    /// The camera the model sees through (default: the one its checkpoint records, from
+    /// config `task.camera`; oblique for checkpoints that record none).
+    #[arg(long, value_enum)]
+    pub camera: Option<super::render::CameraChoice>,
 }
 
 /// Runs `rearrange eval`.
@@ -76,6 +77,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     // One network, or the members of an ensemble (the first one's architecture).
     let (arch, owned) = rearrange::nn::load_all(&args.model).context("cannot load the models")?;
     let members: Vec<&[f32]> = owned.iter().map(Vec::as_slice).collect();
+    // `load_all` checked that the members record one camera.
+    let camera = super::render::model_camera(&args.model[0], args.camera)?;
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");
@@ -85,7 +88,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             scenes: args.scenes,
             obstacles: n,
             distribution: args.distribution,
-            camera: args.camera.view(),
+            camera,
         };
         let (scenes, records) = evaluate_set(&arch, &members, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);

@@ -78,6 +78,32 @@ impl CameraChoice {
     }
 }
 
+/// The camera the policy of the checkpoint `model` sees through: the one its checkpoint
+/// records (the `camera` tag; oblique when there is none), or `flag` (a `--camera` given on the
+/// command line), which wins with a warning when it differs.
+pub fn model_camera(
+    model: &std::path::Path,
+    flag: Option<CameraChoice>,
+) -> anyhow::Result<rearrange::render::CameraView> {
+    use rearrange::render::CameraView;
+    let tags = rearrange::nn::load_tags(model)
+        .with_context(|| format!("cannot load the model {}", model.display()))?;
+    let recorded =
+        CameraView::from_tags(&tags).map_err(|e| anyhow::anyhow!("{}: {e}", model.display()))?;
+    let Some(flag) = flag else {
+        return Ok(recorded);
+    };
+    if flag.view() != recorded {
+        eprintln!(
+            "warning: {} was trained through the {} camera; seeing it through the {} camera, as --camera asks",
+            model.display(),
+            recorded.name(),
+            flag.view().name()
+        );
+    }
+    Ok(flag.view())
+}
+
 /// Runs `rearrange render`.
 pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     if !SIZES.contains(&args.size) {

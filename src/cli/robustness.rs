@@ -39,6 +39,10 @@ pub struct RobustnessArgs {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// The camera the model sees through (default: the one its checkpoint records, from
+    /// config `task.camera`; oblique for checkpoints that record none).
+    #[arg(long, value_enum)]
+    pub camera: Option<super::render::CameraChoice>,
 }
 
 /// Runs `rearrange robustness`.
@@ -55,8 +59,10 @@ pub fn run(args: RobustnessArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let env_cfg = EnvConfig::default();
+    let camera =
+        super::render::model_camera(&args.model, args.camera)?.camera(&env_cfg.scenes.geometry);
     let run = |scenes: &[rearrange::sim::Scene], s: Scenario| {
-        run_scenario(&arch, &params, &env_cfg, scenes, s)
+        run_scenario(&arch, &params, camera, &env_cfg, scenes, s)
     };
 
     let train2 = eval_scenes(
@@ -130,12 +136,12 @@ pub fn run(args: RobustnessArgs) -> anyhow::Result<()> {
                 .map_or(String::new(), |k| format!(", CHANGED AT T={k}"))
         )
         .replace('_', " ");
-        let strip = episode_filmstrip(&t.states, 10, &title)?;
+        let strip = episode_filmstrip(&t.states, camera, 10, &title)?;
         let png = args.out.join(format!("{}.png", r.scenario));
         strip
             .save_png(&png)
             .with_context(|| format!("cannot write {}", png.display()))?;
-        let frames = episode_frames(&t.states, args.size, &r.scenario.to_uppercase())?;
+        let frames = episode_frames(&t.states, camera, args.size, &r.scenario.to_uppercase())?;
         let gif = args.out.join(format!("{}.gif", r.scenario));
         write_atomic(&gif, &encode_gif(&frames, 8)?)
             .with_context(|| format!("cannot write {}", gif.display()))?;

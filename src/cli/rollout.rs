@@ -50,6 +50,10 @@ pub struct RolloutArgs {
     /// Side of each view in the GIF, pixels (64..=2048).
     #[arg(long, default_value_t = 256, value_name = "PX")]
     pub size: usize,
+    /// The camera the model sees through (default: the one its checkpoint records, from
+    /// config `task.camera`; oblique for checkpoints that record none).
+    #[arg(long, value_enum)]
+    pub camera: Option<super::render::CameraChoice>,
 }
 
 /// Runs `rearrange rollout`.
@@ -73,6 +77,8 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         gif: args.gif.as_deref(),
         filmstrip: args.filmstrip.as_deref(),
         size: args.size,
+        camera: super::render::model_camera(&args.model, args.camera)?
+            .camera(&env_cfg.scenes.geometry),
     };
     show_episode(&arch, params, &scene, &figures)?;
     Ok(())
@@ -86,6 +92,8 @@ pub struct Figures<'a> {
     pub filmstrip: Option<&'a Path>,
     /// Side of each view in the GIF, pixels (64..=2048).
     pub size: usize,
+    /// The camera the policy sees through, drawn as the agent's view.
+    pub camera: Camera,
 }
 
 /// Runs one greedy episode of the network `arch`/`params` from `scene` (unperturbed), prints
@@ -98,7 +106,7 @@ pub fn show_episode(
     figures: &Figures,
 ) -> anyhow::Result<Trace> {
     let env_cfg = EnvConfig::default();
-    let mut policy = GreedyPolicy::new(arch, params, Camera::oblique_default())?;
+    let mut policy = GreedyPolicy::new(arch, params, figures.camera)?;
     let mut env = Env::new(env_cfg);
     let trace = run_traced(&mut policy, &mut env, scene, Scenario::Unperturbed)?;
     let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();
@@ -112,13 +120,13 @@ pub fn show_episode(
     )
     .replace('_', " ");
     if let Some(path) = figures.gif {
-        let frames = episode_frames(&trace.states, figures.size, &caption)?;
+        let frames = episode_frames(&trace.states, figures.camera, figures.size, &caption)?;
         let bytes = encode_gif(&frames, 8)?;
         write_atomic(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
         println!("gif:     {} ({} frames)", path.display(), frames.len());
     }
     if let Some(path) = figures.filmstrip {
-        let strip = episode_filmstrip(&trace.states, 10, &caption)?;
+        let strip = episode_filmstrip(&trace.states, figures.camera, 10, &caption)?;
         strip
             .save_png(path)
             .with_context(|| format!("cannot write {}", path.display()))?;

@@ -96,6 +96,11 @@ pub struct TrainArgs {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// The camera the network sees through, for every link of a chain (config `task.camera`;
+    /// default: the config's, oblique). The checkpoints record it, and `eval`, `rollout` and
+    /// `robustness` see through it.
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    pub camera: Option<super::render::CameraChoice>,
     /// Print the resolved config as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
@@ -131,6 +136,9 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(s) = args.pretrain_steps {
         config.demonstrations.pretrain_steps = s;
+    }
+    if let Some(c) = args.camera {
+        config.task.camera = c.view();
     }
     config.validate()?;
     Ok(config)
@@ -204,17 +212,21 @@ fn resolve_chain(args: &TrainArgs) -> anyhow::Result<Chain> {
              (a stopped DAgger chain goes on when the same command is run again)"
         );
     }
-    match (&args.config, args.seed) {
+    let mut chain = match (&args.config, args.seed) {
         (Some(_), Some(seed)) => bail!(
             "--seed {seed} with --method dagger --config: the links' seeds are set in the file"
         ),
         (Some(path), None) => {
-            Ok(Chain::load(path).with_context(|| format!("config {}", path.display()))?)
+            Chain::load(path).with_context(|| format!("config {}", path.display()))?
         }
-        (None, seed) => Ok(Chain::from_scratch(
-            seed.unwrap_or(ImitateConfig::default().seed),
-        )),
+        (None, seed) => Chain::from_scratch(seed.unwrap_or(ImitateConfig::default().seed)),
+    };
+    if let Some(c) = args.camera {
+        for link in &mut chain.links {
+            link.task.camera = c.view();
+        }
     }
+    Ok(chain)
 }
 
 /// Runs `rearrange train --method dagger`: a chain of DAgger runs, then their average.

@@ -123,8 +123,9 @@ pub struct TaskConfig {
     /// 0.1, 0.2, 1.
     pub reward_weights: [f32; 3],
     /// The observing camera. Ours: `oblique` (beside the robot, as the paper's figures), the
-    /// view every command uses; `top_down` is the alternative the camera experiment measures.
-    /// A policy trained with `top_down` must be evaluated with `eval --camera top-down`.
+    /// default everywhere; `top_down` (orthographic, from straight above) is the alternative.
+    /// Checkpoints of a `top_down` policy record it (the tag `camera`), and `eval`, `rollout`
+    /// and `robustness` then see through it.
     pub camera: crate::render::CameraView,
 }
 

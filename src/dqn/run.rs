@@ -241,7 +241,8 @@ fn drive(
             last_eval = Some(s.success_rate);
             on_event(Event::Eval(&eval_row));
             let path = dir.join(format!("policy-ep{k:06}.safetensors"));
-            crate::nn::save(&path, trainer.arch(), trainer.primary_params())?;
+            let tags = trainer.config().task.camera.tags();
+            crate::nn::save_tagged(&path, trainer.arch(), trainer.primary_params(), &tags)?;
         }
 
         let interrupted = stop.load(Ordering::SeqCst);
@@ -266,10 +267,11 @@ fn drive(
 
 /// The latest policy, then the full state (last, so a state on disk always has its policy).
 fn checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), RunError> {
-    crate::nn::save(
+    crate::nn::save_tagged(
         &dir.join(POLICY_FILE),
         trainer.arch(),
         trainer.primary_params(),
+        &trainer.config().task.camera.tags(),
     )?;
     trainer.save_state(&dir.join(STATE_FILE))?;
     let timing = dir.join(TIMING_FILE);

@@ -690,20 +690,18 @@ pub fn agent_view(renderer: &mut Renderer, state: &SimState, factor: usize) -> I
     }
 }
 
-/// A renderer of the agent's observation (oblique camera, 128×128).
-pub fn agent_renderer() -> Renderer {
-    Renderer::new(
-        Camera::oblique_default(),
-        OBSERVATION_SIZE,
-        OBSERVATION_SIZE,
-    )
+/// A renderer of the agent's 128×128 observation through `camera` (the one the policy was
+/// trained with, [`Camera::oblique_default`] unless its config says otherwise).
+pub fn agent_renderer(camera: Camera) -> Renderer {
+    Renderer::new(camera, OBSERVATION_SIZE, OBSERVATION_SIZE)
 }
 
-/// One animation frame per state: the agent's view (enlarged to about `size` pixels) beside the
-/// top-down view (`size × size`) with the paths so far, and the step number and `caption`
-/// under them.
+/// One animation frame per state: the agent's view through `camera` (enlarged to about `size`
+/// pixels) beside the top-down view (`size × size`) with the paths so far, and the step number
+/// and `caption` under them.
 pub fn episode_frames(
     states: &[SimState],
+    camera: Camera,
     size: usize,
     caption: &str,
 ) -> Result<Vec<Image>, FigureError> {
@@ -713,7 +711,7 @@ pub fn episode_frames(
         )));
     }
     let factor = (size / OBSERVATION_SIZE).max(1);
-    let mut renderer = agent_renderer();
+    let mut renderer = agent_renderer(camera);
     let mut frames = Vec::with_capacity(states.len());
     for i in 0..states.len() {
         let agent = agent_view(&mut renderer, &states[i], factor);
@@ -729,14 +727,16 @@ pub fn episode_frames(
     Ok(frames)
 }
 
-/// A filmstrip of the agent's view (enlarged 2×) at up to `max_frames` evenly spaced steps,
-/// each labelled with its step number, after the top-down view of the whole episode.
+/// A filmstrip of the agent's view through `camera` (enlarged 2×) at up to `max_frames` evenly
+/// spaced steps, each labelled with its step number, after the top-down view of the whole
+/// episode.
 pub fn episode_filmstrip(
     states: &[SimState],
+    camera: Camera,
     max_frames: usize,
     title: &str,
 ) -> Result<Image, FigureError> {
-    let mut renderer = agent_renderer();
+    let mut renderer = agent_renderer(camera);
     let mut frames: Vec<(String, Image)> = sample_indices(states.len(), max_frames)
         .into_iter()
         .map(|i| (format!("T={i}"), agent_view(&mut renderer, &states[i], 2)))

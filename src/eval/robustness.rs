@@ -262,16 +262,16 @@ fn distractor_place(env: &Env) -> Option<Pose> {
     None
 }
 
-/// Runs `scenario` on every scene in parallel (results in scene order, independent of the
-/// thread count).
+/// Runs `scenario` on every scene in parallel, the policy seeing through `camera` (results in
+/// scene order, independent of the thread count).
 pub fn run_scenario(
     arch: &Arch,
     params: &[f32],
+    camera: Camera,
     env_cfg: &EnvConfig,
     scenes: &[Scene],
     scenario: Scenario,
 ) -> Result<Vec<Trace>, EvalError> {
-    let camera = Camera::oblique_default();
     GreedyPolicy::new(arch, params.to_vec(), camera)?;
     scenes
         .par_iter()

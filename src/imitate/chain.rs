@@ -211,9 +211,11 @@ pub fn run_chain(
             return Ok(ChainFinished { links, model: None });
         }
     }
-    let (arch, params) = crate::nn::load_average(&chain.averaged(dir))?;
+    let averaged = chain.averaged(dir);
+    let (arch, params) = crate::nn::load_average(&averaged)?;
     let model = dir.join(MODEL_FILE);
-    crate::nn::save(&model, &arch, &params)?;
+    // The checkpoints' tags (their camera), which `load_average` checked are one.
+    crate::nn::save_tagged(&model, &arch, &params, &crate::nn::load_tags(&averaged[0])?)?;
     Ok(ChainFinished {
         links,
         model: Some(model),

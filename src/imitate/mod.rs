@@ -995,12 +995,10 @@ pub fn run_from(
         let csv_path = dir.join(ITERATIONS_FILE);
         write_atomic(&csv_path, &bytes).map_err(io(&csv_path))?;
         let it = rows.last().map_or(0, |r| r.iteration);
-        crate::nn::save(
-            &dir.join(format!("policy-it{it}.safetensors")),
-            me.arch(),
-            me.params(),
-        )?;
-        crate::nn::save(&dir.join(MODEL_FILE), me.arch(), me.params())?;
+        let tags = me.config.task.camera.tags();
+        for name in [format!("policy-it{it}.safetensors"), MODEL_FILE.to_string()] {
+            crate::nn::save_tagged(&dir.join(name), me.arch(), me.params(), &tags)?;
+        }
         let data_path = dir.join(DATA_FILE);
         save_data(&data_path, &me.data).map_err(io(&data_path))?;
         Ok(())

@@ -3,9 +3,11 @@
 //! One f32 tensor per [`ParamEntry`](super::ParamEntry), named and shaped as PyTorch's
 //! `state_dict` (`conv1.weight` `[16, 3, 5, 5]`, …, `fc2.bias` `[5]`), so
 //! `QNet().load_state_dict(safetensors.torch.load_file(path))` works in PyTorch. The metadata
-//! holds `format` = [`FORMAT`] and `arch` = the architecture as JSON.
+//! holds `format` = [`FORMAT`] and `arch` = the architecture as JSON, and any tags the writer
+//! adds ([`save_tagged`]; e.g. `camera`, the view a policy was trained with), read back by
+//! [`load_tags`].
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
@@ -54,6 +56,21 @@ pub enum CheckpointError {
 /// Writes `params` (flat, [`Arch::layout`] order) of a network with architecture `arch` to
 /// `path`, atomically.
 pub fn save(path: &Path, arch: &Arch, params: &[f32]) -> Result<(), CheckpointError> {
+    save_tagged(path, arch, params, &Tags::new())
+}
+
+/// Metadata keys of a checkpoint beyond `format` and `arch`: what the writer records about how
+/// the network was trained (e.g. `camera`). Sorted, so files stay byte-identical.
+pub type Tags = BTreeMap<String, String>;
+
+/// Like [`save`], with `tags` as extra metadata keys (not `format` or `arch`). With no tags
+/// the file is exactly [`save`]'s.
+pub fn save_tagged(
+    path: &Path,
+    arch: &Arch,
+    params: &[f32],
+    tags: &Tags,
+) -> Result<(), CheckpointError> {
     let invalid = |reason: String| CheckpointError::Invalid {
         path: path.to_path_buf(),
         reason,
@@ -83,10 +100,14 @@ pub fn save(path: &Path, arch: &Arch, params: &[f32]) -> Result<(), CheckpointEr
         views.push((e.name.clone(), view));
     }
     let arch_json = serde_json::to_string(arch).map_err(|e| invalid(e.to_string()))?;
-    let metadata = HashMap::from([
+    if let Some(k) = tags.keys().find(|k| *k == "format" || *k == "arch") {
+        return Err(invalid(format!("the tag `{k}` is reserved")));
+    }
+    let mut metadata = HashMap::from([
         ("format".to_string(), FORMAT.to_string()),
         ("arch".to_string(), arch_json),
     ]);
+    metadata.extend(tags.iter().map(|(k, v)| (k.clone(), v.clone())));
     let data = safetensors::serialize(views, Some(metadata)).map_err(|e| invalid(e.to_string()))?;
     let data = canonical_header(data);
     write_atomic(path, &data).map_err(|source| CheckpointError::Io {
@@ -122,6 +143,33 @@ pub fn load(path: &Path) -> Result<(Arch, Vec<f32>), CheckpointError> {
         source,
     })?;
     load_bytes(path, &data)
+}
+
+/// The tags of the checkpoint at `path` ([`save_tagged`]): its metadata keys other than
+/// `format` and `arch`. Empty for a file written by [`save`]. The file must be a valid
+/// checkpoint ([`load`]'s checks).
+pub fn load_tags(path: &Path) -> Result<Tags, CheckpointError> {
+    let data = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    load_bytes(path, &data)?;
+    tags_of(path, &data)
+}
+
+/// The tags in the header of the checkpoint bytes `data` (already checked by [`load_bytes`]).
+fn tags_of(path: &Path, data: &[u8]) -> Result<Tags, CheckpointError> {
+    let (_, header) = SafeTensors::read_metadata(data).map_err(|e| CheckpointError::Format {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    Ok(header
+        .metadata()
+        .iter()
+        .flatten()
+        .filter(|(k, _)| *k != "format" && *k != "arch")
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect())
 }
 
 /// Like [`load`], but also requires the file's architecture to equal `expected`.
@@ -249,16 +297,28 @@ pub fn average_params(sets: &[&[f32]]) -> Vec<f32> {
 }
 
 /// Reads the checkpoints at `paths` (at least one, else [`CheckpointError::NothingToAverage`];
-/// all of the first one's architecture, [`load_expecting`]) and returns that architecture and
-/// each file's parameters, in order.
+/// all of the first one's architecture, [`load_expecting`], and with its tags, so that e.g.
+/// networks of two cameras are never mixed) and returns that architecture and each file's
+/// parameters, in order.
 pub fn load_all(paths: &[PathBuf]) -> Result<(Arch, Vec<Vec<f32>>), CheckpointError> {
     let Some((first, rest)) = paths.split_first() else {
         return Err(CheckpointError::NothingToAverage);
     };
     let (arch, params) = load(first)?;
+    let tags = load_tags(first)?;
     let mut all = vec![params];
     for path in rest {
         all.push(load_expecting(path, &arch)?);
+        let other = load_tags(path)?;
+        if other != tags {
+            return Err(CheckpointError::Invalid {
+                path: path.clone(),
+                reason: format!(
+                    "its tags {other:?} differ from those of {} ({tags:?})",
+                    first.display()
+                ),
+            });
+        }
     }
     Ok((arch, all))
 }
