@@ -157,21 +157,41 @@ fn a_stopped_chain_writes_no_model() {
 }
 
 /// `Chain::from_scratch(7)` is the chain of the committed runs that the README reports: the
-/// configs of `fixtures/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
-/// `…-then-9-then-11-test-scenes`, and the mean of the last link's last 3 checkpoints.
+/// link configs of `fixtures/imitate/train-seed-7-top-down` (the thirteenth round) and its
+/// `chain.toml`, and the mean of the last link's last 3 checkpoints. With the oblique camera
+/// it is the tenth round's chain: the configs of `fixtures/imitate/dagger-seed-7-test-scenes`,
+/// `…-then-9-test-scenes` and `…-then-9-then-11-test-scenes`.
 #[test]
 fn the_from_scratch_recipe_is_the_measured_chain() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
     let chain = Chain::from_scratch(7);
-    let committed: Vec<ImitateConfig> = [
-        "dagger-seed-7-test-scenes",
-        "dagger-seed-7-then-9-test-scenes",
-        "dagger-seed-7-then-9-then-11-test-scenes",
-    ]
-    .iter()
-    .map(|d| ImitateConfig::load(&root.join(d).join("config.toml")).unwrap())
-    .collect();
-    assert_eq!(chain.links, committed);
+    let load = |dirs: &[&str]| -> Vec<ImitateConfig> {
+        dirs.iter()
+            .map(|d| ImitateConfig::load(&root.join(d).join("config.toml")).unwrap())
+            .collect()
+    };
+    let top = root.join("train-seed-7-top-down");
+    assert_eq!(
+        chain.links,
+        load(&[
+            "train-seed-7-top-down/link-1",
+            "train-seed-7-top-down/link-2",
+            "train-seed-7-top-down/link-3"
+        ])
+    );
+    assert_eq!(Chain::load(&top.join("chain.toml")).unwrap(), chain);
+    let mut oblique = chain.clone();
+    for link in &mut oblique.links {
+        link.task.camera = rearrange::render::CameraView::Oblique;
+    }
+    assert_eq!(
+        oblique.links,
+        load(&[
+            "dagger-seed-7-test-scenes",
+            "dagger-seed-7-then-9-test-scenes",
+            "dagger-seed-7-then-9-then-11-test-scenes",
+        ])
+    );
     assert_eq!(chain.average_last, 3);
     assert_eq!(
         chain.averaged(Path::new("d")),
@@ -262,14 +282,15 @@ fn train_method_dagger_runs_a_chain() {
         "--seed",
         "9",
         "--camera",
-        "top-down",
+        "oblique",
         "--print-config",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let printed = Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
     let mut want = Chain::from_scratch(9);
     for link in &mut want.links {
-        link.task.camera = rearrange::render::CameraView::TopDown;
+        assert_eq!(link.task.camera, rearrange::render::CameraView::TopDown);
+        link.task.camera = rearrange::render::CameraView::Oblique;
     }
     assert_eq!(printed, want);
 

@@ -69,10 +69,14 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         );
     }
     let (name, (arch, params)) = load_model(args.model.as_deref())?;
-    // The camera the model was trained through (the built-in model's is the oblique one).
+    // The camera the model was trained through, as its checkpoint records.
     let camera = match &args.model {
         Some(path) => super::render::model_camera(path, None)?,
-        None => rearrange::render::CameraView::Oblique,
+        None => {
+            let tags = rearrange::nn::load_tags_bytes(Path::new(BUILT_IN_NAME), BUILT_IN_MODEL)?;
+            rearrange::render::CameraView::from_tags(&tags)
+                .map_err(|e| anyhow::anyhow!("{BUILT_IN_NAME}: {e}"))?
+        }
     };
     // Fail on a bad --out before spending time on the evaluation.
     create_out_dir(&args.out)?;

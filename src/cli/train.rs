@@ -27,9 +27,10 @@ pub enum Method {
     /// ratio-dependent update schedule (Algorithm 1; Table I's defaults), 10,000 episodes.
     Dqn,
     /// Ours, beyond the paper, and the default: the from-scratch DAgger recipe of the README,
-    /// three `imitate` runs chained, with the planner as the expert, and the last link's last 3
-    /// checkpoints averaged (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 85.0 %
-    /// of the 2-obstacle test scenes after 116 minutes on 2 cores.
+    /// three `imitate` runs chained, with the planner as the expert, seen through the top-down
+    /// camera, and the last link's last 3 checkpoints averaged
+    /// (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 92.0 % of the 2-obstacle
+    /// test scenes after 74 minutes on 2 cores (with `--camera oblique`: 85.0 % after 116).
     Dagger,
 }
 
@@ -97,8 +98,8 @@ pub struct TrainArgs {
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
     /// The camera the network sees through, for every link of a chain (config `task.camera`;
-    /// default: the config's, oblique). The checkpoints record it, and `eval`, `rollout` and
-    /// `robustness` see through it.
+    /// default: the config's, top-down for the dagger chain and oblique for dqn). The
+    /// checkpoints record it, and `eval`, `rollout` and `robustness` see through it.
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub camera: Option<super::render::CameraChoice>,
     /// Print the resolved config as TOML and exit.

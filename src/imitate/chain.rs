@@ -2,9 +2,10 @@
 //! last checkpoint with a data set of its own, and the chain's model is the mean of the last
 //! link's last few checkpoints (checkpoint averaging, as `rearrange average` does).
 //!
-//! [`Chain::from_scratch`] is the from-scratch recipe measured in the README (the ninth and
-//! tenth rounds): seeds `S`, `S + 2` and `S + 4`, for 6, 14 and 8 iterations, the later links
-//! without behaviour-cloning steps of their own, and the mean of the last 3 checkpoints. Run
+//! [`Chain::from_scratch`] is the from-scratch recipe measured in the README (the ninth, tenth
+//! and thirteenth rounds): seeds `S`, `S + 2` and `S + 4`, for 6, 14 and 8 iterations, the
+//! later links without behaviour-cloning steps of their own, the top-down camera, and the mean
+//! of the last 3 checkpoints. Run
 //! link by link with `rearrange imitate --init` and `rearrange average`, it gives the same
 //! files bit for bit (tested); [`run_chain`] does it in one call and one directory:
 //!
@@ -28,6 +29,7 @@ use super::{
     run_from,
 };
 use crate::dqn::config::{ConfigError, ConfigFile, check};
+use crate::render::CameraView;
 use crate::util::write_atomic;
 
 /// The chain's own file in its directory.
@@ -47,17 +49,24 @@ pub struct Chain {
 }
 
 impl Chain {
-    /// The from-scratch recipe of the README's ninth and tenth rounds, for run seed `seed`:
-    /// `imitate` defaults (1,000 demonstrations, 150 test-rule rollouts and 1,500 steps per
-    /// iteration), seed `seed` for 6 iterations after 4,000 behaviour-cloning steps, then
-    /// seed `seed + 2` for 14 iterations and seed `seed + 4` for 8, without behaviour-cloning
-    /// steps of their own, and the mean of the last 3 checkpoints. About 2 hours on 2 cores.
+    /// The from-scratch recipe of the README's ninth, tenth and thirteenth rounds, for run
+    /// seed `seed`: `imitate` defaults (1,000 demonstrations, 150 test-rule rollouts and 1,500
+    /// steps per iteration) seen through the top-down camera ([`CameraView::TopDown`], the
+    /// thirteenth round; `train --camera oblique` gives the tenth round's chain), seed `seed`
+    /// for 6 iterations after 4,000 behaviour-cloning steps, then seed `seed + 2` for 14
+    /// iterations and seed `seed + 4` for 8, without behaviour-cloning steps of their own, and
+    /// the mean of the last 3 checkpoints. About 75 minutes on 2 cores (the oblique camera's
+    /// about 2 hours).
     pub fn from_scratch(seed: u64) -> Chain {
-        let link = |seed: u64, initial_steps: u32, iterations: u32| ImitateConfig {
-            seed,
-            initial_steps,
-            iterations,
-            ..ImitateConfig::default()
+        let link = |seed: u64, initial_steps: u32, iterations: u32| {
+            let mut config = ImitateConfig {
+                seed,
+                initial_steps,
+                iterations,
+                ..ImitateConfig::default()
+            };
+            config.task.camera = CameraView::TopDown;
+            config
         };
         Chain {
             average_last: 3,

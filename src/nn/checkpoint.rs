@@ -153,8 +153,13 @@ pub fn load_tags(path: &Path) -> Result<Tags, CheckpointError> {
         path: path.to_path_buf(),
         source,
     })?;
-    load_bytes(path, &data)?;
-    tags_of(path, &data)
+    load_tags_bytes(path, &data)
+}
+
+/// Like [`load_tags`], but from the bytes of a checkpoint already in memory ([`load_bytes`]).
+pub fn load_tags_bytes(path: &Path, data: &[u8]) -> Result<Tags, CheckpointError> {
+    load_bytes(path, data)?;
+    tags_of(path, data)
 }
 
 /// The tags in the header of the checkpoint bytes `data` (already checked by [`load_bytes`]).
