@@ -160,6 +160,16 @@ fn rollout_writes_gif_and_filmstrip() {
     assert!(err.contains("nope"), "{err}");
 }
 
+/// Runs `args` (with `--camera C` when given), which must succeed, and whether it warned.
+fn warns_with_camera<'a>(mut args: Vec<&'a str>, camera: Option<&'a str>) -> bool {
+    if let Some(c) = camera {
+        args.extend(["--camera", c]);
+    }
+    let o = rearrange(&args);
+    ok(&o);
+    String::from_utf8_lossy(&o.stderr).contains("warning")
+}
+
 /// A checkpoint that records the top-down camera (`task.camera = "top_down"`) is seen through
 /// it by `eval` and `rollout` without `--camera`; an explicit `--camera` wins, with a warning
 /// when it contradicts the checkpoint.
@@ -175,12 +185,7 @@ fn eval_and_rollout_see_through_the_camera_the_checkpoint_records() {
         let png = d.join(name);
         let mut args = vec!["rollout", "--model", s(model), "--scene", s(&scene)];
         args.extend(["--filmstrip", s(&png)]);
-        if let Some(c) = camera {
-            args.extend(["--camera", c]);
-        }
-        let o = rearrange(&args);
-        ok(&o);
-        let warned = String::from_utf8_lossy(&o.stderr).contains("warning");
+        let warned = warns_with_camera(args, camera);
         (
             Image::decode_png(&std::fs::read(&png).unwrap()).unwrap(),
             warned,
@@ -213,12 +218,7 @@ fn eval_and_rollout_see_through_the_camera_the_checkpoint_records() {
             "2",
         ];
         args.extend(["--episodes-jsonl", s(&jsonl)]);
-        if let Some(c) = camera {
-            args.extend(["--camera", c]);
-        }
-        let o = rearrange(&args);
-        ok(&o);
-        let warned = String::from_utf8_lossy(&o.stderr).contains("warning");
+        let warned = warns_with_camera(args, camera);
         (std::fs::read_to_string(&jsonl).unwrap(), warned)
     };
     let (recorded, warned) = eval(None, "recorded.jsonl");

@@ -260,33 +260,18 @@ fn stderr(o: &std::process::Output) -> String {
 /// a directory whose model is the mean of the last link's checkpoints, and refuses the paper's method's options clearly.
 #[test]
 fn train_method_dagger_runs_a_chain() {
-    let o = cli(&[
-        "train",
-        "--method",
-        "dagger",
-        "--seed",
-        "9",
-        "--print-config",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let printed = Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
-    assert_eq!(printed, Chain::from_scratch(9));
+    // The chain `train ARGS --print-config` prints.
+    let printed = |args: &[&str]| {
+        let o = cli(&[&["train"], args, &["--print-config"]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap()
+    };
+    let printed_9 = printed(&["--method", "dagger", "--seed", "9"]);
+    assert_eq!(printed_9, Chain::from_scratch(9));
     // The default method is this chain, with seed 7.
-    let o = cli(&["train", "--print-config"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let printed = Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
-    assert_eq!(printed, Chain::from_scratch(7));
+    assert_eq!(printed(&[]), Chain::from_scratch(7));
     // `--camera` sets every link's camera, and nothing else.
-    let o = cli(&[
-        "train",
-        "--seed",
-        "9",
-        "--camera",
-        "oblique",
-        "--print-config",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let printed = Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
+    let printed = printed(&["--seed", "9", "--camera", "oblique"]);
     let mut want = Chain::from_scratch(9);
     for link in &mut want.links {
         assert_eq!(link.task.camera, rearrange::render::CameraView::TopDown);

@@ -74,8 +74,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         Some(path) => super::render::model_camera(path, None)?,
         None => {
             let tags = rearrange::nn::load_tags_bytes(Path::new(BUILT_IN_NAME), BUILT_IN_MODEL)?;
-            rearrange::render::CameraView::from_tags(&tags)
-                .map_err(|e| anyhow::anyhow!("{BUILT_IN_NAME}: {e}"))?
+            super::render::tagged_camera(BUILT_IN_NAME, &tags, None)?
         }
     };
     // Fail on a bad --out before spending time on the evaluation.

@@ -85,18 +85,26 @@ pub fn model_camera(
     model: &std::path::Path,
     flag: Option<CameraChoice>,
 ) -> anyhow::Result<rearrange::render::CameraView> {
-    use rearrange::render::CameraView;
     let tags = rearrange::nn::load_tags(model)
         .with_context(|| format!("cannot load the model {}", model.display()))?;
-    let recorded =
-        CameraView::from_tags(&tags).map_err(|e| anyhow::anyhow!("{}: {e}", model.display()))?;
+    tagged_camera(&model.display().to_string(), &tags, flag)
+}
+
+/// [`model_camera`] for a checkpoint `name`d in messages whose `tags` are already read (e.g.
+/// the built-in model's).
+pub fn tagged_camera(
+    name: &str,
+    tags: &rearrange::nn::Tags,
+    flag: Option<CameraChoice>,
+) -> anyhow::Result<rearrange::render::CameraView> {
+    let recorded = rearrange::render::CameraView::from_tags(tags)
+        .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     let Some(flag) = flag else {
         return Ok(recorded);
     };
     if flag.view() != recorded {
         eprintln!(
-            "warning: {} was trained through the {} camera; seeing it through the {} camera, as --camera asks",
-            model.display(),
+            "warning: {name} was trained through the {} camera; seeing it through the {} camera, as --camera asks",
             recorded.name(),
             flag.view().name()
         );

@@ -149,11 +149,17 @@ pub fn load(path: &Path) -> Result<(Arch, Vec<f32>), CheckpointError> {
 /// `format` and `arch`. Empty for a file written by [`save`]. The file must be a valid
 /// checkpoint ([`load`]'s checks).
 pub fn load_tags(path: &Path) -> Result<Tags, CheckpointError> {
+    Ok(load_tagged(path)?.2)
+}
+
+/// [`load`] and [`load_tags`] from one read of the file.
+fn load_tagged(path: &Path) -> Result<(Arch, Vec<f32>, Tags), CheckpointError> {
     let data = std::fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    load_tags_bytes(path, &data)
+    let (arch, params) = load_bytes(path, &data)?;
+    Ok((arch, params, tags_of(path, &data)?))
 }
 
 /// Like [`load_tags`], but from the bytes of a checkpoint already in memory ([`load_bytes`]).
@@ -180,15 +186,21 @@ fn tags_of(path: &Path, data: &[u8]) -> Result<Tags, CheckpointError> {
 /// Like [`load`], but also requires the file's architecture to equal `expected`.
 pub fn load_expecting(path: &Path, expected: &Arch) -> Result<Vec<f32>, CheckpointError> {
     let (arch, params) = load(path)?;
-    if &arch != expected {
+    check_arch(path, &arch, expected)?;
+    Ok(params)
+}
+
+/// [`CheckpointError::ArchMismatch`] unless the architecture `found` in `path` is `expected`.
+fn check_arch(path: &Path, found: &Arch, expected: &Arch) -> Result<(), CheckpointError> {
+    if found != expected {
         let json = |a: &Arch| serde_json::to_string(a).unwrap_or_default();
         return Err(CheckpointError::ArchMismatch {
             path: path.to_path_buf(),
-            found: json(&arch),
+            found: json(found),
             expected: json(expected),
         });
     }
-    Ok(params)
+    Ok(())
 }
 
 /// Like [`load`], but from the bytes of a checkpoint already in memory (e.g. one embedded in
@@ -309,12 +321,12 @@ pub fn load_all(paths: &[PathBuf]) -> Result<(Arch, Vec<Vec<f32>>), CheckpointEr
     let Some((first, rest)) = paths.split_first() else {
         return Err(CheckpointError::NothingToAverage);
     };
-    let (arch, params) = load(first)?;
-    let tags = load_tags(first)?;
+    let (arch, params, tags) = load_tagged(first)?;
     let mut all = vec![params];
     for path in rest {
-        all.push(load_expecting(path, &arch)?);
-        let other = load_tags(path)?;
+        let (other_arch, params, other) = load_tagged(path)?;
+        check_arch(path, &other_arch, &arch)?;
+        all.push(params);
         if other != tags {
             return Err(CheckpointError::Invalid {
                 path: path.clone(),
