@@ -1,12 +1,13 @@
 //! Contract: human play's game logic (`rearrange::play`) maps the documented keys to the five
 //! actions and quit, records finished episodes exactly as `eval` does (same outcome, steps,
 //! return and actions as running the same actions in the simulator), moves on to the next
-//! scene, and draws the observation as truecolor half blocks (two pixel rows per text line).
+//! scene, and draws the observation the agent would see through the chosen camera as truecolor
+//! half blocks (two pixel rows per text line).
 
 use glam::Vec2;
 use rearrange::eval::summarize;
 use rearrange::play::{Command, Game, Key, command, half_blocks};
-use rearrange::render::Image;
+use rearrange::render::{CameraView, Image, Renderer};
 use rearrange::sim::{Action, Env, EnvConfig, Outcome, Scene};
 
 #[test]
@@ -40,7 +41,7 @@ fn straight() -> Scene {
 #[test]
 fn episodes_are_recorded_like_eval() {
     let scenes = vec![straight(), straight()];
-    let mut game = Game::new(scenes, EnvConfig::default()).unwrap();
+    let mut game = Game::new(scenes, EnvConfig::default(), CameraView::TopDown).unwrap();
     assert_eq!(game.episodes(), 2);
     // Episode 1: push forward until it ends.
     let mut record = None;
@@ -85,8 +86,22 @@ fn episodes_are_recorded_like_eval() {
 
 #[test]
 fn observation_is_the_agents_view_in_half_blocks() {
-    let mut game = Game::new(vec![straight()], EnvConfig::default()).unwrap();
+    // Through either camera, the screen shows what the agent would see of the same state.
+    for view in [CameraView::Oblique, CameraView::TopDown] {
+        let cfg = EnvConfig::default();
+        let mut game = Game::new(vec![straight()], cfg.clone(), view).unwrap();
+        let mut env = Env::new(cfg.clone());
+        env.reset_to(&straight()).unwrap();
+        let mut agent = Image::new(128, 128);
+        Renderer::new(view.camera(&cfg.scenes.geometry), 128, 128).render(env.state(), &mut agent);
+        assert_eq!(game.observation().data, agent.data, "{view:?}");
+    }
+    let oblique = Game::new(vec![straight()], EnvConfig::default(), CameraView::Oblique)
+        .unwrap()
+        .observation();
+    let mut game = Game::new(vec![straight()], EnvConfig::default(), CameraView::TopDown).unwrap();
     let img = game.observation();
+    assert_ne!(img.data, oblique.data, "the two views differ");
     assert_eq!((img.width, img.height), (128, 128));
     let text = half_blocks(&img);
     assert_eq!(

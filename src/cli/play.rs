@@ -1,7 +1,8 @@
 //! `rearrange play`: the task as a terminal game (paper Fig. 5c's human subject). The screen
-//! shows exactly the agent's 128×128 observation in truecolor half blocks (one character cell
-//! = two pixels stacked), the key map, the step counter and the last outcome. Episodes use the
-//! evaluation scenes of `eval` and are recorded as `eval --episodes-jsonl` lines.
+//! shows exactly the agent's 128×128 observation (through `--camera`: by default the shipped
+//! model's top-down view) in truecolor half blocks (one character cell = two pixels stacked),
+//! the key map, the step counter and the last outcome. Episodes use the evaluation scenes of
+//! `eval` and are recorded as `eval --episodes-jsonl` lines.
 //!
 //! The terminal is restored on every exit path: normal end, the quit keys, Ctrl-C (delivered as
 //! a key in raw mode), errors (a guard's `Drop`) and panics (a panic hook restores it first).
@@ -31,6 +32,10 @@ pub struct PlayArgs {
     /// Evaluation seed (the same scenes as `eval --seed`).
     #[arg(long, default_value_t = 0, value_name = "S")]
     pub seed: u64,
+    /// The camera the player sees through: by default the shipped model's (top-down), so that
+    /// human and agent are compared on the same observation; `oblique` is the paper's view.
+    #[arg(long, value_enum, default_value_t = super::render::CameraChoice::TopDown)]
+    pub camera: super::render::CameraChoice,
     /// Append-free record of the finished episodes (JSON lines, as `eval --episodes-jsonl`).
     #[arg(long, value_name = "FILE.jsonl")]
     pub out: Option<PathBuf>,
@@ -109,7 +114,7 @@ pub fn run(args: PlayArgs) -> anyhow::Result<()> {
         Distribution::Test,
         &env_cfg.scenes,
     );
-    let mut game = Game::new(scenes, env_cfg)?;
+    let mut game = Game::new(scenes, env_cfg, args.camera.view())?;
 
     // The panic hook restores the terminal before the message is printed.
     let default_hook = std::panic::take_hook();
@@ -154,8 +159,9 @@ pub fn run(args: PlayArgs) -> anyhow::Result<()> {
     let records = game.records();
     let s = summarize(args.obstacles, records);
     println!(
-        "played {} episode(s): {} successes ({:.1} %), mean actions of successes {}",
+        "played {} episode(s) through the {} camera: {} successes ({:.1} %), mean actions of successes {}",
         s.scenes,
+        args.camera.view().name(),
         s.successes,
         100.0 * s.success_rate,
         s.mean_steps_success

@@ -1,15 +1,16 @@
 //! Human play (paper Fig. 5c: "a human subject ... pressing arrow keys"): the game logic of
 //! `rearrange play`, kept apart from the terminal so it can be tested without one.
 //!
-//! The player sees exactly the agent's 128×128 observation and presses one of five keys for
-//! the five actions. Episodes run on the evaluation scenes of `eval` (same seed, same scenes)
+//! The player sees exactly the agent's 128×128 observation, through the camera the game is
+//! given (the shipped model's top-down view, or the paper's oblique one), and presses one of
+//! five keys for the five actions. Episodes run on the evaluation scenes of `eval` (same seed, same scenes)
 //! and are recorded as [`EpisodeRecord`]s, the same JSON lines as `eval --episodes-jsonl`, so
 //! [`crate::eval::summarize`] compares human and agent directly.
 
 use std::fmt::Write as _;
 
 use crate::eval::EpisodeRecord;
-use crate::render::{Camera, Image, Renderer};
+use crate::render::{CameraView, Image, Renderer};
 use crate::sim::{Action, Env, EnvConfig, Scene, SceneError};
 
 /// What a key press asks for.
@@ -79,8 +80,13 @@ pub struct Game {
 }
 
 impl Game {
-    /// A game over `scenes` (played in order), starting the first episode.
-    pub fn new(scenes: Vec<Scene>, env_cfg: EnvConfig) -> Result<Game, SceneError> {
+    /// A game over `scenes` (played in order), seen through `view`, starting the first episode.
+    pub fn new(
+        scenes: Vec<Scene>,
+        env_cfg: EnvConfig,
+        view: CameraView,
+    ) -> Result<Game, SceneError> {
+        let camera = view.camera(&env_cfg.scenes.geometry);
         let mut env = Env::new(env_cfg);
         if let Some(first) = scenes.first() {
             env.reset_to(first)?;
@@ -92,7 +98,7 @@ impl Game {
             actions: Vec::new(),
             ret: 0.0,
             records: Vec::new(),
-            renderer: Renderer::new(Camera::oblique_default(), 128, 128),
+            renderer: Renderer::new(camera, 128, 128),
         })
     }
 
