@@ -87,20 +87,17 @@ fn episodes_are_recorded_like_eval() {
 #[test]
 fn observation_is_the_agents_view_in_half_blocks() {
     // Through either camera, the screen shows what the agent would see of the same state.
-    for view in [CameraView::Oblique, CameraView::TopDown] {
+    let [oblique, img] = [CameraView::Oblique, CameraView::TopDown].map(|view| {
         let cfg = EnvConfig::default();
         let mut game = Game::new(vec![straight()], cfg.clone(), view).unwrap();
         let mut env = Env::new(cfg.clone());
         env.reset_to(&straight()).unwrap();
         let mut agent = Image::new(128, 128);
         Renderer::new(view.camera(&cfg.scenes.geometry), 128, 128).render(env.state(), &mut agent);
-        assert_eq!(game.observation().data, agent.data, "{view:?}");
-    }
-    let oblique = Game::new(vec![straight()], EnvConfig::default(), CameraView::Oblique)
-        .unwrap()
-        .observation();
-    let mut game = Game::new(vec![straight()], EnvConfig::default(), CameraView::TopDown).unwrap();
-    let img = game.observation();
+        let seen = game.observation();
+        assert_eq!(seen.data, agent.data, "{view:?}");
+        seen
+    });
     assert_ne!(img.data, oblique.data, "the two views differ");
     assert_eq!((img.width, img.height), (128, 128));
     let text = half_blocks(&img);

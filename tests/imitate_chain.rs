@@ -78,7 +78,7 @@ fn a_chain_is_its_links_run_one_by_one_then_averaged() {
     imitate::run(chain.links[0].clone(), None, &a, &stop, &|_| {}).unwrap();
     let init = rearrange::nn::load(&a.join(imitate::MODEL_FILE)).unwrap();
     imitate::run(chain.links[1].clone(), Some(init), &b, &stop, &|_| {}).unwrap();
-    let (arch, mean) = rearrange::nn::load_average(&[
+    let (arch, mean, _) = rearrange::nn::load_average(&[
         b.join("policy-it1.safetensors"),
         b.join("policy-it2.safetensors"),
     ])
@@ -302,7 +302,7 @@ fn train_method_dagger_runs_a_chain() {
         text.contains("link 2:") && text.contains("model: "),
         "{text}"
     );
-    let (arch, mean) = rearrange::nn::load_average(&tiny_chain().averaged(&out)).unwrap();
+    let (arch, mean, _) = rearrange::nn::load_average(&tiny_chain().averaged(&out)).unwrap();
     let mean_path = dir.join("mean.safetensors");
     rearrange::nn::save(&mean_path, &arch, &mean).unwrap();
     assert!(bytes(&out.join(imitate::MODEL_FILE)) == bytes(&mean_path));

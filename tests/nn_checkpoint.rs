@@ -253,7 +253,7 @@ fn load_average_reads_files_of_one_architecture() {
     for (net, p) in nets.iter().zip(&paths) {
         save(p, &arch, net.params()).unwrap();
     }
-    let (got_arch, mean) = load_average(&paths).unwrap();
+    let (got_arch, mean, _) = load_average(&paths).unwrap();
     assert_eq!(got_arch, arch);
     let sets: Vec<&[f32]> = nets.iter().map(|n| n.params()).collect();
     assert_eq!(mean, average_params(&sets));

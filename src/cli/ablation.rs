@@ -98,10 +98,11 @@ fn train_one(config: TrainConfig, dir: &Path, checkpoint_every: u32) -> anyhow::
 /// Evaluates the run's final policy on 2, 3 and 4 obstacles (test distribution).
 fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
     let model = dir.join(POLICY_FILE);
-    let (arch, params) = rearrange::nn::load(&model)
+    let (arch, params, tags) = rearrange::nn::load_tagged(&model)
         .with_context(|| format!("cannot load the model {}", model.display()))?;
     let env_cfg = EnvConfig::default();
-    let camera = super::render::model_camera(&model, None)?.camera(&env_cfg.scenes.geometry);
+    let camera =
+        super::render::model_camera(model.display(), &tags, None)?.camera(&env_cfg.scenes.geometry);
     let mut out = Vec::new();
     for n in [2, 3, 4] {
         let set = eval_scenes(0, scenes, n, Distribution::Test, &env_cfg.scenes);

@@ -39,9 +39,9 @@ pub fn run(args: AverageArgs) -> anyhow::Result<()> {
             dup + 1
         );
     }
-    let (arch, params) = rearrange::nn::load_average(&args.models).context("cannot average")?;
-    // The inputs' tags (e.g. their camera), which `load_average` checked are one.
-    let tags = rearrange::nn::load_tags(&args.models[0]).context("cannot average")?;
+    // The inputs' tags (e.g. their camera), which `load_average` checked are one, go on.
+    let (arch, params, tags) =
+        rearrange::nn::load_average(&args.models).context("cannot average")?;
     rearrange::nn::save_tagged(&args.out, &arch, &params, &tags)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     println!(

@@ -17,7 +17,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use rearrange::eval::{Distribution, EpisodeRecord, outcome_name, summarize};
-use rearrange::nn::Arch;
+use rearrange::nn::{Arch, Tags};
 use rearrange::sim::{Outcome, Scene};
 
 use super::eval::{EvalSet, TABLE_HEADER, evaluate_set, table_row};
@@ -68,15 +68,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             SCENES.end()
         );
     }
-    let (name, (arch, params)) = load_model(args.model.as_deref())?;
+    let (name, (arch, params, tags)) = load_model(args.model.as_deref())?;
     // The camera the model was trained through, as its checkpoint records.
-    let camera = match &args.model {
-        Some(path) => super::render::model_camera(path, None)?,
-        None => {
-            let tags = rearrange::nn::load_tags_bytes(Path::new(BUILT_IN_NAME), BUILT_IN_MODEL)?;
-            super::render::tagged_camera(BUILT_IN_NAME, &tags, None)?
-        }
-    };
+    let camera = super::render::model_camera(&name, &tags, None)?;
     // Fail on a bad --out before spending time on the evaluation.
     create_out_dir(&args.out)?;
     println!("model:  {name} ({} parameters)", params.len());
@@ -134,16 +128,19 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A checkpoint's architecture, parameters and tags (`nn::load_tagged`).
+type Checkpoint = (Arch, Vec<f32>, Tags);
+
 /// The model to show and its name: `--model FILE`, or the built-in one.
-fn load_model(model: Option<&Path>) -> anyhow::Result<(String, (Arch, Vec<f32>))> {
+fn load_model(model: Option<&Path>) -> anyhow::Result<(String, Checkpoint)> {
     match model {
         Some(path) => {
-            let loaded = rearrange::nn::load(path)
+            let loaded = rearrange::nn::load_tagged(path)
                 .with_context(|| format!("--model {}: cannot load the model", path.display()))?;
             Ok((path.display().to_string(), loaded))
         }
         None => {
-            let loaded = rearrange::nn::load_bytes(Path::new(BUILT_IN_NAME), BUILT_IN_MODEL)
+            let loaded = rearrange::nn::load_tagged_bytes(Path::new(BUILT_IN_NAME), BUILT_IN_MODEL)
                 .context("the built-in model is broken; rebuild with a valid fixtures/model/policy.safetensors")?;
             Ok((BUILT_IN_NAME.to_string(), loaded))
         }

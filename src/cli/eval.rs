@@ -75,10 +75,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         }
     }
     // One network, or the members of an ensemble (the first one's architecture).
-    let (arch, owned) = rearrange::nn::load_all(&args.model).context("cannot load the models")?;
+    // `load_all` checked that the members record one camera (their common tags).
+    let (arch, owned, tags) =
+        rearrange::nn::load_all(&args.model).context("cannot load the models")?;
     let members: Vec<&[f32]> = owned.iter().map(Vec::as_slice).collect();
-    // `load_all` checked that the members record one camera.
-    let camera = super::render::model_camera(&args.model[0], args.camera)?;
+    let camera = super::render::model_camera(args.model[0].display(), &tags, args.camera)?;
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");

@@ -78,25 +78,15 @@ impl CameraChoice {
     }
 }
 
-/// The camera the policy of the checkpoint `model` sees through: the one its checkpoint
-/// records (the `camera` tag; oblique when there is none), or `flag` (a `--camera` given on the
-/// command line), which wins with a warning when it differs.
+/// The camera the policy of the checkpoint `model` (named so in messages) sees through: the one
+/// its `tags` record (`nn::load_tagged`; the `camera` tag, oblique when there is none), or
+/// `flag` (a `--camera` given on the command line), which wins with a warning when it differs.
 pub fn model_camera(
-    model: &std::path::Path,
-    flag: Option<CameraChoice>,
-) -> anyhow::Result<rearrange::render::CameraView> {
-    let tags = rearrange::nn::load_tags(model)
-        .with_context(|| format!("cannot load the model {}", model.display()))?;
-    tagged_camera(&model.display().to_string(), &tags, flag)
-}
-
-/// [`model_camera`] for a checkpoint `name`d in messages whose `tags` are already read (e.g.
-/// the built-in model's).
-pub fn tagged_camera(
-    name: &str,
+    model: impl std::fmt::Display,
     tags: &rearrange::nn::Tags,
     flag: Option<CameraChoice>,
 ) -> anyhow::Result<rearrange::render::CameraView> {
+    let name = model.to_string();
     let recorded = rearrange::render::CameraView::from_tags(tags)
         .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     let Some(flag) = flag else {

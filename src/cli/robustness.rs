@@ -54,13 +54,13 @@ pub fn run(args: RobustnessArgs) -> anyhow::Result<()> {
     if !(64..=2048).contains(&args.size) {
         bail!("--size {}: must lie in 64..=2048", args.size);
     }
-    let (arch, params) = rearrange::nn::load(&args.model)
+    let (arch, params, tags) = rearrange::nn::load_tagged(&args.model)
         .with_context(|| format!("cannot load the model {}", args.model.display()))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let env_cfg = EnvConfig::default();
-    let camera =
-        super::render::model_camera(&args.model, args.camera)?.camera(&env_cfg.scenes.geometry);
+    let camera = super::render::model_camera(args.model.display(), &tags, args.camera)?
+        .camera(&env_cfg.scenes.geometry);
     let run = |scenes: &[rearrange::sim::Scene], s: Scenario| {
         run_scenario(&arch, &params, camera, &env_cfg, scenes, s)
     };

@@ -71,13 +71,13 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         },
         (None, None) => bail!("give --seed S or --scene FILE"),
     };
-    let (arch, params) = rearrange::nn::load(&args.model)
+    let (arch, params, tags) = rearrange::nn::load_tagged(&args.model)
         .with_context(|| format!("cannot load the model {}", args.model.display()))?;
     let figures = Figures {
         gif: args.gif.as_deref(),
         filmstrip: args.filmstrip.as_deref(),
         size: args.size,
-        camera: super::render::model_camera(&args.model, args.camera)?
+        camera: super::render::model_camera(args.model.display(), &tags, args.camera)?
             .camera(&env_cfg.scenes.geometry),
     };
     show_episode(&arch, params, &scene, &figures)?;

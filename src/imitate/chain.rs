@@ -221,10 +221,10 @@ pub fn run_chain(
         }
     }
     let averaged = chain.averaged(dir);
-    let (arch, params) = crate::nn::load_average(&averaged)?;
+    // The checkpoints' tags (their camera), which `load_average` checked are one, go on.
+    let (arch, params, tags) = crate::nn::load_average(&averaged)?;
     let model = dir.join(MODEL_FILE);
-    // The checkpoints' tags (their camera), which `load_average` checked are one.
-    crate::nn::save_tagged(&model, &arch, &params, &crate::nn::load_tags(&averaged[0])?)?;
+    crate::nn::save_tagged(&model, &arch, &params, &tags)?;
     Ok(ChainFinished {
         links,
         model: Some(model),

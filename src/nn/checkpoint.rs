@@ -4,8 +4,8 @@
 //! `state_dict` (`conv1.weight` `[16, 3, 5, 5]`, …, `fc2.bias` `[5]`), so
 //! `QNet().load_state_dict(safetensors.torch.load_file(path))` works in PyTorch. The metadata
 //! holds `format` = [`FORMAT`] and `arch` = the architecture as JSON, and any tags the writer
-//! adds ([`save_tagged`]; e.g. `camera`, the view a policy was trained with), read back by
-//! [`load_tags`].
+//! adds ([`save_tagged`]; e.g. `camera`, the view a policy was trained with), read back with
+//! the parameters by [`load_tagged`] (or alone by [`load_tags`]).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -152,20 +152,22 @@ pub fn load_tags(path: &Path) -> Result<Tags, CheckpointError> {
     Ok(load_tagged(path)?.2)
 }
 
-/// [`load`] and [`load_tags`] from one read of the file.
-fn load_tagged(path: &Path) -> Result<(Arch, Vec<f32>, Tags), CheckpointError> {
+/// [`load`] and [`load_tags`] from one read of the file: architecture, parameters and tags.
+pub fn load_tagged(path: &Path) -> Result<(Arch, Vec<f32>, Tags), CheckpointError> {
     let data = std::fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let (arch, params) = load_bytes(path, &data)?;
-    Ok((arch, params, tags_of(path, &data)?))
+    load_tagged_bytes(path, &data)
 }
 
-/// Like [`load_tags`], but from the bytes of a checkpoint already in memory ([`load_bytes`]).
-pub fn load_tags_bytes(path: &Path, data: &[u8]) -> Result<Tags, CheckpointError> {
-    load_bytes(path, data)?;
-    tags_of(path, data)
+/// Like [`load_tagged`], but from the bytes of a checkpoint already in memory ([`load_bytes`]).
+pub fn load_tagged_bytes(
+    path: &Path,
+    data: &[u8],
+) -> Result<(Arch, Vec<f32>, Tags), CheckpointError> {
+    let (arch, params) = load_bytes(path, data)?;
+    Ok((arch, params, tags_of(path, data)?))
 }
 
 /// The tags in the header of the checkpoint bytes `data` (already checked by [`load_bytes`]).
@@ -315,9 +317,9 @@ pub fn average_params(sets: &[&[f32]]) -> Vec<f32> {
 
 /// Reads the checkpoints at `paths` (at least one, else [`CheckpointError::NothingToAverage`];
 /// all of the first one's architecture, [`load_expecting`], and with its tags, so that e.g.
-/// networks of two cameras are never mixed) and returns that architecture and each file's
-/// parameters, in order.
-pub fn load_all(paths: &[PathBuf]) -> Result<(Arch, Vec<Vec<f32>>), CheckpointError> {
+/// networks of two cameras are never mixed) and returns that architecture, each file's
+/// parameters, in order, and their common tags.
+pub fn load_all(paths: &[PathBuf]) -> Result<(Arch, Vec<Vec<f32>>, Tags), CheckpointError> {
     let Some((first, rest)) = paths.split_first() else {
         return Err(CheckpointError::NothingToAverage);
     };
@@ -337,13 +339,13 @@ pub fn load_all(paths: &[PathBuf]) -> Result<(Arch, Vec<Vec<f32>>), CheckpointEr
             });
         }
     }
-    Ok((arch, all))
+    Ok((arch, all, tags))
 }
 
-/// Reads the checkpoints at `paths` ([`load_all`]) and returns their architecture and the mean
-/// of their parameters ([`average_params`]).
-pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>), CheckpointError> {
-    let (arch, all) = load_all(paths)?;
+/// Reads the checkpoints at `paths` ([`load_all`]) and returns their architecture, the mean
+/// of their parameters ([`average_params`]) and their common tags.
+pub fn load_average(paths: &[PathBuf]) -> Result<(Arch, Vec<f32>, Tags), CheckpointError> {
+    let (arch, all, tags) = load_all(paths)?;
     let refs: Vec<&[f32]> = all.iter().map(Vec::as_slice).collect();
-    Ok((arch, average_params(&refs)))
+    Ok((arch, average_params(&refs), tags))
 }

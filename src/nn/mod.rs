@@ -52,7 +52,7 @@ pub mod reference;
 pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{
     CheckpointError, Tags, average_params, load, load_all, load_average, load_bytes,
-    load_expecting, load_tags, load_tags_bytes, save, save_tagged,
+    load_expecting, load_tagged, load_tagged_bytes, load_tags, save, save_tagged,
 };
 pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
 pub use loss::{
