@@ -2,8 +2,10 @@
 //! have a fixed header; rows read back equal to what was written (empty cells for missing
 //! values); creating never overwrites; resuming keeps exactly the checkpoint's rows, dropping a
 //! torn last line and later rows, and refuses a log of another kind or with too few rows.
+//! [`BufferSummary`] reads the paper's Fig. 5a claim off the rows: the first episode at which
+//! the buffer's success share reached one half, if any.
 
-use rearrange::dqn::metrics::{CsvLog, CsvLogError, EpisodeRow, EvalRow, read_rows};
+use rearrange::dqn::metrics::{BufferSummary, CsvLog, CsvLogError, EpisodeRow, EvalRow, read_rows};
 use std::fs;
 use std::io::Write;
 use std::path::PathBuf;
@@ -175,4 +177,31 @@ fn resume_refuses_mismatched_logs() {
         Err(CsvLogError::Io { .. })
     ));
     fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn buffer_summary_finds_the_first_half_share() {
+    let shares = [0.0, 0.2, 0.49, 0.5, 0.7, 0.45];
+    let rows: Vec<EpisodeRow> = shares
+        .iter()
+        .enumerate()
+        .map(|(i, &share)| EpisodeRow {
+            buffer_success_ratio: share,
+            ..row(i as u32 + 1)
+        })
+        .collect();
+    let s = BufferSummary::of(&rows);
+    assert_eq!(s.episodes, 6);
+    // row() makes the even episodes successes.
+    assert_eq!(s.successes, 3);
+    assert_eq!(s.first_half_share, Some(4));
+    assert_eq!(s.max_share, 0.7);
+    assert_eq!(s.final_share, 0.45);
+    // learning_steps 8·(k mod 3) for k = 1..=6: 8, 16, 0, 8, 16, 0.
+    assert_eq!(s.learning_steps, 48);
+
+    let never = BufferSummary::of(&rows[..3]);
+    assert_eq!(never.first_half_share, None);
+    assert_eq!(never.max_share, 0.49);
+    assert_eq!(BufferSummary::of(&[]), BufferSummary::default());
 }

@@ -353,17 +353,36 @@ fn ablation_trains_resumes_evaluates_and_plots() {
             [2, 3, 4]
         );
     }
+    assert!(out.contains("share ≥ ½ at"), "{out}");
+    let table = std::fs::read_to_string(out_dir.join("ablation.csv")).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines.len(), 4, "{table}");
+    assert!(
+        lines[0].starts_with("configuration,seed,episodes,training_successes,first_half_share,")
+    );
+    assert!(lines[3].starts_with("neither,5,2,"), "{table}");
     let metrics = out_dir.join("neither-seed-5/metrics.csv");
     let before = std::fs::read(&metrics).unwrap();
+    let final_eval = out_dir.join("bc-only-seed-5/final-eval.json");
+    let evaluated = std::fs::metadata(&final_eval).unwrap().modified().unwrap();
     for f in ["fig5a", "fig5b", "fig5c", "fig5d"] {
         let img =
             Image::decode_png(&std::fs::read(out_dir.join(format!("figures/{f}.png"))).unwrap())
                 .unwrap();
         assert_eq!((img.width, img.height), (720, 440));
     }
-    // Again: nothing is retrained.
+    // Again: nothing is retrained, and the evaluations are kept.
     ok(&rearrange(&args));
     assert_eq!(std::fs::read(&metrics).unwrap(), before);
+    let kept = std::fs::metadata(&final_eval).unwrap().modified().unwrap();
+    assert_eq!(kept, evaluated);
+    // On other scenes the runs are evaluated again.
+    let mut two = args;
+    two[8] = "2";
+    ok(&rearrange(&two));
+    let summaries: Vec<rearrange::eval::Summary> =
+        serde_json::from_str(&std::fs::read_to_string(&final_eval).unwrap()).unwrap();
+    assert!(summaries.iter().all(|s| s.scenes == 2), "{summaries:?}");
 
     // `plot` on the same runs, with a planner line.
     let plan = d.join("plan.json");

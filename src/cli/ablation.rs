@@ -8,7 +8,12 @@
 //! ```
 //!
 //! Resumable: a run that has a checkpoint is continued (a finished run costs nothing), a run
-//! directory without one is started again. Each run is an independent process-sized job with
+//! directory without one is started again, and a run's `final-eval.json` is kept when it is
+//! newer than the run's policy and covers the same scenes (as `rearrange eval --model
+//! DIR/policy.safetensors --json DIR/final-eval.json` writes it). The table it prints, also
+//! written to `OUT/ablation.csv`, gives per run what the paper's Fig. 5a claims (the first
+//! episode at which the buffer's success share reached one half, and its largest share) beside
+//! the final success rates. Each run is an independent process-sized job with
 //! its own seed and directory (`OUT/<config>-seed-<S>`), so on a cluster the same runs can be
 //! spread as separate `rearrange train --method dqn --seed S [--no-buffer-control]
 //! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange
@@ -20,7 +25,9 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::Args;
+use serde::Serialize;
 
+use rearrange::dqn::metrics::{BufferSummary, EpisodeRow, read_rows};
 use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
@@ -95,6 +102,45 @@ fn train_one(config: TrainConfig, dir: &Path, checkpoint_every: u32) -> anyhow::
     Ok(())
 }
 
+/// The obstacle counts of the final evaluation.
+const FINAL_OBSTACLES: [usize; 3] = [2, 3, 4];
+
+/// The run's `final-eval.json` if it is still good: no older than the run's policy, and on
+/// `scenes` scenes of each of [`FINAL_OBSTACLES`]. Anything else (missing, older, unreadable,
+/// other scenes) is `None`, and the run is evaluated again.
+fn kept_final_eval(dir: &Path, scenes: usize) -> Option<Vec<Summary>> {
+    let path = dir.join("final-eval.json");
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if modified(&path)? < modified(&dir.join(POLICY_FILE))? {
+        return None;
+    }
+    let summaries: Vec<Summary> =
+        serde_json::from_str(&std::fs::read_to_string(&path).ok()?).ok()?;
+    let same = summaries.len() == FINAL_OBSTACLES.len()
+        && summaries
+            .iter()
+            .zip(FINAL_OBSTACLES)
+            .all(|(s, n)| s.obstacles == n && s.scenes == scenes);
+    same.then_some(summaries)
+}
+
+/// One row of `ablation.csv`: a run's buffer statistics ([`BufferSummary`]) and final success
+/// rates.
+#[derive(Debug, Serialize)]
+struct AblationRow<'a> {
+    configuration: &'a str,
+    seed: u64,
+    episodes: u32,
+    training_successes: u32,
+    first_half_share: Option<u32>,
+    max_share: f64,
+    final_share: f64,
+    learning_steps: u64,
+    success_2: f64,
+    success_3: f64,
+    success_4: f64,
+}
+
 /// Evaluates the run's final policy on 2, 3 and 4 obstacles (test distribution).
 fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
     let model = dir.join(POLICY_FILE);
@@ -104,7 +150,7 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
     let camera =
         super::render::model_camera(model.display(), &tags, None)?.camera(&env_cfg.scenes.geometry);
     let mut out = Vec::new();
-    for n in [2, 3, 4] {
+    for n in FINAL_OBSTACLES {
         let set = eval_scenes(0, scenes, n, Distribution::Test, &env_cfg.scenes);
         let records = evaluate(&arch, &params, camera, &env_cfg, &set, false)?;
         out.push(summarize(n, &records));
@@ -151,20 +197,55 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
         }
     }
     let trained = t.elapsed().as_secs_f64();
-    println!("configuration  seed  2 obstacles  3 obstacles  4 obstacles");
+    println!(
+        "configuration  seed  episodes  successes  share ≥ ½ at  max share  2 obstacles  3 obstacles  4 obstacles"
+    );
+    let mut table = csv::Writer::from_writer(Vec::new());
     for (name, seed, dir) in &dirs {
-        let summaries = final_eval(dir, args.eval_scenes)?;
-        let path = dir.join("final-eval.json");
-        write_atomic(&path, serde_json::to_string_pretty(&summaries)?.as_bytes())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        let summaries = match kept_final_eval(dir, args.eval_scenes) {
+            Some(kept) => kept,
+            None => {
+                let summaries = final_eval(dir, args.eval_scenes)?;
+                let path = dir.join("final-eval.json");
+                write_atomic(&path, serde_json::to_string_pretty(&summaries)?.as_bytes())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                summaries
+            }
+        };
+        let metrics = dir.join("metrics.csv");
+        let rows: Vec<EpisodeRow> =
+            read_rows(&metrics).with_context(|| format!("run {}", dir.display()))?;
+        let buffer = BufferSummary::of(&rows);
         let cell = |s: &Summary| format!("{:>9.1} %", 100.0 * s.success_rate);
+        let half = buffer
+            .first_half_share
+            .map_or_else(|| "never".to_string(), |e| e.to_string());
         println!(
-            "{name:<13}  {seed:>4}  {}  {}  {}",
+            "{name:<13}  {seed:>4}  {:>8}  {:>9}  {half:>12}  {:>7.3} %  {}  {}  {}",
+            buffer.episodes,
+            buffer.successes,
+            100.0 * buffer.max_share,
             cell(&summaries[0]),
             cell(&summaries[1]),
             cell(&summaries[2])
         );
+        table.serialize(AblationRow {
+            configuration: name,
+            seed: *seed,
+            episodes: buffer.episodes,
+            training_successes: buffer.successes,
+            first_half_share: buffer.first_half_share,
+            max_share: buffer.max_share,
+            final_share: buffer.final_share,
+            learning_steps: buffer.learning_steps,
+            success_2: summaries[0].success_rate,
+            success_3: summaries[1].success_rate,
+            success_4: summaries[2].success_rate,
+        })?;
     }
+    let path = args.out.join("ablation.csv");
+    write_atomic(&path, &table.into_inner()?)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     super::plot::plot_runs(&super::plot::PlotArgs {
         runs: dirs.iter().map(|d| d.2.clone()).collect(),
         out: args.out.join("figures"),

@@ -85,6 +85,46 @@ pub struct EvalRow {
     pub wall_time_s: f64,
 }
 
+/// What a run's `metrics.csv` says about the paper's Fig. 5a claim (Sec. V-D): when, if ever,
+/// the replay buffer's success share reached one half.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BufferSummary {
+    /// Episodes logged.
+    pub episodes: u32,
+    /// Training episodes that ended in a success.
+    pub successes: u32,
+    /// The first episode after which the buffer's success share was at least 0.5; empty if it
+    /// never was (the paper: episode 3,000 with buffer control and informed sampling, 5,000 with
+    /// buffer control only, 7,000 with neither).
+    pub first_half_share: Option<u32>,
+    /// The largest success share after any episode.
+    pub max_share: f64,
+    /// The success share after the last episode.
+    pub final_share: f64,
+    /// Minibatch steps over the whole run.
+    pub learning_steps: u64,
+}
+
+impl BufferSummary {
+    /// Summarises the rows of one run, in episode order (shares in [0, 1]; all zero for no rows).
+    pub fn of(rows: &[EpisodeRow]) -> Self {
+        Self {
+            episodes: rows.len() as u32,
+            successes: rows.iter().filter(|r| r.outcome == "success").count() as u32,
+            first_half_share: rows
+                .iter()
+                .find(|r| r.buffer_success_ratio >= 0.5)
+                .map(|r| r.episode),
+            max_share: rows
+                .iter()
+                .map(|r| r.buffer_success_ratio)
+                .fold(0.0, f64::max),
+            final_share: rows.last().map_or(0.0, |r| r.buffer_success_ratio),
+            learning_steps: rows.iter().map(|r| u64::from(r.learning_steps)).sum(),
+        }
+    }
+}
+
 /// Why a log could not be opened or written.
 #[derive(Debug, thiserror::Error)]
 pub enum CsvLogError {
