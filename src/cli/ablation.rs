@@ -9,7 +9,7 @@
 //!
 //! Resumable: a run that has a checkpoint is continued (a finished run costs nothing), a run
 //! directory without one is started again, and a run's `final-eval.json` is kept when it is
-//! newer than the run's policy and covers the same scenes (as `rearrange eval --model
+//! no older than the run's policy and covers the same scenes (as `rearrange eval --model
 //! DIR/policy.safetensors --json DIR/final-eval.json` writes it). The table it prints, also
 //! written to `OUT/ablation.csv`, gives per run what the paper's Fig. 5a claims (the first
 //! episode at which the buffer's success share reached one half, and its largest share) beside
@@ -30,9 +30,10 @@ use serde::Serialize;
 use rearrange::dqn::metrics::{BufferSummary, EpisodeRow, read_rows};
 use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
-use rearrange::eval::{Distribution, Summary, eval_scenes, evaluate, summarize};
-use rearrange::sim::EnvConfig;
+use rearrange::eval::{Distribution, Summary, summarize};
 use rearrange::util::write_atomic;
+
+use super::eval::{EvalSet, evaluate_set};
 
 /// The three configurations: (directory name, buffer control, informed exploration).
 pub const CONFIGS: [(&str, bool, bool); 3] = [
@@ -141,21 +142,27 @@ struct AblationRow<'a> {
     success_4: f64,
 }
 
-/// Evaluates the run's final policy on 2, 3 and 4 obstacles (test distribution).
+/// Evaluates the run's final policy on 2, 3 and 4 obstacles (test distribution), as `rearrange
+/// eval` does.
 fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
     let model = dir.join(POLICY_FILE);
     let (arch, params, tags) = rearrange::nn::load_tagged(&model)
         .with_context(|| format!("cannot load the model {}", model.display()))?;
-    let env_cfg = EnvConfig::default();
-    let camera =
-        super::render::model_camera(model.display(), &tags, None)?.camera(&env_cfg.scenes.geometry);
-    let mut out = Vec::new();
-    for n in FINAL_OBSTACLES {
-        let set = eval_scenes(0, scenes, n, Distribution::Test, &env_cfg.scenes);
-        let records = evaluate(&arch, &params, camera, &env_cfg, &set, false)?;
-        out.push(summarize(n, &records));
-    }
-    Ok(out)
+    let camera = super::render::model_camera(model.display(), &tags, None)?;
+    FINAL_OBSTACLES
+        .into_iter()
+        .map(|obstacles| {
+            let set = EvalSet {
+                seed: 0,
+                scenes,
+                obstacles,
+                distribution: Distribution::Test,
+                camera,
+            };
+            let (_, records) = evaluate_set(&arch, &[&params], &set, false)?;
+            Ok(summarize(obstacles, &records))
+        })
+        .collect()
 }
 
 /// Runs `rearrange ablation`.

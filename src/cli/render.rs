@@ -86,15 +86,14 @@ pub fn model_camera(
     tags: &rearrange::nn::Tags,
     flag: Option<CameraChoice>,
 ) -> anyhow::Result<rearrange::render::CameraView> {
-    let name = model.to_string();
     let recorded = rearrange::render::CameraView::from_tags(tags)
-        .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+        .map_err(|e| anyhow::anyhow!("{model}: {e}"))?;
     let Some(flag) = flag else {
         return Ok(recorded);
     };
     if flag.view() != recorded {
         eprintln!(
-            "warning: {name} was trained through the {} camera; seeing it through the {} camera, as --camera asks",
+            "warning: {model} was trained through the {} camera; seeing it through the {} camera, as --camera asks",
             recorded.name(),
             flag.view().name()
         );

@@ -87,7 +87,7 @@ pub struct EvalRow {
 
 /// What a run's `metrics.csv` says about the paper's Fig. 5a claim (Sec. V-D): when, if ever,
 /// the replay buffer's success share reached one half.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct BufferSummary {
     /// Episodes logged.
     pub episodes: u32,
