@@ -271,13 +271,46 @@ fn train_method_dagger_runs_a_chain() {
     // The default method is this chain, with seed 7.
     assert_eq!(printed(&[]), Chain::from_scratch(7));
     // `--camera` sets every link's camera, and nothing else.
-    let printed = printed(&["--seed", "9", "--camera", "oblique"]);
     let mut want = Chain::from_scratch(9);
     for link in &mut want.links {
         assert_eq!(link.task.camera, rearrange::render::CameraView::TopDown);
         link.task.camera = rearrange::render::CameraView::Oblique;
     }
-    assert_eq!(printed, want);
+    assert_eq!(printed(&["--seed", "9", "--camera", "oblique"]), want);
+    // `--planner-clearance` and `--planner-clearance-penalty` set every link's expert, and
+    // nothing else: the seventeenth round's chain (fixtures/imitate/train-seed-7-clearance).
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let clearance = &[
+        "--planner-clearance",
+        "1",
+        "--planner-clearance-penalty",
+        "2",
+    ];
+    let mut want = Chain::from_scratch(7);
+    for link in &mut want.links {
+        assert_eq!(link.planner_clearance, 0.0);
+        (link.planner_clearance, link.planner_clearance_penalty) = (1.0, 2.0);
+    }
+    assert_eq!(printed(clearance), want);
+    let seventeenth = root.join("train-seed-7-clearance");
+    assert_eq!(Chain::load(&seventeenth.join("chain.toml")).unwrap(), want);
+    for (k, link) in want.links.iter().enumerate() {
+        let file = seventeenth.join(format!("link-{}/config.toml", k + 1));
+        assert_eq!(&ImitateConfig::load(&file).unwrap(), link, "link {}", k + 1);
+    }
+    let o = cli(&["train", "--planner-clearance", "11", "--print-config"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("planner_clearance"), "{}", stderr(&o));
+    let o = cli(&[
+        "train",
+        "--method",
+        "dqn",
+        "--planner-clearance",
+        "1",
+        "--print-config",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--method dagger"), "{}", stderr(&o));
 
     let dir = temp_dir("cli");
     std::fs::create_dir_all(&dir).unwrap();

@@ -102,6 +102,17 @@ pub struct TrainArgs {
     /// checkpoints record it, and `eval`, `rollout` and `robustness` see through it.
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub camera: Option<super::render::CameraChoice>,
+    /// (dagger) The expert's clearance margin in cm, for every link of the chain
+    /// (`planner_clearance`; default: the config's, 0 = off for the from-scratch chain): plan
+    /// steps inside M cm of an obstacle cost more, so the labels keep away from obstacles
+    /// (README item 19; `--planner-clearance 1 --planner-clearance-penalty 2` is the
+    /// seventeenth round's chain).
+    #[arg(long, value_name = "M")]
+    pub planner_clearance: Option<f32>,
+    /// (dagger) The expert's extra step cost per cm inside the margin, for every link
+    /// (`planner_clearance_penalty`).
+    #[arg(long, value_name = "K")]
+    pub planner_clearance_penalty: Option<f32>,
     /// Print the resolved config as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
@@ -140,6 +151,19 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(c) = args.camera {
         config.task.camera = c.view();
+    }
+    let dagger_only = [
+        (args.planner_clearance.is_some(), "--planner-clearance"),
+        (
+            args.planner_clearance_penalty.is_some(),
+            "--planner-clearance-penalty",
+        ),
+    ];
+    if let Some((_, flag)) = dagger_only.iter().find(|(set, _)| *set) {
+        bail!(
+            "{flag} is an option of --method dagger (the planner as the expert), not of \
+             --method dqn"
+        );
     }
     config.validate()?;
     Ok(config)
@@ -222,11 +246,18 @@ fn resolve_chain(args: &TrainArgs) -> anyhow::Result<Chain> {
         }
         (None, seed) => Chain::from_scratch(seed.unwrap_or(ImitateConfig::default().seed)),
     };
-    if let Some(c) = args.camera {
-        for link in &mut chain.links {
+    for link in &mut chain.links {
+        if let Some(c) = args.camera {
             link.task.camera = c.view();
         }
+        if let Some(m) = args.planner_clearance {
+            link.planner_clearance = m;
+        }
+        if let Some(k) = args.planner_clearance_penalty {
+            link.planner_clearance_penalty = k;
+        }
     }
+    chain.validate()?;
     Ok(chain)
 }
 
