@@ -118,6 +118,39 @@ pub struct TrainArgs {
     pub print_config: bool,
 }
 
+impl TrainArgs {
+    /// The first option given that only the other method than `method` takes, as its flag
+    /// (`--episodes` … are the paper's method's, `--planner-clearance` … the chain's).
+    fn option_of_the_other_method(&self, method: Method) -> Option<&'static str> {
+        let dqn_only = [
+            (self.episodes.is_some(), "--episodes"),
+            (self.no_buffer_control, "--no-buffer-control"),
+            (self.uniform_exploration, "--uniform-exploration"),
+            (self.demonstrations.is_some(), "--demonstrations"),
+            (self.agent_share.is_some(), "--agent-share"),
+            (self.pretrain_episodes.is_some(), "--pretrain-episodes"),
+            (self.pretrain_steps.is_some(), "--pretrain-steps"),
+            (self.resume.is_some(), "--resume"),
+            (self.checkpoint_every.is_some(), "--checkpoint-every"),
+        ];
+        let dagger_only = [
+            (self.planner_clearance.is_some(), "--planner-clearance"),
+            (
+                self.planner_clearance_penalty.is_some(),
+                "--planner-clearance-penalty",
+            ),
+        ];
+        let other: &[(bool, &'static str)] = match method {
+            Method::Dqn => &dagger_only,
+            Method::Dagger => &dqn_only,
+        };
+        other
+            .iter()
+            .find(|(given, _)| *given)
+            .map(|&(_, flag)| flag)
+    }
+}
+
 fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let mut config = match &args.config {
         Some(path) => {
@@ -152,14 +185,7 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(c) = args.camera {
         config.task.camera = c.view();
     }
-    let dagger_only = [
-        (args.planner_clearance.is_some(), "--planner-clearance"),
-        (
-            args.planner_clearance_penalty.is_some(),
-            "--planner-clearance-penalty",
-        ),
-    ];
-    if let Some((_, flag)) = dagger_only.iter().find(|(set, _)| *set) {
+    if let Some(flag) = args.option_of_the_other_method(Method::Dqn) {
         bail!(
             "{flag} is an option of --method dagger (the planner as the expert), not of \
              --method dqn"
@@ -220,18 +246,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
 
 /// The chain `--method dagger` runs: the file's, or the from-scratch recipe for the seed.
 fn resolve_chain(args: &TrainArgs) -> anyhow::Result<Chain> {
-    let dqn_only = [
-        (args.episodes.is_some(), "--episodes"),
-        (args.no_buffer_control, "--no-buffer-control"),
-        (args.uniform_exploration, "--uniform-exploration"),
-        (args.demonstrations.is_some(), "--demonstrations"),
-        (args.agent_share.is_some(), "--agent-share"),
-        (args.pretrain_episodes.is_some(), "--pretrain-episodes"),
-        (args.pretrain_steps.is_some(), "--pretrain-steps"),
-        (args.resume.is_some(), "--resume"),
-        (args.checkpoint_every.is_some(), "--checkpoint-every"),
-    ];
-    if let Some((_, flag)) = dqn_only.iter().find(|(set, _)| *set) {
+    if let Some(flag) = args.option_of_the_other_method(Method::Dagger) {
         bail!(
             "{flag} is an option of --method dqn (the paper's method), not of --method dagger \
              (a stopped DAgger chain goes on when the same command is run again)"
