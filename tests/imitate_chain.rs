@@ -156,34 +156,53 @@ fn a_stopped_chain_writes_no_model() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `Chain::from_scratch(7)` is the chain of the committed runs that the README reports: the
-/// link configs of `fixtures/imitate/train-seed-7-top-down` (the thirteenth round) and its
-/// `chain.toml`, and the mean of the last link's last 3 checkpoints. With the oblique camera
-/// it is the tenth round's chain: the configs of `fixtures/imitate/dagger-seed-7-test-scenes`,
-/// `…-then-9-test-scenes` and `…-then-9-then-11-test-scenes`.
+/// `Chain::from_scratch(S)` is the chain of the committed runs that the README reports: for
+/// seeds 7 and 8, the link configs and `chain.toml` of `fixtures/imitate/train-seed-{7,8}-clearance`
+/// (the seventeenth round), and the mean of the last link's last 3 checkpoints. With the plain
+/// expert it is the thirteenth round's chain (`train-seed-{7,8}-top-down`), and with the plain
+/// expert and the oblique camera the tenth round's: the configs of
+/// `fixtures/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
+/// `…-then-9-then-11-test-scenes`.
 #[test]
 fn the_from_scratch_recipe_is_the_measured_chain() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let links = |dir: &str| -> Vec<ImitateConfig> {
+        (1..=3)
+            .map(|k| {
+                ImitateConfig::load(&root.join(dir).join(format!("link-{k}/config.toml"))).unwrap()
+            })
+            .collect()
+    };
     let chain = Chain::from_scratch(7);
+    for (seed, dir) in [(7, "train-seed-7-clearance"), (8, "train-seed-8-clearance")] {
+        let chain = Chain::from_scratch(seed);
+        assert_eq!(chain.links, links(dir), "{dir}");
+        assert_eq!(
+            Chain::load(&root.join(dir).join("chain.toml")).unwrap(),
+            chain
+        );
+    }
+    let mut plain = chain.clone();
+    for link in &mut plain.links {
+        assert_eq!(
+            (link.planner_clearance, link.planner_clearance_penalty),
+            (1.0, 2.0)
+        );
+        link.planner_clearance = 0.0;
+        link.planner_clearance_penalty = ImitateConfig::default().planner_clearance_penalty;
+    }
+    assert_eq!(plain.links, links("train-seed-7-top-down"));
+    let top = root.join("train-seed-7-top-down");
+    assert_eq!(Chain::load(&top.join("chain.toml")).unwrap(), plain);
+    let mut oblique = plain.clone();
+    for link in &mut oblique.links {
+        link.task.camera = rearrange::render::CameraView::Oblique;
+    }
     let load = |dirs: &[&str]| -> Vec<ImitateConfig> {
         dirs.iter()
             .map(|d| ImitateConfig::load(&root.join(d).join("config.toml")).unwrap())
             .collect()
     };
-    let top = root.join("train-seed-7-top-down");
-    assert_eq!(
-        chain.links,
-        load(&[
-            "train-seed-7-top-down/link-1",
-            "train-seed-7-top-down/link-2",
-            "train-seed-7-top-down/link-3"
-        ])
-    );
-    assert_eq!(Chain::load(&top.join("chain.toml")).unwrap(), chain);
-    let mut oblique = chain.clone();
-    for link in &mut oblique.links {
-        link.task.camera = rearrange::render::CameraView::Oblique;
-    }
     assert_eq!(
         oblique.links,
         load(&[
@@ -278,24 +297,37 @@ fn train_method_dagger_runs_a_chain() {
     }
     assert_eq!(printed(&["--seed", "9", "--camera", "oblique"]), want);
     // `--planner-clearance` and `--planner-clearance-penalty` set every link's expert, and
-    // nothing else: the seventeenth round's chain (fixtures/imitate/train-seed-7-clearance).
+    // nothing else. The default chain has the clearance expert (the seventeenth round's,
+    // fixtures/imitate/train-seed-7-clearance); `--planner-clearance 0` is the thirteenth
+    // round's plain expert (train-seed-7-top-down), the penalty back at its neutral default.
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
-    let clearance = &[
-        "--planner-clearance",
-        "1",
-        "--planner-clearance-penalty",
-        "2",
-    ];
-    let mut want = Chain::from_scratch(7);
-    for link in &mut want.links {
-        assert_eq!(link.planner_clearance, 0.0);
-        (link.planner_clearance, link.planner_clearance_penalty) = (1.0, 2.0);
-    }
-    assert_eq!(printed(clearance), want);
     let seventeenth = root.join("train-seed-7-clearance");
-    assert_eq!(Chain::load(&seventeenth.join("chain.toml")).unwrap(), want);
-    for (k, link) in want.links.iter().enumerate() {
-        let file = seventeenth.join(format!("link-{}/config.toml", k + 1));
+    assert_eq!(
+        printed(&[
+            "--planner-clearance",
+            "1",
+            "--planner-clearance-penalty",
+            "2"
+        ]),
+        Chain::load(&seventeenth.join("chain.toml")).unwrap()
+    );
+    let thirteenth = Chain::load(&root.join("train-seed-7-top-down/chain.toml")).unwrap();
+    assert_eq!(printed(&["--planner-clearance", "0"]), thirteenth);
+    let mut want = thirteenth.clone();
+    for link in &mut want.links {
+        (link.planner_clearance, link.planner_clearance_penalty) = (0.5, 3.0);
+    }
+    assert_eq!(
+        printed(&[
+            "--planner-clearance",
+            "0.5",
+            "--planner-clearance-penalty",
+            "3"
+        ]),
+        want
+    );
+    for (k, link) in thirteenth.links.iter().enumerate() {
+        let file = root.join(format!("train-seed-7-top-down/link-{}/config.toml", k + 1));
         assert_eq!(&ImitateConfig::load(&file).unwrap(), link, "link {}", k + 1);
     }
     let o = cli(&["train", "--planner-clearance", "11", "--print-config"]);

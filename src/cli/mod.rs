@@ -34,7 +34,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Train into a run directory: by default ours, a chain of DAgger runs with the planner as
-    /// the expert (about 75 minutes on 2 cores); `--method dqn` is the paper's Algorithm 1.
+    /// the expert (about an hour on 2 cores); `--method dqn` is the paper's Algorithm 1.
     Train(train::TrainArgs),
     /// Ours, beyond the paper: DAgger with the planner as the expert (the network drives, the
     /// planner labels the states it reaches), into a run directory.

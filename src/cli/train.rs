@@ -27,10 +27,11 @@ pub enum Method {
     /// ratio-dependent update schedule (Algorithm 1; Table I's defaults), 10,000 episodes.
     Dqn,
     /// Ours, beyond the paper, and the default: the from-scratch DAgger recipe of the README,
-    /// three `imitate` runs chained, with the planner as the expert, seen through the top-down
-    /// camera, and the last link's last 3 checkpoints averaged
-    /// (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 92.0 % of the 2-obstacle
-    /// test scenes after 74 minutes on 2 cores (with `--camera oblique`: 85.0 % after 116).
+    /// three `imitate` runs chained, with the planner as the expert keeping 1 cm clear of
+    /// obstacles, seen through the top-down camera, and the last link's last 3 checkpoints
+    /// averaged (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 94.3 % of the
+    /// 2-obstacle test scenes after 63 minutes on 2 cores (with `--planner-clearance 0`:
+    /// 92.0 % after 74).
     Dagger,
 }
 
@@ -103,14 +104,13 @@ pub struct TrainArgs {
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub camera: Option<super::render::CameraChoice>,
     /// (dagger) The expert's clearance margin in cm, for every link of the chain
-    /// (`planner_clearance`; default: the config's, 0 = off for the from-scratch chain): plan
-    /// steps inside M cm of an obstacle cost more, so the labels keep away from obstacles
-    /// (README item 19; `--planner-clearance 1 --planner-clearance-penalty 2` is the
-    /// seventeenth round's chain).
+    /// (`planner_clearance`; default: the config's, 1 for the from-scratch chain): plan steps
+    /// inside M cm of an obstacle cost more, so the labels keep away from obstacles (README
+    /// item 19). 0 turns it off: `--planner-clearance 0` is the thirteenth round's chain.
     #[arg(long, value_name = "M")]
     pub planner_clearance: Option<f32>,
     /// (dagger) The expert's extra step cost per cm inside the margin, for every link
-    /// (`planner_clearance_penalty`).
+    /// (`planner_clearance_penalty`; default: the config's, 2 for the from-scratch chain).
     #[arg(long, value_name = "K")]
     pub planner_clearance_penalty: Option<f32>,
     /// Print the resolved config as TOML and exit.
@@ -267,6 +267,11 @@ fn resolve_chain(args: &TrainArgs) -> anyhow::Result<Chain> {
         }
         if let Some(m) = args.planner_clearance {
             link.planner_clearance = m;
+            if m == 0.0 {
+                // No margin: the penalty does nothing, and takes its neutral default, so
+                // `--planner-clearance 0` prints the plain expert's configs as committed.
+                link.planner_clearance_penalty = ImitateConfig::default().planner_clearance_penalty;
+            }
         }
         if let Some(k) = args.planner_clearance_penalty {
             link.planner_clearance_penalty = k;
@@ -323,9 +328,17 @@ fn run_dagger(args: TrainArgs) -> anyhow::Result<()> {
                     );
                 } else {
                     eprintln!(
-                        "link {}/{total}: seed {}, {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps into {}{}",
+                        "link {}/{total}: seed {}, {}, {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps into {}{}",
                         index + 1,
                         c.seed,
+                        if c.planner_clearance > 0.0 {
+                            format!(
+                                "the expert keeping {} cm clear (penalty {})",
+                                c.planner_clearance, c.planner_clearance_penalty
+                            )
+                        } else {
+                            "the plain expert".to_string()
+                        },
                         c.demo_scenes,
                         c.initial_steps,
                         c.iterations,

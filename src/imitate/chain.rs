@@ -2,10 +2,10 @@
 //! last checkpoint with a data set of its own, and the chain's model is the mean of the last
 //! link's last few checkpoints (checkpoint averaging, as `rearrange average` does).
 //!
-//! [`Chain::from_scratch`] is the from-scratch recipe measured in the README (the ninth, tenth
-//! and thirteenth rounds): seeds `S`, `S + 2` and `S + 4`, for 6, 14 and 8 iterations, the
-//! later links without behaviour-cloning steps of their own, the top-down camera, and the mean
-//! of the last 3 checkpoints. Run
+//! [`Chain::from_scratch`] is the from-scratch recipe measured in the README (the ninth, tenth,
+//! thirteenth and seventeenth rounds): seeds `S`, `S + 2` and `S + 4`, for 6, 14 and 8
+//! iterations, the later links without behaviour-cloning steps of their own, the top-down
+//! camera, the clearance expert, and the mean of the last 3 checkpoints. Run
 //! link by link with `rearrange imitate --init` and `rearrange average`, it gives the same
 //! files bit for bit (tested); [`run_chain`] does it in one call and one directory:
 //!
@@ -32,6 +32,12 @@ use crate::dqn::config::{ConfigError, ConfigFile, check};
 use crate::render::CameraView;
 use crate::util::write_atomic;
 
+/// The from-scratch chain's expert margin, cm (`planner_clearance`; README item 19).
+pub const CLEARANCE_CM: f32 = 1.0;
+/// The from-scratch chain's expert step cost per cm inside the margin
+/// (`planner_clearance_penalty`).
+pub const CLEARANCE_PENALTY: f32 = 2.0;
+
 /// The chain's own file in its directory.
 pub const CHAIN_FILE: &str = "chain.toml";
 
@@ -49,14 +55,16 @@ pub struct Chain {
 }
 
 impl Chain {
-    /// The from-scratch recipe of the README's ninth, tenth and thirteenth rounds, for run
-    /// seed `seed`: `imitate` defaults (1,000 demonstrations, 150 test-rule rollouts and 1,500
-    /// steps per iteration) seen through the top-down camera ([`CameraView::TopDown`], the
-    /// thirteenth round; `train --camera oblique` gives the tenth round's chain), seed `seed`
-    /// for 6 iterations after 4,000 behaviour-cloning steps, then seed `seed + 2` for 14
-    /// iterations and seed `seed + 4` for 8, without behaviour-cloning steps of their own, and
-    /// the mean of the last 3 checkpoints. About 75 minutes on 2 cores (the oblique camera's
-    /// about 2 hours).
+    /// The from-scratch recipe of the README's ninth, tenth, thirteenth and seventeenth
+    /// rounds, for run seed `seed`: `imitate` defaults (1,000 demonstrations, 150 test-rule
+    /// rollouts and 1,500 steps per iteration) seen through the top-down camera
+    /// ([`CameraView::TopDown`], the thirteenth round; `train --camera oblique` gives the tenth
+    /// round's view), labelled by the clearance expert (a 1 cm margin, penalty 2 per cm inside
+    /// it: [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; the seventeenth round; `train
+    /// --planner-clearance 0` gives the thirteenth round's plain expert), seed `seed` for 6
+    /// iterations after 4,000 behaviour-cloning steps, then seed `seed + 2` for 14 iterations
+    /// and seed `seed + 4` for 8, without behaviour-cloning steps of their own, and the mean of
+    /// the last 3 checkpoints. About an hour on 2 cores (63 minutes for seed 7).
     pub fn from_scratch(seed: u64) -> Chain {
         let link = |seed: u64, initial_steps: u32, iterations: u32| {
             let mut config = ImitateConfig {
@@ -66,6 +74,8 @@ impl Chain {
                 ..ImitateConfig::default()
             };
             config.task.camera = CameraView::TopDown;
+            config.planner_clearance = CLEARANCE_CM;
+            config.planner_clearance_penalty = CLEARANCE_PENALTY;
             config
         };
         Chain {
