@@ -166,13 +166,13 @@ fn a_stopped_chain_writes_no_model() {
 #[test]
 fn the_from_scratch_recipe_is_the_measured_chain() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
-    let links = |dir: &str| -> Vec<ImitateConfig> {
-        (1..=3)
-            .map(|k| {
-                ImitateConfig::load(&root.join(dir).join(format!("link-{k}/config.toml"))).unwrap()
-            })
+    // The `config.toml` of each of `dirs`, and of the three links of a chain directory.
+    fn load(root: &Path, dirs: &[impl AsRef<str>]) -> Vec<ImitateConfig> {
+        dirs.iter()
+            .map(|d| ImitateConfig::load(&root.join(d.as_ref()).join("config.toml")).unwrap())
             .collect()
-    };
+    }
+    let links = |dir: &str| load(&root, &[1, 2, 3].map(|k| format!("{dir}/link-{k}")));
     let chain = Chain::from_scratch(7);
     for (seed, dir) in [(7, "train-seed-7-clearance"), (8, "train-seed-8-clearance")] {
         let chain = Chain::from_scratch(seed);
@@ -198,18 +198,16 @@ fn the_from_scratch_recipe_is_the_measured_chain() {
     for link in &mut oblique.links {
         link.task.camera = rearrange::render::CameraView::Oblique;
     }
-    let load = |dirs: &[&str]| -> Vec<ImitateConfig> {
-        dirs.iter()
-            .map(|d| ImitateConfig::load(&root.join(d).join("config.toml")).unwrap())
-            .collect()
-    };
     assert_eq!(
         oblique.links,
-        load(&[
-            "dagger-seed-7-test-scenes",
-            "dagger-seed-7-then-9-test-scenes",
-            "dagger-seed-7-then-9-then-11-test-scenes",
-        ])
+        load(
+            &root,
+            &[
+                "dagger-seed-7-test-scenes",
+                "dagger-seed-7-then-9-test-scenes",
+                "dagger-seed-7-then-9-then-11-test-scenes",
+            ]
+        )
     );
     assert_eq!(chain.average_last, 3);
     assert_eq!(

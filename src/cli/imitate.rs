@@ -209,11 +209,8 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     if config.label_ties {
         extras.push_str(" on every shortest action");
     }
-    if config.planner_clearance > 0.0 {
-        extras.push_str(&format!(
-            ", expert clearance {} cm (penalty {})",
-            config.planner_clearance, config.planner_clearance_penalty
-        ));
+    if let Some(expert) = expert_clearance(&config) {
+        extras.push_str(&format!(", {expert}"));
     }
     if config.fatal_weight > 0.0 {
         extras.push_str(&format!(", fatal-action weight {}", config.fatal_weight));
@@ -340,4 +337,15 @@ impl Lines {
             }
         }
     }
+}
+
+/// The expert's clearance margin as the progress lines name it ("expert clearance 1 cm
+/// (penalty 2)"), or `None` for the plain expert (no margin).
+pub(super) fn expert_clearance(config: &ImitateConfig) -> Option<String> {
+    (config.planner_clearance > 0.0).then(|| {
+        format!(
+            "expert clearance {} cm (penalty {})",
+            config.planner_clearance, config.planner_clearance_penalty
+        )
+    })
 }

@@ -18,7 +18,7 @@ use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::imitate::ImitateConfig;
 use rearrange::imitate::chain::{self, Chain, ChainEvent};
 
-use super::imitate::{Lines, print_rows};
+use super::imitate::{Lines, expert_clearance, print_rows};
 
 /// The learner `train` runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -331,14 +331,7 @@ fn run_dagger(args: TrainArgs) -> anyhow::Result<()> {
                         "link {}/{total}: seed {}, {}, {} demonstrations, {} initial steps, {} iterations of {} rollouts and {} steps into {}{}",
                         index + 1,
                         c.seed,
-                        if c.planner_clearance > 0.0 {
-                            format!(
-                                "the expert keeping {} cm clear (penalty {})",
-                                c.planner_clearance, c.planner_clearance_penalty
-                            )
-                        } else {
-                            "the plain expert".to_string()
-                        },
+                        expert_clearance(c).unwrap_or_else(|| "plain expert".to_string()),
                         c.demo_scenes,
                         c.initial_steps,
                         c.iterations,
