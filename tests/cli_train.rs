@@ -107,6 +107,13 @@ fn train_eval_act_end_to_end() {
     assert!(o.status.success(), "{}", stderr(&o));
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().count(), 7, "{metrics}");
+    // A run is never shortened.
+    let o = dqn(&["--resume", p(&out), "--episodes", "4"]);
+    assert_clean_failure(&o, "already has 6 episodes");
+    assert_eq!(
+        std::fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        metrics
+    );
 
     // eval: a table, JSON summaries and JSONL episodes.
     let model = out.join("policy.safetensors");

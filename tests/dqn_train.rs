@@ -329,6 +329,14 @@ fn a_run_directory_is_never_overwritten_and_resume_checks_its_input() {
     let mut cfg = tiny_config();
     cfg.episodes = 3;
     run::start(cfg, &opts(&run_dir), &stop, &mut |_| {}).unwrap();
+    // Asking for fewer episodes than the run has is refused, and its config is kept.
+    let config_before = std::fs::read(run_dir.join(run::CONFIG_FILE)).unwrap();
+    let err = run::resume(Some(2), &opts(&run_dir), &stop, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("already has 3 episodes"), "{err}");
+    assert_eq!(
+        std::fs::read(run_dir.join(run::CONFIG_FILE)).unwrap(),
+        config_before
+    );
     let state = run_dir.join(run::STATE_FILE);
     let bytes = std::fs::read(&state).unwrap();
     std::fs::write(&state, &bytes[..bytes.len() / 2]).unwrap();

@@ -138,7 +138,8 @@ pub fn run_config(dir: &Path) -> Result<TrainConfig, RunError> {
 }
 
 /// Continues the run in `opts.dir` from its last training state, up to `episodes` episodes
-/// (`None`: the run's own budget). Results are bit-identical to an uninterrupted run.
+/// (`None`: the run's own budget; fewer than the run has done is an error, and changes
+/// nothing). Results are bit-identical to an uninterrupted run.
 pub fn resume(
     episodes: Option<u32>,
     opts: &RunOptions,
@@ -158,6 +159,17 @@ pub fn resume(
     }
     let mut trainer = Trainer::load_state(&state, &config)?;
     if let Some(e) = episodes {
+        let done = trainer.counters().episodes;
+        if e < done {
+            // Its config would then say fewer episodes than its logs hold.
+            return Err(RunError::RunDir {
+                path: dir.clone(),
+                reason: format!(
+                    "already has {done} episodes, more than the {e} asked for: \
+                     a run is never shortened, ask for at least {done}"
+                ),
+            });
+        }
         config.episodes = e;
         config.validate()?;
         trainer.set_episodes(e);
