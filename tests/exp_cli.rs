@@ -380,6 +380,12 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     let mut two = args;
     two[8] = "2";
     ok(&rearrange(&two));
+    // Fewer episodes than the runs have is refused, and the runs are kept as they are.
+    let mut fewer = args;
+    fewer[4] = "1";
+    let err = refused(&rearrange(&fewer));
+    assert!(err.contains("already has 2 episodes"), "{err}");
+    assert_eq!(std::fs::read(&metrics).unwrap(), before);
     let summaries: Vec<rearrange::eval::Summary> =
         serde_json::from_str(&std::fs::read_to_string(&final_eval).unwrap()).unwrap();
     assert!(summaries.iter().all(|s| s.scenes == 2), "{summaries:?}");
