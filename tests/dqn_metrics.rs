@@ -5,7 +5,9 @@
 //! [`BufferSummary`] reads the paper's Fig. 5a claim off the rows: the first episode at which
 //! the buffer's success share reached one half, if any.
 
-use rearrange::dqn::metrics::{BufferSummary, CsvLog, CsvLogError, EpisodeRow, EvalRow, read_rows};
+use rearrange::dqn::metrics::{
+    BufferSummary, CsvLog, CsvLogError, EpisodeRow, EvalRow, read_rows, share_after,
+};
 use std::fs;
 use std::io::Write;
 use std::path::PathBuf;
@@ -196,12 +198,19 @@ fn buffer_summary_finds_the_first_half_share() {
     assert_eq!(s.successes, 3);
     assert_eq!(s.first_half_share, Some(4));
     assert_eq!(s.max_share, 0.7);
+    assert_eq!(s.max_share_episode, Some(5));
     assert_eq!(s.final_share, 0.45);
+    assert_eq!(share_after(&rows, 3), Some(0.49));
+    assert_eq!(share_after(&rows, 7), None);
     // learning_steps 8·(k mod 3) for k = 1..=6: 8, 16, 0, 8, 16, 0.
     assert_eq!(s.learning_steps, 48);
 
     let never = BufferSummary::of(&rows[..3]);
     assert_eq!(never.first_half_share, None);
     assert_eq!(never.max_share, 0.49);
+    assert_eq!(never.max_share_episode, Some(3));
+    // A share that never rises: the first episode holds the largest.
+    let flat = BufferSummary::of(&rows[..1]);
+    assert_eq!((flat.max_share, flat.max_share_episode), (0.0, Some(1)));
     assert_eq!(BufferSummary::of(&[]), BufferSummary::default());
 }

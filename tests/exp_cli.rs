@@ -1,7 +1,8 @@
 //! Contract: every experiment command (`plan`, `rollout`, `robustness`, `plot`, `sampler
-//! --plot`, `play`, `ablation`) runs end to end on a tiny budget and writes the files it
-//! announces (decoded here), and refuses bad input with a message instead of a panic; `play`
-//! refuses when stdin is not a terminal; `ablation` resumes without redoing finished runs.
+//! --plot`, `play`, `ablation`, `summary`) runs end to end on a tiny budget and writes the
+//! files it announces (decoded here), and refuses bad input with a message instead of a panic;
+//! `play` refuses when stdin is not a terminal; `ablation` resumes without redoing finished
+//! runs; `summary` of the committed resumed ablation is the table its README shows.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -333,7 +334,6 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     let out = ok(&rearrange(&args));
     for name in ["bc-informed", "bc-only", "neither"] {
         let run = out_dir.join(format!("{name}-seed-5"));
-        assert!(out.contains(name), "{out}");
         let text = std::fs::read_to_string(run.join("config.toml")).unwrap();
         let cfg: toml::Table = toml::from_str(&text).unwrap();
         let flag = |k: &str| cfg[k].as_bool().unwrap();
@@ -353,7 +353,16 @@ fn ablation_trains_resumes_evaluates_and_plots() {
             [2, 3, 4]
         );
     }
+    // The tables of `summary`: a row per run, then a row per configuration.
     assert!(out.contains("share ≥ ½ at"), "{out}");
+    for label in [
+        "buffer control + informed",
+        "buffer control only",
+        "neither",
+    ] {
+        assert_eq!(out.matches(&format!("| {label} ")).count(), 2, "{out}");
+    }
+    assert!(out.contains("| 1 (5)"), "{out}");
     let table = std::fs::read_to_string(out_dir.join("ablation.csv")).unwrap();
     let lines: Vec<&str> = table.lines().collect();
     assert_eq!(lines.len(), 4, "{table}");
@@ -427,4 +436,60 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     assert!(figs.join("fig5c.png").exists());
     let err = refused(&rearrange(&["plot", "--runs", s(&d), "--out", s(&figs)]));
     assert!(err.contains("config.toml"), "{err}");
+}
+
+/// The committed runs of `fixtures/ablation-resumed/`, in the shell's `*-seed-?` order.
+fn resumed_ablation_runs() -> Vec<String> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-resumed");
+    let mut runs: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir() && p.file_name().unwrap().to_str().unwrap().contains("-seed-"))
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    runs.sort();
+    runs
+}
+
+#[test]
+fn summary_of_the_resumed_ablation_is_its_readme_table() {
+    let runs = resumed_ablation_runs();
+    assert_eq!(runs.len(), 6, "{runs:?}");
+    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    let out = ok(&rearrange(&args));
+    // Both tables, as the fixture's README shows them (the command is written there).
+    let readme = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-resumed/README.md"),
+    )
+    .unwrap();
+    assert!(readme.contains(&out), "README.md lacks:\n{out}");
+    // Runs of 7,000 episodes have no share at 10,000; the configuration mean says so.
+    let neither = out.lines().find(|l| l.starts_with("| neither ")).unwrap();
+    assert!(neither.contains("0.107 % / 0.399 % / –"), "{neither}");
+    assert!(out.contains("118 of 1,800 (6.6 % [5.5, 7.8])"), "{out}");
+}
+
+#[test]
+fn summary_refuses_bad_runs_and_episodes() {
+    let runs = resumed_ablation_runs();
+    let err = refused(&rearrange(&[
+        "summary",
+        "--at",
+        "7000,5000",
+        "--runs",
+        &runs[0],
+    ]));
+    assert!(
+        err.contains("--at 7000,5000: the episodes must increase"),
+        "{err}"
+    );
+    let d = temp_dir("summary");
+    let missing = d.join("nothing-here");
+    let err = refused(&rearrange(&["summary", "--runs", s(&missing)]));
+    assert!(err.contains("nothing-here: not a directory"), "{err}");
+    // A directory that is not a run: the file it lacks is named.
+    let err = refused(&rearrange(&["summary", "--runs", s(&d)]));
+    assert!(err.contains("config.toml"), "{err}");
+    std::fs::remove_dir_all(&d).unwrap();
 }

@@ -10,12 +10,12 @@
 //! Resumable: a run that has a checkpoint is continued (a finished run costs nothing), a run
 //! directory without one is started again, and a run's `final-eval.json` is kept when it is
 //! no older than the run's policy and covers the same scenes (as `rearrange eval --model
-//! DIR/policy.safetensors --json DIR/final-eval.json` writes it). The table it prints, also
-//! written to `OUT/ablation.csv`, gives per run what the paper's Fig. 5a claims (the first
-//! episode at which the buffer's success share reached one half, and its largest share) beside
-//! the final success rates. Each run is an independent process-sized job with
-//! its own seed and directory (`OUT/<config>-seed-<S>`), so on a cluster the same runs can be
-//! spread as separate `rearrange train --method dqn --seed S [--no-buffer-control]
+//! DIR/policy.safetensors --json DIR/final-eval.json` writes it). It prints the tables of
+//! `rearrange summary` for the runs, and writes per run to `OUT/ablation.csv` what the paper's
+//! Fig. 5a claims (the first episode at which the buffer's success share reached one half,
+//! and its largest share) beside the final success rates. Each run is an independent
+//! process-sized job with its own seed and directory (`OUT/<config>-seed-<S>`), so on a
+//! cluster the same runs can be spread as separate `rearrange train --method dqn --seed S [--no-buffer-control]
 //! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange
 //! ablation` (which then only evaluates and plots) or `rearrange plot --runs OUT/*`.
 
@@ -27,7 +27,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 use serde::Serialize;
 
-use rearrange::dqn::metrics::{BufferSummary, EpisodeRow, read_rows};
+use rearrange::dqn::metrics::BufferSummary;
 use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::{Distribution, Summary, summarize};
@@ -204,10 +204,8 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
         }
     }
     let trained = t.elapsed().as_secs_f64();
-    println!(
-        "configuration  seed  episodes  successes  share ≥ ½ at  max share  2 obstacles  3 obstacles  4 obstacles"
-    );
     let mut table = csv::Writer::from_writer(Vec::new());
+    let mut logs = Vec::new();
     for (name, seed, dir) in &dirs {
         let summaries = match kept_final_eval(dir, args.eval_scenes) {
             Some(kept) => kept,
@@ -219,23 +217,8 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
                 summaries
             }
         };
-        let metrics = dir.join("metrics.csv");
-        let rows: Vec<EpisodeRow> =
-            read_rows(&metrics).with_context(|| format!("run {}", dir.display()))?;
-        let buffer = BufferSummary::of(&rows);
-        let cell = |s: &Summary| format!("{:>9.1} %", 100.0 * s.success_rate);
-        let half = buffer
-            .first_half_share
-            .map_or_else(|| "never".to_string(), |e| e.to_string());
-        println!(
-            "{name:<13}  {seed:>4}  {:>8}  {:>9}  {half:>12}  {:>7.3} %  {}  {}  {}",
-            buffer.episodes,
-            buffer.successes,
-            100.0 * buffer.max_share,
-            cell(&summaries[0]),
-            cell(&summaries[1]),
-            cell(&summaries[2])
-        );
+        let run = super::plot::load_run(dir)?;
+        let buffer = BufferSummary::of(&run.metrics);
         table.serialize(AblationRow {
             configuration: name,
             seed: *seed,
@@ -249,7 +232,12 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
             success_3: summaries[1].success_rate,
             success_4: summaries[2].success_rate,
         })?;
+        logs.push((dir.clone(), run));
     }
+    // The same tables as `rearrange summary --runs OUT/*-seed-*`.
+    print!("{}", super::summary::run_table(&logs, &[]));
+    println!();
+    print!("{}", super::summary::configuration_table(&logs, &[]));
     let path = args.out.join("ablation.csv");
     write_atomic(&path, &table.into_inner()?)
         .with_context(|| format!("cannot write {}", path.display()))?;

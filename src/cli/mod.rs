@@ -20,6 +20,7 @@ use clap::{Parser, Subcommand};
 
 pub mod sampler;
 pub mod scene;
+pub mod summary;
 pub mod train;
 
 /// Learn nonprehensile rearrangement from pixels: push a blue cube to a green target around red
@@ -61,6 +62,9 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Play the task in the terminal with the agent's view (human baseline, paper Fig. 5c).
     Play(play::PlayArgs),
+    /// The table of training runs as they stand (any lengths): buffer share, successes, final
+    /// success rates, minibatch steps and time per run, and per configuration.
+    Summary(summary::SummaryArgs),
     /// The paper's ablation (Sec. V-D): 3 configurations x seeds, resumable, then eval + plots.
     Ablation(ablation::AblationArgs),
     /// The shipped trained model, without training: success on a few test scenes with 2, 3
@@ -84,6 +88,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Robustness(args) => robustness::run(args),
         Command::Plot(args) => plot::run(args),
         Command::Play(args) => play::run(args),
+        Command::Summary(args) => summary::run(args),
         Command::Ablation(args) => ablation::run(args),
         Command::Demo(args) => demo::run(args),
     }

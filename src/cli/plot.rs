@@ -48,9 +48,8 @@ pub struct PlotArgs {
 
 /// The configuration of a run without its seed and episode count (runs that differ only in
 /// those are seeds of one configuration), and a legend label.
-fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
-    let mut config = TrainConfig::load(&dir.join("config.toml"))
-        .with_context(|| format!("run {}", dir.display()))?;
+fn config_key(config: &TrainConfig) -> (String, String) {
+    let mut config = config.clone();
     let mut label = match (config.buffer_control, config.informed_exploration) {
         (true, true) => "BUFFER CONTROL + INFORMED",
         (true, false) => "BUFFER CONTROL ONLY",
@@ -83,7 +82,55 @@ fn config_key(dir: &Path) -> anyhow::Result<(String, String)> {
     }
     config.seed = 0;
     config.episodes = 0;
-    Ok((config.to_toml_string(), label))
+    (config.to_toml_string(), label)
+}
+
+/// What `plot` and `summary` read from one run directory.
+pub struct RunLogs {
+    /// The configuration without seed and episodes ([`config_key`]): runs with the same key are
+    /// seeds of one configuration.
+    pub key: String,
+    /// The configuration's legend label, in capitals (the figures' font has no lower case).
+    pub label: String,
+    /// The run's `config.toml`.
+    pub config: TrainConfig,
+    /// `metrics.csv`, one row per episode.
+    pub metrics: Vec<EpisodeRow>,
+    /// `eval.csv`, one row per evaluation during training.
+    pub eval: Vec<EvalRow>,
+    /// `final-eval.json` (`rearrange eval --json`), if the run has one.
+    pub final_eval: Option<Vec<Summary>>,
+}
+
+/// Reads a run directory: `config.toml`, `metrics.csv`, `eval.csv` and, if present,
+/// `final-eval.json`. Errors name the run and the file.
+pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
+    let config = TrainConfig::load(&dir.join("config.toml"))
+        .with_context(|| format!("run {}", dir.display()))?;
+    let (key, label) = config_key(&config);
+    let metrics: Vec<EpisodeRow> =
+        read_rows(&dir.join("metrics.csv")).with_context(|| format!("run {}", dir.display()))?;
+    let eval: Vec<EvalRow> =
+        read_rows(&dir.join("eval.csv")).with_context(|| format!("run {}", dir.display()))?;
+    let final_path = dir.join("final-eval.json");
+    let final_eval: Option<Vec<Summary>> =
+        if final_path.exists() {
+            let text = std::fs::read_to_string(&final_path)
+                .with_context(|| format!("cannot read {}", final_path.display()))?;
+            Some(serde_json::from_str(&text).with_context(|| {
+                format!("{} is not a list of eval summaries", final_path.display())
+            })?)
+        } else {
+            None
+        };
+    Ok(RunLogs {
+        key,
+        label,
+        config,
+        metrics,
+        eval,
+        final_eval,
+    })
 }
 
 /// Mean actions of the successful episodes in a play record file.
@@ -154,33 +201,19 @@ pub fn plot_runs(args: &PlotArgs) -> anyhow::Result<()> {
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     let mut order: Vec<String> = Vec::new();
     for dir in &args.runs {
-        let (key, label) = config_key(dir)?;
-        let metrics: Vec<EpisodeRow> = read_rows(&dir.join("metrics.csv"))
-            .with_context(|| format!("run {}", dir.display()))?;
-        let eval: Vec<EvalRow> =
-            read_rows(&dir.join("eval.csv")).with_context(|| format!("run {}", dir.display()))?;
-        if !groups.contains_key(&key) {
-            order.push(key.clone());
+        let run = load_run(dir)?;
+        if !groups.contains_key(&run.key) {
+            order.push(run.key.clone());
         }
-        let final_path = dir.join("final-eval.json");
-        let final_eval: Option<Vec<Summary>> = if final_path.exists() {
-            let text = std::fs::read_to_string(&final_path)
-                .with_context(|| format!("cannot read {}", final_path.display()))?;
-            Some(serde_json::from_str(&text).with_context(|| {
-                format!("{} is not a list of eval summaries", final_path.display())
-            })?)
-        } else {
-            None
-        };
-        let g = groups.entry(key).or_insert_with(|| Group {
-            label,
+        let g = groups.entry(run.key).or_insert_with(|| Group {
+            label: run.label,
             metrics: Vec::new(),
             eval: Vec::new(),
             final_eval: Vec::new(),
         });
-        g.metrics.push(metrics);
-        g.eval.push(eval);
-        g.final_eval.extend(final_eval);
+        g.metrics.push(run.metrics);
+        g.eval.push(run.eval);
+        g.final_eval.extend(run.final_eval);
     }
     let groups: Vec<Group> = order.iter().map(|k| groups[k].clone()).collect();
     let human = args

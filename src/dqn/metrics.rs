@@ -99,6 +99,9 @@ pub struct BufferSummary {
     pub first_half_share: Option<u32>,
     /// The largest success share after any episode.
     pub max_share: f64,
+    /// The first episode after which the share was [`max_share`](Self::max_share); empty for
+    /// no rows.
+    pub max_share_episode: Option<u32>,
     /// The success share after the last episode.
     pub final_share: f64,
     /// Minibatch steps over the whole run.
@@ -108,6 +111,10 @@ pub struct BufferSummary {
 impl BufferSummary {
     /// Summarises the rows of one run, in episode order (shares in [0, 1]; all zero for no rows).
     pub fn of(rows: &[EpisodeRow]) -> Self {
+        let max_share = rows
+            .iter()
+            .map(|r| r.buffer_success_ratio)
+            .fold(0.0, f64::max);
         Self {
             episodes: rows.len() as u32,
             successes: rows.iter().filter(|r| r.outcome == "success").count() as u32,
@@ -115,14 +122,22 @@ impl BufferSummary {
                 .iter()
                 .find(|r| r.buffer_success_ratio >= 0.5)
                 .map(|r| r.episode),
-            max_share: rows
+            max_share,
+            max_share_episode: rows
                 .iter()
-                .map(|r| r.buffer_success_ratio)
-                .fold(0.0, f64::max),
+                .find(|r| r.buffer_success_ratio == max_share)
+                .map(|r| r.episode),
             final_share: rows.last().map_or(0.0, |r| r.buffer_success_ratio),
             learning_steps: rows.iter().map(|r| u64::from(r.learning_steps)).sum(),
         }
     }
+}
+
+/// The buffer's success share after episode `episode`; empty if the rows do not reach it.
+pub fn share_after(rows: &[EpisodeRow], episode: u32) -> Option<f64> {
+    rows.iter()
+        .find(|r| r.episode == episode)
+        .map(|r| r.buffer_success_ratio)
 }
 
 /// Why a log could not be opened or written.
