@@ -435,7 +435,7 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     assert!(out.contains("NEITHER: 1 run"), "{out}");
     assert!(figs.join("fig5c.png").exists());
     let err = refused(&rearrange(&["plot", "--runs", s(&d), "--out", s(&figs)]));
-    assert!(err.contains("config.toml"), "{err}");
+    assert!(err.contains("no metrics.csv"), "{err}");
 }
 
 /// The committed runs of `fixtures/ablation-resumed/`, in the shell's `*-seed-?` order.
@@ -490,6 +490,21 @@ fn summary_refuses_bad_runs_and_episodes() {
     assert!(err.contains("nothing-here: not a directory"), "{err}");
     // A directory that is not a run: the file it lacks is named.
     let err = refused(&rearrange(&["summary", "--runs", s(&d)]));
+    assert!(err.contains("no metrics.csv"), "{err}");
+    // An `imitate` run is told apart.
+    let imitate = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/imitate/from-top-down-seed-39-clearance");
+    let err = refused(&rearrange(&["summary", "--runs", s(&imitate)]));
+    assert!(err.contains("`imitate` run"), "{err}");
+    // A run without config.toml: the file is named.
+    let bare = d.join("bare");
+    std::fs::create_dir_all(&bare).unwrap();
+    std::fs::copy(
+        Path::new(&runs[0]).join("metrics.csv"),
+        bare.join("metrics.csv"),
+    )
+    .unwrap();
+    let err = refused(&rearrange(&["summary", "--runs", s(&bare)]));
     assert!(err.contains("config.toml"), "{err}");
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -105,6 +105,17 @@ pub struct RunLogs {
 /// Reads a run directory: `config.toml`, `metrics.csv`, `eval.csv` and, if present,
 /// `final-eval.json`. Errors name the run and the file.
 pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
+    if !dir.join("metrics.csv").exists() {
+        let what = if dir.join("iterations.csv").exists() {
+            " (this is an `imitate` run: its checkpoints are compared with `eval`)"
+        } else {
+            ""
+        };
+        bail!(
+            "run {}: no metrics.csv; this reads the run directories of `train --method dqn`{what}",
+            dir.display()
+        );
+    }
     let config = TrainConfig::load(&dir.join("config.toml"))
         .with_context(|| format!("run {}", dir.display()))?;
     let (key, label) = config_key(&config);
