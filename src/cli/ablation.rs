@@ -15,9 +15,10 @@
 //! Fig. 5a claims (the first episode at which the buffer's success share reached one half,
 //! and its largest share) beside the final success rates. Each run is an independent
 //! process-sized job with its own seed and directory (`OUT/<config>-seed-<S>`), so on a
-//! cluster the same runs can be spread as separate `rearrange train --method dqn --seed S [--no-buffer-control]
-//! [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed by one `rearrange
-//! ablation` (which then only evaluates and plots) or `rearrange plot --runs OUT/*`.
+//! cluster the same runs can be spread as separate `rearrange train --method dqn --seed S
+//! [--no-buffer-control] [--uniform-exploration] --out OUT/<config>-seed-<S>` jobs, followed
+//! by one `rearrange ablation` (which then only evaluates and plots) or `rearrange plot --runs
+//! OUT/*`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
