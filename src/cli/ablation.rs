@@ -29,7 +29,7 @@ use clap::Args;
 use serde::Serialize;
 
 use rearrange::dqn::metrics::BufferSummary;
-use rearrange::dqn::run::{self, POLICY_FILE, RunOptions, STATE_FILE};
+use rearrange::dqn::run::{self, FINAL_EVAL_FILE, POLICY_FILE, RunOptions, STATE_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::{Distribution, Summary, summarize};
 use rearrange::util::write_atomic;
@@ -111,11 +111,10 @@ const FINAL_OBSTACLES: [usize; 3] = [2, 3, 4];
 /// `scenes` scenes of each of [`FINAL_OBSTACLES`]. Anything else (missing, older, unreadable,
 /// other scenes) is `None`, and the run is evaluated again.
 fn kept_final_eval(dir: &Path, scenes: usize) -> Option<Vec<Summary>> {
-    let path = dir.join("final-eval.json");
-    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if modified(&path)? < modified(&dir.join(POLICY_FILE))? {
+    if super::plot::final_eval_older_than_policy(dir) != Some(false) {
         return None;
     }
+    let path = dir.join(FINAL_EVAL_FILE);
     let summaries: Vec<Summary> =
         serde_json::from_str(&std::fs::read_to_string(&path).ok()?).ok()?;
     let same = summaries.len() == FINAL_OBSTACLES.len()
@@ -212,7 +211,7 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
             Some(kept) => kept,
             None => {
                 let summaries = final_eval(dir, args.eval_scenes)?;
-                let path = dir.join("final-eval.json");
+                let path = dir.join(FINAL_EVAL_FILE);
                 write_atomic(&path, serde_json::to_string_pretty(&summaries)?.as_bytes())
                     .with_context(|| format!("cannot write {}", path.display()))?;
                 summaries

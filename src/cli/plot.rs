@@ -16,6 +16,7 @@ use clap::Args;
 
 use rearrange::dqn::config::LearningConfig;
 use rearrange::dqn::metrics::{EpisodeRow, EvalRow, read_rows};
+use rearrange::dqn::run::{CONFIG_FILE, EVAL_FILE, FINAL_EVAL_FILE, METRICS_FILE, POLICY_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::Summary;
 use rearrange::eval::plots::{Group, fig5};
@@ -105,7 +106,7 @@ pub struct RunLogs {
 /// Reads a run directory: `config.toml`, `metrics.csv`, `eval.csv` and, if present,
 /// `final-eval.json`. Errors name the run and the file.
 pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
-    if !dir.join("metrics.csv").exists() {
+    if !dir.join(METRICS_FILE).exists() {
         let what = if dir.join("iterations.csv").exists() {
             " (this is an `imitate` run: its checkpoints are compared with `eval`)"
         } else {
@@ -116,14 +117,14 @@ pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
             dir.display()
         );
     }
-    let config = TrainConfig::load(&dir.join("config.toml"))
+    let config = TrainConfig::load(&dir.join(CONFIG_FILE))
         .with_context(|| format!("run {}", dir.display()))?;
     let (key, label) = config_key(&config);
     let metrics: Vec<EpisodeRow> =
-        read_rows(&dir.join("metrics.csv")).with_context(|| format!("run {}", dir.display()))?;
+        read_rows(&dir.join(METRICS_FILE)).with_context(|| format!("run {}", dir.display()))?;
     let eval: Vec<EvalRow> =
-        read_rows(&dir.join("eval.csv")).with_context(|| format!("run {}", dir.display()))?;
-    let final_path = dir.join("final-eval.json");
+        read_rows(&dir.join(EVAL_FILE)).with_context(|| format!("run {}", dir.display()))?;
+    let final_path = dir.join(FINAL_EVAL_FILE);
     let final_eval: Option<Vec<Summary>> =
         if final_path.exists() {
             let text = std::fs::read_to_string(&final_path)
@@ -142,6 +143,18 @@ pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
         eval,
         final_eval,
     })
+}
+
+/// Whether the run's `final-eval.json` is older than its policy, so that the run went on after
+/// it was evaluated; `None` when either file is missing. `ablation` evaluates again unless it
+/// is `Some(false)`; `summary` marks the final success rates when it is `Some(true)`.
+pub fn final_eval_older_than_policy(dir: &Path) -> Option<bool> {
+    let modified = |name| {
+        std::fs::metadata(dir.join(name))
+            .and_then(|m| m.modified())
+            .ok()
+    };
+    Some(modified(FINAL_EVAL_FILE)? < modified(POLICY_FILE)?)
 }
 
 /// Mean actions of the successful episodes in a play record file.

@@ -20,11 +20,11 @@ use anyhow::bail;
 use clap::Args;
 
 use rearrange::dqn::metrics::{BufferSummary, share_after};
-use rearrange::dqn::run::{POLICY_FILE, TIMING_FILE};
+use rearrange::dqn::run::TIMING_FILE;
 use rearrange::dqn::train::Timing;
 use rearrange::eval::stats::{Z95, wilson};
 
-use super::plot::{RunLogs, load_run};
+use super::plot::{RunLogs, final_eval_older_than_policy, load_run};
 
 /// Arguments of `rearrange summary`.
 #[derive(Debug, Args)]
@@ -186,7 +186,7 @@ pub fn run_table(runs: &[(PathBuf, RunLogs)], at: &[u32]) -> String {
                         let o: Vec<usize> = summaries.iter().map(|s| s.obstacles).collect();
                         cell.push_str(&format!(" ({} obstacles)", list(&o)));
                     }
-                    if final_eval_is_stale(dir) {
+                    if final_eval_older_than_policy(dir) == Some(true) {
                         cell.push_str(" (older than the policy)");
                     }
                     cell
@@ -275,19 +275,6 @@ pub fn configuration_table(runs: &[(PathBuf, RunLogs)], at: &[u32]) -> String {
 fn read_timing(dir: &Path) -> Option<Timing> {
     let text = std::fs::read_to_string(dir.join(TIMING_FILE)).ok()?;
     serde_json::from_str(&text).ok()
-}
-
-/// Whether the run's policy is newer than its `final-eval.json` (the run went on after it was
-/// evaluated). False when either file is missing.
-fn final_eval_is_stale(dir: &Path) -> bool {
-    let modified = |p: PathBuf| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    match (
-        modified(dir.join("final-eval.json")),
-        modified(dir.join(POLICY_FILE)),
-    ) {
-        (Some(eval), Some(policy)) => policy > eval,
-        _ => false,
-    }
 }
 
 /// Runs `rearrange summary`.

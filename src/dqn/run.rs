@@ -8,6 +8,7 @@
 //! DIR/policy.safetensors      the latest primary network (PyTorch-loadable)
 //! DIR/train-state.bin         everything needed to continue: networks, Adam, streams, buffer
 //! DIR/timing.json             wall time and where it went (the one non-reproducible file)
+//! DIR/final-eval.json         the final policy's test evaluation, if made (`eval --json`)
 //! ```
 //!
 //! Every file but the two logs is written atomically; the logs are append-only and are cut
@@ -32,6 +33,10 @@ pub const EVAL_FILE: &str = "eval.csv";
 pub const STATE_FILE: &str = "train-state.bin";
 pub const POLICY_FILE: &str = "policy.safetensors";
 pub const TIMING_FILE: &str = "timing.json";
+/// Not written by training: the final policy's evaluation on the test sets (`rearrange eval
+/// --json DIR/final-eval.json`, or `rearrange ablation`), read by `ablation`, `plot` and
+/// `summary`.
+pub const FINAL_EVAL_FILE: &str = "final-eval.json";
 
 /// Obstacle count of the evaluation scenes during training (the training distribution's).
 pub const EVAL_OBSTACLES: usize = 2;
