@@ -34,6 +34,7 @@ mod exp_plots;
 mod exp_robustness;
 mod imitate;
 mod imitate_chain;
+mod mirror;
 mod nn_checkpoint;
 mod nn_determinism;
 mod nn_gradcheck;

@@ -158,6 +158,7 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
                 obstacles,
                 distribution: Distribution::Test,
                 camera,
+                mirror: false,
             };
             let (_, records) = evaluate_set(&arch, &[&params], &set, false)?;
             Ok(summarize(obstacles, &records))

@@ -56,6 +56,10 @@ pub struct DemoArgs {
     /// Evaluation seed (as `rearrange eval --seed`; disjoint from every training scene).
     #[arg(long, default_value_t = 0, value_name = "S")]
     pub seed: u64,
+    /// Act on the mean of the network's outputs on the image and on the image mirrored
+    /// left-right (as `eval --mirror`; twice the cost per action). Top-down models only.
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 /// Runs `rearrange demo`.
@@ -71,6 +75,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let (name, (arch, params, tags)) = load_model(args.model.as_deref())?;
     // The camera the model was trained through, as its checkpoint records.
     let camera = super::render::model_camera(&name, &tags, None)?;
+    if args.mirror {
+        super::eval::check_mirror(camera)?;
+    }
     // Fail on a bad --out before spending time on the evaluation.
     create_out_dir(&args.out)?;
     println!("model:  {name} ({} parameters)", params.len());
@@ -78,6 +85,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         "scenes: {} per obstacle count, test distribution, eval seed {}",
         args.scenes, args.seed
     );
+    if args.mirror {
+        println!("policy: the mean of the network's outputs on the image and on its mirror image");
+    }
     println!();
 
     // --- The table of `rearrange eval` ---
@@ -90,6 +100,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             obstacles: n,
             distribution: Distribution::Test,
             camera,
+            mirror: args.mirror,
         };
         let (scenes, records) = evaluate_set(&arch, &[&params], &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));
@@ -110,6 +121,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         filmstrip: Some(&filmstrip),
         size: GIF_SIZE,
         camera: camera.camera(&rearrange::sim::EnvConfig::default().scenes.geometry),
+        mirror: args.mirror,
     };
     let trace = show_episode(&arch, params, scene, &figures)?;
     // Episodes are pure functions of scene and parameters: the replay must be the evaluated one.

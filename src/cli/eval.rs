@@ -6,7 +6,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use rearrange::eval::{
-    Distribution, EpisodeRecord, Summary, eval_scenes, evaluate_ensemble, summarize,
+    Distribution, EpisodeRecord, GreedyPolicy, Summary, eval_scenes, evaluate_policy, summarize,
 };
 use rearrange::nn::Arch;
 use rearrange::sim::{EnvConfig, Scene};
@@ -61,6 +61,11 @@ pub struct EvalArgs {
     /// config `task.camera`; oblique for checkpoints that record none).
     #[arg(long, value_enum)]
     pub camera: Option<super::render::CameraChoice>,
+    /// Also run the network on the image mirrored left-right and act on the mean of the two
+    /// outputs, the mirror's with actions 1 ↔ 5 and 2 ↔ 4 swapped back: a policy symmetric by
+    /// construction, from the image alone, at twice the cost per action. Top-down camera only.
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 /// Runs `rearrange eval`.
@@ -80,6 +85,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         rearrange::nn::load_all(&args.model).context("cannot load the models")?;
     let members: Vec<&[f32]> = owned.iter().map(Vec::as_slice).collect();
     let camera = super::render::model_camera(args.model[0].display(), &tags, args.camera)?;
+    if args.mirror {
+        check_mirror(camera)?;
+    }
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");
@@ -90,6 +98,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             obstacles: n,
             distribution: args.distribution,
             camera,
+            mirror: args.mirror,
         };
         let (scenes, records) = evaluate_set(&arch, &members, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);
@@ -101,11 +110,12 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
-            let mut policy = rearrange::eval::GreedyPolicy::ensemble(
+            let mut policy = GreedyPolicy::ensemble(
                 &arch,
                 owned.clone(),
                 set.camera.camera(&cfg.env.scenes.geometry),
-            )?;
+            )?
+            .mirrored(set.mirror);
             let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
             let on_policy = if args.on_policy > 0 {
                 let first = &scenes[..args.on_policy.min(scenes.len())];
@@ -185,6 +195,22 @@ pub struct EvalSet {
     pub distribution: Distribution,
     /// The camera the policy sees through (the one it was trained with).
     pub camera: rearrange::render::CameraView,
+    /// Whether the policy also sees the mirrored image (`eval --mirror`).
+    pub mirror: bool,
+}
+
+/// Refuses `--mirror` for a camera whose mirrored image is not the image of the mirrored
+/// scene.
+pub fn check_mirror(camera: rearrange::render::CameraView) -> anyhow::Result<()> {
+    if camera != rearrange::render::CameraView::TopDown {
+        bail!(
+            "--mirror needs the top-down camera (--camera top-down); this model sees through \
+             the {} camera, which stands to the robot's left, so its mirrored image is not the \
+             image of the mirrored scene",
+            camera.name()
+        );
+    }
+    Ok(())
 }
 
 /// The scenes of `set` and the greedy episodes on them of the network `arch` with parameters
@@ -204,14 +230,12 @@ pub fn evaluate_set(
         set.distribution,
         &env_cfg.scenes,
     );
-    let records = evaluate_ensemble(
-        arch,
-        members,
-        set.camera.camera(&env_cfg.scenes.geometry),
-        &env_cfg,
-        &scenes,
-        keep_actions,
-    )?;
+    let camera = set.camera.camera(&env_cfg.scenes.geometry);
+    let policy = || {
+        let members = members.iter().map(|p| p.to_vec()).collect();
+        Ok(GreedyPolicy::ensemble(arch, members, camera)?.mirrored(set.mirror))
+    };
+    let records = evaluate_policy(policy, &env_cfg, &scenes, keep_actions)?;
     Ok((scenes, records))
 }
 

@@ -92,6 +92,10 @@ pub struct ImitateArgs {
     /// states (`fatal_lookahead = true`; up to 4 more plans per label; needs a fatal weight).
     #[arg(long)]
     pub fatal_lookahead: bool,
+    /// Mirror each minibatch state left-right with probability ½, its labels with it
+    /// (`mirror_augment = true`): the mirrored scenes' data for free.
+    #[arg(long)]
+    pub mirror_augment: bool,
     /// The expert's clearance margin, cm (`planner_clearance`; 0 = off): plan steps inside M cm
     /// of an obstacle cost more, so the labels keep away from obstacles (README item 19).
     #[arg(long, value_name = "M")]
@@ -147,6 +151,9 @@ fn resolve_config(args: &ImitateArgs) -> anyhow::Result<ImitateConfig> {
     }
     if args.fatal_lookahead {
         config.fatal_lookahead = true;
+    }
+    if args.mirror_augment {
+        config.mirror_augment = true;
     }
     if let Some(m) = args.planner_clearance {
         config.planner_clearance = m;
@@ -211,6 +218,9 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     }
     if let Some(expert) = expert_clearance(&config) {
         extras.push_str(&format!(", {expert}"));
+    }
+    if config.mirror_augment {
+        extras.push_str(", mirrored minibatch states");
     }
     if config.fatal_weight > 0.0 {
         extras.push_str(&format!(", fatal-action weight {}", config.fatal_weight));

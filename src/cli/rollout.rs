@@ -54,6 +54,10 @@ pub struct RolloutArgs {
     /// config `task.camera`; oblique for checkpoints that record none).
     #[arg(long, value_enum)]
     pub camera: Option<super::render::CameraChoice>,
+    /// Act on the mean of the network's outputs on the image and on the image mirrored
+    /// left-right (as `eval --mirror`). Top-down camera only.
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 /// Runs `rearrange rollout`.
@@ -73,12 +77,16 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     };
     let (arch, params, tags) = rearrange::nn::load_tagged(&args.model)
         .with_context(|| format!("cannot load the model {}", args.model.display()))?;
+    let view = super::render::model_camera(args.model.display(), &tags, args.camera)?;
+    if args.mirror {
+        super::eval::check_mirror(view)?;
+    }
     let figures = Figures {
         gif: args.gif.as_deref(),
         filmstrip: args.filmstrip.as_deref(),
         size: args.size,
-        camera: super::render::model_camera(args.model.display(), &tags, args.camera)?
-            .camera(&env_cfg.scenes.geometry),
+        camera: view.camera(&env_cfg.scenes.geometry),
+        mirror: args.mirror,
     };
     show_episode(&arch, params, &scene, &figures)?;
     Ok(())
@@ -94,6 +102,8 @@ pub struct Figures<'a> {
     pub size: usize,
     /// The camera the policy sees through, drawn as the agent's view.
     pub camera: Camera,
+    /// Whether the policy also sees the mirrored image ([`GreedyPolicy::mirrored`]).
+    pub mirror: bool,
 }
 
 /// Runs one greedy episode of the network `arch`/`params` from `scene` (unperturbed), prints
@@ -106,7 +116,7 @@ pub fn show_episode(
     figures: &Figures,
 ) -> anyhow::Result<Trace> {
     let env_cfg = EnvConfig::default();
-    let mut policy = GreedyPolicy::new(arch, params, figures.camera)?;
+    let mut policy = GreedyPolicy::new(arch, params, figures.camera)?.mirrored(figures.mirror);
     let mut env = Env::new(env_cfg);
     let trace = run_traced(&mut policy, &mut env, scene, Scenario::Unperturbed)?;
     let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();

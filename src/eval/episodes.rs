@@ -108,6 +108,17 @@ pub fn evaluate_ensemble(
         let members = members.iter().map(|p| p.to_vec()).collect();
         GreedyPolicy::ensemble(arch, members, camera)
     };
+    evaluate_policy(policy, env_cfg, scenes, keep_actions)
+}
+
+/// Like [`evaluate`], for the policies `policy` makes (one per worker; each call must make
+/// the same policy, e.g. [`GreedyPolicy::mirrored`] ones).
+pub fn evaluate_policy(
+    policy: impl Fn() -> Result<GreedyPolicy, EvalError> + Sync,
+    env_cfg: &EnvConfig,
+    scenes: &[Scene],
+    keep_actions: bool,
+) -> Result<Vec<EpisodeRecord>, EvalError> {
     // Fail early (and once) on a bad architecture rather than in every worker.
     policy()?;
     scenes

@@ -3,6 +3,7 @@
 //! architecture, acting on the mean of their outputs.
 
 use crate::nn::{Arch, QNet, argmax};
+use crate::render::image::mirror_rows;
 use crate::render::{Camera, Renderer};
 use crate::sim::{Action, SimState};
 
@@ -15,6 +16,13 @@ use super::EvalError;
 /// the mean of their outputs, summed in member order (so the same on any thread count). For
 /// imitation models the outputs are logits, and their mean is the normalised geometric mean of
 /// the members' action probabilities; for DQN models it is the mean Q-value.
+///
+/// With [`GreedyPolicy::mirrored`], the policy also runs on the image mirrored left-right and
+/// acts on the mean of the two outputs, the mirror's with its actions mapped back
+/// ([`Action::mirrored`]): a policy that treats a scene and its mirror image alike by
+/// construction, made from the image alone. It is exact for the top-down camera up to the
+/// robot arm, whose fixed base is off-centre (so in the mirrored image the arm leans the
+/// other way); the oblique camera is not symmetric at all.
 pub struct GreedyPolicy {
     /// The network, with the first member's parameters.
     net: QNet,
@@ -25,6 +33,10 @@ pub struct GreedyPolicy {
     renderer: Renderer,
     /// One observation, `3 × H × W` CHW in [0, 1].
     obs: Vec<f32>,
+    /// With mirroring: the mirrored observation (`3 × H × W`) and the symmetrised output (one
+    /// per action); empty without.
+    mirror_obs: Vec<f32>,
+    mirror_out: Vec<f32>,
 }
 
 impl GreedyPolicy {
@@ -78,7 +90,27 @@ impl GreedyPolicy {
             others,
             renderer,
             obs: vec![0.0; c * h * w],
+            mirror_obs: Vec::new(),
+            mirror_out: Vec::new(),
         })
+    }
+
+    /// The same policy, acting on the mean of its outputs on the image and on the image
+    /// mirrored left-right (`on = true`; see the type's docs), or not (`false`, the default).
+    pub fn mirrored(mut self, on: bool) -> Self {
+        if on {
+            self.mirror_obs = vec![0.0; self.obs.len()];
+            self.mirror_out = vec![0.0; self.net.num_actions()];
+        } else {
+            self.mirror_obs = Vec::new();
+            self.mirror_out = Vec::new();
+        }
+        self
+    }
+
+    /// Whether the policy averages over the mirrored image ([`GreedyPolicy::mirrored`]).
+    pub fn is_mirrored(&self) -> bool {
+        !self.mirror_out.is_empty()
     }
 
     /// The network (with the first member's parameters, for an ensemble).
@@ -91,15 +123,51 @@ impl GreedyPolicy {
         1 + self.others.len()
     }
 
-    /// Q-values of the image of `state` (one per action; an ensemble's mean).
+    /// Q-values of the image of `state` (one per action; an ensemble's mean; with mirroring,
+    /// the symmetrised mean).
     pub fn q_values(&mut self, state: &SimState) -> &[f32] {
         self.renderer.render_chw(state, &mut self.obs);
+        if self.is_mirrored() {
+            self.mirror_obs.copy_from_slice(&self.obs);
+            return self.symmetrised();
+        }
         Self::outputs(&mut self.net, &self.others, &mut self.mean, &self.obs)
     }
 
     /// Q-values of an observation already in the network's layout (`3 × H × W`, [0, 1]).
     pub fn q_values_of_image(&mut self, obs: &[f32]) -> &[f32] {
+        if self.is_mirrored() {
+            self.mirror_obs.copy_from_slice(obs);
+            return self.symmetrised();
+        }
         Self::outputs(&mut self.net, &self.others, &mut self.mean, obs)
+    }
+
+    /// With the observation in `mirror_obs`: `(q(x)[a] + q(mirror(x))[mirror(a)]) / 2` for every
+    /// action `a`, into `mirror_out` (the image's outputs first, then the mirror's, in one
+    /// fixed order).
+    fn symmetrised(&mut self) -> &[f32] {
+        let q = Self::outputs(
+            &mut self.net,
+            &self.others,
+            &mut self.mean,
+            &self.mirror_obs,
+        );
+        self.mirror_out.copy_from_slice(q);
+        mirror_rows(&mut self.mirror_obs, self.renderer.size().0);
+        let q = Self::outputs(
+            &mut self.net,
+            &self.others,
+            &mut self.mean,
+            &self.mirror_obs,
+        );
+        for (a, m) in self.mirror_out.iter_mut().enumerate() {
+            let b = Action::from_index(a)
+                .expect("NUM_ACTIONS outputs")
+                .mirrored();
+            *m = 0.5 * (*m + q[b.index()]);
+        }
+        &self.mirror_out
     }
 
     /// The output of `net` on `obs`, or with `others`, the mean of the outputs of `net` and of

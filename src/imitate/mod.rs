@@ -147,6 +147,14 @@ pub struct ImitateConfig {
     /// within [`crate::plan::successor_budget`] counts as a dead end). Demonstration states
     /// keep the immediate ones. Needs `fatal_weight > 0`.
     pub fatal_lookahead: bool,
+    /// Mirror each minibatch state left-right with probability ½ (one bit of the minibatch
+    /// stream per state): the state is rendered mirrored ([`SimState::mirrored`]) and its
+    /// label, right-action mask and fatal mask are mapped by [`crate::sim::Action::mirrored`].
+    /// Every rule of the task is symmetric under the mirror, so this is the data set of the
+    /// mirrored scenes for free (up to the robot arm's off-centre base, drawn where it is).
+    /// Ours, beyond the paper; Results says what it did. Off by default, and the run is then
+    /// the same bit for bit as without the option; configs written before it lack the key.
+    pub mirror_augment: bool,
     /// Minibatch steps after each iteration's rollouts.
     pub steps_per_iteration: u32,
     /// Add the labels to the data set (DAgger). `false` is the step-matched control: the same
@@ -189,6 +197,7 @@ impl Default for ImitateConfig {
             label_ties: false,
             fatal_weight: 0.0,
             fatal_lookahead: false,
+            mirror_augment: false,
             steps_per_iteration: 1500,
             aggregate: true,
             batch_size: 32,
@@ -812,14 +821,42 @@ impl Imitation {
             let picks: Vec<usize> = (0..b)
                 .map(|_| (self.sample.next_u64() % n) as usize)
                 .collect();
-            let states: Vec<&SimState> = picks.iter().map(|&i| &self.data[i].state).collect();
-            self.labels
-                .extend(picks.iter().map(|&i| self.data[i].action as usize));
+            // With `mirror_augment`, which picks are mirrored (drawn after the picks, so
+            // without it the stream is the same as before the option).
+            let flips: Vec<bool> = if self.config.mirror_augment {
+                (0..b).map(|_| self.sample.next_u64() & 1 == 1).collect()
+            } else {
+                vec![false; b]
+            };
+            let mirrored: Vec<Option<SimState>> = picks
+                .iter()
+                .zip(&flips)
+                .map(|(&i, &f)| f.then(|| self.data[i].state.mirrored()))
+                .collect();
+            let states: Vec<&SimState> = picks
+                .iter()
+                .zip(&mirrored)
+                .map(|(&i, m)| m.as_ref().unwrap_or(&self.data[i].state))
+                .collect();
+            let map = |f: bool, mask: u8| if f { mirror_mask(mask) } else { mask };
+            self.labels.extend(picks.iter().zip(&flips).map(|(&i, &f)| {
+                let a = self.data[i].action as usize;
+                if f { na - 1 - a } else { a }
+            }));
             self.masks.clear();
-            self.masks
-                .extend(picks.iter().map(|&i| self.data[i].shortest));
+            self.masks.extend(
+                picks
+                    .iter()
+                    .zip(&flips)
+                    .map(|(&i, &f)| map(f, self.data[i].shortest)),
+            );
             self.fatal.clear();
-            self.fatal.extend(picks.iter().map(|&i| self.data[i].fatal));
+            self.fatal.extend(
+                picks
+                    .iter()
+                    .zip(&flips)
+                    .map(|(&i, &f)| map(f, self.data[i].fatal)),
+            );
             self.renderer.render_chw(&states, &mut self.obs);
             let q = self.net.forward(&self.obs, b);
             for (row, &mask) in q.chunks(na).zip(&self.masks) {
@@ -866,6 +903,15 @@ impl Imitation {
     fn on_policy_data(&self) -> u64 {
         self.data.iter().filter(|l| l.on_policy).count() as u64
     }
+}
+
+/// An action bit mask (bit `a` for action `a`) with every action replaced by its mirror image
+/// ([`crate::sim::Action::mirrored`]): bit `a` moves to bit `4 − a`.
+pub fn mirror_mask(mask: u8) -> u8 {
+    crate::sim::Action::ALL
+        .iter()
+        .filter(|a| mask >> a.index() & 1 == 1)
+        .fold(0, |m, a| m | 1 << a.mirrored().index())
 }
 
 /// File names in a run directory.

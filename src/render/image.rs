@@ -29,6 +29,23 @@ pub(crate) const UNIT: [f32; 256] = {
     t
 };
 
+/// Mirrors every row of the planes in `chw` left-right in place: column `x` of each row
+/// swaps with column `width − 1 − x`. `chw` holds whole rows of `width` values (any number of
+/// channels and rows, e.g. a `3 × H × W` observation).
+///
+/// # Panics
+/// If `width` is 0 or does not divide `chw.len()`.
+pub fn mirror_rows(chw: &mut [f32], width: usize) {
+    assert!(
+        width > 0 && chw.len().is_multiple_of(width),
+        "mirror_rows: {} values are not rows of {width}",
+        chw.len()
+    );
+    for row in chw.chunks_exact_mut(width) {
+        row.reverse();
+    }
+}
+
 impl Image {
     /// A black `width × height` image.
     pub fn new(width: usize, height: usize) -> Image {

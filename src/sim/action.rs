@@ -51,6 +51,13 @@ impl Action {
         self.0 as f32 * FRAC_PI_4
     }
 
+    /// The mirror image of the action across the surface's Y axis (`θ → π − θ`): 1 ↔ 5,
+    /// 2 ↔ 4, 3 stays. In a scene mirrored left-right, the mirrored action does what this one
+    /// does in the original.
+    pub fn mirrored(self) -> Action {
+        Action(NUM_ACTIONS as u8 - 1 - self.0)
+    }
+
     /// Unit direction `[cos θ, sin θ]`. Exact for the axis-aligned actions.
     pub fn direction(self) -> Vec2 {
         const D: f32 = std::f32::consts::FRAC_1_SQRT_2;

@@ -67,3 +67,31 @@ pub struct SimState {
     /// An optional distractor cube (yellow), neither object nor obstacle.
     pub distractor: Option<Pose>,
 }
+
+impl Pose {
+    /// The pose mirrored across the vertical line `x = width / 2` of a surface `width` across:
+    /// `x → width − x`, `yaw → −yaw`.
+    pub fn mirrored(self, width: f32) -> Pose {
+        Pose {
+            pos: Vec2::new(width - self.pos.x, self.pos.y),
+            yaw: -self.yaw,
+        }
+    }
+}
+
+impl SimState {
+    /// The scene mirrored left-right across the middle of the surface (`x → surface.x − x`,
+    /// yaws negated). Every rule of the task is symmetric under it, with actions mapped by
+    /// [`crate::sim::Action::mirrored`].
+    pub fn mirrored(&self) -> SimState {
+        let w = self.geometry.surface.x;
+        SimState {
+            geometry: self.geometry,
+            tool: Vec2::new(w - self.tool.x, self.tool.y),
+            object: self.object.mirrored(w),
+            target: Vec2::new(w - self.target.x, self.target.y),
+            obstacles: self.obstacles.iter().map(|o| o.mirrored(w)).collect(),
+            distractor: self.distractor.map(|d| d.mirrored(w)),
+        }
+    }
+}
