@@ -6,7 +6,8 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use rearrange::eval::{
-    Distribution, EpisodeRecord, GreedyPolicy, Summary, eval_scenes, evaluate_policy, summarize,
+    Distribution, EpisodeRecord, EvalError, GreedyPolicy, Summary, eval_scenes, evaluate_policy,
+    summarize,
 };
 use rearrange::nn::Arch;
 use rearrange::sim::{EnvConfig, Scene};
@@ -110,12 +111,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
-            let mut policy = GreedyPolicy::ensemble(
-                &arch,
-                owned.clone(),
-                set.camera.camera(&cfg.env.scenes.geometry),
-            )?
-            .mirrored(set.mirror);
+            let mut policy = set.policy(&arch, &members)?;
             let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
             let on_policy = if args.on_policy > 0 {
                 let first = &scenes[..args.on_policy.min(scenes.len())];
@@ -199,6 +195,19 @@ pub struct EvalSet {
     pub mirror: bool,
 }
 
+impl EvalSet {
+    /// The greedy policy the set is played with: the network `arch` with parameters `members`
+    /// (one, or an ensemble's), through the set's camera, mirrored if the set says so.
+    pub fn policy(&self, arch: &Arch, members: &[&[f32]]) -> Result<GreedyPolicy, EvalError> {
+        let geometry = EnvConfig::default().scenes.geometry;
+        let members = members.iter().map(|p| p.to_vec()).collect();
+        Ok(
+            GreedyPolicy::ensemble(arch, members, self.camera.camera(&geometry))?
+                .mirrored(self.mirror),
+        )
+    }
+}
+
 /// Refuses `--mirror` for a camera whose mirrored image is not the image of the mirrored
 /// scene.
 pub fn check_mirror(camera: rearrange::render::CameraView) -> anyhow::Result<()> {
@@ -230,12 +239,12 @@ pub fn evaluate_set(
         set.distribution,
         &env_cfg.scenes,
     );
-    let camera = set.camera.camera(&env_cfg.scenes.geometry);
-    let policy = || {
-        let members = members.iter().map(|p| p.to_vec()).collect();
-        Ok(GreedyPolicy::ensemble(arch, members, camera)?.mirrored(set.mirror))
-    };
-    let records = evaluate_policy(policy, &env_cfg, &scenes, keep_actions)?;
+    let records = evaluate_policy(
+        || set.policy(arch, members),
+        &env_cfg,
+        &scenes,
+        keep_actions,
+    )?;
     Ok((scenes, records))
 }
 

@@ -107,7 +107,7 @@ pub struct RunLogs {
 /// `final-eval.json`. Errors name the run and the file.
 pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
     if !dir.join(METRICS_FILE).exists() {
-        let what = if dir.join("iterations.csv").exists() {
+        let what = if dir.join(rearrange::imitate::ITERATIONS_FILE).exists() {
             " (this is an `imitate` run: its checkpoints are compared with `eval`)"
         } else {
             ""

@@ -14,14 +14,13 @@
 //! the final successes pooled over seeds and obstacle counts, with a 95 % Wilson interval.
 //! Both tables are Markdown, padded so that they also read in a terminal.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::Args;
 
 use rearrange::dqn::metrics::{BufferSummary, share_after};
-use rearrange::dqn::run::TIMING_FILE;
-use rearrange::dqn::train::Timing;
+use rearrange::dqn::run::read_timing;
 use rearrange::eval::stats::{Z95, wilson};
 
 use super::plot::{RunLogs, final_eval_older_than_policy, load_run};
@@ -269,12 +268,6 @@ pub fn configuration_table(runs: &[(PathBuf, RunLogs)], at: &[u32]) -> String {
         })
         .collect();
     markdown(&header, &rows)
-}
-
-/// The run's `timing.json`, if it has a readable one (wall-clock accounting only).
-fn read_timing(dir: &Path) -> Option<Timing> {
-    let text = std::fs::read_to_string(dir.join(TIMING_FILE)).ok()?;
-    serde_json::from_str(&text).ok()
 }
 
 /// Runs `rearrange summary`.

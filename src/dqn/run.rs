@@ -181,12 +181,9 @@ pub fn resume(
         let cfg_path = dir.join(CONFIG_FILE);
         write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
     }
-    let timing_path = dir.join(TIMING_FILE);
-    if let Ok(text) = std::fs::read_to_string(&timing_path) {
-        // Only wall-clock accounting: a missing or unreadable file restarts it from zero.
-        if let Ok(t) = serde_json::from_str::<Timing>(&text) {
-            trainer.set_timing(t);
-        }
+    // Only wall-clock accounting: a missing or unreadable file restarts it from zero.
+    if let Some(t) = read_timing(dir) {
+        trainer.set_timing(t);
     }
     let c = trainer.counters();
     let metrics = CsvLog::resume(&dir.join(METRICS_FILE), u64::from(c.episodes))?;
@@ -280,6 +277,13 @@ fn drive(
         timing: trainer.timing(),
         last_eval,
     })
+}
+
+/// The run's `timing.json`, if it has a readable one. It is only wall-clock accounting, so a
+/// missing or unreadable file is no error: `None`.
+pub fn read_timing(dir: &Path) -> Option<Timing> {
+    let text = std::fs::read_to_string(dir.join(TIMING_FILE)).ok()?;
+    serde_json::from_str(&text).ok()
 }
 
 /// The latest policy, then the full state (last, so a state on disk always has its policy).

@@ -126,11 +126,12 @@ impl GreedyPolicy {
     /// Q-values of the image of `state` (one per action; an ensemble's mean; with mirroring,
     /// the symmetrised mean).
     pub fn q_values(&mut self, state: &SimState) -> &[f32] {
-        self.renderer.render_chw(state, &mut self.obs);
         if self.is_mirrored() {
-            self.mirror_obs.copy_from_slice(&self.obs);
+            // Straight into the buffer that `symmetrised` mirrors in place.
+            self.renderer.render_chw(state, &mut self.mirror_obs);
             return self.symmetrised();
         }
+        self.renderer.render_chw(state, &mut self.obs);
         Self::outputs(&mut self.net, &self.others, &mut self.mean, &self.obs)
     }
 

@@ -821,42 +821,33 @@ impl Imitation {
             let picks: Vec<usize> = (0..b)
                 .map(|_| (self.sample.next_u64() % n) as usize)
                 .collect();
-            // With `mirror_augment`, which picks are mirrored (drawn after the picks, so
-            // without it the stream is the same as before the option).
-            let flips: Vec<bool> = if self.config.mirror_augment {
-                (0..b).map(|_| self.sample.next_u64() & 1 == 1).collect()
+            // With `mirror_augment`, the mirror images of the picks drawn to be mirrored (one
+            // bit each, after the picks, so without it the stream is the same as before the
+            // option); without it, none.
+            let mirrored: Vec<Option<Labelled>> = if self.config.mirror_augment {
+                picks
+                    .iter()
+                    .map(|&i| (self.sample.next_u64() & 1 == 1).then(|| self.data[i].mirrored()))
+                    .collect()
             } else {
-                vec![false; b]
+                Vec::new()
             };
-            let mirrored: Vec<Option<SimState>> = picks
+            let batch: Vec<&Labelled> = picks
                 .iter()
-                .zip(&flips)
-                .map(|(&i, &f)| f.then(|| self.data[i].state.mirrored()))
+                .enumerate()
+                .map(|(k, &i)| {
+                    mirrored
+                        .get(k)
+                        .and_then(Option::as_ref)
+                        .unwrap_or(&self.data[i])
+                })
                 .collect();
-            let states: Vec<&SimState> = picks
-                .iter()
-                .zip(&mirrored)
-                .map(|(&i, m)| m.as_ref().unwrap_or(&self.data[i].state))
-                .collect();
-            let map = |f: bool, mask: u8| if f { mirror_mask(mask) } else { mask };
-            self.labels.extend(picks.iter().zip(&flips).map(|(&i, &f)| {
-                let a = self.data[i].action as usize;
-                if f { na - 1 - a } else { a }
-            }));
+            let states: Vec<&SimState> = batch.iter().map(|l| &l.state).collect();
+            self.labels.extend(batch.iter().map(|l| l.action as usize));
             self.masks.clear();
-            self.masks.extend(
-                picks
-                    .iter()
-                    .zip(&flips)
-                    .map(|(&i, &f)| map(f, self.data[i].shortest)),
-            );
+            self.masks.extend(batch.iter().map(|l| l.shortest));
             self.fatal.clear();
-            self.fatal.extend(
-                picks
-                    .iter()
-                    .zip(&flips)
-                    .map(|(&i, &f)| map(f, self.data[i].fatal)),
-            );
+            self.fatal.extend(batch.iter().map(|l| l.fatal));
             self.renderer.render_chw(&states, &mut self.obs);
             let q = self.net.forward(&self.obs, b);
             for (row, &mask) in q.chunks(na).zip(&self.masks) {
@@ -902,6 +893,23 @@ impl Imitation {
     /// Labelled states that came from the network's own rollouts.
     fn on_policy_data(&self) -> u64 {
         self.data.iter().filter(|l| l.on_policy).count() as u64
+    }
+}
+
+impl Labelled {
+    /// The labelled state of the scene mirrored left-right ([`SimState::mirrored`]), its
+    /// action and masks mapped by [`crate::sim::Action::mirrored`] (`mirror_augment`).
+    pub fn mirrored(&self) -> Labelled {
+        Labelled {
+            state: self.state.mirrored(),
+            action: crate::sim::Action::from_index(usize::from(self.action))
+                .expect("labels are actions 0..5 (load_data checks)")
+                .mirrored()
+                .index() as u8,
+            shortest: mirror_mask(self.shortest),
+            fatal: mirror_mask(self.fatal),
+            on_policy: self.on_policy,
+        }
     }
 }
 
