@@ -464,10 +464,29 @@ fn summary_of_the_resumed_ablation_is_its_readme_table() {
     )
     .unwrap();
     assert!(readme.contains(&out), "README.md lacks:\n{out}");
-    // Runs of 7,000 episodes have no share at 10,000; the configuration mean says so.
-    let neither = out.lines().find(|l| l.starts_with("| neither ")).unwrap();
-    assert!(neither.contains("0.107 % / 0.399 % / –"), "{neither}");
-    assert!(out.contains("118 of 1,800 (6.6 % [5.5, 7.8])"), "{out}");
+    // Neither's seed 7 went on to 10,000 episodes, its seed 8 stopped at 7,000: a run that
+    // stopped early has no share at 10,000, and the configuration's mean says of how many runs
+    // it is.
+    let neither: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("| neither "))
+        .collect();
+    assert_eq!(neither.len(), 3, "{out}");
+    assert!(neither[0].contains("| 10,000 "), "{}", neither[0]);
+    assert!(
+        neither[0].contains("0.107 % / 0.399 % / "),
+        "{}",
+        neither[0]
+    );
+    assert!(!neither[0].contains("/ –"), "{}", neither[0]);
+    assert!(neither[1].contains("| 7,000 "), "{}", neither[1]);
+    assert!(
+        neither[1].contains("0.000 % / 0.068 % / –"),
+        "{}",
+        neither[1]
+    );
+    assert!(neither[2].contains("(1 of 2 runs)"), "{}", neither[2]);
+    assert!(out.contains("164 of 1,800 (9.1 % [7.9, 10.5])"), "{out}");
 }
 
 #[test]
