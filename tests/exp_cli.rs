@@ -464,9 +464,8 @@ fn summary_of_the_resumed_ablation_is_its_readme_table() {
     )
     .unwrap();
     assert!(readme.contains(&out), "README.md lacks:\n{out}");
-    // Neither's seed 7 went on to 10,000 episodes, its seed 8 stopped at 7,000: a run that
-    // stopped early has no share at 10,000, and the configuration's mean says of how many runs
-    // it is.
+    // Neither's two seeds went on to 10,000 episodes (made again from episode 0): every run
+    // has a share at 10,000, and the configuration's mean is of both runs.
     let neither: Vec<&str> = out
         .lines()
         .filter(|l| l.starts_with("| neither "))
@@ -474,19 +473,82 @@ fn summary_of_the_resumed_ablation_is_its_readme_table() {
     assert_eq!(neither.len(), 3, "{out}");
     assert!(neither[0].contains("| 10,000 "), "{}", neither[0]);
     assert!(
-        neither[0].contains("0.107 % / 0.399 % / "),
+        neither[0].contains("0.107 % / 0.399 % / 2.196 %"),
         "{}",
         neither[0]
     );
-    assert!(!neither[0].contains("/ –"), "{}", neither[0]);
-    assert!(neither[1].contains("| 7,000 "), "{}", neither[1]);
+    assert!(neither[1].contains("| 10,000 "), "{}", neither[1]);
     assert!(
-        neither[1].contains("0.000 % / 0.068 % / –"),
+        neither[1].contains("0.000 % / 0.068 % / 0.335 %"),
         "{}",
         neither[1]
     );
-    assert!(neither[2].contains("(1 of 2 runs)"), "{}", neither[2]);
-    assert!(out.contains("164 of 1,800 (9.1 % [7.9, 10.5])"), "{out}");
+    assert!(!out.contains(" of 2 runs)"), "{out}");
+    assert!(neither[2].contains("| 1.266 % "), "{}", neither[2]);
+    assert!(out.contains("168 of 1,800 (9.3 % [8.1, 10.8])"), "{out}");
+}
+
+/// A run that stopped before the last `--at` episode: its share there is `–`, and the
+/// configuration's mean says of how many runs it is. Neither's seed 8, cut to its first 7,000
+/// episodes and 7 evaluations, without a final evaluation, beside seed 7 at 10,000.
+#[test]
+fn summary_marks_a_run_that_stopped_early() {
+    let runs = resumed_ablation_runs();
+    let seed_7 = runs.iter().find(|r| r.ends_with("neither-seed-7")).unwrap();
+    let seed_8 = Path::new(runs.iter().find(|r| r.ends_with("neither-seed-8")).unwrap());
+    let d = temp_dir("summary-early");
+    let cut = d.join("neither-seed-8");
+    std::fs::create_dir_all(&cut).unwrap();
+    std::fs::copy(seed_8.join("config.toml"), cut.join("config.toml")).unwrap();
+    for (file, rows) in [("metrics.csv", 7000), ("eval.csv", 7)] {
+        let text = std::fs::read_to_string(seed_8.join(file)).unwrap();
+        let kept: Vec<&str> = text.lines().take(rows + 1).collect();
+        assert_eq!(kept.len(), rows + 1, "{file}");
+        std::fs::write(cut.join(file), kept.join("\n") + "\n").unwrap();
+    }
+    let out = ok(&rearrange(&[
+        "summary",
+        "--at",
+        "5000,7000,10000",
+        "--runs",
+        seed_7,
+        s(&cut),
+    ]));
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("| neither "))
+        .collect();
+    assert_eq!(rows.len(), 3, "{out}");
+    assert!(rows[0].contains("| 10,000 "), "{}", rows[0]);
+    assert!(!rows[0].contains("/ –"), "{}", rows[0]);
+    assert!(rows[1].contains("| 7,000 "), "{}", rows[1]);
+    assert!(rows[1].contains("0.000 % / 0.068 % / –"), "{}", rows[1]);
+    let cells = |row: &str| -> Vec<String> {
+        let c: Vec<String> = row.split('|').map(|c| c.trim().to_string()).collect();
+        c[1..c.len() - 1].to_vec()
+    };
+    // Its evaluations, and no final evaluation.
+    assert_eq!(
+        cells(rows[1])[7..9],
+        ["1 of 7 (1 success)", "–"],
+        "{}",
+        rows[1]
+    );
+    // The mean at 5,000 and 7,000 is of both runs, at 10,000 of seed 7 alone; the pooled final
+    // success is seed 7's 900 test episodes only.
+    assert_eq!(
+        cells(rows[2])[1..],
+        [
+            "2 (7, 8)",
+            "0.054 %",
+            "0.233 %",
+            "2.196 % (1 of 2 runs)",
+            "97 of 900 (10.8 % [8.9, 13.0])"
+        ],
+        "{}",
+        rows[2]
+    );
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[test]
