@@ -451,6 +451,18 @@ fn resumed_ablation_runs() -> Vec<String> {
     runs
 }
 
+/// The lines of `summary`'s two tables whose first cell is `configuration`.
+fn rows_of<'a>(out: &'a str, configuration: &str) -> Vec<&'a str> {
+    let start = format!("| {configuration} ");
+    out.lines().filter(|l| l.starts_with(&start)).collect()
+}
+
+/// A Markdown table row's cells, trimmed.
+fn cells(row: &str) -> Vec<&str> {
+    let c: Vec<&str> = row.split('|').map(str::trim).collect();
+    c[1..c.len() - 1].to_vec()
+}
+
 #[test]
 fn summary_of_the_resumed_ablation_is_its_readme_table() {
     let runs = resumed_ablation_runs();
@@ -466,10 +478,7 @@ fn summary_of_the_resumed_ablation_is_its_readme_table() {
     assert!(readme.contains(&out), "README.md lacks:\n{out}");
     // Neither's two seeds went on to 10,000 episodes (made again from episode 0): every run
     // has a share at 10,000, and the configuration's mean is of both runs.
-    let neither: Vec<&str> = out
-        .lines()
-        .filter(|l| l.starts_with("| neither "))
-        .collect();
+    let neither = rows_of(&out, "neither");
     assert_eq!(neither.len(), 3, "{out}");
     assert!(neither[0].contains("| 10,000 "), "{}", neither[0]);
     assert!(
@@ -514,19 +523,12 @@ fn summary_marks_a_run_that_stopped_early() {
         seed_7,
         s(&cut),
     ]));
-    let rows: Vec<&str> = out
-        .lines()
-        .filter(|l| l.starts_with("| neither "))
-        .collect();
+    let rows = rows_of(&out, "neither");
     assert_eq!(rows.len(), 3, "{out}");
     assert!(rows[0].contains("| 10,000 "), "{}", rows[0]);
     assert!(!rows[0].contains("/ –"), "{}", rows[0]);
     assert!(rows[1].contains("| 7,000 "), "{}", rows[1]);
     assert!(rows[1].contains("0.000 % / 0.068 % / –"), "{}", rows[1]);
-    let cells = |row: &str| -> Vec<String> {
-        let c: Vec<String> = row.split('|').map(|c| c.trim().to_string()).collect();
-        c[1..c.len() - 1].to_vec()
-    };
     // Its evaluations, and no final evaluation.
     assert_eq!(
         cells(rows[1])[7..9],
