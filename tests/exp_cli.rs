@@ -553,6 +553,80 @@ fn summary_marks_a_run_that_stopped_early() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// Two configurations that the switches label alike (both methods) but that differ in another
+/// setting: `summary` and `plot` append the setting, so that their rows and legend entries are
+/// told apart, and a configuration without a twin keeps its plain label. The committed run of
+/// both methods, seed 7, beside a copy whose config.toml has a learning round every episode.
+#[test]
+fn summary_and_plot_tell_apart_configurations_labelled_alike() {
+    let runs = resumed_ablation_runs();
+    let both = Path::new(
+        runs.iter()
+            .find(|r| r.ends_with("bc-informed-seed-7"))
+            .unwrap(),
+    );
+    let neither = runs.iter().find(|r| r.ends_with("neither-seed-7")).unwrap();
+    let d = temp_dir("summary-alike");
+    let every = d.join("bc-informed-every-episode-seed-7");
+    std::fs::create_dir_all(&every).unwrap();
+    for file in ["metrics.csv", "eval.csv", "final-eval.json"] {
+        std::fs::copy(both.join(file), every.join(file)).unwrap();
+    }
+    let config = std::fs::read_to_string(both.join("config.toml")).unwrap();
+    assert!(config.contains("rare_probability = 0.1\n"), "{config}");
+    let config = config.replace("rare_probability = 0.1\n", "rare_probability = 1.0\n");
+    std::fs::write(every.join("config.toml"), config).unwrap();
+    let both = s(both);
+    let out = ok(&rearrange(&["summary", "--runs", both, s(&every), neither]));
+    // Every row of both methods carries the setting (rows_of matches the start of a label).
+    let labels: Vec<&str> = rows_of(&out, "buffer control + informed")
+        .iter()
+        .map(|r| cells(r)[0])
+        .collect();
+    assert_eq!(labels.len(), 4, "{out}");
+    assert!(
+        labels
+            .iter()
+            .all(|l| l.contains(" update.rare_probability = ")),
+        "{out}"
+    );
+    // One row in each table: the run, and its configuration of one run (seed 7).
+    for value in ["0.1", "1.0"] {
+        let label = format!("buffer control + informed update.rare_probability = {value}");
+        let rows = rows_of(&out, &label);
+        assert_eq!(rows.len(), 2, "{value}: {out}");
+        assert_eq!(cells(rows[0])[..2], [label.as_str(), "7"], "{}", rows[0]);
+        assert_eq!(
+            cells(rows[1])[..2],
+            [label.as_str(), "1 (7)"],
+            "{}",
+            rows[1]
+        );
+    }
+    assert_eq!(rows_of(&out, "neither").len(), 2, "{out}");
+    // The legend of `plot`, in capitals.
+    let figs = d.join("figs");
+    let out = ok(&rearrange(&[
+        "plot",
+        "--runs",
+        both,
+        s(&every),
+        neither,
+        "--out",
+        s(&figs),
+    ]));
+    assert!(
+        out.contains("BUFFER CONTROL + INFORMED UPDATE.RARE_PROBABILITY = 0.1: 1 run(s)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("BUFFER CONTROL + INFORMED UPDATE.RARE_PROBABILITY = 1.0: 1 run(s)"),
+        "{out}"
+    );
+    assert!(out.contains("\nNEITHER: 1 run(s)"), "{out}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
 #[test]
 fn summary_refuses_bad_runs_and_episodes() {
     let runs = resumed_ablation_runs();

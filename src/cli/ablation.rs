@@ -235,6 +235,7 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
         })?;
         logs.push((dir.clone(), run));
     }
+    super::plot::tell_apart(logs.iter_mut().map(|(_, r)| r));
     // The same tables as `rearrange summary --runs OUT/*-seed-*`.
     print!("{}", super::summary::run_table(&logs, &[]));
     println!();

@@ -86,6 +86,79 @@ fn config_key(config: &TrainConfig) -> (String, String) {
     (config.to_toml_string(), label)
 }
 
+/// Appends to the labels of configurations that `config_key` labels alike but that differ in
+/// other settings the TOML keys and values they differ in (up to three, then a count), e.g.
+/// `BUFFER CONTROL + INFORMED UPDATE.RARE_PROBABILITY = 1.0`, so that no two configurations
+/// share a row label or a legend entry. Runs of one configuration (one key) keep one label.
+pub fn tell_apart<'a>(runs: impl IntoIterator<Item = &'a mut RunLogs>) {
+    let mut runs: Vec<&mut RunLogs> = runs.into_iter().collect();
+    let mut labels: Vec<String> = runs.iter().map(|r| r.label.clone()).collect();
+    labels.sort();
+    labels.dedup();
+    for label in &labels {
+        let mut keys: Vec<String> = Vec::new();
+        for r in runs.iter().filter(|r| &r.label == label) {
+            if !keys.contains(&r.key) {
+                keys.push(r.key.clone());
+            }
+        }
+        if keys.len() < 2 {
+            continue;
+        }
+        let settings: Vec<BTreeMap<String, String>> = keys.iter().map(|k| flatten(k)).collect();
+        let mut names: Vec<&String> = settings.iter().flat_map(|s| s.keys()).collect();
+        names.sort();
+        names.dedup();
+        let differing: Vec<&String> = names
+            .into_iter()
+            .filter(|n| settings.iter().any(|s| s.get(*n) != settings[0].get(*n)))
+            .collect();
+        for r in runs.iter_mut().filter(|r| &r.label == label) {
+            let s = &settings[keys
+                .iter()
+                .position(|k| *k == r.key)
+                .expect("collected above")];
+            let mut parts: Vec<String> = differing
+                .iter()
+                .take(3)
+                .map(|n| {
+                    let value = s.get(*n).map_or("(UNSET)", String::as_str);
+                    format!("{n} = {value}").to_uppercase()
+                })
+                .collect();
+            if differing.len() > 3 {
+                parts.push(format!("+{} MORE", differing.len() - 3));
+            }
+            r.label = format!("{label} {}", parts.join(", "));
+        }
+    }
+}
+
+/// A configuration's TOML as `dotted.key → value` for every leaf setting.
+fn flatten(toml_text: &str) -> BTreeMap<String, String> {
+    fn walk(prefix: &str, table: &toml::Table, out: &mut BTreeMap<String, String>) {
+        for (k, v) in table {
+            let name = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(t) => walk(&name, t, out),
+                v => {
+                    out.insert(name, v.to_string());
+                }
+            }
+        }
+    }
+    let table: toml::Table = toml_text
+        .parse()
+        .expect("the key is a config serialised by to_toml_string");
+    let mut out = BTreeMap::new();
+    walk("", &table, &mut out);
+    out
+}
+
 /// What `plot` and `summary` read from one run directory.
 pub struct RunLogs {
     /// The configuration without seed and episodes ([`config_key`]): runs with the same key are
@@ -222,10 +295,15 @@ pub fn plot_runs(args: &PlotArgs) -> anyhow::Result<()> {
             args.height
         );
     }
+    let mut runs = args
+        .runs
+        .iter()
+        .map(|dir| load_run(dir))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    tell_apart(&mut runs);
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     let mut order: Vec<String> = Vec::new();
-    for dir in &args.runs {
-        let run = load_run(dir)?;
+    for run in runs {
         if !groups.contains_key(&run.key) {
             order.push(run.key.clone());
         }

@@ -23,7 +23,7 @@ use rearrange::dqn::metrics::{BufferSummary, share_after};
 use rearrange::dqn::run::read_timing;
 use rearrange::eval::stats::{Z95, wilson};
 
-use super::plot::{RunLogs, final_eval_older_than_policy, load_run};
+use super::plot::{RunLogs, final_eval_older_than_policy, load_run, tell_apart};
 
 /// Arguments of `rearrange summary`.
 #[derive(Debug, Args)]
@@ -287,7 +287,7 @@ pub fn run(args: SummaryArgs) -> anyhow::Result<()> {
     if args.at.contains(&0) {
         bail!("--at 0: episodes count from 1");
     }
-    let runs = args
+    let mut runs = args
         .runs
         .iter()
         .map(|dir| {
@@ -297,6 +297,7 @@ pub fn run(args: SummaryArgs) -> anyhow::Result<()> {
             Ok((dir.clone(), load_run(dir)?))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    tell_apart(runs.iter_mut().map(|(_, r)| r));
     print!("{}", run_table(&runs, &args.at));
     println!();
     print!("{}", configuration_table(&runs, &args.at));
