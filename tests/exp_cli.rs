@@ -627,6 +627,37 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// The step-matched control (`fixtures/ablation-stepmatched/`): its README's tables are
+/// `summary` of the run beside the committed runs of both methods and neither, seed 7, and
+/// they show what its README says: as many minibatch steps as neither, fewer final successes.
+#[test]
+fn summary_of_the_step_matched_control_is_its_readme_table() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let runs: Vec<String> = [
+        "ablation-stepmatched/bc-informed-every-episode-seed-7",
+        "ablation-resumed/bc-informed-seed-7",
+        "ablation-resumed/neither-seed-7",
+    ]
+    .iter()
+    .map(|r| root.join(r).to_string_lossy().into_owned())
+    .collect();
+    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    let out = ok(&rearrange(&args));
+    let readme = std::fs::read_to_string(root.join("ablation-stepmatched/README.md")).unwrap();
+    assert!(readme.contains(&out), "README.md lacks:\n{out}");
+    let every = rows_of(
+        &out,
+        "buffer control + informed update.rare_probability = 1.0",
+    );
+    assert_eq!(every.len(), 2, "{out}");
+    let (run, pooled) = (cells(every[0]), cells(every[1]));
+    let neither = cells(rows_of(&out, "neither")[0]);
+    assert_eq!(run[3], "21 (14)", "{}", every[0]);
+    assert_eq!((run[9], neither[9]), ("79,504", "79,824"), "{out}");
+    assert_eq!(pooled[5], "7 of 900 (0.8 % [0.4, 1.6])", "{}", every[1]);
+}
+
 #[test]
 fn summary_refuses_bad_runs_and_episodes() {
     let runs = resumed_ablation_runs();
