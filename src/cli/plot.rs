@@ -344,3 +344,56 @@ pub fn plot_runs(args: &PlotArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(config: TrainConfig) -> RunLogs {
+        let (key, label) = config_key(&config);
+        RunLogs {
+            key,
+            label,
+            config,
+            metrics: Vec::new(),
+            eval: Vec::new(),
+            final_eval: None,
+        }
+    }
+
+    #[test]
+    fn tell_apart_names_at_most_three_settings_and_counts_the_rest() {
+        let plain = TrainConfig::default();
+        let mut other = plain.clone();
+        other.update.rare_probability = 1.0;
+        other.learning.gamma = 0.9;
+        other.learning.batch_size = 16;
+        other.replay.capacity = 1000;
+        // A seed of the plain configuration: its own key, so the same label as the first.
+        let mut seed_8 = plain.clone();
+        seed_8.seed = 8;
+        let mut runs = vec![run(plain), run(other), run(seed_8)];
+        tell_apart(&mut runs);
+        assert_eq!(
+            runs[0].label,
+            "BUFFER CONTROL + INFORMED LEARNING.BATCH_SIZE = 32, LEARNING.GAMMA = 0.99, \
+             REPLAY.CAPACITY = 200000, +1 MORE"
+        );
+        assert_eq!(
+            runs[1].label,
+            "BUFFER CONTROL + INFORMED LEARNING.BATCH_SIZE = 16, LEARNING.GAMMA = 0.9, \
+             REPLAY.CAPACITY = 1000, +1 MORE"
+        );
+        assert_eq!(runs[2].label, runs[0].label);
+        // Labels already apart are left alone.
+        let neither = TrainConfig {
+            buffer_control: false,
+            informed_exploration: false,
+            ..TrainConfig::default()
+        };
+        let mut runs = vec![run(TrainConfig::default()), run(neither)];
+        tell_apart(&mut runs);
+        assert_eq!(runs[0].label, "BUFFER CONTROL + INFORMED");
+        assert_eq!(runs[1].label, "NEITHER");
+    }
+}
