@@ -451,7 +451,8 @@ fn resumed_ablation_runs() -> Vec<String> {
     runs
 }
 
-/// The lines of `summary`'s two tables whose first cell is `configuration`.
+/// The lines of `summary`'s two tables whose first cell is `configuration`, or begins with it
+/// and a space (a label with settings appended by `tell_apart` in `src/cli/plot.rs`).
 fn rows_of<'a>(out: &'a str, configuration: &str) -> Vec<&'a str> {
     let start = format!("| {configuration} ");
     out.lines().filter(|l| l.starts_with(&start)).collect()

@@ -8,7 +8,7 @@
 //! Runs whose config.toml agree on everything but the seed form one configuration, drawn as the
 //! mean over seeds with a band from the lowest to the highest seed. Writes fig5a.png ... fig5d.png.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -91,33 +91,25 @@ fn config_key(config: &TrainConfig) -> (String, String) {
 /// `BUFFER CONTROL + INFORMED UPDATE.RARE_PROBABILITY = 1.0`, so that no two configurations
 /// share a row label or a legend entry. Runs of one configuration (one key) keep one label.
 pub fn tell_apart<'a>(runs: impl IntoIterator<Item = &'a mut RunLogs>) {
-    let mut runs: Vec<&mut RunLogs> = runs.into_iter().collect();
-    let mut labels: Vec<String> = runs.iter().map(|r| r.label.clone()).collect();
-    labels.sort();
-    labels.dedup();
-    for label in &labels {
-        let mut keys: Vec<String> = Vec::new();
-        for r in runs.iter().filter(|r| &r.label == label) {
-            if !keys.contains(&r.key) {
-                keys.push(r.key.clone());
-            }
+    let runs: Vec<&mut RunLogs> = runs.into_iter().collect();
+    // Each label's configurations (a label is a function of the key), in order of first run.
+    let mut keys_of: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
+    for r in &runs {
+        let keys = keys_of.entry(&r.label).or_default();
+        if !keys.contains(&r.key.as_str()) {
+            keys.push(&r.key);
         }
-        if keys.len() < 2 {
-            continue;
-        }
+    }
+    // What to append to the label of each configuration that shares its label.
+    let mut suffix: BTreeMap<String, String> = BTreeMap::new();
+    for keys in keys_of.values().filter(|keys| keys.len() > 1) {
         let settings: Vec<BTreeMap<String, String>> = keys.iter().map(|k| flatten(k)).collect();
-        let mut names: Vec<&String> = settings.iter().flat_map(|s| s.keys()).collect();
-        names.sort();
-        names.dedup();
+        let names: BTreeSet<&String> = settings.iter().flat_map(|s| s.keys()).collect();
         let differing: Vec<&String> = names
             .into_iter()
             .filter(|n| settings.iter().any(|s| s.get(*n) != settings[0].get(*n)))
             .collect();
-        for r in runs.iter_mut().filter(|r| &r.label == label) {
-            let s = &settings[keys
-                .iter()
-                .position(|k| *k == r.key)
-                .expect("collected above")];
+        for (key, s) in keys.iter().zip(&settings) {
             let mut parts: Vec<String> = differing
                 .iter()
                 .take(3)
@@ -129,7 +121,12 @@ pub fn tell_apart<'a>(runs: impl IntoIterator<Item = &'a mut RunLogs>) {
             if differing.len() > 3 {
                 parts.push(format!("+{} MORE", differing.len() - 3));
             }
-            r.label = format!("{label} {}", parts.join(", "));
+            suffix.insert(key.to_string(), parts.join(", "));
+        }
+    }
+    for r in runs {
+        if let Some(s) = suffix.get(&r.key) {
+            r.label = format!("{} {s}", r.label);
         }
     }
 }
