@@ -629,19 +629,23 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
 }
 
 /// The step-matched control (`fixtures/ablation-stepmatched/`): its README's tables are
-/// `summary` of the run beside the committed runs of both methods and neither, seed 7, and
-/// they show what its README says: as many minibatch steps as neither, fewer final successes.
+/// `summary` of its two runs beside the committed runs of both methods and neither, seeds 7 and
+/// 8, and they show what its README says: as many minibatch steps as neither, and pooled over
+/// the seeds the final successes of the paper's schedule, fewer than neither's.
 #[test]
 fn summary_of_the_step_matched_control_is_its_readme_table() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
-    let runs: Vec<String> = [
-        "ablation-stepmatched/bc-informed-every-episode-seed-7",
-        "ablation-resumed/bc-informed-seed-7",
-        "ablation-resumed/neither-seed-7",
-    ]
-    .iter()
-    .map(|r| root.join(r).to_string_lossy().into_owned())
-    .collect();
+    let mut runs = Vec::new();
+    for dir in [
+        "ablation-stepmatched/bc-informed-every-episode",
+        "ablation-resumed/bc-informed",
+        "ablation-resumed/neither",
+    ] {
+        for seed in [7, 8] {
+            let run = root.join(format!("{dir}-seed-{seed}"));
+            runs.push(run.to_string_lossy().into_owned());
+        }
+    }
     let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
     args.extend(runs.iter().map(String::as_str));
     let out = ok(&rearrange(&args));
@@ -651,12 +655,37 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
         &out,
         "buffer control + informed update.rare_probability = 1.0",
     );
-    assert_eq!(every.len(), 2, "{out}");
-    let (run, pooled) = (cells(every[0]), cells(every[1]));
-    let neither = cells(rows_of(&out, "neither")[0]);
-    assert_eq!(run[3], "21 (14)", "{}", every[0]);
-    assert_eq!((run[9], neither[9]), ("79,504", "79,824"), "{out}");
-    assert_eq!(pooled[5], "7 of 900 (0.8 % [0.4, 1.6])", "{}", every[1]);
+    assert_eq!(every.len(), 3, "{out}");
+    let (seed7, seed8, pooled) = (cells(every[0]), cells(every[1]), cells(every[2]));
+    let neither = rows_of(&out, "neither");
+    assert_eq!(neither.len(), 3, "{out}");
+    assert_eq!((seed7[3], seed8[3]), ("21 (14)", "10 (4)"), "{out}");
+    for run in [&seed7, &seed8] {
+        assert_eq!(run[6], "never", "{out}");
+    }
+    assert_eq!(
+        (
+            seed7[9],
+            seed8[9],
+            cells(neither[0])[9],
+            cells(neither[1])[9]
+        ),
+        ("79,504", "79,464", "79,824", "79,824"),
+        "{out}"
+    );
+    let paper = cells(
+        rows_of(
+            &out,
+            "buffer control + informed update.rare_probability = 0.1",
+        )[2],
+    );
+    assert_eq!(pooled[5], "62 of 1,800 (3.4 % [2.7, 4.4])", "{out}");
+    assert_eq!(paper[5], "63 of 1,800 (3.5 % [2.7, 4.5])", "{out}");
+    assert_eq!(
+        cells(neither[2])[5],
+        "168 of 1,800 (9.3 % [8.1, 10.8])",
+        "{out}"
+    );
 }
 
 #[test]
