@@ -440,7 +440,14 @@ fn ablation_trains_resumes_evaluates_and_plots() {
 
 /// The committed runs of `fixtures/ablation-resumed/`, in the shell's `*-seed-?` order.
 fn resumed_ablation_runs() -> Vec<String> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-resumed");
+    committed_runs("ablation-resumed")
+}
+
+/// The committed runs in `fixtures/DIR/`, in the shell's `*-seed-?` order.
+fn committed_runs(dir: &str) -> Vec<String> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(dir);
     let mut runs: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -635,17 +642,15 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
 #[test]
 fn summary_of_the_step_matched_control_is_its_readme_table() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
-    let mut runs = Vec::new();
-    for dir in [
-        "ablation-stepmatched/bc-informed-every-episode",
-        "ablation-resumed/bc-informed",
-        "ablation-resumed/neither",
-    ] {
-        for seed in [7, 8] {
-            let run = root.join(format!("{dir}-seed-{seed}"));
-            runs.push(run.to_string_lossy().into_owned());
-        }
-    }
+    // The README's `ablation-stepmatched/bc-informed-every-episode-seed-?
+    // ablation-resumed/bc-informed-seed-? ablation-resumed/neither-seed-?`.
+    let mut runs = committed_runs("ablation-stepmatched");
+    runs.extend(
+        resumed_ablation_runs()
+            .into_iter()
+            .filter(|r| !r.contains("bc-only")),
+    );
+    assert_eq!(runs.len(), 6, "{runs:?}");
     let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
     args.extend(runs.iter().map(String::as_str));
     let out = ok(&rearrange(&args));
