@@ -693,6 +693,68 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
     );
 }
 
+/// Informed sampling without buffer control (`fixtures/ablation-informed-only/`): its config is
+/// neither's but for the sampler, its README's tables are `summary` of it beside the committed
+/// seed-7 runs of the step-matched control and of the paper's three configurations, and they
+/// show what its README says: with a round after every episode as in the step-matched control,
+/// but every experience stored, it solved far more test episodes than that control and than
+/// neither.
+#[test]
+fn summary_of_informed_sampling_alone_is_its_readme_table() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let runs_of = committed_runs("ablation-informed-only");
+    assert_eq!(runs_of.len(), 1, "{runs_of:?}");
+    let informed = std::fs::read_to_string(Path::new(&runs_of[0]).join("config.toml")).unwrap();
+    let neither =
+        std::fs::read_to_string(root.join("ablation-resumed/neither-seed-7/config.toml")).unwrap();
+    assert!(
+        informed.contains("informed_exploration = true"),
+        "{informed}"
+    );
+    assert_eq!(
+        informed.replace(
+            "informed_exploration = true",
+            "informed_exploration = false"
+        ),
+        neither
+    );
+    // The README's `ablation-informed-only/informed-only-seed-7
+    // ablation-stepmatched/bc-informed-every-episode-seed-7 ablation-resumed/*-seed-7`.
+    let mut runs = runs_of;
+    runs.extend(
+        committed_runs("ablation-stepmatched")
+            .into_iter()
+            .filter(|r| r.ends_with("-seed-7")),
+    );
+    runs.extend(
+        resumed_ablation_runs()
+            .into_iter()
+            .filter(|r| r.ends_with("-seed-7")),
+    );
+    assert_eq!(runs.len(), 5, "{runs:?}");
+    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    let out = ok(&rearrange(&args));
+    let readme = std::fs::read_to_string(root.join("ablation-informed-only/README.md")).unwrap();
+    assert!(readme.contains(&out), "README.md lacks:\n{out}");
+    let pooled = |configuration: &str| {
+        let rows = rows_of(&out, configuration);
+        assert_eq!(rows.len(), 2, "{configuration}: {out}");
+        (cells(rows[0]), cells(rows[1])[5].to_string())
+    };
+    let (run, informed) = pooled("informed only");
+    assert_eq!((run[3], run[9]), ("173 (159)", "79,872"), "{out}");
+    let (every, every_pooled) = pooled("buffer control + informed update.rare_probability = 1.0");
+    assert_eq!((every[3], every[9]), ("21 (14)", "79,504"), "{out}");
+    assert_eq!(informed, "149 of 900 (16.6 % [14.3, 19.1])", "{out}");
+    assert_eq!(every_pooled, "7 of 900 (0.8 % [0.4, 1.6])", "{out}");
+    assert_eq!(
+        pooled("neither").1,
+        "97 of 900 (10.8 % [8.9, 13.0])",
+        "{out}"
+    );
+}
+
 #[test]
 fn summary_refuses_bad_runs_and_episodes() {
     let runs = resumed_ablation_runs();
