@@ -702,25 +702,26 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
 #[test]
 fn summary_of_informed_sampling_alone_is_its_readme_table() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
-    let runs_of = committed_runs("ablation-informed-only");
-    assert_eq!(runs_of.len(), 1, "{runs_of:?}");
-    let informed = std::fs::read_to_string(Path::new(&runs_of[0]).join("config.toml")).unwrap();
-    let neither =
+    let informed_runs = committed_runs("ablation-informed-only");
+    assert_eq!(informed_runs.len(), 1, "{informed_runs:?}");
+    let informed_config =
+        std::fs::read_to_string(Path::new(&informed_runs[0]).join("config.toml")).unwrap();
+    let neither_config =
         std::fs::read_to_string(root.join("ablation-resumed/neither-seed-7/config.toml")).unwrap();
     assert!(
-        informed.contains("informed_exploration = true"),
-        "{informed}"
+        informed_config.contains("informed_exploration = true"),
+        "{informed_config}"
     );
     assert_eq!(
-        informed.replace(
+        informed_config.replace(
             "informed_exploration = true",
             "informed_exploration = false"
         ),
-        neither
+        neither_config
     );
     // The README's `ablation-informed-only/informed-only-seed-7
     // ablation-stepmatched/bc-informed-every-episode-seed-7 ablation-resumed/*-seed-7`.
-    let mut runs = runs_of;
+    let mut runs = informed_runs;
     runs.extend(
         committed_runs("ablation-stepmatched")
             .into_iter()
@@ -737,19 +738,21 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
     let out = ok(&rearrange(&args));
     let readme = std::fs::read_to_string(root.join("ablation-informed-only/README.md")).unwrap();
     assert!(readme.contains(&out), "README.md lacks:\n{out}");
-    let pooled = |configuration: &str| {
+    // A configuration's one run row and its pooled final successes.
+    let run_and_pooled = |configuration: &str| {
         let rows = rows_of(&out, configuration);
         assert_eq!(rows.len(), 2, "{configuration}: {out}");
         (cells(rows[0]), cells(rows[1])[5].to_string())
     };
-    let (run, informed) = pooled("informed only");
+    let (run, informed) = run_and_pooled("informed only");
     assert_eq!((run[3], run[9]), ("173 (159)", "79,872"), "{out}");
-    let (every, every_pooled) = pooled("buffer control + informed update.rare_probability = 1.0");
+    let (every, every_pooled) =
+        run_and_pooled("buffer control + informed update.rare_probability = 1.0");
     assert_eq!((every[3], every[9]), ("21 (14)", "79,504"), "{out}");
     assert_eq!(informed, "149 of 900 (16.6 % [14.3, 19.1])", "{out}");
     assert_eq!(every_pooled, "7 of 900 (0.8 % [0.4, 1.6])", "{out}");
     assert_eq!(
-        pooled("neither").1,
+        run_and_pooled("neither").1,
         "97 of 900 (10.8 % [8.9, 13.0])",
         "{out}"
     );
