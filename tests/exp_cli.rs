@@ -471,19 +471,26 @@ fn cells(row: &str) -> Vec<&str> {
     c[1..c.len() - 1].to_vec()
 }
 
+/// `summary --at 5000,7000,10000 --runs RUNS`, the command each ablation fixture's README
+/// writes, after checking that `fixtures/DIR/README.md` holds its output (both tables).
+fn summary_in_readme(runs: &[String], dir: &str) -> String {
+    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    let out = ok(&rearrange(&args));
+    let readme = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(dir)
+        .join("README.md");
+    let readme = std::fs::read_to_string(readme).unwrap();
+    assert!(readme.contains(&out), "{dir}/README.md lacks:\n{out}");
+    out
+}
+
 #[test]
 fn summary_of_the_resumed_ablation_is_its_readme_table() {
     let runs = resumed_ablation_runs();
     assert_eq!(runs.len(), 6, "{runs:?}");
-    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
-    args.extend(runs.iter().map(String::as_str));
-    let out = ok(&rearrange(&args));
-    // Both tables, as the fixture's README shows them (the command is written there).
-    let readme = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-resumed/README.md"),
-    )
-    .unwrap();
-    assert!(readme.contains(&out), "README.md lacks:\n{out}");
+    let out = summary_in_readme(&runs, "ablation-resumed");
     // Neither's two seeds went on to 10,000 episodes (made again from episode 0): every run
     // has a share at 10,000, and the configuration's mean is of both runs.
     let neither = rows_of(&out, "neither");
@@ -641,7 +648,6 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
 /// the seeds the final successes of the paper's schedule, fewer than neither's.
 #[test]
 fn summary_of_the_step_matched_control_is_its_readme_table() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
     // The README's `ablation-stepmatched/bc-informed-every-episode-seed-?
     // ablation-resumed/bc-informed-seed-? ablation-resumed/neither-seed-?`.
     let mut runs = committed_runs("ablation-stepmatched");
@@ -651,11 +657,7 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
             .filter(|r| !r.contains("bc-only")),
     );
     assert_eq!(runs.len(), 6, "{runs:?}");
-    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
-    args.extend(runs.iter().map(String::as_str));
-    let out = ok(&rearrange(&args));
-    let readme = std::fs::read_to_string(root.join("ablation-stepmatched/README.md")).unwrap();
-    assert!(readme.contains(&out), "README.md lacks:\n{out}");
+    let out = summary_in_readme(&runs, "ablation-stepmatched");
     let every = rows_of(
         &out,
         "buffer control + informed update.rare_probability = 1.0",
@@ -733,11 +735,7 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
             .filter(|r| r.ends_with("-seed-7")),
     );
     assert_eq!(runs.len(), 5, "{runs:?}");
-    let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
-    args.extend(runs.iter().map(String::as_str));
-    let out = ok(&rearrange(&args));
-    let readme = std::fs::read_to_string(root.join("ablation-informed-only/README.md")).unwrap();
-    assert!(readme.contains(&out), "README.md lacks:\n{out}");
+    let out = summary_in_readme(&runs, "ablation-informed-only");
     // A configuration's one run row and its pooled final successes.
     let run_and_pooled = |configuration: &str| {
         let rows = rows_of(&out, configuration);
