@@ -695,63 +695,66 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
     );
 }
 
-/// Informed sampling without buffer control (`fixtures/ablation-informed-only/`): its config is
-/// neither's but for the sampler, its README's tables are `summary` of it beside the committed
-/// seed-7 runs of the step-matched control and of the paper's three configurations, and they
-/// show what its README says: with a round after every episode as in the step-matched control,
-/// but every experience stored, it solved far more test episodes than that control and than
-/// neither.
+/// Informed sampling without buffer control (`fixtures/ablation-informed-only/`, seeds 7 and
+/// 8): each seed's config is neither's but for the sampler, its README's tables are `summary`
+/// of the two beside the committed runs of the step-matched control and of the paper's three
+/// configurations, and they show what its README says: with a round after every episode as in
+/// the step-matched control, but every experience stored, it solved far more test episodes
+/// than that control, and more than neither.
 #[test]
 fn summary_of_informed_sampling_alone_is_its_readme_table() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
     let informed_runs = committed_runs("ablation-informed-only");
-    assert_eq!(informed_runs.len(), 1, "{informed_runs:?}");
-    let informed_config =
-        std::fs::read_to_string(Path::new(&informed_runs[0]).join("config.toml")).unwrap();
-    let neither_config =
-        std::fs::read_to_string(root.join("ablation-resumed/neither-seed-7/config.toml")).unwrap();
-    assert!(
-        informed_config.contains("informed_exploration = true"),
-        "{informed_config}"
-    );
-    assert_eq!(
-        informed_config.replace(
-            "informed_exploration = true",
-            "informed_exploration = false"
-        ),
-        neither_config
-    );
-    // The README's `ablation-informed-only/informed-only-seed-7
-    // ablation-stepmatched/bc-informed-every-episode-seed-7 ablation-resumed/*-seed-7`.
+    assert_eq!(informed_runs.len(), 2, "{informed_runs:?}");
+    for (run, seed) in informed_runs.iter().zip([7, 8]) {
+        assert!(run.ends_with(&format!("-seed-{seed}")), "{run}");
+        let informed_config = std::fs::read_to_string(Path::new(run).join("config.toml")).unwrap();
+        let neither_config = std::fs::read_to_string(
+            root.join(format!("ablation-resumed/neither-seed-{seed}/config.toml")),
+        )
+        .unwrap();
+        assert!(
+            informed_config.contains("informed_exploration = true"),
+            "{informed_config}"
+        );
+        assert_eq!(
+            informed_config.replace(
+                "informed_exploration = true",
+                "informed_exploration = false"
+            ),
+            neither_config
+        );
+    }
+    // The README's `ablation-informed-only/informed-only-seed-?
+    // ablation-stepmatched/bc-informed-every-episode-seed-? ablation-resumed/*-seed-?`.
     let mut runs = informed_runs;
-    runs.extend(
-        committed_runs("ablation-stepmatched")
-            .into_iter()
-            .filter(|r| r.ends_with("-seed-7")),
-    );
-    runs.extend(
-        resumed_ablation_runs()
-            .into_iter()
-            .filter(|r| r.ends_with("-seed-7")),
-    );
-    assert_eq!(runs.len(), 5, "{runs:?}");
+    runs.extend(committed_runs("ablation-stepmatched"));
+    runs.extend(resumed_ablation_runs());
+    assert_eq!(runs.len(), 10, "{runs:?}");
     let out = summary_in_readme(&runs, "ablation-informed-only");
-    // A configuration's one run row and its pooled final successes.
-    let run_and_pooled = |configuration: &str| {
+    // A configuration's two run rows (seeds 7 and 8) and its pooled final successes.
+    let runs_and_pooled = |configuration: &str| {
         let rows = rows_of(&out, configuration);
-        assert_eq!(rows.len(), 2, "{configuration}: {out}");
-        (cells(rows[0]), cells(rows[1])[5].to_string())
+        assert_eq!(rows.len(), 3, "{configuration}: {out}");
+        (
+            cells(rows[0]),
+            cells(rows[1]),
+            cells(rows[2])[5].to_string(),
+        )
     };
-    let (run, informed) = run_and_pooled("informed only");
-    assert_eq!((run[3], run[9]), ("173 (159)", "79,872"), "{out}");
-    let (every, every_pooled) =
-        run_and_pooled("buffer control + informed update.rare_probability = 1.0");
-    assert_eq!((every[3], every[9]), ("21 (14)", "79,504"), "{out}");
-    assert_eq!(informed, "149 of 900 (16.6 % [14.3, 19.1])", "{out}");
-    assert_eq!(every_pooled, "7 of 900 (0.8 % [0.4, 1.6])", "{out}");
+    let (seed7, seed8, informed) = runs_and_pooled("informed only");
+    assert_eq!((seed7[3], seed7[9]), ("173 (159)", "79,872"), "{out}");
+    assert_eq!((seed8[3], seed8[9]), ("74 (68)", "79,856"), "{out}");
+    assert_eq!(seed8[8], "8.0 / 7.0 / 5.7 %", "{out}");
+    let (every7, every8, every_pooled) =
+        runs_and_pooled("buffer control + informed update.rare_probability = 1.0");
+    assert_eq!((every7[3], every7[9]), ("21 (14)", "79,504"), "{out}");
+    assert_eq!((every8[3], every8[9]), ("10 (4)", "79,464"), "{out}");
+    assert_eq!(informed, "211 of 1,800 (11.7 % [10.3, 13.3])", "{out}");
+    assert_eq!(every_pooled, "62 of 1,800 (3.4 % [2.7, 4.4])", "{out}");
     assert_eq!(
-        run_and_pooled("neither").1,
-        "97 of 900 (10.8 % [8.9, 13.0])",
+        runs_and_pooled("neither").2,
+        "168 of 1,800 (9.3 % [8.1, 10.8])",
         "{out}"
     );
 }
