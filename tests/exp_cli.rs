@@ -465,6 +465,15 @@ fn rows_of<'a>(out: &'a str, configuration: &str) -> Vec<&'a str> {
     out.lines().filter(|l| l.starts_with(&start)).collect()
 }
 
+/// A configuration of two runs in `summary`'s output: its two run rows (first table, in the
+/// order of `--runs`) and its row of the second table, after checking there are just these
+/// three.
+fn two_runs_and_mean<'a>(out: &'a str, configuration: &str) -> [&'a str; 3] {
+    let rows = rows_of(out, configuration);
+    assert_eq!(rows.len(), 3, "{configuration}: {out}");
+    [rows[0], rows[1], rows[2]]
+}
+
 /// A Markdown table row's cells, trimmed.
 fn cells(row: &str) -> Vec<&str> {
     let c: Vec<&str> = row.split('|').map(str::trim).collect();
@@ -493,8 +502,7 @@ fn summary_of_the_resumed_ablation_is_its_readme_table() {
     let out = summary_in_readme(&runs, "ablation-resumed");
     // Neither's two seeds went on to 10,000 episodes (made again from episode 0): every run
     // has a share at 10,000, and the configuration's mean is of both runs.
-    let neither = rows_of(&out, "neither");
-    assert_eq!(neither.len(), 3, "{out}");
+    let neither = two_runs_and_mean(&out, "neither");
     assert!(neither[0].contains("| 10,000 "), "{}", neither[0]);
     assert!(
         neither[0].contains("0.107 % / 0.399 % / 2.196 %"),
@@ -538,8 +546,7 @@ fn summary_marks_a_run_that_stopped_early() {
         seed_7,
         s(&cut),
     ]));
-    let rows = rows_of(&out, "neither");
-    assert_eq!(rows.len(), 3, "{out}");
+    let rows = two_runs_and_mean(&out, "neither");
     assert!(rows[0].contains("| 10,000 "), "{}", rows[0]);
     assert!(!rows[0].contains("/ –"), "{}", rows[0]);
     assert!(rows[1].contains("| 7,000 "), "{}", rows[1]);
@@ -658,14 +665,12 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
     );
     assert_eq!(runs.len(), 6, "{runs:?}");
     let out = summary_in_readme(&runs, "ablation-stepmatched");
-    let every = rows_of(
+    let [seed7, seed8, pooled] = two_runs_and_mean(
         &out,
         "buffer control + informed update.rare_probability = 1.0",
-    );
-    assert_eq!(every.len(), 3, "{out}");
-    let (seed7, seed8, pooled) = (cells(every[0]), cells(every[1]), cells(every[2]));
-    let neither = rows_of(&out, "neither");
-    assert_eq!(neither.len(), 3, "{out}");
+    )
+    .map(cells);
+    let neither = two_runs_and_mean(&out, "neither");
     assert_eq!((seed7[3], seed8[3]), ("21 (14)", "10 (4)"), "{out}");
     for run in [&seed7, &seed8] {
         assert_eq!(run[6], "never", "{out}");
@@ -732,28 +737,21 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
     runs.extend(resumed_ablation_runs());
     assert_eq!(runs.len(), 10, "{runs:?}");
     let out = summary_in_readme(&runs, "ablation-informed-only");
-    // A configuration's two run rows (seeds 7 and 8) and its pooled final successes.
-    let runs_and_pooled = |configuration: &str| {
-        let rows = rows_of(&out, configuration);
-        assert_eq!(rows.len(), 3, "{configuration}: {out}");
-        (
-            cells(rows[0]),
-            cells(rows[1]),
-            cells(rows[2])[5].to_string(),
-        )
-    };
-    let (seed7, seed8, informed) = runs_and_pooled("informed only");
+    let [seed7, seed8, informed] = two_runs_and_mean(&out, "informed only").map(cells);
     assert_eq!((seed7[3], seed7[9]), ("173 (159)", "79,872"), "{out}");
     assert_eq!((seed8[3], seed8[9]), ("74 (68)", "79,856"), "{out}");
     assert_eq!(seed8[8], "8.0 / 7.0 / 5.7 %", "{out}");
-    let (every7, every8, every_pooled) =
-        runs_and_pooled("buffer control + informed update.rare_probability = 1.0");
+    let [every7, every8, every_pooled] = two_runs_and_mean(
+        &out,
+        "buffer control + informed update.rare_probability = 1.0",
+    )
+    .map(cells);
     assert_eq!((every7[3], every7[9]), ("21 (14)", "79,504"), "{out}");
     assert_eq!((every8[3], every8[9]), ("10 (4)", "79,464"), "{out}");
-    assert_eq!(informed, "211 of 1,800 (11.7 % [10.3, 13.3])", "{out}");
-    assert_eq!(every_pooled, "62 of 1,800 (3.4 % [2.7, 4.4])", "{out}");
+    assert_eq!(informed[5], "211 of 1,800 (11.7 % [10.3, 13.3])", "{out}");
+    assert_eq!(every_pooled[5], "62 of 1,800 (3.4 % [2.7, 4.4])", "{out}");
     assert_eq!(
-        runs_and_pooled("neither").2,
+        cells(two_runs_and_mean(&out, "neither")[2])[5],
         "168 of 1,800 (9.3 % [8.1, 10.8])",
         "{out}"
     );
