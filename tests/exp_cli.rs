@@ -757,6 +757,85 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
     );
 }
 
+/// Buffer control only with a round after every episode (`fixtures/ablation-factorial/`, seed
+/// 7): its config is buffer control only's with `update.rare_probability = 1.0`, and so the
+/// step-matched control's but for the uniform sampler; its README's tables are `summary` of it
+/// beside the ten committed runs of the other 10,000-episode ablations, and they show what its
+/// README says: with the storing rule and as many minibatch steps as neither, uniform sampling
+/// solved few test episodes, as the informed sampler did.
+#[test]
+fn summary_of_the_storing_rule_without_the_sampler_is_its_readme_table() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let factorial_runs = committed_runs("ablation-factorial");
+    assert_eq!(factorial_runs.len(), 1, "{factorial_runs:?}");
+    assert!(factorial_runs[0].ends_with("bc-only-every-episode-seed-7"));
+    let read = |path: &Path| std::fs::read_to_string(path.join("config.toml")).unwrap();
+    let config = read(Path::new(&factorial_runs[0]));
+    let paper_schedule = read(&root.join("ablation-resumed/bc-only-seed-7"));
+    let step_matched = read(&root.join("ablation-stepmatched/bc-informed-every-episode-seed-7"));
+    assert!(config.contains("rare_probability = 1.0\n"), "{config}");
+    assert_eq!(
+        config.replace("rare_probability = 1.0\n", "rare_probability = 0.1\n"),
+        paper_schedule
+    );
+    assert_eq!(
+        config.replace(
+            "informed_exploration = false",
+            "informed_exploration = true"
+        ),
+        step_matched
+    );
+    // The README's `ablation-factorial/bc-only-every-episode-seed-?
+    // ablation-informed-only/informed-only-seed-? ablation-stepmatched/bc-informed-every-episode-seed-?
+    // ablation-resumed/*-seed-?`.
+    let mut runs = factorial_runs;
+    runs.extend(committed_runs("ablation-informed-only"));
+    runs.extend(committed_runs("ablation-stepmatched"));
+    runs.extend(resumed_ablation_runs());
+    assert_eq!(runs.len(), 11, "{runs:?}");
+    let out = summary_in_readme(&runs, "ablation-factorial");
+    let rows = rows_of(&out, "buffer control only update.rare_probability = 1.0");
+    assert_eq!(rows.len(), 2, "{out}");
+    let (run, mean) = (cells(rows[0]), cells(rows[1]));
+    assert_eq!(
+        (run[1], run[3], run[8], run[9]),
+        ("7", "10 (6)", "2.0 / 2.7 / 1.0 %", "79,320"),
+        "{out}"
+    );
+    assert_eq!(mean[5], "17 of 900 (1.9 % [1.2, 3.0])", "{out}");
+    // The other cells of seed 7's 2 × 2 at matched rounds, and buffer control only with the
+    // paper's schedule.
+    let seed_7 = |configuration: &str| cells(rows_of(&out, configuration)[0]);
+    for (configuration, successes, steps, final_success) in [
+        (
+            "informed only",
+            "173 (159)",
+            "79,872",
+            "21.3 / 18.7 / 9.7 %",
+        ),
+        (
+            "buffer control + informed update.rare_probability = 1.0",
+            "21 (14)",
+            "79,504",
+            "0.0 / 1.0 / 1.3 %",
+        ),
+        ("neither", "187 (183)", "79,824", "11.7 / 13.0 / 7.7 %"),
+        (
+            "buffer control only update.rare_probability = 0.1",
+            "3 (2)",
+            "7,440",
+            "2.3 / 2.7 / 2.0 %",
+        ),
+    ] {
+        let row = seed_7(configuration);
+        assert_eq!(
+            (row[1], row[3], row[9], row[8]),
+            ("7", successes, steps, final_success),
+            "{configuration}: {out}"
+        );
+    }
+}
+
 #[test]
 fn summary_refuses_bad_runs_and_episodes() {
     let runs = resumed_ablation_runs();
