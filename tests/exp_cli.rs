@@ -474,6 +474,24 @@ fn two_runs_and_mean<'a>(out: &'a str, configuration: &str) -> [&'a str; 3] {
     [rows[0], rows[1], rows[2]]
 }
 
+/// Checks that the committed run `run`'s config.toml holds `setting` and is
+/// `fixtures/OTHER/config.toml` with `other_setting` in its place, nothing else changed.
+fn config_differs_only_in(run: &str, setting: &str, other: &str, other_setting: &str) {
+    let config = |dir: &Path| std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let ours = config(Path::new(run));
+    let theirs = config(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures")
+            .join(other),
+    );
+    assert!(ours.contains(setting), "{run}: {ours}");
+    assert_eq!(
+        ours.replace(setting, other_setting),
+        theirs,
+        "{run} against {other}"
+    );
+}
+
 /// A Markdown table row's cells, trimmed.
 fn cells(row: &str) -> Vec<&str> {
     let c: Vec<&str> = row.split('|').map(str::trim).collect();
@@ -708,26 +726,15 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
 /// than that control, and more than neither.
 #[test]
 fn summary_of_informed_sampling_alone_is_its_readme_table() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
     let informed_runs = committed_runs("ablation-informed-only");
     assert_eq!(informed_runs.len(), 2, "{informed_runs:?}");
     for (run, seed) in informed_runs.iter().zip([7, 8]) {
         assert!(run.ends_with(&format!("-seed-{seed}")), "{run}");
-        let informed_config = std::fs::read_to_string(Path::new(run).join("config.toml")).unwrap();
-        let neither_config = std::fs::read_to_string(
-            root.join(format!("ablation-resumed/neither-seed-{seed}/config.toml")),
-        )
-        .unwrap();
-        assert!(
-            informed_config.contains("informed_exploration = true"),
-            "{informed_config}"
-        );
-        assert_eq!(
-            informed_config.replace(
-                "informed_exploration = true",
-                "informed_exploration = false"
-            ),
-            neither_config
+        config_differs_only_in(
+            run,
+            "informed_exploration = true",
+            &format!("ablation-resumed/neither-seed-{seed}"),
+            "informed_exploration = false",
         );
     }
     // The README's `ablation-informed-only/informed-only-seed-?
@@ -765,25 +772,20 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
 /// solved few test episodes, as the informed sampler did.
 #[test]
 fn summary_of_the_storing_rule_without_the_sampler_is_its_readme_table() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
     let factorial_runs = committed_runs("ablation-factorial");
     assert_eq!(factorial_runs.len(), 1, "{factorial_runs:?}");
     assert!(factorial_runs[0].ends_with("bc-only-every-episode-seed-7"));
-    let read = |path: &Path| std::fs::read_to_string(path.join("config.toml")).unwrap();
-    let config = read(Path::new(&factorial_runs[0]));
-    let paper_schedule = read(&root.join("ablation-resumed/bc-only-seed-7"));
-    let step_matched = read(&root.join("ablation-stepmatched/bc-informed-every-episode-seed-7"));
-    assert!(config.contains("rare_probability = 1.0\n"), "{config}");
-    assert_eq!(
-        config.replace("rare_probability = 1.0\n", "rare_probability = 0.1\n"),
-        paper_schedule
+    config_differs_only_in(
+        &factorial_runs[0],
+        "rare_probability = 1.0\n",
+        "ablation-resumed/bc-only-seed-7",
+        "rare_probability = 0.1\n",
     );
-    assert_eq!(
-        config.replace(
-            "informed_exploration = false",
-            "informed_exploration = true"
-        ),
-        step_matched
+    config_differs_only_in(
+        &factorial_runs[0],
+        "informed_exploration = false",
+        "ablation-stepmatched/bc-informed-every-episode-seed-7",
+        "informed_exploration = true",
     );
     // The README's `ablation-factorial/bc-only-every-episode-seed-?
     // ablation-informed-only/informed-only-seed-? ablation-stepmatched/bc-informed-every-episode-seed-?
