@@ -458,6 +458,16 @@ fn committed_runs(dir: &str) -> Vec<String> {
     runs
 }
 
+/// The ten committed 10,000-episode ablation runs of seeds 7 and 8 that the later fixtures'
+/// READMEs give to `summary`, in their order: `ablation-informed-only/informed-only-seed-?
+/// ablation-stepmatched/bc-informed-every-episode-seed-? ablation-resumed/*-seed-?`.
+fn ten_thousand_episode_runs() -> Vec<String> {
+    let mut runs = committed_runs("ablation-informed-only");
+    runs.extend(committed_runs("ablation-stepmatched"));
+    runs.extend(resumed_ablation_runs());
+    runs
+}
+
 /// The lines of `summary`'s two tables whose first cell is `configuration`, or begins with it
 /// and a space (a label with settings appended by `tell_apart` in `src/cli/plot.rs`).
 fn rows_of<'a>(out: &'a str, configuration: &str) -> Vec<&'a str> {
@@ -737,11 +747,8 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
             "informed_exploration = false",
         );
     }
-    // The README's `ablation-informed-only/informed-only-seed-?
-    // ablation-stepmatched/bc-informed-every-episode-seed-? ablation-resumed/*-seed-?`.
-    let mut runs = informed_runs;
-    runs.extend(committed_runs("ablation-stepmatched"));
-    runs.extend(resumed_ablation_runs());
+    let runs = ten_thousand_episode_runs();
+    assert_eq!(runs[..2], informed_runs);
     assert_eq!(runs.len(), 10, "{runs:?}");
     let out = summary_in_readme(&runs, "ablation-informed-only");
     let [seed7, seed8, informed] = two_runs_and_mean(&out, "informed only").map(cells);
@@ -787,13 +794,9 @@ fn summary_of_the_storing_rule_without_the_sampler_is_its_readme_table() {
         "ablation-stepmatched/bc-informed-every-episode-seed-7",
         "informed_exploration = true",
     );
-    // The README's `ablation-factorial/bc-only-every-episode-seed-?
-    // ablation-informed-only/informed-only-seed-? ablation-stepmatched/bc-informed-every-episode-seed-?
-    // ablation-resumed/*-seed-?`.
+    // The README's `ablation-factorial/bc-only-every-episode-seed-?` and then the ten.
     let mut runs = factorial_runs;
-    runs.extend(committed_runs("ablation-informed-only"));
-    runs.extend(committed_runs("ablation-stepmatched"));
-    runs.extend(resumed_ablation_runs());
+    runs.extend(ten_thousand_episode_runs());
     assert_eq!(runs.len(), 11, "{runs:?}");
     let out = summary_in_readme(&runs, "ablation-factorial");
     let rows = rows_of(&out, "buffer control only update.rare_probability = 1.0");
