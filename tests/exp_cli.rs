@@ -771,71 +771,95 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
     );
 }
 
-/// Buffer control only with a round after every episode (`fixtures/ablation-factorial/`, seed
-/// 7): its config is buffer control only's with `update.rare_probability = 1.0`, and so the
-/// step-matched control's but for the uniform sampler; its README's tables are `summary` of it
-/// beside the ten committed runs of the other 10,000-episode ablations, and they show what its
-/// README says: with the storing rule and as many minibatch steps as neither, uniform sampling
-/// solved few test episodes, as the informed sampler did.
+/// Buffer control only with a round after every episode (`fixtures/ablation-factorial/`, seeds
+/// 7 and 8): each seed's config is buffer control only's with `update.rare_probability = 1.0`,
+/// and so the step-matched control's but for the uniform sampler; its README's tables are
+/// `summary` of the two beside the ten committed runs of the other 10,000-episode ablations,
+/// and they show what its README says: with the storing rule and as many minibatch steps as
+/// neither, uniform sampling solved few test episodes, as the informed sampler did.
 #[test]
 fn summary_of_the_storing_rule_without_the_sampler_is_its_readme_table() {
     let factorial_runs = committed_runs("ablation-factorial");
-    assert_eq!(factorial_runs.len(), 1, "{factorial_runs:?}");
-    assert!(factorial_runs[0].ends_with("bc-only-every-episode-seed-7"));
-    config_differs_only_in(
-        &factorial_runs[0],
-        "rare_probability = 1.0\n",
-        "ablation-resumed/bc-only-seed-7",
-        "rare_probability = 0.1\n",
-    );
-    config_differs_only_in(
-        &factorial_runs[0],
-        "informed_exploration = false",
-        "ablation-stepmatched/bc-informed-every-episode-seed-7",
-        "informed_exploration = true",
-    );
+    assert_eq!(factorial_runs.len(), 2, "{factorial_runs:?}");
+    for (run, seed) in factorial_runs.iter().zip(["7", "8"]) {
+        assert!(run.ends_with(&format!("bc-only-every-episode-seed-{seed}")));
+        config_differs_only_in(
+            run,
+            "rare_probability = 1.0\n",
+            &format!("ablation-resumed/bc-only-seed-{seed}"),
+            "rare_probability = 0.1\n",
+        );
+        config_differs_only_in(
+            run,
+            "informed_exploration = false",
+            &format!("ablation-stepmatched/bc-informed-every-episode-seed-{seed}"),
+            "informed_exploration = true",
+        );
+    }
     // The README's `ablation-factorial/bc-only-every-episode-seed-?` and then the ten.
     let mut runs = factorial_runs;
     runs.extend(ten_thousand_episode_runs());
-    assert_eq!(runs.len(), 11, "{runs:?}");
+    assert_eq!(runs.len(), 12, "{runs:?}");
     let out = summary_in_readme(&runs, "ablation-factorial");
-    let rows = rows_of(&out, "buffer control only update.rare_probability = 1.0");
-    assert_eq!(rows.len(), 2, "{out}");
-    let (run, mean) = (cells(rows[0]), cells(rows[1]));
+    let [seed7, seed8, pooled] =
+        two_runs_and_mean(&out, "buffer control only update.rare_probability = 1.0").map(cells);
     assert_eq!(
-        (run[1], run[3], run[8], run[9]),
+        (seed7[1], seed7[3], seed7[8], seed7[9]),
         ("7", "10 (6)", "2.0 / 2.7 / 1.0 %", "79,320"),
         "{out}"
     );
-    assert_eq!(mean[5], "17 of 900 (1.9 % [1.2, 3.0])", "{out}");
-    // The other cells of seed 7's 2 × 2 at matched rounds, and buffer control only with the
-    // paper's schedule.
-    let seed_7 = |configuration: &str| cells(rows_of(&out, configuration)[0]);
-    for (configuration, successes, steps, final_success) in [
+    assert_eq!(
+        (seed8[1], seed8[3], seed8[7], seed8[8], seed8[9]),
+        ("8", "2 (1)", "0 of 10", "1.0 / 1.7 / 0.3 %", "79,320"),
+        "{out}"
+    );
+    assert_eq!(pooled[5], "26 of 1,800 (1.4 % [1.0, 2.1])", "{out}");
+    // The other cells of each seed's 2 × 2 at matched rounds, and buffer control only with
+    // the paper's schedule.
+    for (configuration, seed, successes, steps, final_success) in [
         (
             "informed only",
+            7,
             "173 (159)",
             "79,872",
             "21.3 / 18.7 / 9.7 %",
         ),
+        ("informed only", 8, "74 (68)", "79,856", "8.0 / 7.0 / 5.7 %"),
         (
             "buffer control + informed update.rare_probability = 1.0",
+            7,
             "21 (14)",
             "79,504",
             "0.0 / 1.0 / 1.3 %",
         ),
-        ("neither", "187 (183)", "79,824", "11.7 / 13.0 / 7.7 %"),
+        (
+            "buffer control + informed update.rare_probability = 1.0",
+            8,
+            "10 (4)",
+            "79,464",
+            "7.7 / 4.0 / 6.7 %",
+        ),
+        ("neither", 7, "187 (183)", "79,824", "11.7 / 13.0 / 7.7 %"),
+        ("neither", 8, "25 (25)", "79,824", "9.3 / 7.0 / 7.3 %"),
         (
             "buffer control only update.rare_probability = 0.1",
+            7,
             "3 (2)",
             "7,440",
             "2.3 / 2.7 / 2.0 %",
         ),
+        (
+            "buffer control only update.rare_probability = 0.1",
+            8,
+            "10 (10)",
+            "7,848",
+            "6.0 / 4.0 / 4.3 %",
+        ),
     ] {
-        let row = seed_7(configuration);
+        let row = cells(rows_of(&out, configuration)[seed - 7]);
         assert_eq!(
             (row[1], row[3], row[9], row[8]),
-            ("7", successes, steps, final_success),
+            (seed.to_string().as_str(), successes, steps, final_success),
             "{configuration}: {out}"
         );
     }
