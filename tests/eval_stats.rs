@@ -1,7 +1,11 @@
 //! Contract of the Wilson score interval (`rearrange::eval::stats`): it reproduces published
 //! values (Newcombe 1998, Table I, method 3), contains p̂, stays in [0, 1], and narrows with n.
+//! Pooling summaries of evaluation sets (`rearrange::eval::pool`) is summarising the union of
+//! their episodes, and `Summary::check` accepts every summary and refuses altered ones.
 
-use rearrange::eval::{Z95, wilson};
+use proptest::prelude::*;
+use rearrange::eval::{EpisodeRecord, Summary, Z95, pool, summarize, wilson};
+use rearrange::sim::Outcome;
 
 #[test]
 fn matches_newcombe_1998() {
@@ -53,4 +57,103 @@ fn contains_the_estimate_and_narrows_with_n() {
         ci.high - ci.low
     };
     assert!(w(85, 100) > w(255, 300) && w(255, 300) > w(8500, 10_000));
+}
+
+const OUTCOMES: [Outcome; 5] = [
+    Outcome::Success,
+    Outcome::Collision,
+    Outcome::ToolOutOfBounds,
+    Outcome::ObjectOutOfBounds,
+    Outcome::Timeout,
+];
+
+/// Episodes of one obstacle count: (outcome index, actions, return in hundredths).
+fn records(episodes: &[(usize, u32, i32)]) -> Vec<EpisodeRecord> {
+    episodes
+        .iter()
+        .enumerate()
+        .map(|(i, &(o, steps, ret))| EpisodeRecord {
+            scene: i,
+            obstacles: 3,
+            outcome: OUTCOMES[o],
+            steps,
+            episode_return: ret as f32 / 100.0,
+            actions: None,
+        })
+        .collect()
+}
+
+proptest! {
+    /// Sets cut from one list of episodes at arbitrary points (some empty) pool to the
+    /// summary of the whole list: every count, the rate, the interval and the mean action
+    /// count exactly, the mean return up to rounding.
+    #[test]
+    fn pooling_sets_is_summarising_their_union(
+        episodes in prop::collection::vec((0usize..5, 1u32..=150, -300i32..300), 0..400),
+        cuts in prop::collection::vec(0usize..400, 0..5),
+    ) {
+        let all = records(&episodes);
+        let mut cuts: Vec<usize> = cuts.into_iter().map(|c| c.min(all.len())).collect();
+        cuts.push(0);
+        cuts.push(all.len());
+        cuts.sort_unstable();
+        let parts: Vec<Summary> = cuts
+            .windows(2)
+            .map(|w| summarize(3, &all[w[0]..w[1]]))
+            .collect();
+        for p in &parts {
+            prop_assert!(p.check().is_ok(), "{:?}", p.check());
+        }
+        let whole = summarize(3, &all);
+        let pooled = pool(&parts);
+        prop_assert!((pooled.mean_return - whole.mean_return).abs() < 1e-9);
+        prop_assert_eq!(
+            Summary { mean_return: 0.0, ..pooled },
+            Summary { mean_return: 0.0, ..whole }
+        );
+    }
+}
+
+#[test]
+fn check_refuses_summaries_whose_figures_disagree() {
+    let good = summarize(2, &records(&[(0, 30, 100), (1, 12, -50), (4, 150, 20)]));
+    assert_eq!(good.check(), Ok(()));
+    let bad = [
+        Summary {
+            scenes: 4,
+            ..good.clone()
+        },
+        Summary {
+            timeouts: 0,
+            ..good.clone()
+        },
+        Summary {
+            success_rate: 0.5,
+            ..good.clone()
+        },
+        Summary {
+            wilson_high: 0.9,
+            ..good.clone()
+        },
+        Summary {
+            mean_steps_success: None,
+            ..good.clone()
+        },
+    ];
+    for s in bad {
+        assert!(s.check().is_err(), "{s:?}");
+    }
+    // No success and a mean action count: refused; no success and none: accepted.
+    let none = summarize(2, &records(&[(1, 12, -50)]));
+    assert_eq!(none.check(), Ok(()));
+    let with_mean = Summary {
+        mean_steps_success: Some(12.0),
+        ..none
+    };
+    assert!(
+        with_mean
+            .check()
+            .unwrap_err()
+            .contains("mean_steps_success")
+    );
 }

@@ -903,3 +903,80 @@ fn summary_refuses_bad_runs_and_episodes() {
     assert!(err.contains("config.toml"), "{err}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// `pool` of two `eval --json` files: the sets of each obstacle count added up, a row of all
+/// of them, and a `--json` that pools again to the same table; files that cannot be pooled
+/// are refused with the file named.
+#[test]
+fn pool_adds_up_evaluation_sets_and_refuses_bad_files() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-resumed");
+    let seed7 = fixtures.join("neither-seed-7/final-eval.json");
+    let seed8 = fixtures.join("neither-seed-8/final-eval.json");
+    let d = temp_dir("pool");
+    let pooled = d.join("pooled.json");
+    let out = ok(&rearrange(&[
+        "pool",
+        s(&seed7),
+        s(&seed8),
+        "--json",
+        s(&pooled),
+    ]));
+    // Neither's two seeds: 11.7 / 13.0 / 7.7 % and 9.3 / 7.0 / 7.3 % of 300 scenes each.
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "6 sets in 2 files", "{out}");
+    assert_eq!(lines.len(), 6, "{out}");
+    for (line, start) in lines[2..].iter().zip([
+        "        2     600    63 ( 10.5 %)",
+        "        3     600    60 ( 10.0 %)",
+        "        4     600    45 (  7.5 %)",
+        "      all    1800   168 (  9.3 %)  [  8.1,  10.8] %",
+    ]) {
+        assert!(line.starts_with(start), "{out}");
+    }
+    let again = ok(&rearrange(&["pool", s(&pooled)]));
+    assert_eq!(again.lines().next(), Some("3 sets in 1 file"));
+    assert_eq!(again.lines().skip(1).collect::<Vec<_>>(), lines[1..]);
+
+    // One file twice, under two names.
+    let twice = fixtures.join("neither-seed-7/../neither-seed-7/final-eval.json");
+    let err = refused(&rearrange(&["pool", s(&seed7), s(&twice)]));
+    assert!(err.contains("given twice"), "{err}");
+    let err = refused(&rearrange(&["pool", s(&d.join("nothing.json"))]));
+    assert!(
+        err.contains("cannot read") && err.contains("nothing.json"),
+        "{err}"
+    );
+    let not_eval = d.join("not-eval.json");
+    std::fs::write(&not_eval, "{\"episodes\": 3}").unwrap();
+    let err = refused(&rearrange(&["pool", s(&not_eval)]));
+    assert!(
+        err.contains("not-eval.json: not an `eval --json` file"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&seed7).unwrap();
+    // A set whose outcomes do not add up to its scenes.
+    let altered = d.join("altered.json");
+    std::fs::write(
+        &altered,
+        text.replacen("\"timeouts\": ", "\"timeouts\": 1", 1),
+    )
+    .unwrap();
+    let err = refused(&rearrange(&["pool", s(&altered)]));
+    assert!(
+        err.contains("altered.json: the set with 2 obstacles: successes and failures add up"),
+        "{err}"
+    );
+    // Two sets of one obstacle count in one file.
+    let doubled = d.join("doubled.json");
+    std::fs::write(
+        &doubled,
+        text.replace("\"obstacles\": 3", "\"obstacles\": 2"),
+    )
+    .unwrap();
+    let err = refused(&rearrange(&["pool", s(&doubled)]));
+    assert!(
+        err.contains("doubled.json: two sets with 2 obstacles"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}

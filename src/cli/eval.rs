@@ -254,9 +254,15 @@ pub const TABLE_HEADER: &str = "obstacles  scenes  success            95% interv
 /// One line of the evaluation table: obstacles, scenes, successes (%), the 95 % Wilson
 /// interval (%), mean actions of the successes, and the count of each failure.
 pub fn table_row(s: &Summary) -> String {
+    table_row_labelled(&s.obstacles.to_string(), s)
+}
+
+/// [`table_row`] with `label` in the obstacles column (e.g. `all` for sets pooled over
+/// obstacle counts).
+pub fn table_row_labelled(label: &str, s: &Summary) -> String {
     format!(
         "{:>9}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
-        s.obstacles,
+        label,
         s.scenes,
         s.successes,
         100.0 * s.success_rate,

@@ -12,6 +12,7 @@ pub mod imitate;
 pub mod plan;
 pub mod play;
 pub mod plot;
+pub mod pool;
 pub mod render;
 pub mod robustness;
 pub mod rollout;
@@ -62,6 +63,9 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Play the task in the terminal with the agent's view (human baseline, paper Fig. 5c).
     Play(play::PlayArgs),
+    /// Success over several evaluation sets of one policy (e.g. the test set and fresh sets),
+    /// from their `eval --json` files: pooled per obstacle count, with 95 % intervals.
+    Pool(pool::PoolArgs),
     /// The table of training runs as they stand (any lengths): buffer share, successes, final
     /// success rates, minibatch steps and time per run, and per configuration.
     Summary(summary::SummaryArgs),
@@ -88,6 +92,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Robustness(args) => robustness::run(args),
         Command::Plot(args) => plot::run(args),
         Command::Play(args) => play::run(args),
+        Command::Pool(args) => pool::run(args),
         Command::Summary(args) => summary::run(args),
         Command::Ablation(args) => ablation::run(args),
         Command::Demo(args) => demo::run(args),

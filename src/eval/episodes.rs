@@ -185,6 +185,83 @@ pub fn summarize(obstacles: usize, records: &[EpisodeRecord]) -> Summary {
     }
 }
 
+impl Summary {
+    /// Whether the summary's figures agree with each other, as every [`summarize`] does:
+    /// successes and the four failures add up to `scenes`, the rate and its Wilson interval
+    /// are those of the counts, and there is a mean action count exactly when there are
+    /// successes. `Err` names the first disagreement (for a file edited by hand).
+    pub fn check(&self) -> Result<(), String> {
+        let outcomes = self.successes
+            + self.collisions
+            + self.tool_out_of_bounds
+            + self.object_out_of_bounds
+            + self.timeouts;
+        if outcomes != self.scenes {
+            return Err(format!(
+                "successes and failures add up to {outcomes}, not to its {} scenes",
+                self.scenes
+            ));
+        }
+        let interval = wilson(self.successes as u64, self.scenes as u64, Z95);
+        let rate = if self.scenes == 0 {
+            0.0
+        } else {
+            self.successes as f64 / self.scenes as f64
+        };
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-9;
+        if !near(self.success_rate, rate)
+            || !near(self.wilson_low, interval.low)
+            || !near(self.wilson_high, interval.high)
+        {
+            return Err(format!(
+                "success_rate {} and interval [{}, {}] are not those of {} of {}",
+                self.success_rate, self.wilson_low, self.wilson_high, self.successes, self.scenes
+            ));
+        }
+        if self.mean_steps_success.is_some() != (self.successes > 0) {
+            return Err(format!(
+                "mean_steps_success is {:?} with {} successes",
+                self.mean_steps_success, self.successes
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The summary of the union of the scene sets summarised by `parts` (all with one obstacle
+/// count, which the result takes from the first part; empty `parts` give an empty summary):
+/// the counts added, the rate and its Wilson interval of the sums, and the means weighted by
+/// their counts.
+///
+/// For summaries made by [`summarize`] this is [`summarize`] of the union of their records,
+/// exactly but for `mean_return` (a weighted mean of means, equal up to rounding): a set's
+/// mean action count times its successes is the whole number of actions it summed.
+pub fn pool<'a>(parts: impl IntoIterator<Item = &'a Summary>) -> Summary {
+    let mut pooled = Summary::default();
+    let (mut actions, mut returns) = (0.0f64, 0.0f64);
+    for (i, s) in parts.into_iter().enumerate() {
+        if i == 0 {
+            pooled.obstacles = s.obstacles;
+        }
+        pooled.scenes += s.scenes;
+        pooled.successes += s.successes;
+        pooled.collisions += s.collisions;
+        pooled.tool_out_of_bounds += s.tool_out_of_bounds;
+        pooled.object_out_of_bounds += s.object_out_of_bounds;
+        pooled.timeouts += s.timeouts;
+        actions += (s.mean_steps_success.unwrap_or(0.0) * s.successes as f64).round();
+        returns += s.mean_return * s.scenes as f64;
+    }
+    let (n, k) = (pooled.scenes, pooled.successes);
+    let interval = wilson(k as u64, n as u64, Z95);
+    pooled.success_rate = if n == 0 { 0.0 } else { k as f64 / n as f64 };
+    pooled.wilson_low = interval.low;
+    pooled.wilson_high = interval.high;
+    pooled.mean_steps_success = (k > 0).then(|| actions / k as f64);
+    pooled.mean_return = if n == 0 { 0.0 } else { returns / n as f64 };
+    pooled
+}
+
 /// The snake_case name of an outcome, as in the metrics files.
 pub fn outcome_name(o: Outcome) -> &'static str {
     match o {

@@ -10,7 +10,7 @@ pub mod stats;
 
 pub use episodes::{
     Distribution, EpisodeRecord, Summary, eval_scenes, evaluate, evaluate_ensemble,
-    evaluate_policy, outcome_name, run_episode, summarize,
+    evaluate_policy, outcome_name, pool, run_episode, summarize,
 };
 pub use policy::GreedyPolicy;
 pub use stats::{Interval, Z95, wilson};
