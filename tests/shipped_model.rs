@@ -4,6 +4,8 @@
 //! (within 1e-5 relative + 1e-5 absolute per value) and the same greedy action, with 1 and 2
 //! threads alike, so an engine change that alters the model's behaviour is caught. Its training
 //! config `fixtures/model/config.toml` is a valid config (of `rearrange imitate`, which made it).
+//! The success rates that `fixtures/model/SOURCE.md` gives over the test set and fresh sets are
+//! those of its committed `eval --json` files pooled (`rearrange::eval::pool`).
 //!
 //! The expected values come from `rearrange act` and are regenerated when the model is
 //! replaced: see fixtures/model/README.md. Nothing here depends on this particular model.
@@ -106,4 +108,53 @@ fn shipped_training_config_is_valid() {
     if let Err(e) = ImitateConfig::load(&path) {
         panic!("{}: {e}", path.display());
     }
+}
+
+/// "a % [l, h], b % [l, h] and c % [l, h]": the pooled success of the committed `eval --json`
+/// files `names` (in `fixtures/model/`) with 2, 3 and 4 obstacles, as SOURCE.md writes them.
+fn pooled_success(names: &[String]) -> String {
+    let mut sets: Vec<rearrange::eval::Summary> = Vec::new();
+    for name in names {
+        let text = std::fs::read_to_string(fixture(name)).unwrap();
+        sets.extend(serde_json::from_str::<Vec<rearrange::eval::Summary>>(&text).unwrap());
+    }
+    let rates: Vec<String> = [2, 3, 4]
+        .map(|n| {
+            let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
+            assert_eq!(of_n.len(), names.len(), "{n} obstacles");
+            let p = rearrange::eval::pool(&of_n);
+            assert_eq!(p.scenes, 300 * names.len());
+            format!(
+                "{:.1} % [{:.1}, {:.1}]",
+                100.0 * p.success_rate,
+                100.0 * p.wilson_low,
+                100.0 * p.wilson_high
+            )
+        })
+        .to_vec();
+    format!("{}, {} and {}", rates[0], rates[1], rates[2])
+}
+
+#[test]
+fn source_gives_the_pooled_success_of_the_committed_evaluations() {
+    let source = std::fs::read_to_string(fixture("SOURCE.md")).unwrap();
+    let source = source.split_whitespace().collect::<Vec<_>>().join(" ");
+    let fresh = |seeds: &mut dyn Iterator<Item = u64>| {
+        let mut names = vec!["eval.json".to_string()];
+        names.extend(seeds.map(|s| format!("fresh/seed-{s}.json")));
+        names
+    };
+    // The test set and fresh sets 3-6: 1,500 scenes of each obstacle count.
+    let first = pooled_success(&fresh(&mut (3..=6)));
+    assert_eq!(
+        first,
+        "96.6 % [95.6, 97.4], 91.8 % [90.3, 93.1] and 87.1 % [85.3, 88.7]"
+    );
+    assert!(
+        source.contains(&format!("the fresh sets 3–6: {first}")),
+        "{first}"
+    );
+    // The test set, sets 3-8 and 11-14: 3,300 scenes of each obstacle count.
+    let all = pooled_success(&fresh(&mut (3..=8).chain(11..=14)));
+    assert!(source.contains(&format!("`fresh/`): {all}")), "{all}");
 }
