@@ -980,3 +980,90 @@ fn pool_adds_up_evaluation_sets_and_refuses_bad_files() {
     );
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// `k (r % [l, h])`, with k's thousands separated: the successes of every set in the committed
+/// `eval --json` files `files` (under `fixtures/`), pooled over sets and obstacle counts.
+fn pooled_successes(files: &[String]) -> String {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let mut sets: Vec<rearrange::eval::Summary> = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(fixtures.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let summaries: Vec<rearrange::eval::Summary> = serde_json::from_str(&text).unwrap();
+        assert_eq!(summaries.len(), 3, "{f}: 2, 3 and 4 obstacles");
+        sets.extend(summaries);
+    }
+    let p = rearrange::eval::pool(&sets);
+    assert_eq!(p.scenes, 900 * files.len());
+    let k = p.successes;
+    let k = if k >= 1000 {
+        format!("{},{:03}", k / 1000, k % 1000)
+    } else {
+        k.to_string()
+    };
+    format!(
+        "{k} ({:.1} % [{:.1}, {:.1}])",
+        100.0 * p.success_rate,
+        100.0 * p.wilson_low,
+        100.0 * p.wilson_high
+    )
+}
+
+/// The 2 × 2 at matched rounds on the test set and four fresh sets (`eval --seed 1` … `4`,
+/// declared before they ran and committed in `fixtures/ablation-factorial/fresh/`): the
+/// README's three tables, per seed (4,500 episodes a cell) and over both (9,000), are the
+/// committed evaluations pooled.
+#[test]
+fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
+    let readme = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-factorial/README.md"),
+    )
+    .unwrap();
+    // Each cell's run directory under fixtures/, by sampler and storing rule.
+    let cell = |informed: bool, rule: bool| match (informed, rule) {
+        (true, false) => "ablation-informed-only/informed-only",
+        (false, false) => "ablation-resumed/neither",
+        (true, true) => "ablation-stepmatched/bc-informed-every-episode",
+        (false, true) => "ablation-factorial/bc-only-every-episode",
+    };
+    let files = |informed: bool, rule: bool, seeds: &[u32]| -> Vec<String> {
+        let mut files = Vec::new();
+        for seed in seeds {
+            let run = format!("{}-seed-{seed}", cell(informed, rule));
+            let name = run.rsplit('/').next().unwrap().to_string();
+            files.push(format!("{run}/final-eval.json"));
+            files.extend(
+                (1..=4).map(|s| format!("ablation-factorial/fresh/{name}/eval-seed-{s}.json")),
+            );
+        }
+        files
+    };
+    for (title, seeds) in [
+        ("seed 7, of 4,500", &[7][..]),
+        ("seed 8, of 4,500", &[8][..]),
+        ("seeds 7 and 8, of 9,000", &[7, 8][..]),
+    ] {
+        let table = format!(
+            "| {title} | every experience stored | the storing rule |\n\
+             |---|---|---|\n\
+             | informed sampler | {} | {} |\n\
+             | uniform sampler | {} | {} |",
+            pooled_successes(&files(true, false, seeds)),
+            pooled_successes(&files(true, true, seeds)),
+            pooled_successes(&files(false, false, seeds)),
+            pooled_successes(&files(false, true, seeds)),
+        );
+        assert!(readme.contains(&table), "README lacks:\n{table}");
+    }
+    // Neither on the four fresh sets alone, which the README sets beside the test set.
+    let fresh_rate = |seed| {
+        let fresh = pooled_successes(&files(false, false, &[seed])[1..]);
+        fresh.split(['(', '[']).nth(1).unwrap().trim().to_string()
+    };
+    let words = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    let claim = format!(
+        "{} and {} on them against 10.8 % and 7.9 % on the test set",
+        fresh_rate(7),
+        fresh_rate(8)
+    );
+    assert!(words.contains(&claim), "README lacks: {claim}");
+}
