@@ -10,6 +10,7 @@
 
 // Helpers shared by several test modules.
 mod arch_common;
+mod eval_common;
 mod render_common;
 mod state_common;
 

@@ -4,7 +4,7 @@
 //! their episodes, and `Summary::check` accepts every summary and refuses altered ones.
 
 use proptest::prelude::*;
-use rearrange::eval::{EpisodeRecord, Summary, Z95, pool, summarize, wilson};
+use rearrange::eval::{EpisodeRecord, Summary, SummaryMismatch, Z95, pool, summarize, wilson};
 use rearrange::sim::Outcome;
 
 #[test]
@@ -140,9 +140,16 @@ fn check_refuses_summaries_whose_figures_disagree() {
             ..good.clone()
         },
     ];
-    for s in bad {
-        assert!(s.check().is_err(), "{s:?}");
-    }
+    let kinds = bad.map(|s| match s.check() {
+        Err(SummaryMismatch::Outcomes { .. }) => "outcomes",
+        Err(SummaryMismatch::Rate { .. }) => "rate",
+        Err(SummaryMismatch::MeanActions { .. }) => "mean actions",
+        Ok(()) => "accepted",
+    });
+    assert_eq!(
+        kinds,
+        ["outcomes", "outcomes", "rate", "rate", "mean actions"]
+    );
     // No success and a mean action count: refused; no success and none: accepted.
     let none = summarize(2, &records(&[(1, 12, -50)]));
     assert_eq!(none.check(), Ok(()));
@@ -150,10 +157,11 @@ fn check_refuses_summaries_whose_figures_disagree() {
         mean_steps_success: Some(12.0),
         ..none
     };
-    assert!(
-        with_mean
-            .check()
-            .unwrap_err()
-            .contains("mean_steps_success")
+    assert_eq!(
+        with_mean.check(),
+        Err(SummaryMismatch::MeanActions {
+            mean: Some(12.0),
+            successes: 0
+        })
     );
 }

@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
+use crate::eval_common::{committed_sets, percent_interval};
 use rearrange::nn::{Arch, QNet};
 use rearrange::render::Image;
 
@@ -984,15 +985,7 @@ fn pool_adds_up_evaluation_sets_and_refuses_bad_files() {
 /// `k (r % [l, h])`, with k's thousands separated: the successes of every set in the committed
 /// `eval --json` files `files` (under `fixtures/`), pooled over sets and obstacle counts.
 fn pooled_successes(files: &[String]) -> String {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
-    let mut sets: Vec<rearrange::eval::Summary> = Vec::new();
-    for f in files {
-        let text = std::fs::read_to_string(fixtures.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
-        let summaries: Vec<rearrange::eval::Summary> = serde_json::from_str(&text).unwrap();
-        assert_eq!(summaries.len(), 3, "{f}: 2, 3 and 4 obstacles");
-        sets.extend(summaries);
-    }
-    let p = rearrange::eval::pool(&sets);
+    let p = rearrange::eval::pool(&committed_sets(files));
     assert_eq!(p.scenes, 900 * files.len());
     let k = p.successes;
     let k = if k >= 1000 {
@@ -1000,12 +993,7 @@ fn pooled_successes(files: &[String]) -> String {
     } else {
         k.to_string()
     };
-    format!(
-        "{k} ({:.1} % [{:.1}, {:.1}])",
-        100.0 * p.success_rate,
-        100.0 * p.wilson_low,
-        100.0 * p.wilson_high
-    )
+    format!("{k} ({})", percent_interval(&p))
 }
 
 /// The 2 × 2 at matched rounds on the test set and four fresh sets (`eval --seed 1` … `4`,

@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::eval_common::{committed_sets, percent_interval};
 use rearrange::dqn::ConfigFile;
 use rearrange::imitate::ImitateConfig;
 use rearrange::nn::{QNet, argmax, load};
@@ -111,27 +112,15 @@ fn shipped_training_config_is_valid() {
 }
 
 /// "a % [l, h], b % [l, h] and c % [l, h]": the pooled success of the committed `eval --json`
-/// files `names` (in `fixtures/model/`) with 2, 3 and 4 obstacles, as SOURCE.md writes them.
+/// files `names` (under `fixtures/`) with 2, 3 and 4 obstacles, as SOURCE.md writes them.
 fn pooled_success(names: &[String]) -> String {
-    let mut sets: Vec<rearrange::eval::Summary> = Vec::new();
-    for name in names {
-        let text = std::fs::read_to_string(fixture(name)).unwrap();
-        sets.extend(serde_json::from_str::<Vec<rearrange::eval::Summary>>(&text).unwrap());
-    }
-    let rates: Vec<String> = [2, 3, 4]
-        .map(|n| {
-            let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
-            assert_eq!(of_n.len(), names.len(), "{n} obstacles");
-            let p = rearrange::eval::pool(&of_n);
-            assert_eq!(p.scenes, 300 * names.len());
-            format!(
-                "{:.1} % [{:.1}, {:.1}]",
-                100.0 * p.success_rate,
-                100.0 * p.wilson_low,
-                100.0 * p.wilson_high
-            )
-        })
-        .to_vec();
+    let sets = committed_sets(names);
+    let rates = [2, 3, 4].map(|n| {
+        let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
+        let p = rearrange::eval::pool(&of_n);
+        assert_eq!(p.scenes, 300 * names.len());
+        percent_interval(&p)
+    });
     format!("{}, {} and {}", rates[0], rates[1], rates[2])
 }
 
@@ -140,8 +129,8 @@ fn source_gives_the_pooled_success_of_the_committed_evaluations() {
     let source = std::fs::read_to_string(fixture("SOURCE.md")).unwrap();
     let source = source.split_whitespace().collect::<Vec<_>>().join(" ");
     let fresh = |seeds: &mut dyn Iterator<Item = u64>| {
-        let mut names = vec!["eval.json".to_string()];
-        names.extend(seeds.map(|s| format!("fresh/seed-{s}.json")));
+        let mut names = vec!["model/eval.json".to_string()];
+        names.extend(seeds.map(|s| format!("model/fresh/seed-{s}.json")));
         names
     };
     // The test set and fresh sets 3-6: 1,500 scenes of each obstacle count.

@@ -12,7 +12,7 @@ use crate::sim::{Env, EnvConfig, Outcome, Scene};
 
 use super::EvalError;
 use super::policy::GreedyPolicy;
-use super::stats::{Z95, wilson};
+use super::stats::{Interval, Z95, wilson};
 
 /// The `n` evaluation scenes of eval seed `seed` with `obstacles` obstacles. Scene `i` comes
 /// from [`eval_scene_seed`]`(seed, i)`, disjoint from every training scene seed.
@@ -154,7 +154,7 @@ pub fn summarize(obstacles: usize, records: &[EpisodeRecord]) -> Summary {
     let n = records.len();
     let count = |o: Outcome| records.iter().filter(|r| r.outcome == o).count();
     let successes = count(Outcome::Success);
-    let interval = wilson(successes as u64, n as u64, Z95);
+    let (success_rate, interval) = rate_and_interval(successes, n);
     let success_steps: Vec<f64> = records
         .iter()
         .filter(|r| r.outcome == Outcome::Success)
@@ -169,11 +169,7 @@ pub fn summarize(obstacles: usize, records: &[EpisodeRecord]) -> Summary {
         obstacles,
         scenes: n,
         successes,
-        success_rate: if n == 0 {
-            0.0
-        } else {
-            successes as f64 / n as f64
-        },
+        success_rate,
         wilson_low: interval.low,
         wilson_high: interval.high,
         mean_steps_success: mean(&success_steps),
@@ -185,44 +181,75 @@ pub fn summarize(obstacles: usize, records: &[EpisodeRecord]) -> Summary {
     }
 }
 
+/// The success rate of `successes` out of `n` (0 for `n = 0`) and its 95 % Wilson interval.
+fn rate_and_interval(successes: usize, n: usize) -> (f64, Interval) {
+    let rate = if n == 0 {
+        0.0
+    } else {
+        successes as f64 / n as f64
+    };
+    (rate, wilson(successes as u64, n as u64, Z95))
+}
+
+/// How a [`Summary`]'s figures disagree with each other (a file edited by hand, or not
+/// written by `eval`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SummaryMismatch {
+    /// Successes and the four failures do not add up to the scenes.
+    #[error("successes and failures add up to {outcomes}, not to its {scenes} scenes")]
+    Outcomes { outcomes: usize, scenes: usize },
+    /// The rate or its interval is not that of the counts.
+    #[error(
+        "success_rate {rate} and interval [{low}, {high}] are not those of {successes} of {scenes}"
+    )]
+    Rate {
+        rate: f64,
+        low: f64,
+        high: f64,
+        successes: usize,
+        scenes: usize,
+    },
+    /// A mean action count without successes, or successes without one.
+    #[error("mean_steps_success is {mean:?} with {successes} successes")]
+    MeanActions { mean: Option<f64>, successes: usize },
+}
+
 impl Summary {
     /// Whether the summary's figures agree with each other, as every [`summarize`] does:
     /// successes and the four failures add up to `scenes`, the rate and its Wilson interval
-    /// are those of the counts, and there is a mean action count exactly when there are
-    /// successes. `Err` names the first disagreement (for a file edited by hand).
-    pub fn check(&self) -> Result<(), String> {
+    /// are those of the counts (to 1e-9), and there is a mean action count exactly when there
+    /// are successes. `Err` is the first disagreement.
+    pub fn check(&self) -> Result<(), SummaryMismatch> {
         let outcomes = self.successes
             + self.collisions
             + self.tool_out_of_bounds
             + self.object_out_of_bounds
             + self.timeouts;
         if outcomes != self.scenes {
-            return Err(format!(
-                "successes and failures add up to {outcomes}, not to its {} scenes",
-                self.scenes
-            ));
+            return Err(SummaryMismatch::Outcomes {
+                outcomes,
+                scenes: self.scenes,
+            });
         }
-        let interval = wilson(self.successes as u64, self.scenes as u64, Z95);
-        let rate = if self.scenes == 0 {
-            0.0
-        } else {
-            self.successes as f64 / self.scenes as f64
-        };
+        let (rate, interval) = rate_and_interval(self.successes, self.scenes);
         let near = |a: f64, b: f64| (a - b).abs() <= 1e-9;
         if !near(self.success_rate, rate)
             || !near(self.wilson_low, interval.low)
             || !near(self.wilson_high, interval.high)
         {
-            return Err(format!(
-                "success_rate {} and interval [{}, {}] are not those of {} of {}",
-                self.success_rate, self.wilson_low, self.wilson_high, self.successes, self.scenes
-            ));
+            return Err(SummaryMismatch::Rate {
+                rate: self.success_rate,
+                low: self.wilson_low,
+                high: self.wilson_high,
+                successes: self.successes,
+                scenes: self.scenes,
+            });
         }
         if self.mean_steps_success.is_some() != (self.successes > 0) {
-            return Err(format!(
-                "mean_steps_success is {:?} with {} successes",
-                self.mean_steps_success, self.successes
-            ));
+            return Err(SummaryMismatch::MeanActions {
+                mean: self.mean_steps_success,
+                successes: self.successes,
+            });
         }
         Ok(())
     }
@@ -253,8 +280,8 @@ pub fn pool<'a>(parts: impl IntoIterator<Item = &'a Summary>) -> Summary {
         returns += s.mean_return * s.scenes as f64;
     }
     let (n, k) = (pooled.scenes, pooled.successes);
-    let interval = wilson(k as u64, n as u64, Z95);
-    pooled.success_rate = if n == 0 { 0.0 } else { k as f64 / n as f64 };
+    let (rate, interval) = rate_and_interval(k, n);
+    pooled.success_rate = rate;
     pooled.wilson_low = interval.low;
     pooled.wilson_high = interval.high;
     pooled.mean_steps_success = (k > 0).then(|| actions / k as f64);

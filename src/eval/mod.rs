@@ -9,8 +9,8 @@ pub mod robustness;
 pub mod stats;
 
 pub use episodes::{
-    Distribution, EpisodeRecord, Summary, eval_scenes, evaluate, evaluate_ensemble,
-    evaluate_policy, outcome_name, pool, run_episode, summarize,
+    Distribution, EpisodeRecord, Summary, SummaryMismatch, eval_scenes, evaluate,
+    evaluate_ensemble, evaluate_policy, outcome_name, pool, run_episode, summarize,
 };
 pub use policy::GreedyPolicy;
 pub use stats::{Interval, Z95, wilson};
