@@ -1055,3 +1055,49 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
     );
     assert!(words.contains(&claim), "README lacks: {claim}");
 }
+
+/// A third seed of the paper's two configurations with buffer control
+/// (`fixtures/ablation-seed-9/`): each config is seed 8's of `fixtures/ablation-resumed/` with
+/// `seed = 9`, and the README's tables are `summary` of them beside the resumed ablation's six
+/// runs, with seed 9's figures and the three-seed means it states.
+#[test]
+fn summary_of_the_third_seed_is_its_readme_table() {
+    let seed_9 = committed_runs("ablation-seed-9");
+    assert_eq!(seed_9.len(), 2, "{seed_9:?}");
+    for (run, name) in seed_9.iter().zip(["bc-informed", "bc-only"]) {
+        assert!(run.ends_with(&format!("/{name}-seed-9")), "{run}");
+        config_differs_only_in(
+            run,
+            "seed = 9\n",
+            &format!("ablation-resumed/{name}-seed-8"),
+            "seed = 8\n",
+        );
+    }
+    // The README's `ablation-seed-9/*-seed-? ablation-resumed/*-seed-?`.
+    let mut runs = seed_9;
+    runs.extend(resumed_ablation_runs());
+    let out = summary_in_readme(&runs, "ablation-seed-9");
+    for (configuration, seed_9, pooled) in [
+        (
+            "buffer control + informed",
+            ["1 (0)", "2.0 / 1.3 / 3.0 %", "7,904"],
+            "82 of 2,700 (3.0 % [2.5, 3.8])",
+        ),
+        (
+            "buffer control only",
+            ["0 (0)", "0.3 / 2.7 / 3.0 %", "7,856"],
+            "82 of 2,700 (3.0 % [2.5, 3.8])",
+        ),
+    ] {
+        let rows = rows_of(&out, configuration);
+        assert_eq!(rows.len(), 4, "{configuration}: {out}");
+        let (run, mean) = (cells(rows[0]), cells(rows[3]));
+        assert_eq!(
+            (run[1], [run[3], run[8], run[9]]),
+            ("9", seed_9),
+            "{configuration}: {out}"
+        );
+        assert_eq!(mean[1], "3 (9, 7, 8)", "{configuration}: {out}");
+        assert_eq!(mean[5], pooled, "{configuration}: {out}");
+    }
+}
