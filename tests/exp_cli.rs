@@ -476,13 +476,19 @@ fn rows_of<'a>(out: &'a str, configuration: &str) -> Vec<&'a str> {
     out.lines().filter(|l| l.starts_with(&start)).collect()
 }
 
-/// A configuration of two runs in `summary`'s output: its two run rows (first table, in the
-/// order of `--runs`) and its row of the second table, after checking there are just these
-/// three.
-fn two_runs_and_mean<'a>(out: &'a str, configuration: &str) -> [&'a str; 3] {
+/// The `N` lines of [`rows_of`], after checking there are just these `N`: a configuration's
+/// run rows (first table, in the order of `--runs`) and its row of the second table.
+fn rows_exactly<'a, const N: usize>(out: &'a str, configuration: &str) -> [&'a str; N] {
     let rows = rows_of(out, configuration);
-    assert_eq!(rows.len(), 3, "{configuration}: {out}");
-    [rows[0], rows[1], rows[2]]
+    rows.try_into().unwrap_or_else(|rows: Vec<&str>| {
+        panic!("{configuration}: {} rows, not {N}: {out}", rows.len())
+    })
+}
+
+/// A configuration of two runs in `summary`'s output: its two run rows and its row of the
+/// second table, after checking there are just these three.
+fn two_runs_and_mean<'a>(out: &'a str, configuration: &str) -> [&'a str; 3] {
+    rows_exactly(out, configuration)
 }
 
 /// Checks that the committed run `run`'s config.toml holds `setting` and is
@@ -644,8 +650,7 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
     // One row in each table: the run, and its configuration of one run (seed 7).
     for value in ["0.1", "1.0"] {
         let label = format!("buffer control + informed update.rare_probability = {value}");
-        let rows = rows_of(&out, &label);
-        assert_eq!(rows.len(), 2, "{value}: {out}");
+        let rows: [&str; 2] = rows_exactly(&out, &label);
         assert_eq!(cells(rows[0])[..2], [label.as_str(), "7"], "{}", rows[0]);
         assert_eq!(
             cells(rows[1])[..2],
@@ -654,7 +659,7 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
             rows[1]
         );
     }
-    assert_eq!(rows_of(&out, "neither").len(), 2, "{out}");
+    let _: [&str; 2] = rows_exactly(&out, "neither");
     // The legend of `plot`, in capitals.
     let figs = d.join("figs");
     let out = ok(&rearrange(&[
@@ -1089,8 +1094,7 @@ fn summary_of_the_third_seed_is_its_readme_table() {
             "82 of 2,700 (3.0 % [2.5, 3.8])",
         ),
     ] {
-        let rows = rows_of(&out, configuration);
-        assert_eq!(rows.len(), 4, "{configuration}: {out}");
+        let rows: [&str; 4] = rows_exactly(&out, configuration);
         let (run, mean) = (cells(rows[0]), cells(rows[3]));
         assert_eq!(
             (run[1], [run[3], run[8], run[9]]),
