@@ -1049,8 +1049,8 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
     }
     // Neither on the four fresh sets alone, which the README sets beside the test set.
     let fresh_rate = |seed| {
-        let fresh = pooled_successes(&files(false, false, &[seed])[1..]);
-        fresh.split(['(', '[']).nth(1).unwrap().trim().to_string()
+        let fresh = rearrange::eval::pool(&committed_sets(&files(false, false, &[seed])[1..]));
+        format!("{:.1} %", 100.0 * fresh.success_rate)
     };
     let words = readme.split_whitespace().collect::<Vec<_>>().join(" ");
     let claim = format!(

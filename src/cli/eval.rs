@@ -182,6 +182,15 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The summaries of an `eval --json` file (a run's `final-eval.json`, or any `--json` of
+/// `eval` and `pool`), as written: one per obstacle count evaluated. Errors name the file.
+pub fn read_eval_json(path: &std::path::Path) -> anyhow::Result<Vec<Summary>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not an `eval --json` file", path.display()))
+}
+
 /// One evaluation set: `scenes` scenes with `obstacles` obstacles from `distribution`, of
 /// eval seed `seed` (see [`eval_scenes`]).
 pub struct EvalSet {

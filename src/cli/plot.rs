@@ -195,16 +195,11 @@ pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
     let eval: Vec<EvalRow> =
         read_rows(&dir.join(EVAL_FILE)).with_context(|| format!("run {}", dir.display()))?;
     let final_path = dir.join(FINAL_EVAL_FILE);
-    let final_eval: Option<Vec<Summary>> =
-        if final_path.exists() {
-            let text = std::fs::read_to_string(&final_path)
-                .with_context(|| format!("cannot read {}", final_path.display()))?;
-            Some(serde_json::from_str(&text).with_context(|| {
-                format!("{} is not a list of eval summaries", final_path.display())
-            })?)
-        } else {
-            None
-        };
+    let final_eval = if final_path.exists() {
+        Some(super::eval::read_eval_json(&final_path)?)
+    } else {
+        None
+    };
     Ok(RunLogs {
         key,
         label,

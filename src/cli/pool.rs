@@ -10,7 +10,7 @@ use clap::Args;
 use rearrange::eval::{Summary, pool};
 use rearrange::util::write_atomic;
 
-use super::eval::{TABLE_HEADER, table_row, table_row_labelled};
+use super::eval::{TABLE_HEADER, read_eval_json, table_row, table_row_labelled};
 
 /// Arguments of `rearrange pool`.
 #[derive(Debug, Args)]
@@ -70,10 +70,7 @@ pub fn run(args: PoolArgs) -> anyhow::Result<()> {
 /// The summaries of an `eval --json` file, each checked ([`Summary::check`]), with at most
 /// one per obstacle count.
 fn read_summaries(path: &std::path::Path) -> anyhow::Result<Vec<Summary>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let summaries: Vec<Summary> = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not an `eval --json` file", path.display()))?;
+    let summaries = read_eval_json(path)?;
     if summaries.is_empty() {
         bail!("{}: holds no evaluation set", path.display());
     }

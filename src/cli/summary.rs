@@ -21,7 +21,7 @@ use clap::Args;
 
 use rearrange::dqn::metrics::{BufferSummary, share_after};
 use rearrange::dqn::run::read_timing;
-use rearrange::eval::stats::{Z95, wilson};
+use rearrange::eval::pool;
 
 use super::plot::{RunLogs, final_eval_older_than_policy, load_run, tell_apart};
 
@@ -244,24 +244,17 @@ pub fn configuration_table(runs: &[(PathBuf, RunLogs)], at: &[u32]) -> String {
                 }
                 row.push(cell);
             }
-            let finals: Vec<_> = group
-                .iter()
-                .filter_map(|r| r.final_eval.as_ref())
-                .flatten()
-                .collect();
-            let successes: u64 = finals.iter().map(|s| s.successes as u64).sum();
-            let scenes: u64 = finals.iter().map(|s| s.scenes as u64).sum();
-            row.push(if scenes == 0 {
+            let finals = pool(group.iter().filter_map(|r| r.final_eval.as_ref()).flatten());
+            row.push(if finals.scenes == 0 {
                 "–".to_string()
             } else {
-                let i = wilson(successes, scenes, Z95);
                 format!(
                     "{} of {} ({:.1} % [{:.1}, {:.1}])",
-                    thousands(successes),
-                    thousands(scenes),
-                    100.0 * successes as f64 / scenes as f64,
-                    100.0 * i.low,
-                    100.0 * i.high
+                    thousands(finals.successes as u64),
+                    thousands(finals.scenes as u64),
+                    100.0 * finals.success_rate,
+                    100.0 * finals.wilson_low,
+                    100.0 * finals.wilson_high
                 )
             });
             row
