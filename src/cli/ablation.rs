@@ -115,8 +115,7 @@ fn kept_final_eval(dir: &Path, scenes: usize) -> Option<Vec<Summary>> {
         return None;
     }
     let path = dir.join(FINAL_EVAL_FILE);
-    let summaries: Vec<Summary> =
-        serde_json::from_str(&std::fs::read_to_string(&path).ok()?).ok()?;
+    let summaries = super::eval::read_eval_json(&path).ok()?;
     let same = summaries.len() == FINAL_OBSTACLES.len()
         && summaries
             .iter()
