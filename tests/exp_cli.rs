@@ -1061,15 +1061,15 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
     assert!(words.contains(&claim), "README lacks: {claim}");
 }
 
-/// A third seed of the paper's two configurations with buffer control
+/// A third seed of the paper's three configurations
 /// (`fixtures/ablation-seed-9/`): each config is seed 8's of `fixtures/ablation-resumed/` with
 /// `seed = 9`, and the README's tables are `summary` of them beside the resumed ablation's six
 /// runs, with seed 9's figures and the three-seed means it states.
 #[test]
 fn summary_of_the_third_seed_is_its_readme_table() {
     let seed_9 = committed_runs("ablation-seed-9");
-    assert_eq!(seed_9.len(), 2, "{seed_9:?}");
-    for (run, name) in seed_9.iter().zip(["bc-informed", "bc-only"]) {
+    assert_eq!(seed_9.len(), 3, "{seed_9:?}");
+    for (run, name) in seed_9.iter().zip(["bc-informed", "bc-only", "neither"]) {
         assert!(run.ends_with(&format!("/{name}-seed-9")), "{run}");
         config_differs_only_in(
             run,
@@ -1092,6 +1092,11 @@ fn summary_of_the_third_seed_is_its_readme_table() {
             "buffer control only",
             ["0 (0)", "0.3 / 2.7 / 3.0 %", "7,856"],
             "82 of 2,700 (3.0 % [2.5, 3.8])",
+        ),
+        (
+            "neither",
+            ["63 (56)", "18.7 / 13.7 / 9.3 %", "79,824"],
+            "293 of 2,700 (10.9 % [9.7, 12.1])",
         ),
     ] {
         let rows: [&str; 4] = rows_exactly(&out, configuration);
