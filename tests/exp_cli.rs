@@ -1110,3 +1110,59 @@ fn summary_of_the_third_seed_is_its_readme_table() {
         assert_eq!(mean[5], pooled, "{configuration}: {out}");
     }
 }
+
+/// Neither on the test set and the four fresh sets for three seeds (seed 9's fresh sets
+/// declared before they ran, `fixtures/ablation-seed-9/fresh/`; seeds 7 and 8's those of the
+/// 2 × 2): the README's table is the committed evaluations pooled, per obstacle count and in
+/// all.
+#[test]
+fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
+    let readme = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-seed-9/README.md"),
+    )
+    .unwrap();
+    let files = |seed: u32| -> Vec<String> {
+        let (run, fresh) = match seed {
+            9 => ("ablation-seed-9", "ablation-seed-9/fresh"),
+            _ => ("ablation-resumed", "ablation-factorial/fresh"),
+        };
+        let mut files = vec![format!("{run}/neither-seed-{seed}/final-eval.json")];
+        files.extend((1..=4).map(|s| format!("{fresh}/neither-seed-{seed}/eval-seed-{s}.json")));
+        files
+    };
+    let row = |label: &str, files: &[String]| {
+        let sets = committed_sets(files);
+        let per_count = [2, 3, 4].map(|n| {
+            let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
+            let p = rearrange::eval::pool(&of_n);
+            format!("{} ({:.1} %)", p.successes, 100.0 * p.success_rate)
+        });
+        format!(
+            "| {label} | {} | {} | {} | {} |",
+            per_count[0],
+            per_count[1],
+            per_count[2],
+            pooled_successes(files)
+        )
+    };
+    let mut table = vec![
+        "| neither, test set and four fresh sets | 2 obstacles | 3 obstacles | 4 obstacles | all, of 4,500 |".to_string(),
+        "|---|---|---|---|---|".to_string(),
+    ];
+    for seed in [7, 8, 9] {
+        table.push(row(&format!("seed {seed}"), &files(seed)));
+    }
+    let all: Vec<String> = [7, 8, 9].into_iter().flat_map(files).collect();
+    table.push(row("seeds 7, 8 and 9, of 13,500", &all));
+    let table = table.join("\n");
+    assert!(readme.contains(&table), "README lacks:\n{table}");
+    // Seed 9 on the four fresh sets alone.
+    let fresh = rearrange::eval::pool(&committed_sets(&files(9)[1..]));
+    let words = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    let claim = format!(
+        "seed 9 gets {} of 3,600 ({})",
+        fresh.successes,
+        percent_interval(&fresh)
+    );
+    assert!(words.contains(&claim), "README lacks: {claim}");
+}
