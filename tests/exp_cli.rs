@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use crate::eval_common::{committed_sets, percent_interval};
+use crate::eval_common::{committed_sets, percent_interval, pooled_per_count};
 use rearrange::nn::{Arch, QNet};
 use rearrange::render::Image;
 
@@ -1131,12 +1131,8 @@ fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
         files
     };
     let row = |label: &str, files: &[String]| {
-        let sets = committed_sets(files);
-        let per_count = [2, 3, 4].map(|n| {
-            let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
-            let p = rearrange::eval::pool(&of_n);
-            format!("{} ({:.1} %)", p.successes, 100.0 * p.success_rate)
-        });
+        let per_count = pooled_per_count(&committed_sets(files))
+            .map(|p| format!("{} ({:.1} %)", p.successes, 100.0 * p.success_rate));
         format!(
             "| {label} | {} | {} | {} | {} |",
             per_count[0],

@@ -13,7 +13,7 @@
 
 use std::path::Path;
 
-use crate::eval_common::{committed_sets, percent_interval};
+use crate::eval_common::{committed_sets, percent_interval, pooled_per_count};
 use rearrange::eval::Summary;
 
 fn read(path: &str) -> String {
@@ -104,17 +104,10 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
     let shipped = report("model/eval.json");
     let mut no_choice = vec!["model/eval.json".to_string()];
     no_choice.extend((3..=6).map(|s| format!("model/fresh/seed-{s}.json")));
-    let sets = committed_sets(&no_choice);
-    let pooled: Vec<Summary> = [2, 3, 4]
-        .iter()
-        .map(|&n| {
-            let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
-            let p = rearrange::eval::pool(&of_n);
-            assert_eq!(p.scenes, 1500);
-            p
-        })
-        .collect();
-    let no_choice = [0, 1, 2].map(|i| percent_interval(&pooled[i]));
+    let no_choice = pooled_per_count(&committed_sets(&no_choice)).map(|p| {
+        assert_eq!(p.scenes, 1500);
+        percent_interval(&p)
+    });
     let planner = planner_lines();
     let ratios = planner
         .iter()
@@ -135,16 +128,21 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
         row(&lines, "| the same, on 1,500 scenes no choice")[1..],
         cells(&no_choice, "–")
     );
-    let glance_planner = row(&lines, "| planner (`plan`, full state");
-    assert_eq!(
-        glance_planner[1..4],
-        planner.clone().map(|(p, _)| p),
-        "at a glance"
-    );
-    assert!(
-        glance_planner[4].contains(&format!("takes {ratios} × its actions")),
-        "{}",
-        glance_planner[4]
+    // The planner's row: its three success rates from cell `first` on, then the shipped
+    // model's action ratios in the next cell as `ratios_phrase`.
+    let planner_row = |start, first: usize, ratios_phrase: String| {
+        let row = row(&lines, start);
+        let rates = planner.clone().map(|(p, _)| p);
+        assert_eq!(row[first..first + 3], rates, "{start}");
+        assert!(
+            row[first + 3].contains(&ratios_phrase),
+            "{start}: {ratios_phrase}"
+        );
+    };
+    planner_row(
+        "| planner (`plan`, full state",
+        1,
+        format!("takes {ratios} × its actions"),
     );
 
     // The Results table.
@@ -162,16 +160,10 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
         &scratch.1,
     );
     results("| **ours, shipped:", &bold(&shipped.0), &shipped.1);
-    let results_planner = row(&lines, "| planner (`plan`, 3000 expansions");
-    assert_eq!(
-        results_planner[2..5],
-        planner.clone().map(|(p, _)| p),
-        "Results"
-    );
-    assert!(
-        results_planner[5].contains(&format!("agent/planner {ratios}")),
-        "{}",
-        results_planner[5]
+    planner_row(
+        "| planner (`plan`, 3000 expansions",
+        2,
+        format!("agent/planner {ratios}"),
     );
 
     // The Status paragraph and the Results paragraph, in prose.

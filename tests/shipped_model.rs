@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::eval_common::{committed_sets, percent_interval};
+use crate::eval_common::{committed_sets, percent_interval, pooled_per_count};
 use rearrange::dqn::ConfigFile;
 use rearrange::imitate::ImitateConfig;
 use rearrange::nn::{QNet, argmax, load};
@@ -114,10 +114,7 @@ fn shipped_training_config_is_valid() {
 /// "a % [l, h], b % [l, h] and c % [l, h]": the pooled success of the committed `eval --json`
 /// files `names` (under `fixtures/`) with 2, 3 and 4 obstacles, as SOURCE.md writes them.
 fn pooled_success(names: &[String]) -> String {
-    let sets = committed_sets(names);
-    let rates = [2, 3, 4].map(|n| {
-        let of_n: Vec<_> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
-        let p = rearrange::eval::pool(&of_n);
+    let rates = pooled_per_count(&committed_sets(names)).map(|p| {
         assert_eq!(p.scenes, 300 * names.len());
         percent_interval(&p)
     });

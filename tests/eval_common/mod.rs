@@ -21,6 +21,15 @@ pub fn committed_sets(files: &[String]) -> Vec<Summary> {
     sets
 }
 
+/// The sets with 2, 3 and 4 obstacles among `sets`, each count's pooled
+/// (`rearrange::eval::pool`).
+pub fn pooled_per_count(sets: &[Summary]) -> [Summary; 3] {
+    [2, 3, 4].map(|n| {
+        let of_n: Vec<Summary> = sets.iter().filter(|s| s.obstacles == n).cloned().collect();
+        rearrange::eval::pool(&of_n)
+    })
+}
+
 /// `r % [l, h]`: a summary's success rate and 95 % interval in percent, to one decimal.
 pub fn percent_interval(s: &Summary) -> String {
     format!(
