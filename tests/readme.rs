@@ -1,7 +1,8 @@
 //! Contract: the main README's figures for its headline models are those of their committed
-//! `eval` reports. The table "At a glance", the Results table and the Status paragraph give
-//! the same figures in three places; a new model must change all three, and this test fails
-//! while one of them still gives the old figures.
+//! `eval` reports. The table "At a glance", the Status paragraph and the Results section (its
+//! table, its first paragraph and its mean-actions bullet) give the same figures in several
+//! places; a new model must change them all, and this test fails while one of them still gives
+//! the old figures.
 //!
 //! The models and their reports under `fixtures/`:
 //! - the paper's method, `train --method dqn --seed 7`: `runs/paper-seed-7/final-eval.json`;
@@ -114,6 +115,7 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
         .map(|(_, r)| r.as_str())
         .collect::<Vec<_>>()
         .join(" / ");
+    let ratio_cells = planner.clone().map(|(_, r)| r);
     let bold = |rates: &[String; 3]| rates.clone().map(|r| format!("**{r}**"));
 
     // At a glance.
@@ -177,6 +179,14 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
         format!("**{}**", prose(&no_choice)),
         format!("and reaches, on the test set, {}", prose(&shipped.0)),
         format!("it gets {}", prose(&no_choice)),
+        format!(
+            "Its successes take {} times the planner's actions",
+            prose(&ratio_cells)
+        ),
+        format!(
+            "the shipped agent's episodes are {} times",
+            prose(&ratio_cells)
+        ),
     ] {
         assert!(words.contains(&claim), "README lacks: {claim}");
     }
