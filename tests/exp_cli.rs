@@ -7,7 +7,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use crate::eval_common::{committed_sets, percent_interval, pooled_per_count};
+use crate::eval_common::{
+    committed_sets, percent_interval, pooled_per_count, test_and_fresh_sets, words,
+};
 use rearrange::nn::{Arch, QNet};
 use rearrange::render::Image;
 
@@ -1022,11 +1024,7 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
         let mut files = Vec::new();
         for seed in seeds {
             let run = format!("{}-seed-{seed}", cell(informed, rule));
-            let name = run.rsplit('/').next().unwrap().to_string();
-            files.push(format!("{run}/final-eval.json"));
-            files.extend(
-                (1..=4).map(|s| format!("ablation-factorial/fresh/{name}/eval-seed-{s}.json")),
-            );
+            files.extend(test_and_fresh_sets(&run, "ablation-factorial/fresh"));
         }
         files
     };
@@ -1052,7 +1050,7 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
         let fresh = rearrange::eval::pool(&committed_sets(&files(false, false, &[seed])[1..]));
         format!("{:.1} %", 100.0 * fresh.success_rate)
     };
-    let words = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    let words = words(&readme);
     let claim = format!(
         "{} and {} on them against 10.8 % and 7.9 % on the test set",
         fresh_rate(7),
@@ -1121,14 +1119,12 @@ fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-seed-9/README.md"),
     )
     .unwrap();
-    let files = |seed: u32| -> Vec<String> {
-        let (run, fresh) = match seed {
-            9 => ("ablation-seed-9", "ablation-seed-9/fresh"),
-            _ => ("ablation-resumed", "ablation-factorial/fresh"),
-        };
-        let mut files = vec![format!("{run}/neither-seed-{seed}/final-eval.json")];
-        files.extend((1..=4).map(|s| format!("{fresh}/neither-seed-{seed}/eval-seed-{s}.json")));
-        files
+    let files = |seed: u32| match seed {
+        9 => test_and_fresh_sets("ablation-seed-9/neither-seed-9", "ablation-seed-9/fresh"),
+        _ => test_and_fresh_sets(
+            &format!("ablation-resumed/neither-seed-{seed}"),
+            "ablation-factorial/fresh",
+        ),
     };
     let row = |label: &str, files: &[String]| {
         let per_count = pooled_per_count(&committed_sets(files))
@@ -1154,7 +1150,7 @@ fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
     assert!(readme.contains(&table), "README lacks:\n{table}");
     // Seed 9 on the four fresh sets alone.
     let fresh = rearrange::eval::pool(&committed_sets(&files(9)[1..]));
-    let words = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    let words = words(&readme);
     let claim = format!(
         "seed 9 gets {} of 3,600 ({})",
         fresh.successes,

@@ -14,7 +14,9 @@
 
 use std::path::Path;
 
-use crate::eval_common::{committed_sets, percent_interval, pooled_per_count};
+use crate::eval_common::{
+    and_list, committed_sets, percent_interval, pooled_rates, shipped_model_sets, words,
+};
 use rearrange::eval::Summary;
 
 fn read(path: &str) -> String {
@@ -26,12 +28,11 @@ fn read(path: &str) -> String {
 fn readme() -> (Vec<String>, String) {
     let text = read("README.md");
     let lines: Vec<String> = text.lines().map(str::to_string).collect();
-    let words = lines
+    let unquoted: Vec<&str> = lines
         .iter()
         .map(|l| l.strip_prefix('>').unwrap_or(l))
-        .flat_map(str::split_whitespace)
-        .collect::<Vec<_>>()
-        .join(" ");
+        .collect();
+    let words = words(&unquoted.join("\n"));
     (lines, words)
 }
 
@@ -103,19 +104,11 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
     let paper = report("runs/paper-seed-7/final-eval.json");
     let scratch = report("imitate/train-seed-7-clearance/eval-test.json");
     let shipped = report("model/eval.json");
-    let mut no_choice = vec!["model/eval.json".to_string()];
-    no_choice.extend((3..=6).map(|s| format!("model/fresh/seed-{s}.json")));
-    let no_choice = pooled_per_count(&committed_sets(&no_choice)).map(|p| {
-        assert_eq!(p.scenes, 1500);
-        percent_interval(&p)
-    });
+    // The test set and fresh sets 3-6: 1,500 scenes of each obstacle count.
+    let no_choice = pooled_rates(&shipped_model_sets(3..=6));
     let planner = planner_lines();
-    let ratios = planner
-        .iter()
-        .map(|(_, r)| r.as_str())
-        .collect::<Vec<_>>()
-        .join(" / ");
     let ratio_cells = planner.clone().map(|(_, r)| r);
+    let ratios = ratio_cells.join(" / ");
     let bold = |rates: &[String; 3]| rates.clone().map(|r| format!("**{r}**"));
 
     // At a glance.
@@ -169,23 +162,22 @@ fn the_readme_gives_the_committed_figures_of_its_headline_models() {
     );
 
     // The Status paragraph and the Results paragraph, in prose.
-    let prose = |rates: &[String; 3]| format!("{}, {} and {}", rates[0], rates[1], rates[2]);
     for claim in [
         format!(
             "in 63 minutes on this 2-core machine, a model that succeeds in {}",
-            prose(&scratch.0)
+            and_list(&scratch.0)
         ),
-        format!("**{}**", prose(&shipped.0)),
-        format!("**{}**", prose(&no_choice)),
-        format!("and reaches, on the test set, {}", prose(&shipped.0)),
-        format!("it gets {}", prose(&no_choice)),
+        format!("**{}**", and_list(&shipped.0)),
+        format!("**{}**", and_list(&no_choice)),
+        format!("and reaches, on the test set, {}", and_list(&shipped.0)),
+        format!("it gets {}", and_list(&no_choice)),
         format!(
             "Its successes take {} times the planner's actions",
-            prose(&ratio_cells)
+            and_list(&ratio_cells)
         ),
         format!(
             "the shipped agent's episodes are {} times",
-            prose(&ratio_cells)
+            and_list(&ratio_cells)
         ),
     ] {
         assert!(words.contains(&claim), "README lacks: {claim}");

@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::eval_common::{committed_sets, percent_interval, pooled_per_count};
+use crate::eval_common::{and_list, pooled_rates, shipped_model_sets, words};
 use rearrange::dqn::ConfigFile;
 use rearrange::imitate::ImitateConfig;
 use rearrange::nn::{QNet, argmax, load};
@@ -111,27 +111,18 @@ fn shipped_training_config_is_valid() {
     }
 }
 
-/// "a % [l, h], b % [l, h] and c % [l, h]": the pooled success of the committed `eval --json`
-/// files `names` (under `fixtures/`) with 2, 3 and 4 obstacles, as SOURCE.md writes them.
-fn pooled_success(names: &[String]) -> String {
-    let rates = pooled_per_count(&committed_sets(names)).map(|p| {
-        assert_eq!(p.scenes, 300 * names.len());
-        percent_interval(&p)
-    });
-    format!("{}, {} and {}", rates[0], rates[1], rates[2])
+/// "a % [l, h], b % [l, h] and c % [l, h]": the pooled success of the shipped model's test set
+/// and fresh sets `fresh` with 2, 3 and 4 obstacles, as SOURCE.md writes them.
+fn pooled_success(fresh: impl Iterator<Item = u64>) -> String {
+    and_list(&pooled_rates(&shipped_model_sets(fresh)))
 }
 
 #[test]
 fn source_gives_the_pooled_success_of_the_committed_evaluations() {
     let source = std::fs::read_to_string(fixture("SOURCE.md")).unwrap();
-    let source = source.split_whitespace().collect::<Vec<_>>().join(" ");
-    let fresh = |seeds: &mut dyn Iterator<Item = u64>| {
-        let mut names = vec!["model/eval.json".to_string()];
-        names.extend(seeds.map(|s| format!("model/fresh/seed-{s}.json")));
-        names
-    };
+    let source = words(&source);
     // The test set and fresh sets 3-6: 1,500 scenes of each obstacle count.
-    let first = pooled_success(&fresh(&mut (3..=6)));
+    let first = pooled_success(3..=6);
     assert_eq!(
         first,
         "96.6 % [95.6, 97.4], 91.8 % [90.3, 93.1] and 87.1 % [85.3, 88.7]"
@@ -141,6 +132,6 @@ fn source_gives_the_pooled_success_of_the_committed_evaluations() {
         "{first}"
     );
     // The test set, sets 3-8 and 11-14: 3,300 scenes of each obstacle count.
-    let all = pooled_success(&fresh(&mut (3..=8).chain(11..=14)));
+    let all = pooled_success((3..=8).chain(11..=14));
     assert!(source.contains(&format!("`fresh/`): {all}")), "{all}");
 }
