@@ -9,6 +9,7 @@
 //! - [`sim`]: the tabletop task (physics, scenes, actions, rewards, episode ends);
 //! - [`render`]: the camera and the software rasterizer that make the observations;
 //! - [`nn`]: the from-scratch CNN engine (layers with manual backprop, Adam, checkpoints);
+//! - [`pixels`]: the observation boundary (camera choice, the agent's image, the pixel environment);
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
 //! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
 //! - [`plan`]: the full-knowledge planner baseline and solvability labels;
@@ -21,6 +22,7 @@ pub mod eval;
 pub mod imitate;
 pub mod nn;
 pub mod plan;
+pub mod pixels;
 pub mod play;
 pub mod render;
 pub mod sim;

@@ -182,7 +182,7 @@ fn eval_and_rollout_see_through_the_camera_the_checkpoint_records() {
     let d = temp_dir("camera");
     let (top, plain) = (d.join("top.safetensors"), model(&d));
     let net = QNet::new(&Arch::default(), 1).unwrap();
-    let tags = rearrange::render::CameraView::TopDown.tags();
+    let tags = rearrange::pixels::CameraView::TopDown.tags();
     rearrange::nn::save_tagged(&top, &Arch::default(), net.params(), &tags).unwrap();
     let scene = straight_scene(&d);
     let strip = |model: &Path, camera: Option<&str>, name: &str| {

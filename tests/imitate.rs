@@ -139,15 +139,15 @@ fn runs_are_bit_identical_across_runs_and_thread_counts() {
 fn checkpoints_record_the_camera() {
     let mut config = tiny();
     config.iterations = 0;
-    config.task.camera = rearrange::render::CameraView::TopDown;
+    config.task.camera = rearrange::pixels::CameraView::TopDown;
     let dir = temp_dir("camera");
     let stop = AtomicBool::new(false);
     imitate::run(config, None, &dir, &stop, &|_| {}).unwrap();
     for name in ["policy-it0.safetensors", imitate::MODEL_FILE] {
         let tags = rearrange::nn::load_tags(&dir.join(name)).unwrap();
         assert_eq!(
-            rearrange::render::CameraView::from_tags(&tags),
-            Ok(rearrange::render::CameraView::TopDown),
+            rearrange::pixels::CameraView::from_tags(&tags),
+            Ok(rearrange::pixels::CameraView::TopDown),
             "{name}: {tags:?}"
         );
     }

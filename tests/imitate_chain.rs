@@ -196,7 +196,7 @@ fn the_from_scratch_recipe_is_the_measured_chain() {
     assert_eq!(Chain::load(&top.join("chain.toml")).unwrap(), plain);
     let mut oblique = plain.clone();
     for link in &mut oblique.links {
-        link.task.camera = rearrange::render::CameraView::Oblique;
+        link.task.camera = rearrange::pixels::CameraView::Oblique;
     }
     assert_eq!(
         oblique.links,
@@ -290,8 +290,8 @@ fn train_method_dagger_runs_a_chain() {
     // `--camera` sets every link's camera, and nothing else.
     let mut want = Chain::from_scratch(9);
     for link in &mut want.links {
-        assert_eq!(link.task.camera, rearrange::render::CameraView::TopDown);
-        link.task.camera = rearrange::render::CameraView::Oblique;
+        assert_eq!(link.task.camera, rearrange::pixels::CameraView::TopDown);
+        link.task.camera = rearrange::pixels::CameraView::Oblique;
     }
     assert_eq!(printed(&["--seed", "9", "--camera", "oblique"]), want);
     // `--planner-clearance` and `--planner-clearance-penalty` set every link's expert, and

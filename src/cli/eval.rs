@@ -199,7 +199,7 @@ pub struct EvalSet {
     pub obstacles: usize,
     pub distribution: Distribution,
     /// The camera the policy sees through (the one it was trained with).
-    pub camera: rearrange::render::CameraView,
+    pub camera: rearrange::pixels::CameraView,
     /// Whether the policy also sees the mirrored image (`eval --mirror`).
     pub mirror: bool,
 }
@@ -219,8 +219,8 @@ impl EvalSet {
 
 /// Refuses `--mirror` for a camera whose mirrored image is not the image of the mirrored
 /// scene.
-pub fn check_mirror(camera: rearrange::render::CameraView) -> anyhow::Result<()> {
-    if camera != rearrange::render::CameraView::TopDown {
+pub fn check_mirror(camera: rearrange::pixels::CameraView) -> anyhow::Result<()> {
+    if camera != rearrange::pixels::CameraView::TopDown {
         bail!(
             "--mirror needs the top-down camera (--camera top-down); this model sees through \
              the {} camera, which stands to the robot's left, so its mirrored image is not the \

@@ -20,7 +20,7 @@ use rearrange::dqn::run::{CONFIG_FILE, EVAL_FILE, FINAL_EVAL_FILE, METRICS_FILE,
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::Summary;
 use rearrange::eval::plots::{Group, fig5};
-use rearrange::render::CameraView;
+use rearrange::pixels::CameraView;
 
 /// Arguments of `rearrange plot`.
 #[derive(Debug, Args)]

@@ -70,10 +70,10 @@ pub enum CameraChoice {
 
 impl CameraChoice {
     /// The library's name of this view.
-    pub fn view(self) -> rearrange::render::CameraView {
+    pub fn view(self) -> rearrange::pixels::CameraView {
         match self {
-            CameraChoice::Oblique => rearrange::render::CameraView::Oblique,
-            CameraChoice::TopDown => rearrange::render::CameraView::TopDown,
+            CameraChoice::Oblique => rearrange::pixels::CameraView::Oblique,
+            CameraChoice::TopDown => rearrange::pixels::CameraView::TopDown,
         }
     }
 }
@@ -85,8 +85,8 @@ pub fn model_camera(
     model: impl std::fmt::Display,
     tags: &rearrange::nn::Tags,
     flag: Option<CameraChoice>,
-) -> anyhow::Result<rearrange::render::CameraView> {
-    let recorded = rearrange::render::CameraView::from_tags(tags)
+) -> anyhow::Result<rearrange::pixels::CameraView> {
+    let recorded = rearrange::pixels::CameraView::from_tags(tags)
         .map_err(|e| anyhow::anyhow!("{model}: {e}"))?;
     let Some(flag) = flag else {
         return Ok(recorded);

@@ -126,7 +126,7 @@ pub struct TaskConfig {
     /// default everywhere; `top_down` (orthographic, from straight above) is the alternative.
     /// Checkpoints of a `top_down` policy record it (the tag `camera`), and `eval`, `rollout`
     /// and `robustness` then see through it.
-    pub camera: crate::render::CameraView,
+    pub camera: crate::pixels::CameraView,
 }
 
 impl TaskConfig {
@@ -330,7 +330,7 @@ impl Default for TaskConfig {
             max_steps: 150,
             step_cm: 1.0,
             reward_weights: [0.1, 0.2, 1.0],
-            camera: crate::render::CameraView::Oblique,
+            camera: crate::pixels::CameraView::Oblique,
         }
     }
 }

@@ -29,7 +29,7 @@ use super::{
     run_from,
 };
 use crate::dqn::config::{ConfigError, ConfigFile, check};
-use crate::render::CameraView;
+use crate::pixels::CameraView;
 use crate::util::write_atomic;
 
 /// The from-scratch chain's expert margin, cm (`planner_clearance`; README item 19).

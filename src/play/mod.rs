@@ -10,7 +10,8 @@
 use std::fmt::Write as _;
 
 use crate::eval::EpisodeRecord;
-use crate::render::{CameraView, Image, Renderer};
+use crate::pixels::CameraView;
+use crate::render::{Image, Renderer};
 use crate::sim::{Action, Env, EnvConfig, Scene, SceneError};
 
 /// What a key press asks for.

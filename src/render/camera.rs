@@ -16,8 +16,6 @@
 //! Visible points satisfy `−w ≤ x, y ≤ w` and `0 ≤ z ≤ w`; `x = −w` is the image's left edge and
 //! `y = +w` its top edge.
 
-use std::collections::BTreeMap;
-
 use glam::{Mat4, Vec2, Vec3, Vec4};
 use serde::{Deserialize, Serialize};
 
@@ -212,81 +210,9 @@ pub(crate) fn to_screen(clip: Vec4, width: f32, height: f32) -> (Vec2, f32) {
     (Vec2::new(x, y), clip.z * inv_w)
 }
 
-/// Which camera observes the scene: the named views a config or a command line can choose.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CameraView {
-    /// [`Camera::oblique_default`]: perspective, beside and above the robot (the default).
-    #[default]
-    Oblique,
-    /// [`Camera::top_down`]: orthographic, straight above the work surface.
-    TopDown,
-}
-
-impl CameraView {
-    /// The checkpoint tag (`nn::save_tagged`) that records the view a policy was trained with.
-    pub const TAG: &'static str = "camera";
-
-    /// The camera of this view for a surface of `geometry`.
-    pub fn camera(self, geometry: &Geometry) -> Camera {
-        match self {
-            CameraView::Oblique => Camera::oblique_default(),
-            CameraView::TopDown => Camera::top_down(geometry),
-        }
-    }
-
-    /// The view's name in configs and tags: `oblique` or `top_down`.
-    pub fn name(self) -> &'static str {
-        match self {
-            CameraView::Oblique => "oblique",
-            CameraView::TopDown => "top_down",
-        }
-    }
-
-    /// The checkpoint tags of a policy trained through this view: none for the oblique default
-    /// (so its checkpoints are byte for byte those written before the tag existed), else
-    /// [`CameraView::TAG`] = [`CameraView::name`].
-    pub fn tags(self) -> BTreeMap<String, String> {
-        match self {
-            CameraView::Oblique => BTreeMap::new(),
-            v => BTreeMap::from([(Self::TAG.to_string(), v.name().to_string())]),
-        }
-    }
-
-    /// The view recorded in a checkpoint's tags: oblique when there is no [`CameraView::TAG`].
-    /// An unknown name is an error that names it.
-    pub fn from_tags(tags: &BTreeMap<String, String>) -> Result<CameraView, String> {
-        match tags.get(Self::TAG).map(String::as_str) {
-            None | Some("oblique") => Ok(CameraView::Oblique),
-            Some("top_down") => Ok(CameraView::TopDown),
-            Some(other) => Err(format!(
-                "tag `{}` is \"{other}\", expected \"oblique\" or \"top_down\"",
-                Self::TAG
-            )),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn views_round_trip_through_checkpoint_tags() {
-        assert!(
-            CameraView::Oblique.tags().is_empty(),
-            "the default adds no tag"
-        );
-        for v in [CameraView::Oblique, CameraView::TopDown] {
-            assert_eq!(CameraView::from_tags(&v.tags()), Ok(v));
-            // The tag's name is the config's.
-            let toml = toml::to_string(&std::collections::BTreeMap::from([("v", v)])).unwrap();
-            assert_eq!(toml.trim(), format!("v = \"{}\"", v.name()));
-        }
-        let odd = BTreeMap::from([(CameraView::TAG.to_string(), "fisheye".to_string())]);
-        let err = CameraView::from_tags(&odd).unwrap_err();
-        assert!(err.contains("fisheye") && err.contains("top_down"), "{err}");
-    }
 
     #[test]
     fn target_projects_to_image_centre() {

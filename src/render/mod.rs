@@ -64,7 +64,7 @@ use std::path::PathBuf;
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
-pub use camera::{Camera, CameraView, Projection};
+pub use camera::{Camera, Projection};
 pub use image::Image;
 pub use scene::palette;
 
