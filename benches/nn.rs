@@ -1,7 +1,7 @@
 //! Benchmarks of the Q-network's two hot paths, comparable with
 //! `shared/bench/torch_qnet_bench.py` (run it in the same sitting):
 //! - `train_step_b32`: target forward on 32 next observations, primary forward + backward on
-//!   32 observations, Adam, soft update ([`rearrange::nn::train_step`]);
+//!   32 observations, Adam, soft update ([`rearrange::dqn::train_step`]);
 //! - `forward_b1`: Q-values of one observation (greedy action choice);
 //! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread
 //!   (criterion reports elements/s = FLOP/s);
@@ -12,8 +12,9 @@ use std::time::Duration;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
+use rearrange::dqn::{Batch, StepBuffers, StepConfig, train_step};
 use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
-use rearrange::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, train_step};
+use rearrange::nn::{Adam, AdamConfig, Arch, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
     (0..n)

@@ -1,16 +1,16 @@
-//! Contract: the picture writers (`rearrange::eval::figures`) produce valid files of the
+//! Contract: the picture writers (`rearrange::report::figures`) produce valid files of the
 //! expected size: GIFs decode to the frames given (through the fixed palette), filmstrips have
 //! the documented layout, text is drawn from the built-in font, and trajectories are drawn where
 //! the bodies went.
 
 use glam::Vec2;
-use rearrange::eval::figures::{
+use rearrange::eval::robustness::{Scenario, run_traced_with};
+use rearrange::render::{Camera, Image};
+use rearrange::report::figures::{
     self, INK, OBJECT_TRACE, PAPER, TOOL_TRACE, agent_renderer, agent_view, blank, draw_text,
     encode_gif, episode_filmstrip, episode_frames, filmstrip, gif_palette, palette_index,
     sample_indices, text_width,
 };
-use rearrange::eval::robustness::{Scenario, run_traced_with};
-use rearrange::render::{Camera, Image};
 use rearrange::sim::{Action, Env, EnvConfig, Scene};
 
 fn states() -> Vec<rearrange::sim::SimState> {

@@ -8,8 +8,9 @@
 use glam::Vec2;
 use rearrange::eval::EpisodeRecord;
 use rearrange::eval::GreedyPolicy;
+use rearrange::eval::planner::{agreement, compare};
 use rearrange::nn::{Arch, QNet};
-use rearrange::plan::{PlanConfig, agreement, compare, plan, plan_all, plan_with, replay};
+use rearrange::plan::{PlanConfig, plan, plan_all, plan_with, replay};
 use rearrange::render::Camera;
 use rearrange::sim::{Action, EnvConfig, Outcome, Scene};
 
@@ -243,7 +244,7 @@ fn planning_from_an_episode_in_progress() {
 /// into an obstacle, the agent reaches an unsolvable state before it collides.
 #[test]
 fn on_policy_asks_the_planner_about_the_agents_own_states() {
-    use rearrange::plan::on_policy;
+    use rearrange::eval::planner::on_policy;
     let mut policy = forward_policy();
     let cfg = PlanConfig {
         budget: 3000,

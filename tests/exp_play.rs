@@ -6,8 +6,8 @@
 
 use glam::Vec2;
 use rearrange::eval::summarize;
-use rearrange::play::{Command, Game, Key, command, half_blocks};
 use rearrange::pixels::CameraView;
+use rearrange::play::{Command, Game, Key, command, half_blocks};
 use rearrange::render::{Image, Renderer};
 use rearrange::sim::{Action, Env, EnvConfig, Outcome, Scene};
 

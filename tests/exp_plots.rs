@@ -1,10 +1,10 @@
-//! Contract: charts (`rearrange::eval::plots`) draw valid PNGs of the requested size with the
+//! Contract: charts (`rearrange::report::plots`) draw valid PNGs of the requested size with the
 //! series, bands and reference lines where the data puts them; seeds are combined as mean and
 //! min–max range; Fig. 5 yields four figures.
 
 use rearrange::dqn::metrics::{EpisodeRow, EvalRow};
-use rearrange::eval::plots::{Chart, Group, HLine, Series, fig5, mean_and_range};
 use rearrange::render::Image;
+use rearrange::report::plots::{Chart, Group, HLine, Series, fig5, mean_and_range};
 
 fn count(img: &Image, c: [u8; 3]) -> usize {
     img.data.chunks_exact(3).filter(|p| *p == c).count()
@@ -147,7 +147,7 @@ fn final_evaluations_take_precedence_in_fig5d() {
         ],
         final_eval: vec![],
     };
-    let bars = rearrange::eval::plots::final_success_bars(&[with_final, without]);
+    let bars = rearrange::report::plots::final_success_bars(&[with_final, without]);
     let names: Vec<&str> = bars.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["2 OBSTACLES", "4 OBSTACLES"]);
     assert_eq!(

@@ -9,8 +9,8 @@ use std::sync::atomic::AtomicBool;
 use rearrange::eval::{Distribution, GreedyPolicy, eval_scenes};
 use rearrange::imitate::{ImitateConfig, Imitation, Labelled, mirror_mask};
 use rearrange::nn::{Arch, init_params};
-use rearrange::render::image::mirror_rows;
 use rearrange::pixels::CameraView;
+use rearrange::render::image::mirror_rows;
 use rearrange::render::{Camera, Renderer};
 use rearrange::sim::{Action, Env, EnvConfig, NUM_ACTIONS, SimState};
 

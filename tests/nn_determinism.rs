@@ -4,7 +4,8 @@
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use rearrange::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, train_step};
+use rearrange::dqn::{Batch, StepBuffers, StepConfig, train_step};
+use rearrange::nn::{Adam, AdamConfig, Arch, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
     (0..n)

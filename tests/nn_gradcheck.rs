@@ -9,11 +9,10 @@
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
+use rearrange::dqn::{TdLoss, margin_loss, td_loss};
+use rearrange::imitate::loss::{cross_entropy_loss, fatal_action_loss, set_cross_entropy_loss};
 use rearrange::nn::reference::{self, Conv};
-use rearrange::nn::{
-    Arch, Layer, QNet, TdLoss, cross_entropy_loss, fatal_action_loss, margin_loss,
-    set_cross_entropy_loss, td_loss,
-};
+use rearrange::nn::{Arch, Layer, QNet};
 
 fn uniform64(rng: &mut Pcg64, n: usize, lo: f64, hi: f64) -> Vec<f64> {
     (0..n)

@@ -2,7 +2,8 @@
 //! state (moments, step count) can be exported and restored without changing the trajectory;
 //! the soft target update is `θ_t ← (1 − τ) θ_t + τ θ_p`; TD targets are `r + γ (1 − done) max Q'`.
 
-use rearrange::nn::{Adam, AdamConfig, soft_update, td_targets};
+use rearrange::dqn::td_targets;
+use rearrange::nn::{Adam, AdamConfig, soft_update};
 
 const CFG: AdamConfig = AdamConfig {
     lr: 0.01,

@@ -7,10 +7,11 @@
 //! magnitude of the reference tensor (1e-5 for layers, 1e-4 through the whole network:
 //! accumulated rounding of reductions with up to ~65k terms).
 
+use rearrange::dqn::{TdLoss, td_loss, td_targets};
 use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
 use rearrange::nn::linear::{linear_backward, linear_forward};
 use rearrange::nn::pool::{maxpool_backward, maxpool_forward};
-use rearrange::nn::{Adam, AdamConfig, Arch, QNet, TdLoss, td_loss, td_targets};
+use rearrange::nn::{Adam, AdamConfig, Arch, QNet};
 use safetensors::SafeTensors;
 
 /// Same as `hash_values` in make_reference.py.

@@ -115,7 +115,7 @@ fn kept_final_eval(dir: &Path, scenes: usize) -> Option<Vec<Summary>> {
         return None;
     }
     let path = dir.join(FINAL_EVAL_FILE);
-    let summaries = super::eval::read_eval_json(&path).ok()?;
+    let summaries = super::common::read_eval_json(&path).ok()?;
     let same = summaries.len() == FINAL_OBSTACLES.len()
         && summaries
             .iter()
@@ -147,7 +147,7 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
     let model = dir.join(POLICY_FILE);
     let (arch, params, tags) = rearrange::nn::load_tagged(&model)
         .with_context(|| format!("cannot load the model {}", model.display()))?;
-    let camera = super::render::model_camera(model.display(), &tags, None)?;
+    let camera = super::common::model_camera(model.display(), &tags, None)?;
     FINAL_OBSTACLES
         .into_iter()
         .map(|obstacles| {
@@ -167,7 +167,7 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
 
 /// Runs `rearrange ablation`.
 pub fn run(args: AblationArgs) -> anyhow::Result<()> {
-    super::train::init_threads(args.threads)?;
+    super::common::init_threads(args.threads)?;
     if args.seeds.is_empty() {
         bail!("--seeds: give at least one seed");
     }

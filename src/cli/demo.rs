@@ -74,9 +74,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     }
     let (name, (arch, params, tags)) = load_model(args.model.as_deref())?;
     // The camera the model was trained through, as its checkpoint records.
-    let camera = super::render::model_camera(&name, &tags, None)?;
+    let camera = super::common::model_camera(&name, &tags, None)?;
     if args.mirror {
-        super::eval::check_mirror(camera)?;
+        super::common::check_mirror(camera)?;
     }
     // Fail on a bad --out before spending time on the evaluation.
     create_out_dir(&args.out)?;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::Args;
 
+use super::common::check_mirror;
 use rearrange::eval::{
     Distribution, EpisodeRecord, EvalError, GreedyPolicy, Summary, eval_scenes, evaluate_policy,
     summarize,
@@ -61,7 +62,7 @@ pub struct EvalArgs {
     /// The camera the model sees through (default: the one its checkpoint records, from
     /// config `task.camera`; oblique for checkpoints that record none).
     #[arg(long, value_enum)]
-    pub camera: Option<super::render::CameraChoice>,
+    pub camera: Option<super::common::CameraChoice>,
     /// Also run the network on the image mirrored left-right and act on the mean of the two
     /// outputs, the mirror's with actions 1 ↔ 5 and 2 ↔ 4 swapped back: a policy symmetric by
     /// construction, from the image alone, at twice the cost per action. Top-down camera only.
@@ -71,7 +72,7 @@ pub struct EvalArgs {
 
 /// Runs `rearrange eval`.
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
-    super::train::init_threads(args.threads)?;
+    super::common::init_threads(args.threads)?;
     if !(1..=100_000).contains(&args.scenes) {
         bail!("--scenes {}: must lie in 1..=100000", args.scenes);
     }
@@ -85,7 +86,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     let (arch, owned, tags) =
         rearrange::nn::load_all(&args.model).context("cannot load the models")?;
     let members: Vec<&[f32]> = owned.iter().map(Vec::as_slice).collect();
-    let camera = super::render::model_camera(args.model[0].display(), &tags, args.camera)?;
+    let camera = super::common::model_camera(args.model[0].display(), &tags, args.camera)?;
     if args.mirror {
         check_mirror(camera)?;
     }
@@ -112,15 +113,24 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
             let mut policy = set.policy(&arch, &members)?;
-            let agreement = rearrange::plan::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
+            let agreement =
+                rearrange::eval::planner::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
             let on_policy = if args.on_policy > 0 {
                 let first = &scenes[..args.on_policy.min(scenes.len())];
-                Some(rearrange::plan::on_policy(&mut policy, first, &cfg, 2)?)
+                Some(rearrange::eval::planner::on_policy(
+                    &mut policy,
+                    first,
+                    &cfg,
+                    2,
+                )?)
             } else {
                 None
             };
             (
-                Some((rearrange::plan::compare(&records, &plans), agreement)),
+                Some((
+                    rearrange::eval::planner::compare(&records, &plans),
+                    agreement,
+                )),
                 on_policy,
             )
         } else {
@@ -182,15 +192,6 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The summaries of an `eval --json` file (a run's `final-eval.json`, or any `--json` of
-/// `eval` and `pool`), as written: one per obstacle count evaluated. Errors name the file.
-pub fn read_eval_json(path: &std::path::Path) -> anyhow::Result<Vec<Summary>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{}: not an `eval --json` file", path.display()))
-}
-
 /// One evaluation set: `scenes` scenes with `obstacles` obstacles from `distribution`, of
 /// eval seed `seed` (see [`eval_scenes`]).
 pub struct EvalSet {
@@ -215,20 +216,6 @@ impl EvalSet {
                 .mirrored(self.mirror),
         )
     }
-}
-
-/// Refuses `--mirror` for a camera whose mirrored image is not the image of the mirrored
-/// scene.
-pub fn check_mirror(camera: rearrange::pixels::CameraView) -> anyhow::Result<()> {
-    if camera != rearrange::pixels::CameraView::TopDown {
-        bail!(
-            "--mirror needs the top-down camera (--camera top-down); this model sees through \
-             the {} camera, which stands to the robot's left, so its mirrored image is not the \
-             image of the mirrored scene",
-            camera.name()
-        );
-    }
-    Ok(())
 }
 
 /// The scenes of `set` and the greedy episodes on them of the network `arch` with parameters

@@ -12,12 +12,11 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 
+use super::common::{Lines, expert_clearance, print_rows};
 use rearrange::dqn::ConfigFile;
 use rearrange::imitate::{self, Event, ImitateConfig, ImitationLoss};
 use rearrange::sim::generate::Distribution;
@@ -178,7 +177,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         print!("{}", config.to_toml_string());
         return Ok(());
     }
-    super::train::init_threads(args.threads)?;
+    super::common::init_threads(args.threads)?;
     let init = match &args.init {
         Some(path) => Some(
             rearrange::nn::load(path)
@@ -199,7 +198,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/imitate-seed-{}", config.seed)));
-    let stop = super::train::stop_on_ctrl_c(
+    let stop = super::common::stop_on_ctrl_c(
         "stopping; the run directory keeps the last finished iteration",
         "exiting",
     )?;
@@ -252,7 +251,7 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
             .unwrap_or_default(),
         extras,
         config.learning_rate,
-        super::train::threads_in_words()
+        super::common::threads_in_words()
     );
     let state = Mutex::new(Lines::default());
     let terminal = std::io::stderr().is_terminal();
@@ -271,91 +270,4 @@ pub fn run(args: ImitateArgs) -> anyhow::Result<()> {
     }
     println!("model: {}", dir.join(imitate::MODEL_FILE).display());
     Ok(())
-}
-
-/// The table of a run's iterations, on stdout.
-pub fn print_rows(rows: &[imitate::IterationRow]) {
-    println!(
-        "iteration  data (on-policy)  rollout success  solvable  agree  fatal  loss  batch acc  seconds"
-    );
-    for r in rows {
-        let pct = |a: u64, b: u64| {
-            if b == 0 {
-                "-".to_string()
-            } else {
-                format!("{:.1} %", 100.0 * a as f64 / b as f64)
-            }
-        };
-        println!(
-            "{:>9}  {:>7} ({:>6})  {:>15}  {:>8}  {:>5}  {:>5}  {:.3}  {:.1} %  {:.0}",
-            r.iteration,
-            r.data,
-            r.on_policy_data,
-            format!("{}/{}", r.rollout_successes, r.rollouts),
-            pct(r.solvable, r.asked),
-            pct(r.agree, r.solvable),
-            pct(r.fatal_chosen, r.asked),
-            r.loss,
-            100.0 * r.batch_accuracy,
-            r.seconds
-        );
-    }
-}
-
-/// Progress: a bar per phase on a terminal; otherwise a line per phase and one a minute.
-#[derive(Default)]
-pub struct Lines {
-    /// The current phase's bar, on a terminal.
-    pub bar: Option<ProgressBar>,
-    name: &'static str,
-    done: u64,
-    total: u64,
-    last_line: Option<Instant>,
-}
-
-impl Lines {
-    /// Shows one event; `terminal`: stderr is a terminal.
-    pub fn on(&mut self, e: Event, terminal: bool) {
-        match e {
-            Event::Phase { name, total } => {
-                if let Some(b) = self.bar.take() {
-                    b.finish_and_clear();
-                }
-                (self.name, self.done, self.total) = (name, 0, total);
-                if terminal {
-                    let b = ProgressBar::new(total);
-                    b.set_style(
-                        ProgressStyle::with_template(&format!(
-                            "{{bar:30}} {{pos}}/{{len}} {name}  [{{elapsed_precise}}, ETA {{eta}}]"
-                        ))
-                        .expect("valid template"),
-                    );
-                    self.bar = Some(b);
-                } else {
-                    eprintln!("{name}: {total}");
-                    self.last_line = Some(Instant::now());
-                }
-            }
-            Event::Tick => {
-                self.done += 1;
-                if let Some(b) = self.bar.as_ref() {
-                    b.inc(1);
-                } else if self.last_line.is_some_and(|t| t.elapsed().as_secs() >= 60) {
-                    eprintln!("{}: {}/{}", self.name, self.done, self.total);
-                    self.last_line = Some(Instant::now());
-                }
-            }
-        }
-    }
-}
-
-/// The expert's clearance margin as the progress lines name it ("expert clearance 1 cm
-/// (penalty 2)"), or `None` for the plain expert (no margin).
-pub(super) fn expert_clearance(config: &ImitateConfig) -> Option<String> {
-    (config.planner_clearance > 0.0).then(|| {
-        format!(
-            "expert clearance {} cm (penalty {})",
-            config.planner_clearance, config.planner_clearance_penalty
-        )
-    })
 }

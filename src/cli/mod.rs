@@ -6,6 +6,7 @@
 pub mod ablation;
 pub mod act;
 pub mod average;
+pub mod common;
 pub mod demo;
 pub mod eval;
 pub mod imitate;

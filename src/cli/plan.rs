@@ -79,7 +79,7 @@ struct SetReport {
 
 /// Runs `rearrange plan`.
 pub fn run(args: PlanArgs) -> anyhow::Result<()> {
-    super::train::init_threads(args.threads)?;
+    super::common::init_threads(args.threads)?;
     if !(1..=10_000_000).contains(&args.budget) {
         bail!("--budget {}: must lie in 1..=10000000", args.budget);
     }

@@ -34,8 +34,8 @@ pub struct PlayArgs {
     pub seed: u64,
     /// The camera the player sees through: by default the shipped model's (top-down), so that
     /// human and agent are compared on the same observation; `oblique` is the paper's view.
-    #[arg(long, value_enum, default_value_t = super::render::CameraChoice::TopDown)]
-    pub camera: super::render::CameraChoice,
+    #[arg(long, value_enum, default_value_t = super::common::CameraChoice::TopDown)]
+    pub camera: super::common::CameraChoice,
     /// Append-free record of the finished episodes (JSON lines, as `eval --episodes-jsonl`).
     #[arg(long, value_name = "FILE.jsonl")]
     pub out: Option<PathBuf>,

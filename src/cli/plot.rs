@@ -19,8 +19,8 @@ use rearrange::dqn::metrics::{EpisodeRow, EvalRow, read_rows};
 use rearrange::dqn::run::{CONFIG_FILE, EVAL_FILE, FINAL_EVAL_FILE, METRICS_FILE, POLICY_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::Summary;
-use rearrange::eval::plots::{Group, fig5};
 use rearrange::pixels::CameraView;
+use rearrange::report::plots::{Group, fig5};
 
 /// Arguments of `rearrange plot`.
 #[derive(Debug, Args)]
@@ -196,7 +196,7 @@ pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
         read_rows(&dir.join(EVAL_FILE)).with_context(|| format!("run {}", dir.display()))?;
     let final_path = dir.join(FINAL_EVAL_FILE);
     let final_eval = if final_path.exists() {
-        Some(super::eval::read_eval_json(&final_path)?)
+        Some(super::common::read_eval_json(&final_path)?)
     } else {
         None
     };

@@ -10,7 +10,8 @@ use clap::Args;
 use rearrange::eval::{Summary, pool};
 use rearrange::util::write_atomic;
 
-use super::eval::{TABLE_HEADER, read_eval_json, table_row, table_row_labelled};
+use super::common::read_eval_json;
+use super::eval::{TABLE_HEADER, table_row, table_row_labelled};
 
 /// Arguments of `rearrange pool`.
 #[derive(Debug, Args)]

@@ -8,8 +8,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
 
+use super::common::CameraChoice;
 use rearrange::render::{Image, MAX_SUPERSAMPLE, Renderer};
 use rearrange::sim::{Scene, SimState};
 
@@ -57,48 +58,6 @@ pub struct SourceArgs {
     /// A serialized `SimState` (JSON, cm, surface frame).
     #[arg(long, value_name = "FILE.json")]
     pub state: Option<PathBuf>,
-}
-
-/// The camera choices of `--camera`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum CameraChoice {
-    /// The default observation camera beside the robot (perspective).
-    Oblique,
-    /// Orthographic, straight above the work surface.
-    TopDown,
-}
-
-impl CameraChoice {
-    /// The library's name of this view.
-    pub fn view(self) -> rearrange::pixels::CameraView {
-        match self {
-            CameraChoice::Oblique => rearrange::pixels::CameraView::Oblique,
-            CameraChoice::TopDown => rearrange::pixels::CameraView::TopDown,
-        }
-    }
-}
-
-/// The camera the policy of the checkpoint `model` (named so in messages) sees through: the one
-/// its `tags` record (`nn::load_tagged`; the `camera` tag, oblique when there is none), or
-/// `flag` (a `--camera` given on the command line), which wins with a warning when it differs.
-pub fn model_camera(
-    model: impl std::fmt::Display,
-    tags: &rearrange::nn::Tags,
-    flag: Option<CameraChoice>,
-) -> anyhow::Result<rearrange::pixels::CameraView> {
-    let recorded = rearrange::pixels::CameraView::from_tags(tags)
-        .map_err(|e| anyhow::anyhow!("{model}: {e}"))?;
-    let Some(flag) = flag else {
-        return Ok(recorded);
-    };
-    if flag.view() != recorded {
-        eprintln!(
-            "warning: {model} was trained through the {} camera; seeing it through the {} camera, as --camera asks",
-            recorded.name(),
-            flag.view().name()
-        );
-    }
-    Ok(flag.view())
 }
 
 /// Runs `rearrange render`.

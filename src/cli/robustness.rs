@@ -12,9 +12,9 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::figures::{encode_gif, episode_filmstrip, episode_frames};
 use rearrange::eval::robustness::{Scenario, ScenarioReport, Trace, report, run_scenario};
 use rearrange::eval::{Distribution, eval_scenes, outcome_name};
+use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
 use rearrange::sim::EnvConfig;
 use rearrange::util::write_atomic;
 
@@ -42,12 +42,12 @@ pub struct RobustnessArgs {
     /// The camera the model sees through (default: the one its checkpoint records, from
     /// config `task.camera`; oblique for checkpoints that record none).
     #[arg(long, value_enum)]
-    pub camera: Option<super::render::CameraChoice>,
+    pub camera: Option<super::common::CameraChoice>,
 }
 
 /// Runs `rearrange robustness`.
 pub fn run(args: RobustnessArgs) -> anyhow::Result<()> {
-    super::train::init_threads(args.threads)?;
+    super::common::init_threads(args.threads)?;
     if !(1..=10_000).contains(&args.scenes) {
         bail!("--scenes {}: must lie in 1..=10000", args.scenes);
     }
@@ -59,7 +59,7 @@ pub fn run(args: RobustnessArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let env_cfg = EnvConfig::default();
-    let camera = super::render::model_camera(args.model.display(), &tags, args.camera)?
+    let camera = super::common::model_camera(args.model.display(), &tags, args.camera)?
         .camera(&env_cfg.scenes.geometry);
     let run = |scenes: &[rearrange::sim::Scene], s: Scenario| {
         run_scenario(&arch, &params, camera, &env_cfg, scenes, s)

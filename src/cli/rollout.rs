@@ -11,11 +11,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::figures::{encode_gif, episode_filmstrip, episode_frames};
 use rearrange::eval::robustness::{Scenario, Trace, run_traced};
 use rearrange::eval::{GreedyPolicy, outcome_name};
 use rearrange::nn::Arch;
 use rearrange::render::Camera;
+use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
 use rearrange::sim::generate::{test_scene, train_scene};
 use rearrange::sim::{Env, EnvConfig, Scene};
 use rearrange::util::write_atomic;
@@ -53,7 +53,7 @@ pub struct RolloutArgs {
     /// The camera the model sees through (default: the one its checkpoint records, from
     /// config `task.camera`; oblique for checkpoints that record none).
     #[arg(long, value_enum)]
-    pub camera: Option<super::render::CameraChoice>,
+    pub camera: Option<super::common::CameraChoice>,
     /// Act on the mean of the network's outputs on the image and on the image mirrored
     /// left-right (as `eval --mirror`). Top-down camera only.
     #[arg(long)]
@@ -77,9 +77,9 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     };
     let (arch, params, tags) = rearrange::nn::load_tagged(&args.model)
         .with_context(|| format!("cannot load the model {}", args.model.display()))?;
-    let view = super::render::model_camera(args.model.display(), &tags, args.camera)?;
+    let view = super::common::model_camera(args.model.display(), &tags, args.camera)?;
     if args.mirror {
-        super::eval::check_mirror(view)?;
+        super::common::check_mirror(view)?;
     }
     let figures = Figures {
         gif: args.gif.as_deref(),

@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use rearrange::dqn::sampler::InformedSampler;
 use rearrange::dqn::{ConfigFile, TrainConfig};
-use rearrange::eval::plots::sampler_figure;
+use rearrange::report::plots::sampler_figure;
 use rearrange::sim::{Scene, ScenePhysics, SimState};
 use serde::Serialize;
 use std::path::PathBuf;

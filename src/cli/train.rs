@@ -4,21 +4,21 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
+
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::common::{init_threads, stop_on_ctrl_c, threads_in_words};
 use rearrange::dqn::run::{self, Event, RunError, RunOptions};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::imitate::ImitateConfig;
 use rearrange::imitate::chain::{self, Chain, ChainEvent};
 
-use super::imitate::{Lines, expert_clearance, print_rows};
+use super::common::{Lines, expert_clearance, print_rows};
 
 /// The learner `train` runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -102,7 +102,7 @@ pub struct TrainArgs {
     /// default: the config's, top-down for the dagger chain and oblique for dqn). The
     /// checkpoints record it, and `eval`, `rollout` and `robustness` see through it.
     #[arg(long, value_enum, conflicts_with = "resume")]
-    pub camera: Option<super::render::CameraChoice>,
+    pub camera: Option<super::common::CameraChoice>,
     /// (dagger) The expert's clearance margin in cm, for every link of the chain
     /// (`planner_clearance`; default: the config's, 1 for the from-scratch chain): plan steps
     /// inside M cm of an obstacle cost more, so the labels keep away from obstacles (README
@@ -193,47 +193,6 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     config.validate()?;
     Ok(config)
-}
-
-/// Builds the global rayon pool with `threads` workers (default: all cores).
-pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
-    if let Some(n) = threads {
-        if !(1..=256).contains(&n) {
-            bail!("--threads {n}: must lie in 1..=256");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("cannot start the thread pool")?;
-    }
-    Ok(())
-}
-
-/// The worker-thread count of the global pool in words: `1 thread`, `2 threads`.
-pub fn threads_in_words() -> String {
-    match rayon::current_num_threads() {
-        1 => "1 thread".to_string(),
-        n => format!("{n} threads"),
-    }
-}
-
-/// A flag raised by the first Ctrl-C, which prints `Ctrl-C: {first} (Ctrl-C again to abort)`;
-/// a second Ctrl-C prints `second Ctrl-C: {second}` and exits with status 130.
-pub fn stop_on_ctrl_c(
-    first: &'static str,
-    second: &'static str,
-) -> anyhow::Result<Arc<AtomicBool>> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            eprintln!("\nsecond Ctrl-C: {second}");
-            std::process::exit(130);
-        }
-        eprintln!("\nCtrl-C: {first} (Ctrl-C again to abort)");
-    })
-    .context("cannot install the Ctrl-C handler")?;
-    Ok(stop)
 }
 
 /// Runs `rearrange train`.

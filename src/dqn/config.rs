@@ -7,9 +7,8 @@
 //! Reading a config rejects unknown keys (a typo must not silently fall back to a default) and
 //! checks every value against its allowed range, naming the field in the error.
 
-use crate::sim::{EnvConfig, RewardWeights};
+pub use crate::task::{ConfigError, ConfigFile, TaskConfig, check, finite_in, read_config_file};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// All parameters of one training run (paper Alg. 1, Sec. IV-C, IV-D, V-C, Table I).
 ///
@@ -17,7 +16,7 @@ use std::path::Path;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
-    /// Run seed; every random stream of the run is derived from it (see [`crate::dqn::seeds`]).
+    /// Run seed; every random stream of the run is derived from it (see [`crate::task::seeds`]).
     /// Ours: 7, the seed of the reference run `train --method dqn --seed 7`.
     pub seed: u64,
     /// Number of training episodes K. Paper Sec. V-C: 10k episodes (about 600k actions).
@@ -110,42 +109,6 @@ impl Default for DemoConfig {
     }
 }
 
-/// The task as the learner sees it (Sec. III-B, Table I). Passed on to the simulator.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TaskConfig {
-    /// Episode limit n_steps: an episode that has not ended after this many actions is a timeout
-    /// failure. Table I: 150.
-    pub max_steps: u32,
-    /// Action scale d_a, cm: the length of one tool move. Table I: 1 cm.
-    pub step_cm: f32,
-    /// Reward weights α1 (tool → object), α2 (object → target), α3 (terminal). Table I:
-    /// 0.1, 0.2, 1.
-    pub reward_weights: [f32; 3],
-    /// The observing camera. Ours: `oblique` (beside the robot, as the paper's figures), the
-    /// default everywhere; `top_down` (orthographic, from straight above) is the alternative.
-    /// Checkpoints of a `top_down` policy record it (the tag `camera`), and `eval`, `rollout`
-    /// and `robustness` then see through it.
-    pub camera: crate::pixels::CameraView,
-}
-
-impl TaskConfig {
-    /// The simulator's settings for this task: its episode limit, step length and reward
-    /// weights; the rest (ε_suc = 2 cm, ε_fail = 0.5 cm, physics) are the simulator's defaults.
-    pub fn env_config(&self) -> EnvConfig {
-        EnvConfig {
-            n_steps: self.max_steps,
-            d_a: self.step_cm,
-            weights: RewardWeights {
-                tool: self.reward_weights[0],
-                target: self.reward_weights[1],
-                term: self.reward_weights[2],
-            },
-            ..EnvConfig::default()
-        }
-    }
-}
-
 /// Which network picks the greedy action while training (Alg. 1 line 6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -178,7 +141,7 @@ pub struct LearningConfig {
     /// Network used for the greedy action during training. Alg. 1 line 6: the target network.
     pub exploit_network: ExploitNetwork,
     /// Per-sample TD loss: `squared` (Eq. 2, the paper) or `huber` (δ = 1).
-    pub loss: crate::nn::TdLoss,
+    pub loss: crate::dqn::TdLoss,
 }
 
 /// The exploit probability schedule, Eq. 8 (see [`crate::dqn::schedule::ExploitSchedule`]).
@@ -300,7 +263,7 @@ pub struct EvalConfig {
     pub scenes: u32,
     /// Seed of the evaluation scene set. Evaluation scene seeds have their top bit set and
     /// training scene seeds have it clear, so the two sets are disjoint for every run seed (see
-    /// [`crate::dqn::seeds`]). Ours: 0, and independent of the run seed, so every run and every
+    /// [`crate::task::seeds`]). Ours: 0, and independent of the run seed, so every run and every
     /// ablation is evaluated on the same 300 scenes.
     pub seed: u64,
 }
@@ -324,17 +287,6 @@ impl Default for TrainConfig {
     }
 }
 
-impl Default for TaskConfig {
-    fn default() -> Self {
-        TaskConfig {
-            max_steps: 150,
-            step_cm: 1.0,
-            reward_weights: [0.1, 0.2, 1.0],
-            camera: crate::pixels::CameraView::Oblique,
-        }
-    }
-}
-
 impl Default for LearningConfig {
     fn default() -> Self {
         LearningConfig {
@@ -346,7 +298,7 @@ impl Default for LearningConfig {
             batch_size: 32,
             target_tau: 0.001,
             exploit_network: ExploitNetwork::Target,
-            loss: crate::nn::TdLoss::Squared,
+            loss: crate::dqn::TdLoss::Squared,
         }
     }
 }
@@ -398,57 +350,6 @@ impl Default for EvalConfig {
             scenes: 300,
             seed: 0,
         }
-    }
-}
-
-/// Why a config was rejected.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// A value outside its allowed range.
-    #[error("config field `{field}` = {value} is out of range: allowed {allowed}")]
-    OutOfRange {
-        /// Dotted path of the field, e.g. `replay.capacity`.
-        field: &'static str,
-        /// The rejected value, as written.
-        value: String,
-        /// The allowed range, in words.
-        allowed: &'static str,
-    },
-    /// The TOML did not parse or had unknown keys or wrong types.
-    #[error("invalid config TOML: {0}")]
-    Toml(#[from] toml::de::Error),
-    /// The file could not be read.
-    #[error("cannot read config file {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
-}
-
-/// A TOML config file ([`TrainConfig`], [`crate::imitate::ImitateConfig`],
-/// [`crate::imitate::chain::Chain`]): parsed with missing keys taking their defaults and unknown keys
-/// refused, then validated; written with every field, so a written file is the resolved config.
-pub trait ConfigFile: Serialize + serde::de::DeserializeOwned {
-    /// Checks every field against its allowed range; the error names the first bad field.
-    fn validate(&self) -> Result<(), ConfigError>;
-
-    /// Parses a TOML config and validates it.
-    fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let config: Self = toml::from_str(text)?;
-        config.validate()?;
-        Ok(config)
-    }
-
-    /// Reads and validates a TOML config file.
-    fn load(path: &Path) -> Result<Self, ConfigError> {
-        Self::from_toml_str(&read_config_file(path)?)
-    }
-
-    /// The config as TOML (every field written).
-    fn to_toml_string(&self) -> String {
-        toml::to_string(self).expect("configs are plain data and always serialise")
     }
 }
 
@@ -651,36 +552,5 @@ impl ConfigFile for TrainConfig {
             ">= 1",
         )?;
         Ok(())
-    }
-}
-
-/// The text of a config file, or [`ConfigError::Io`] naming it.
-pub(crate) fn read_config_file(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        path: path.display().to_string(),
-        source,
-    })
-}
-
-/// `lo < x <= hi` and finite (NaN fails every comparison, so it is rejected too).
-pub(crate) fn finite_in<T: Into<f64>>(x: T, lo: f64, hi: f64) -> bool {
-    let x = x.into();
-    x.is_finite() && x > lo && x <= hi
-}
-
-pub(crate) fn check(
-    field: &'static str,
-    value: impl std::fmt::Display,
-    ok: bool,
-    allowed: &'static str,
-) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            field,
-            value: value.to_string(),
-            allowed,
-        })
     }
 }

@@ -22,17 +22,21 @@
 //! ```
 
 pub mod config;
+pub mod loss;
 pub mod metrics;
 pub mod probe;
 pub mod replay;
 pub mod run;
 pub mod sampler;
 pub mod schedule;
-pub mod seeds;
+pub use crate::task::seeds;
+pub mod step;
 pub mod train;
 
 pub use config::{ConfigError, ConfigFile, TrainConfig};
+pub use loss::{TdLoss, margin_loss, td_loss, td_targets};
 pub use replay::{Experience, ReplayBuffer, StoringRule};
 pub use sampler::{ExplorationSampler, InformedSampler};
 pub use schedule::{ExploitSchedule, UpdateRegime, UpdateRule};
+pub use step::{Batch, StepBuffers, StepConfig, StepStats, train_step};
 pub use train::{TrainError, Trainer};

@@ -14,8 +14,8 @@
 //! [`measure_collisions`]: crate::dqn::sampler::measure_collisions
 
 use crate::dqn::sampler::{ExploreEnd, ExploreEnv};
-use crate::dqn::seeds::splitmix64;
 use crate::sim::{Action, Geometry, Pose, SimState};
+use crate::task::seeds::splitmix64;
 use glam::Vec2;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;

@@ -31,12 +31,14 @@ use crate::dqn::metrics::EpisodeRow;
 use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule};
 use crate::dqn::sampler::ExplorationSampler;
 use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
-use crate::dqn::seeds::{self, RngState, Stream};
+use crate::dqn::step::{Batch, StepBuffers, StepConfig, train_step};
 use crate::eval::outcome_name;
-use crate::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, argmax, train_step};
+use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax};
 use crate::render::{BatchRenderer, Renderer};
 use crate::sim::generate::{self, GenConfig};
 use crate::sim::{Action, Env, EnvConfig, SceneError, SimState};
+use crate::task::decimal_f64;
+use crate::task::seeds::{self, RngState, Stream};
 
 /// Why training could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -60,14 +62,6 @@ pub enum TrainError {
 /// reward weights; the rest (ε_suc = 2 cm, ε_fail = 0.5 cm, physics) are the simulator's defaults.
 pub fn env_config(config: &TrainConfig) -> EnvConfig {
     config.task.env_config()
-}
-
-/// An f32 config value as the f64 it was written as (`1e-4f32` → `0.0001`, not
-/// `0.00009999999747…`), so Adam sees the learning rate a PyTorch user would type.
-pub(crate) fn decimal_f64(v: f32) -> f64 {
-    v.to_string()
-        .parse()
-        .expect("a formatted f32 parses as f64")
 }
 
 /// The random streams of a run, one per consumer (see [`seeds`]).

@@ -3,12 +3,12 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dqn::seeds::eval_scene_seed;
 use crate::nn::Arch;
 use crate::render::Camera;
 pub use crate::sim::generate::Distribution;
 use crate::sim::generate::{GenConfig, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome, Scene};
+use crate::task::seeds::eval_scene_seed;
 
 use super::EvalError;
 use super::policy::GreedyPolicy;

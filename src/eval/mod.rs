@@ -2,8 +2,7 @@
 //! rates and their confidence intervals (paper Sec. V-E).
 
 pub mod episodes;
-pub mod figures;
-pub mod plots;
+pub mod planner;
 pub mod policy;
 pub mod robustness;
 pub mod stats;

@@ -28,8 +28,8 @@ use super::{
     CONFIG_FILE, Event, Finished, ITERATIONS_FILE, ImitateConfig, ImitateError, MODEL_FILE,
     run_from,
 };
-use crate::dqn::config::{ConfigError, ConfigFile, check};
 use crate::pixels::CameraView;
+use crate::task::{ConfigError, ConfigFile, check};
 use crate::util::write_atomic;
 
 /// The from-scratch chain's expert margin, cm (`planner_clearance`; README item 19).

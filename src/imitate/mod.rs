@@ -43,6 +43,7 @@
 //! for bit whatever the number of threads.
 
 pub mod chain;
+pub mod loss;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -53,19 +54,19 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dqn::config::{ConfigError, ConfigFile, TaskConfig, check, finite_in};
-use crate::dqn::seeds::{self, Stream, train_scene_seed};
-use crate::dqn::train::decimal_f64;
+use crate::dqn::loss::margin_loss;
 use crate::eval::GreedyPolicy;
-use crate::nn::{
-    Adam, AdamConfig, Arch, QNet, argmax, cross_entropy_loss, fatal_action_loss, margin_loss,
-    set_cross_entropy_loss,
-};
-use crate::plan::{PlanConfig, ask_along_episode, fatal_actions, plan_from};
+use crate::eval::planner::ask_along_episode;
+use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax};
+use crate::plan::{PlanConfig, fatal_actions, plan_from};
 use crate::render::{BatchRenderer, Camera};
 use crate::sim::generate::{Distribution, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome, SimState};
+use crate::task::decimal_f64;
+use crate::task::seeds::{self, Stream, train_scene_seed};
+use crate::task::{ConfigError, ConfigFile, TaskConfig, check, finite_in};
 use crate::util::write_atomic;
+use loss::{cross_entropy_loss, fatal_action_loss, set_cross_entropy_loss};
 
 /// The imitation loss on the network's outputs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -424,7 +425,7 @@ pub struct Labelled {
     pub shortest: u8,
     /// Bit mask of the actions the fatal-action term pushes down there: those that would end
     /// the episode in failure at once ([`fatal_actions`]), and with `fatal_lookahead`, on a
-    /// rollout state, its dead ends too ([`crate::plan::Asked::dead_ends`]).
+    /// rollout state, its dead ends too ([`crate::eval::planner::Asked::dead_ends`]).
     pub fatal: u8,
     /// `true` for a state the network reached itself (a DAgger label), `false` for a
     /// demonstration state.
@@ -452,7 +453,7 @@ pub struct RolloutStats {
     /// once ([`fatal_actions`]).
     pub fatal_chosen: u64,
     /// Of the asked states, the network's greedy action was a known dead end
-    /// ([`crate::plan::Asked::dead_ends`]: with `fatal_lookahead`, an action the planner cannot
+    /// ([`crate::eval::planner::Asked::dead_ends`]: with `fatal_lookahead`, an action the planner cannot
     /// solve after; without, the same as `fatal_chosen`).
     pub dead_end_chosen: u64,
 }
@@ -751,8 +752,9 @@ impl Imitation {
                     progress(Event::Tick);
                     let solved = || episode.asked.iter().filter_map(|a| Some((a, a.expert?)));
                     // Asked states where the greedy action is in the mask `of` picks.
-                    let chose = |of: fn(&crate::plan::Asked) -> u8| {
-                        let picked = |a: &&crate::plan::Asked| of(a) >> a.greedy.index() & 1 == 1;
+                    let chose = |of: fn(&crate::eval::planner::Asked) -> u8| {
+                        let picked =
+                            |a: &&crate::eval::planner::Asked| of(a) >> a.greedy.index() & 1 == 1;
                         episode.asked.iter().filter(picked).count() as u64
                     };
                     let stats = RolloutStats {

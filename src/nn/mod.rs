@@ -1,37 +1,36 @@
-//! The neural-network engine: layers with manual backprop, Adam, checkpoints (issue 4).
+//! The neural-network engine: layers with manual backprop, Adam, checkpoints. It knows no
+//! learning algorithm: the losses and learning steps live with their learners
+//! (`dqn::step`, `imitate::loss`).
 //!
 //! - [`layout`]: the architecture config ([`Arch`], default = the paper's network) and the
 //!   named layout of the one flat parameter buffer (PyTorch names and layouts);
 //! - [`conv`], [`pool`], [`activation`], [`linear`]: the layer kernels (forward/backward over
 //!   explicit buffers), [`gemm`]: the convolutions' AVX2 matrix product,
 //!   [`reference`](mod@reference): naive f64 kernels they are tested against;
-//! - [`loss`]: the TD loss of Eq. 2 (squared or Huber); [`adam`]: Adam and the soft update;
-//! - [`qnet`]: the compiled network ([`QNet`]) and the learning step ([`train_step`]);
+//! - [`adam`]: Adam and the soft update; [`rows`]: argmax and max of output rows;
+//! - [`qnet`]: the compiled network ([`QNet`]): forward, backward into its gradient buffer;
 //! - [`checkpoint`]: safetensors files a PyTorch user can load into the same network.
 //!
 //! Shapes: an observation is `3×128×128` f32 in `[0, 1]`, row-major (channel, row, column); a
 //! batch of `n` is `n` of them back to back; Q-values are `[n, 5]` row-major.
 //!
 //! ```no_run
-//! use rearrange::nn::{Adam, AdamConfig, Arch, Batch, QNet, StepBuffers, StepConfig, argmax};
+//! use rearrange::nn::{Adam, AdamConfig, Arch, QNet, argmax};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let arch = Arch::default();
-//! let mut primary = QNet::new(&arch, 7)?; // PyTorch-default init from seed 7
-//! let mut target = QNet::with_params(&arch, primary.params().to_vec())?;
-//! let mut adam = Adam::new(AdamConfig::default(), primary.params().len());
-//! let mut bufs = StepBuffers::default();
+//! let mut net = QNet::new(&arch, 7)?; // PyTorch-default init from seed 7
+//! let mut adam = Adam::new(AdamConfig::default(), net.params().len());
 //!
 //! let obs = vec![0.5f32; 3 * 128 * 128];
-//! let greedy = argmax(primary.forward(&obs, 1)); // one observation → action index
-//!
-//! let (obs32, next32) = (vec![0.5f32; 32 * 3 * 128 * 128], vec![0.5f32; 32 * 3 * 128 * 128]);
-//! let (actions, rewards, dones) = (vec![greedy; 32], vec![-0.01f32; 32], vec![false; 32]);
-//! let batch = Batch { obs: &obs32, actions: &actions, rewards: &rewards, next_obs: &next32, dones: &dones, expert: &[] };
-//! let stats = rearrange::nn::train_step(
-//!     &mut primary, &mut target, &mut adam, &batch, &StepConfig::default(), &mut bufs,
-//! );
-//! println!("loss {} mean max Q {}", stats.loss, stats.mean_max_q);
-//! rearrange::nn::save(std::path::Path::new("qnet.safetensors"), &arch, primary.params())?;
+//! let q = net.forward(&obs, 1).to_vec(); // one observation → 5 outputs
+//! let greedy = argmax(&q);
+//! let mut dq = vec![0.0f32; q.len()];
+//! dq[greedy] = 1.0; // dL/dQ of some loss on the outputs
+//! net.zero_grad();
+//! net.backward(&obs, 1, &dq);
+//! let (params, grad) = net.params_and_grad();
+//! adam.step(params, grad);
+//! rearrange::nn::save(std::path::Path::new("qnet.safetensors"), &arch, net.params())?;
 //! # Ok(())
 //! # }
 //! ```
@@ -44,10 +43,10 @@ pub mod ftz;
 pub mod gemm;
 pub mod layout;
 pub mod linear;
-pub mod loss;
 pub mod pool;
 pub mod qnet;
 pub mod reference;
+pub mod rows;
 
 pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{
@@ -55,8 +54,5 @@ pub use checkpoint::{
     load_expecting, load_tagged, load_tagged_bytes, load_tags, save, save_tagged,
 };
 pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
-pub use loss::{
-    TdLoss, argmax, cross_entropy_loss, fatal_action_loss, margin_loss, set_cross_entropy_loss,
-    td_loss, td_targets,
-};
-pub use qnet::{Batch, Engine, QNet, StepBuffers, StepConfig, StepStats, init_params, train_step};
+pub use qnet::{Engine, QNet, init_params};
+pub use rows::{argmax, row_max};

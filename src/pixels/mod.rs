@@ -86,7 +86,6 @@ impl CameraView {
     }
 }
 
-
 /// One camera view drawing states into images of one size: the agent's eye.
 #[derive(Clone, Debug)]
 pub struct Observer {
@@ -286,7 +285,6 @@ mod tests {
         let err = CameraView::from_tags(&odd).unwrap_err();
         assert!(err.contains("fisheye") && err.contains("top_down"), "{err}");
     }
-
 
     #[test]
     fn pixel_env_observation_is_the_observers_image_of_its_state() {

@@ -387,7 +387,7 @@ pub struct Group {
     /// Per seed: a final evaluation on several obstacle counts (`final-eval.json`, as written
     /// by `rearrange ablation` or `eval --json`); when present, (d) uses it instead of the last
     /// `eval.csv` rows.
-    pub final_eval: Vec<Vec<super::Summary>>,
+    pub final_eval: Vec<Vec<crate::eval::Summary>>,
 }
 
 /// At most this many points per line (rows are thinned evenly, keeping the last).

@@ -1,0 +1,116 @@
+//! The temporal-difference loss of the paper's Eq. 2 and its gradient.
+//!
+//! For a batch of `n` transitions `(x, a, r, x', done)`:
+//! `y_i = r_i + γ (1 − done_i) max_a' Q_target(x'_i, a')` (a constant: no gradient), and
+//! `L = (1/n) Σ_i ℓ(Q(x_i, a_i) − y_i)` with `ℓ(d) = d²` (the paper) or Huber
+//! (`½d²` for `|d| < 1`, `|d| − ½` otherwise, PyTorch's `HuberLoss(delta=1)`). The gradient
+//! flows only into the taken action's output: `dL/dQ(x_i, a) = 0` for `a ≠ a_i`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::nn::row_max;
+
+/// Which per-sample loss `ℓ` to use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TdLoss {
+    /// `ℓ(d) = d²` (paper, Eq. 2).
+    #[default]
+    Squared,
+    /// Huber with `δ = 1`.
+    Huber,
+}
+
+/// TD targets `y_i = r_i + γ (1 − done_i) max_a q_next[i, a]`.
+///
+/// `q_next` is `[n, num_actions]` row-major; `y` gets `n` values.
+pub fn td_targets(
+    q_next: &[f32],
+    num_actions: usize,
+    rewards: &[f32],
+    dones: &[bool],
+    gamma: f32,
+    y: &mut [f32],
+) {
+    let n = rewards.len();
+    assert!(dones.len() == n && y.len() >= n && q_next.len() >= n * num_actions);
+    for i in 0..n {
+        let best = row_max(&q_next[i * num_actions..(i + 1) * num_actions]);
+        let not_done = if dones[i] { 0.0 } else { 1.0 };
+        y[i] = rewards[i] + gamma * not_done * best;
+    }
+}
+
+/// The loss `L` and its gradient. `q` is `[n, num_actions]`; `dq` (same shape) is
+/// overwritten: zero except `dq[i, actions[i]] = ℓ'(q[i, a_i] − y_i) / n`.
+pub fn td_loss(
+    q: &[f32],
+    num_actions: usize,
+    actions: &[usize],
+    y: &[f32],
+    kind: TdLoss,
+    dq: &mut [f32],
+) -> f32 {
+    let n = actions.len();
+    assert!(y.len() >= n && q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    dq[..n * num_actions].fill(0.0);
+    let inv_n = 1.0 / n as f32;
+    let mut total = 0.0f32;
+    for i in 0..n {
+        let a = actions[i];
+        assert!(a < num_actions, "action {a} out of range 0..{num_actions}");
+        let d = q[i * num_actions + a] - y[i];
+        let (l, g) = match kind {
+            TdLoss::Squared => (d * d, 2.0 * d),
+            TdLoss::Huber if d.abs() < 1.0 => (0.5 * d * d, d),
+            TdLoss::Huber => (d.abs() - 0.5, d.signum()),
+        };
+        total += l;
+        dq[i * num_actions + a] = g * inv_n;
+    }
+    total * inv_n
+}
+
+/// The large-margin imitation loss of DQfD (Hester et al., AAAI 2018, Eq. 2), *added* to `dq`.
+///
+/// For every transition with `expert[i]` (its action `a_E = actions[i]` came from a
+/// demonstrator), `J_i = max_a [Q(x_i, a) + l(a_E, a)] − Q(x_i, a_E)` with `l(a_E, a) = margin`
+/// for `a ≠ a_E` and 0 for `a = a_E`; `J = weight · (1/n) Σ_i J_i` over all `n` transitions (the
+/// non-expert ones contribute 0). `J_i ≥ 0`, and it is 0 exactly when the expert's action leads
+/// every other by at least `margin`, so the greedy policy imitates the demonstrator on its
+/// states. Its (sub)gradient is `+weight/n` at the maximising action `a*` (the first maximum)
+/// and `−weight/n` at `a_E`, which cancel when `a* = a_E`. `q` and `dq` are `[n, num_actions]`.
+pub fn margin_loss(
+    q: &[f32],
+    num_actions: usize,
+    actions: &[usize],
+    expert: &[bool],
+    margin: f32,
+    weight: f32,
+    dq: &mut [f32],
+) -> f32 {
+    let n = actions.len();
+    assert!(expert.len() == n && q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    let scale = weight / n as f32;
+    let mut total = 0.0f32;
+    for i in 0..n {
+        if !expert[i] {
+            continue;
+        }
+        let row = &q[i * num_actions..(i + 1) * num_actions];
+        let a_e = actions[i];
+        let mut best = 0;
+        let mut best_v = f32::NEG_INFINITY;
+        for (a, &v) in row.iter().enumerate() {
+            let v = if a == a_e { v } else { v + margin };
+            if v > best_v {
+                best_v = v;
+                best = a;
+            }
+        }
+        total += best_v - row[a_e];
+        dq[i * num_actions + best] += scale;
+        dq[i * num_actions + a_e] -= scale;
+    }
+    total * scale
+}

@@ -1,0 +1,122 @@
+//! One DQN learning step (the paper's Eq. 2 on a minibatch, then Adam and the soft target
+//! update), on the engine's [`QNet`].
+
+use crate::nn::{Adam, QNet, row_max, soft_update};
+
+use super::loss::{TdLoss, margin_loss, td_loss, td_targets};
+
+/// One batch of transitions for [`train_step`].
+#[derive(Clone, Copy, Debug)]
+pub struct Batch<'a> {
+    /// `n × C×H×W` observations.
+    pub obs: &'a [f32],
+    /// Taken action per transition, `0..num_actions`.
+    pub actions: &'a [usize],
+    pub rewards: &'a [f32],
+    /// `n × C×H×W` next observations.
+    pub next_obs: &'a [f32],
+    /// Episode ended with this transition (no bootstrap).
+    pub dones: &'a [bool],
+    /// Per transition: its action came from a demonstrator, so the large-margin loss
+    /// ([`margin_loss`]) applies to it. Empty: no demonstrations.
+    pub expert: &'a [bool],
+}
+
+/// Settings of one learning step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepConfig {
+    /// Discount γ.
+    pub gamma: f32,
+    /// Soft-update rate τ.
+    pub tau: f32,
+    pub loss: TdLoss,
+    /// Margin `l` of the large-margin loss on expert transitions (DQfD; 0.8 there).
+    pub margin: f32,
+    /// Weight λ of the large-margin loss; 0 switches it off (the paper has none).
+    pub margin_weight: f32,
+}
+
+impl Default for StepConfig {
+    /// The benchmark script's step: γ = 0.99, τ = 0.001, squared error.
+    fn default() -> Self {
+        StepConfig {
+            gamma: 0.99,
+            tau: 0.001,
+            loss: TdLoss::Squared,
+            margin: 0.8,
+            margin_weight: 0.0,
+        }
+    }
+}
+
+/// What one learning step reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepStats {
+    /// Loss before the update: TD loss, plus the weighted margin loss when it is on.
+    pub loss: f32,
+    /// Mean over the batch of `max_a Q_primary(obs, a)` before the update.
+    pub mean_max_q: f32,
+}
+
+/// Reusable buffers of [`train_step`] (targets, loss gradient), so a step does not allocate.
+#[derive(Default)]
+pub struct StepBuffers {
+    y: Vec<f32>,
+    dq: Vec<f32>,
+}
+
+/// One DQN learning step, exactly as the benchmark script's `train_step`:
+/// 1. `y = r + γ (1 − done) max_a Q_target(next_obs)` (target forward);
+/// 2. `Q = Q_primary(obs)`, loss on the taken actions (Eq. 2), `dQ`, plus the large-margin loss
+///    on expert transitions when `cfg.margin_weight > 0`;
+/// 3. zero the gradient, backward;
+/// 4. Adam step on the primary parameters;
+/// 5. soft update of the target: `θ_t ← (1 − τ) θ_t + τ θ_p`.
+pub fn train_step(
+    primary: &mut QNet,
+    target: &mut QNet,
+    adam: &mut Adam,
+    batch: &Batch<'_>,
+    cfg: &StepConfig,
+    bufs: &mut StepBuffers,
+) -> StepStats {
+    let n = batch.actions.len();
+    let na = primary.num_actions();
+    bufs.y.resize(bufs.y.len().max(n), 0.0);
+    bufs.dq.resize(bufs.dq.len().max(n * na), 0.0);
+    let q_next = target.forward(batch.next_obs, n);
+    td_targets(
+        q_next,
+        na,
+        batch.rewards,
+        batch.dones,
+        cfg.gamma,
+        &mut bufs.y,
+    );
+    let q = primary.forward(batch.obs, n);
+    let mut loss = td_loss(q, na, batch.actions, &bufs.y, cfg.loss, &mut bufs.dq);
+    if cfg.margin_weight > 0.0 && !batch.expert.is_empty() {
+        loss += margin_loss(
+            q,
+            na,
+            batch.actions,
+            batch.expert,
+            cfg.margin,
+            cfg.margin_weight,
+            &mut bufs.dq,
+        );
+    }
+    let mut sum_max = 0.0f32;
+    for row in q.chunks_exact(na) {
+        sum_max += row_max(row);
+    }
+    primary.zero_grad();
+    primary.backward(batch.obs, n, &bufs.dq[..n * na]);
+    let (params, grad) = primary.params_and_grad();
+    adam.step(params, grad);
+    soft_update(target.params_mut(), primary.params(), cfg.tau);
+    StepStats {
+        loss,
+        mean_max_q: sum_max / n as f32,
+    }
+}
