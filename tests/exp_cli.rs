@@ -441,15 +441,15 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     assert!(err.contains("no metrics.csv"), "{err}");
 }
 
-/// The committed runs of `fixtures/ablation-resumed/`, in the shell's `*-seed-?` order.
+/// The committed runs of `experiments/ablation-resumed/`, in the shell's `*-seed-?` order.
 fn resumed_ablation_runs() -> Vec<String> {
     committed_runs("ablation-resumed")
 }
 
-/// The committed runs in `fixtures/DIR/`, in the shell's `*-seed-?` order.
+/// The committed runs in `experiments/DIR/`, in the shell's `*-seed-?` order.
 fn committed_runs(dir: &str) -> Vec<String> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures")
+        .join("experiments")
         .join(dir);
     let mut runs: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
@@ -494,13 +494,13 @@ fn two_runs_and_mean<'a>(out: &'a str, configuration: &str) -> [&'a str; 3] {
 }
 
 /// Checks that the committed run `run`'s config.toml holds `setting` and is
-/// `fixtures/OTHER/config.toml` with `other_setting` in its place, nothing else changed.
+/// `experiments/OTHER/config.toml` with `other_setting` in its place, nothing else changed.
 fn config_differs_only_in(run: &str, setting: &str, other: &str, other_setting: &str) {
     let config = |dir: &Path| std::fs::read_to_string(dir.join("config.toml")).unwrap();
     let ours = config(Path::new(run));
     let theirs = config(
         &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("fixtures")
+            .join("experiments")
             .join(other),
     );
     assert!(ours.contains(setting), "{run}: {ours}");
@@ -518,13 +518,13 @@ fn cells(row: &str) -> Vec<&str> {
 }
 
 /// `summary --at 5000,7000,10000 --runs RUNS`, the command each ablation fixture's README
-/// writes, after checking that `fixtures/DIR/README.md` holds its output (both tables).
+/// writes, after checking that `experiments/DIR/README.md` holds its output (both tables).
 fn summary_in_readme(runs: &[String], dir: &str) -> String {
     let mut args = vec!["summary", "--at", "5000,7000,10000", "--runs"];
     args.extend(runs.iter().map(String::as_str));
     let out = ok(&rearrange(&args));
     let readme = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures")
+        .join("experiments")
         .join(dir)
         .join("README.md");
     let readme = std::fs::read_to_string(readme).unwrap();
@@ -685,7 +685,7 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-/// The step-matched control (`fixtures/ablation-stepmatched/`): its README's tables are
+/// The step-matched control (`experiments/ablation-stepmatched/`): its README's tables are
 /// `summary` of its two runs beside the committed runs of both methods and neither, seeds 7 and
 /// 8, and they show what its README says: as many minibatch steps as neither, and pooled over
 /// the seeds the final successes of the paper's schedule, fewer than neither's.
@@ -736,7 +736,7 @@ fn summary_of_the_step_matched_control_is_its_readme_table() {
     );
 }
 
-/// Informed sampling without buffer control (`fixtures/ablation-informed-only/`, seeds 7 and
+/// Informed sampling without buffer control (`experiments/ablation-informed-only/`, seeds 7 and
 /// 8): each seed's config is neither's but for the sampler, its README's tables are `summary`
 /// of the two beside the committed runs of the step-matched control and of the paper's three
 /// configurations, and they show what its README says: with a round after every episode as in
@@ -779,7 +779,7 @@ fn summary_of_informed_sampling_alone_is_its_readme_table() {
     );
 }
 
-/// Buffer control only with a round after every episode (`fixtures/ablation-factorial/`, seeds
+/// Buffer control only with a round after every episode (`experiments/ablation-factorial/`, seeds
 /// 7 and 8): each seed's config is buffer control only's with `update.rare_probability = 1.0`,
 /// and so the step-matched control's but for the uniform sampler; its README's tables are
 /// `summary` of the two beside the ten committed runs of the other 10,000-episode ablations,
@@ -896,7 +896,7 @@ fn summary_refuses_bad_runs_and_episodes() {
     assert!(err.contains("no metrics.csv"), "{err}");
     // An `imitate` run is told apart.
     let imitate = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/imitate/from-top-down-seed-39-clearance");
+        .join("experiments/imitate/from-top-down-seed-39-clearance");
     let err = refused(&rearrange(&["summary", "--runs", s(&imitate)]));
     assert!(err.contains("`imitate` run"), "{err}");
     // A run without config.toml: the file is named.
@@ -917,7 +917,7 @@ fn summary_refuses_bad_runs_and_episodes() {
 /// are refused with the file named.
 #[test]
 fn pool_adds_up_evaluation_sets_and_refuses_bad_files() {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-resumed");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ablation-resumed");
     let seed7 = fixtures.join("neither-seed-7/final-eval.json");
     let seed8 = fixtures.join("neither-seed-8/final-eval.json");
     let d = temp_dir("pool");
@@ -1004,13 +1004,13 @@ fn pooled_successes(files: &[String]) -> String {
 }
 
 /// The 2 × 2 at matched rounds on the test set and four fresh sets (`eval --seed 1` … `4`,
-/// declared before they ran and committed in `fixtures/ablation-factorial/fresh/`): the
+/// declared before they ran and committed in `experiments/ablation-factorial/fresh/`): the
 /// README's three tables, per seed (4,500 episodes a cell) and over both (9,000), are the
 /// committed evaluations pooled.
 #[test]
 fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
     let readme = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-factorial/README.md"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ablation-factorial/README.md"),
     )
     .unwrap();
     // Each cell's run directory under fixtures/, by sampler and storing rule.
@@ -1060,7 +1060,7 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
 }
 
 /// A third seed of the paper's three configurations
-/// (`fixtures/ablation-seed-9/`): each config is seed 8's of `fixtures/ablation-resumed/` with
+/// (`experiments/ablation-seed-9/`): each config is seed 8's of `experiments/ablation-resumed/` with
 /// `seed = 9`, and the README's tables are `summary` of them beside the resumed ablation's six
 /// runs, with seed 9's figures and the three-seed means it states.
 #[test]
@@ -1110,13 +1110,13 @@ fn summary_of_the_third_seed_is_its_readme_table() {
 }
 
 /// Neither on the test set and the four fresh sets for three seeds (seed 9's fresh sets
-/// declared before they ran, `fixtures/ablation-seed-9/fresh/`; seeds 7 and 8's those of the
+/// declared before they ran, `experiments/ablation-seed-9/fresh/`; seeds 7 and 8's those of the
 /// 2 × 2): the README's table is the committed evaluations pooled, per obstacle count and in
 /// all.
 #[test]
 fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
     let readme = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ablation-seed-9/README.md"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ablation-seed-9/README.md"),
     )
     .unwrap();
     let files = |seed: u32| match seed {

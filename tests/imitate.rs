@@ -774,13 +774,13 @@ fn the_command_line_reports_bad_input_clearly() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Every committed DAgger run config (`fixtures/imitate/*/config.toml`, the README's reproduction
+/// Every committed DAgger run config (`experiments/imitate/*/config.toml`, the README's reproduction
 /// commands) still loads: a renamed or removed key would break those commands.
 #[test]
 fn every_committed_run_config_loads() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("experiments/imitate");
     let mut loaded = 0;
-    for entry in std::fs::read_dir(&root).expect("fixtures/imitate exists") {
+    for entry in std::fs::read_dir(&root).expect("experiments/imitate exists") {
         let path = entry.expect("a directory entry").path().join("config.toml");
         if path.exists() {
             if let Err(e) = ImitateConfig::load(&path) {

@@ -157,15 +157,15 @@ fn a_stopped_chain_writes_no_model() {
 }
 
 /// `Chain::from_scratch(S)` is the chain of the committed runs that the README reports: for
-/// seeds 7 and 8, the link configs and `chain.toml` of `fixtures/imitate/train-seed-{7,8}-clearance`
+/// seeds 7 and 8, the link configs and `chain.toml` of `experiments/imitate/train-seed-{7,8}-clearance`
 /// (the seventeenth round), and the mean of the last link's last 3 checkpoints. With the plain
 /// expert it is the thirteenth round's chain (`train-seed-{7,8}-top-down`), and with the plain
 /// expert and the oblique camera the tenth round's: the configs of
-/// `fixtures/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
+/// `experiments/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
 /// `…-then-9-then-11-test-scenes`.
 #[test]
 fn the_from_scratch_recipe_is_the_measured_chain() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("experiments/imitate");
     // The `config.toml` of each of `dirs`, and of the three links of a chain directory.
     fn load(root: &Path, dirs: &[impl AsRef<str>]) -> Vec<ImitateConfig> {
         dirs.iter()
@@ -296,9 +296,9 @@ fn train_method_dagger_runs_a_chain() {
     assert_eq!(printed(&["--seed", "9", "--camera", "oblique"]), want);
     // `--planner-clearance` and `--planner-clearance-penalty` set every link's expert, and
     // nothing else. The default chain has the clearance expert (the seventeenth round's,
-    // fixtures/imitate/train-seed-7-clearance); `--planner-clearance 0` is the thirteenth
+    // experiments/imitate/train-seed-7-clearance); `--planner-clearance 0` is the thirteenth
     // round's plain expert (train-seed-7-top-down), the penalty back at its neutral default.
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("experiments/imitate");
     let seventeenth = root.join("train-seed-7-clearance");
     assert_eq!(
         printed(&[

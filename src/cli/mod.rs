@@ -15,6 +15,7 @@ pub mod play;
 pub mod plot;
 pub mod pool;
 pub mod render;
+pub mod report;
 pub mod robustness;
 pub mod rollout;
 
@@ -70,6 +71,8 @@ pub enum Command {
     /// The table of training runs as they stand (any lengths): buffer share, successes, final
     /// success rates, minibatch steps and time per run, and per configuration.
     Summary(summary::SummaryArgs),
+    /// A results table written from committed `eval --json` reports, on stdout or into a Markdown file's marked block
+    Report(report::ReportArgs),
     /// The paper's ablation (Sec. V-D): 3 configurations x seeds, resumable, then eval + plots.
     Ablation(ablation::AblationArgs),
     /// The shipped trained model, without training: success on a few test scenes with 2, 3
@@ -95,6 +98,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Play(args) => play::run(args),
         Command::Pool(args) => pool::run(args),
         Command::Summary(args) => summary::run(args),
+        Command::Report(args) => report::run(args),
         Command::Ablation(args) => ablation::run(args),
         Command::Demo(args) => demo::run(args),
     }

@@ -2,7 +2,7 @@
 //! logs alone (no model is loaded, nothing is written).
 //!
 //! ```text
-//! rearrange summary --runs fixtures/ablation-resumed/*-seed-? --at 5000,7000,10000
+//! rearrange summary --runs experiments/ablation-resumed/*-seed-? --at 5000,7000,10000
 //! ```
 //!
 //! One row per run: the buffer's success share after each `--at` episode and at its largest,

@@ -131,7 +131,7 @@ pub struct ImitateConfig {
     /// On the agent's own states about two in three decisions are such ties (README), and the
     /// single label calls the other shortest actions wrong. Demonstration states keep their
     /// one label. Needs `loss = "cross_entropy"`. Off by default: in the one run measured
-    /// (README, `fixtures/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
+    /// (README, `experiments/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
     pub label_ties: bool,
     /// Weight of the fatal-action term ([`fatal_action_loss`]), added to the cross-entropy:
     /// `−fatal_weight · log(1 − p(fatal))` on every data state where some action would end

@@ -5,13 +5,21 @@ use std::path::Path;
 
 use rearrange::eval::Summary;
 
-/// Every evaluation set of the committed `eval --json` files `files` (paths under
-/// `fixtures/`), each file holding the sets with 2, 3 and 4 obstacles, in file order.
+/// Every evaluation set of the committed `eval --json` files `files` (paths under `fixtures/`,
+/// the shipped models, or `experiments/`, the studies), each file holding the sets with 2, 3
+/// and 4 obstacles, in file order.
 pub fn committed_sets(files: &[String]) -> Vec<Summary> {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut sets = Vec::new();
     for f in files {
-        let text = std::fs::read_to_string(fixtures.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let path = [
+            root.join("fixtures").join(f),
+            root.join("experiments").join(f),
+        ]
+        .into_iter()
+        .find(|p| p.exists())
+        .unwrap_or_else(|| panic!("{f}: in neither fixtures/ nor experiments/"));
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{f}: {e}"));
         let summaries: Vec<Summary> =
             serde_json::from_str(&text).unwrap_or_else(|e| panic!("{f}: {e}"));
         let counts: Vec<usize> = summaries.iter().map(|s| s.obstacles).collect();

@@ -1,0 +1,174 @@
+//! Contract: the results tables in documents are written from the committed evaluation reports
+//! (`rearrange::report::tables`, `rearrange report`), never typed by hand: the README's block
+//! is exactly what `docs/results.toml` gives, a changed report changes the table, and a bad
+//! spec or document is refused with an error naming what is wrong.
+
+use std::path::{Path, PathBuf};
+
+use rearrange::report::tables::{ReportError, TableSpec, block, results_table, splice};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rearrange-report-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn readme_results_table_is_what_its_reports_give() {
+    let spec = TableSpec::load(&root().join("docs/results.toml")).unwrap();
+    let table = results_table(&spec, &root()).unwrap();
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let found = block(&readme, "README.md", "results").unwrap();
+    assert_eq!(
+        found, table,
+        "README.md's results table is stale: run `rearrange report --spec docs/results.toml --into README.md`"
+    );
+    // The rows it covers, so a spec that lost a row cannot pass unseen.
+    assert_eq!(spec.rows.len(), 6);
+    assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
+}
+
+#[test]
+fn a_changed_report_changes_the_table() {
+    let d = temp_dir("changed");
+    let mut summaries: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("fixtures/model/eval.json")).unwrap(),
+    )
+    .unwrap();
+    let spec_text = "[[rows]]\nlabel = \"m\"\nfiles = [\"eval.json\"]\n";
+    std::fs::write(d.join("spec.toml"), spec_text).unwrap();
+    std::fs::write(d.join("eval.json"), summaries.to_string()).unwrap();
+    let spec = TableSpec::load(&d.join("spec.toml")).unwrap();
+    let before = results_table(&spec, &d).unwrap();
+    assert!(
+        before.contains("| m | 96.3 % [93.6, 97.9] | 91.7 % [88.0, 94.3] |"),
+        "{before}"
+    );
+    // One success fewer with 2 obstacles: the rate and its interval are recomputed.
+    let s = &mut summaries[0];
+    s["successes"] = serde_json::json!(288);
+    s["collisions"] = serde_json::json!(12);
+    std::fs::write(d.join("eval.json"), summaries.to_string()).unwrap();
+    let after = results_table(&spec, &d).unwrap();
+    assert_ne!(before, after);
+    assert!(after.contains("| m | 96.0 % ["), "{after}");
+    // Written into a document between its markers, and read back the same.
+    let doc = "intro\n<!-- results:spec -->\nold\n<!-- /results:spec -->\nend\n";
+    let new = splice(doc, "doc.md", "spec", &after).unwrap();
+    assert!(
+        new.starts_with("intro\n<!-- results:spec -->\n| policy |")
+            && new.ends_with("<!-- /results:spec -->\nend\n")
+    );
+    assert_eq!(block(&new, "doc.md", "spec").unwrap(), after);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_specs_reports_and_documents_are_refused_by_name() {
+    let d = temp_dir("bad");
+    let load = |text: &str| {
+        let p = d.join("s.toml");
+        std::fs::write(&p, text).unwrap();
+        TableSpec::load(&p)
+    };
+    let two = load(
+        "[[rows]]\nlabel = \"x\"\nfiles = [\"a.json\"]\nquoted = [\"1\", \"2\", \"3\", \"4\"]\n",
+    );
+    let err = two.unwrap_err().to_string();
+    assert!(
+        err.contains("rows[0]") && err.contains("exactly one"),
+        "{err}"
+    );
+    let short = load("[[rows]]\nlabel = \"x\"\nquoted = [\"1\"]\n")
+        .unwrap_err()
+        .to_string();
+    assert!(short.contains("rows[0].quoted has 1 cells"), "{short}");
+    let unknown = load("[[rows]]\nlabel = \"x\"\nfile = [\"a.json\"]\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        unknown.contains("s.toml") && unknown.contains("file"),
+        "{unknown}"
+    );
+
+    let missing = load("[[rows]]\nlabel = \"x\"\nfiles = [\"nope.json\"]\n").unwrap();
+    match results_table(&missing, &d) {
+        Err(ReportError::Io { path, .. }) => assert!(path.ends_with("nope.json")),
+        other => panic!("{other:?}"),
+    }
+    std::fs::write(d.join("two.json"), r#"[{"obstacles": 2, "scenes": 1, "successes": 1, "success_rate": 1.0, "wilson_low": 0.2, "wilson_high": 1.0, "mean_steps_success": 3.0, "collisions": 0, "tool_out_of_bounds": 0, "object_out_of_bounds": 0, "timeouts": 0, "mean_return": 1.0}]"#).unwrap();
+    let lacking = load("[[rows]]\nlabel = \"x\"\nfiles = [\"two.json\"]\n").unwrap();
+    let err = results_table(&lacking, &d).unwrap_err().to_string();
+    assert!(
+        err.contains("two.json") && err.contains("no set with 3 obstacles"),
+        "{err}"
+    );
+
+    let err = block("no markers here", "doc.md", "results")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("doc.md") && err.contains("<!-- results:results -->"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(Path::new(&d));
+}
+
+#[test]
+fn report_command_checks_and_writes_a_document() {
+    let bin = env!("CARGO_BIN_EXE_rearrange");
+    let ok = std::process::Command::new(bin)
+        .args([
+            "report",
+            "--spec",
+            "docs/results.toml",
+            "--check",
+            "README.md",
+        ])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+
+    let d = temp_dir("cli");
+    let doc = d.join("doc.md");
+    std::fs::write(
+        &doc,
+        "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n",
+    )
+    .unwrap();
+    let stale = std::process::Command::new(bin)
+        .args(["report", "--spec", "docs/results.toml", "--check"])
+        .arg(&doc)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(!stale.status.success());
+    let err = String::from_utf8_lossy(&stale.stderr);
+    assert!(err.contains("doc.md") && err.contains("differs"), "{err}");
+    let write = std::process::Command::new(bin)
+        .args(["report", "--spec", "docs/results.toml", "--into"])
+        .arg(&doc)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        write.status.success(),
+        "{}",
+        String::from_utf8_lossy(&write.stderr)
+    );
+    let text = std::fs::read_to_string(&doc).unwrap();
+    assert!(
+        text.starts_with("# t\n<!-- results:results -->\n| policy |") && !text.contains("stale")
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
