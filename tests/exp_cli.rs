@@ -1158,3 +1158,40 @@ fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
     );
     assert!(words.contains(&claim), "README lacks: {claim}");
 }
+
+/// An archived run (`experiments/`, its per-episode log kept as `metrics.csv.gz`) reads as the
+/// same run with the log uncompressed: `summary` prints the same table for both.
+#[test]
+fn archived_runs_read_their_gzipped_logs_as_plain_ones() {
+    use std::io::Read;
+    let archived = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/runs/paper-seed-7");
+    let plain = temp_dir("plain-log").join("paper-seed-7");
+    std::fs::create_dir_all(&plain).unwrap();
+    for f in ["config.toml", "eval.csv", "final-eval.json"] {
+        std::fs::copy(archived.join(f), plain.join(f)).unwrap();
+    }
+    let gz = std::fs::File::open(archived.join("metrics.csv.gz")).unwrap();
+    let mut csv = String::new();
+    flate2::read::GzDecoder::new(gz)
+        .read_to_string(&mut csv)
+        .unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        10_001,
+        "a header and one row per episode"
+    );
+    std::fs::write(plain.join("metrics.csv"), &csv).unwrap();
+    let table = |dir: &Path| {
+        let o = rearrange(&["summary", "--runs", s(dir)]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap().replace(s(dir), "RUN")
+    };
+    let (a, b) = (table(&archived), table(&plain));
+    assert!(a.contains("RUN"), "{a}");
+    assert_eq!(a, b);
+    // A damaged archive is refused with the file named.
+    std::fs::remove_file(plain.join("metrics.csv")).unwrap();
+    std::fs::write(plain.join("metrics.csv.gz"), b"not gzip").unwrap();
+    let err = refused(&rearrange(&["summary", "--runs", s(&plain)]));
+    assert!(err.contains("metrics.csv.gz"), "{err}");
+}

@@ -96,7 +96,7 @@ pub struct ImitateArgs {
     #[arg(long)]
     pub mirror_augment: bool,
     /// The expert's clearance margin, cm (`planner_clearance`; 0 = off): plan steps inside M cm
-    /// of an obstacle cost more, so the labels keep away from obstacles (README item 19).
+    /// of an obstacle cost more, so the labels keep away from obstacles.
     #[arg(long, value_name = "M")]
     pub planner_clearance: Option<f32>,
     /// The expert's extra step cost per cm inside the margin (`planner_clearance_penalty`).

@@ -173,10 +173,12 @@ pub struct RunLogs {
     pub final_eval: Option<Vec<Summary>>,
 }
 
-/// Reads a run directory: `config.toml`, `metrics.csv`, `eval.csv` and, if present,
-/// `final-eval.json`. Errors name the run and the file.
+/// Reads a run directory: `config.toml`, `metrics.csv` (or, in an archived run of
+/// `experiments/`, `metrics.csv.gz`), `eval.csv` and, if present, `final-eval.json`. Errors
+/// name the run and the file.
 pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
-    if !dir.join(METRICS_FILE).exists() {
+    let metrics_gz = dir.join(format!("{METRICS_FILE}.gz"));
+    if !dir.join(METRICS_FILE).exists() && !metrics_gz.exists() {
         let what = if dir.join(rearrange::imitate::ITERATIONS_FILE).exists() {
             " (this is an `imitate` run: its checkpoints are compared with `eval`)"
         } else {
@@ -190,8 +192,11 @@ pub fn load_run(dir: &Path) -> anyhow::Result<RunLogs> {
     let config = TrainConfig::load(&dir.join(CONFIG_FILE))
         .with_context(|| format!("run {}", dir.display()))?;
     let (key, label) = config_key(&config);
-    let metrics: Vec<EpisodeRow> =
-        read_rows(&dir.join(METRICS_FILE)).with_context(|| format!("run {}", dir.display()))?;
+    let metrics: Vec<EpisodeRow> = if dir.join(METRICS_FILE).exists() {
+        read_rows(&dir.join(METRICS_FILE)).with_context(|| format!("run {}", dir.display()))?
+    } else {
+        read_gzipped_rows(&metrics_gz).with_context(|| format!("run {}", dir.display()))?
+    };
     let eval: Vec<EvalRow> =
         read_rows(&dir.join(EVAL_FILE)).with_context(|| format!("run {}", dir.display()))?;
     let final_path = dir.join(FINAL_EVAL_FILE);
@@ -388,4 +393,14 @@ mod tests {
         assert_eq!(runs[0].label, "BUFFER CONTROL + INFORMED");
         assert_eq!(runs[1].label, "NEITHER");
     }
+}
+
+/// The rows of a gzip-compressed CSV log (an archived `metrics.csv.gz`).
+fn read_gzipped_rows<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rdr = csv::Reader::from_reader(flate2::read::GzDecoder::new(file));
+    rdr.deserialize()
+        .collect::<Result<Vec<T>, _>>()
+        .with_context(|| format!("{}: not a gzip-compressed metrics.csv", path.display()))
 }

@@ -26,7 +26,7 @@ pub enum Method {
     /// The paper's method: Q-learning with informed exploration, buffer control and the
     /// ratio-dependent update schedule (Algorithm 1; Table I's defaults), 10,000 episodes.
     Dqn,
-    /// Ours, beyond the paper, and the default: the from-scratch DAgger recipe of the README,
+    /// Ours, beyond the paper, and the default: the from-scratch DAgger recipe,
     /// three `imitate` runs chained, with the planner as the expert keeping 1 cm clear of
     /// obstacles, seen through the top-down camera, and the last link's last 3 checkpoints
     /// averaged (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 94.3 % of the
@@ -105,8 +105,8 @@ pub struct TrainArgs {
     pub camera: Option<super::common::CameraChoice>,
     /// (dagger) The expert's clearance margin in cm, for every link of the chain
     /// (`planner_clearance`; default: the config's, 1 for the from-scratch chain): plan steps
-    /// inside M cm of an obstacle cost more, so the labels keep away from obstacles (README
-    /// item 19). 0 turns it off: `--planner-clearance 0` is the thirteenth round's chain.
+    /// inside M cm of an obstacle cost more, so the labels keep away from obstacles. 0 turns it
+    /// off: the plain expert, which plans the shortest path however close it passes.
     #[arg(long, value_name = "M")]
     pub planner_clearance: Option<f32>,
     /// (dagger) The expert's extra step cost per cm inside the margin, for every link

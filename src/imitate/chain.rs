@@ -2,8 +2,7 @@
 //! last checkpoint with a data set of its own, and the chain's model is the mean of the last
 //! link's last few checkpoints (checkpoint averaging, as `rearrange average` does).
 //!
-//! [`Chain::from_scratch`] is the from-scratch recipe measured in the README (the ninth, tenth,
-//! thirteenth and seventeenth rounds): seeds `S`, `S + 2` and `S + 4`, for 6, 14 and 8
+//! [`Chain::from_scratch`] is the from-scratch recipe (docs/experiments/dagger.md): seeds `S`, `S + 2` and `S + 4`, for 6, 14 and 8
 //! iterations, the later links without behaviour-cloning steps of their own, the top-down
 //! camera, the clearance expert, and the mean of the last 3 checkpoints. Run
 //! link by link with `rearrange imitate --init` and `rearrange average`, it gives the same
@@ -32,7 +31,7 @@ use crate::pixels::CameraView;
 use crate::task::{ConfigError, ConfigFile, check};
 use crate::util::write_atomic;
 
-/// The from-scratch chain's expert margin, cm (`planner_clearance`; README item 19).
+/// The from-scratch chain's expert margin, cm (`planner_clearance`): plan steps inside it cost more.
 pub const CLEARANCE_CM: f32 = 1.0;
 /// The from-scratch chain's expert step cost per cm inside the margin
 /// (`planner_clearance_penalty`).
@@ -55,13 +54,12 @@ pub struct Chain {
 }
 
 impl Chain {
-    /// The from-scratch recipe of the README's ninth, tenth, thirteenth and seventeenth
-    /// rounds, for run seed `seed`: `imitate` defaults (1,000 demonstrations, 150 test-rule
-    /// rollouts and 1,500 steps per iteration) seen through the top-down camera
-    /// ([`CameraView::TopDown`], the thirteenth round; `train --camera oblique` gives the tenth
-    /// round's view), labelled by the clearance expert (a 1 cm margin, penalty 2 per cm inside
-    /// it: [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; the seventeenth round; `train
-    /// --planner-clearance 0` gives the thirteenth round's plain expert), seed `seed` for 6
+    /// The from-scratch recipe, for run seed `seed`: `imitate` defaults (1,000
+    /// demonstrations, 150 test-rule rollouts and 1,500 steps per iteration) seen through the
+    /// top-down camera ([`CameraView::TopDown`]; `train --camera oblique` gives the paper's kind
+    /// of view), labelled by the clearance expert (a 1 cm margin, penalty 2 per cm inside it:
+    /// [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; `train --planner-clearance 0` gives the plain
+    /// expert), seed `seed` for 6
     /// iterations after 4,000 behaviour-cloning steps, then seed `seed + 2` for 14 iterations
     /// and seed `seed + 4` for 8, without behaviour-cloning steps of their own, and the mean of
     /// the last 3 checkpoints. About an hour on 2 cores (63 minutes for seed 7).

@@ -1,5 +1,5 @@
 //! The renderer: camera and software rasterizer that turn a [`SimState`] into the agent's RGB
-//! observation (issue 3; paper Sec. II-A/B: a 128×128 RGB image from a static camera beside the
+//! observation (paper Sec. II-A/B: a 128×128 RGB image from a static camera beside the
 //! robot, object blue, obstacles red, target green, the arm and tool visible and able to occlude).
 //!
 //! Rendering is a pure function of the state, the camera and the image size: no randomness, no
