@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use rearrange::eval::{Distribution, GreedyPolicy, eval_scenes, evaluate, evaluate_ensemble};
 use rearrange::nn::{Arch, argmax, init_params};
-use rearrange::render::Camera;
+use rearrange::pixels::CameraView;
 use rearrange::sim::{Env, EnvConfig, SimState};
 
 use crate::arch_common;
@@ -38,19 +38,20 @@ fn bits(v: &[f32]) -> Vec<u32> {
 fn an_ensemble_acts_on_the_mean_of_its_members_outputs() {
     let arch = small_arch();
     let (a, b) = (params(&arch, 1), params(&arch, 2));
-    let camera = Camera::oblique_default();
+    let camera = CameraView::Oblique;
+    let geometry = rearrange::sim::Geometry::default();
     let state = a_state(&EnvConfig::default());
     let q = |members: Vec<Vec<f32>>| {
-        let mut p = GreedyPolicy::ensemble(&arch, members, camera).unwrap();
+        let mut p = GreedyPolicy::ensemble(&arch, members, camera, &geometry).unwrap();
         (
             p.q_values(&state).to_vec(),
             p.act(&state).index(),
             p.members(),
         )
     };
-    let mut single = GreedyPolicy::new(&arch, a.clone(), camera).unwrap();
+    let mut single = GreedyPolicy::new(&arch, a.clone(), camera, &geometry).unwrap();
     let qa = single.q_values(&state).to_vec();
-    let mut other = GreedyPolicy::new(&arch, b.clone(), camera).unwrap();
+    let mut other = GreedyPolicy::new(&arch, b.clone(), camera, &geometry).unwrap();
     let qb = other.q_values(&state).to_vec();
     assert_ne!(bits(&qa), bits(&qb), "the two members differ");
 
@@ -102,7 +103,7 @@ fn an_ensembles_episodes_are_the_same_on_one_and_two_threads() {
         ..EnvConfig::default()
     };
     let scenes = eval_scenes(0, 4, 2, Distribution::Test, &env_cfg.scenes);
-    let camera = Camera::oblique_default();
+    let camera = CameraView::Oblique;
     let on = |threads: usize, members: &[&[f32]]| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -121,14 +122,15 @@ fn an_ensembles_episodes_are_the_same_on_one_and_two_threads() {
 #[test]
 fn bad_ensembles_are_refused() {
     let arch = small_arch();
-    let camera = Camera::oblique_default();
-    let err = GreedyPolicy::ensemble(&arch, Vec::new(), camera)
+    let camera = CameraView::Oblique;
+    let geometry = rearrange::sim::Geometry::default();
+    let err = GreedyPolicy::ensemble(&arch, Vec::new(), camera, &geometry)
         .err()
         .unwrap();
     assert!(err.to_string().contains("at least one"), "{err}");
     let a = params(&arch, 1);
     let short = a[1..].to_vec();
-    let err = GreedyPolicy::ensemble(&arch, vec![a, short], camera)
+    let err = GreedyPolicy::ensemble(&arch, vec![a, short], camera, &geometry)
         .err()
         .unwrap();
     assert!(err.to_string().contains("parameters"), "{err}");

@@ -42,6 +42,21 @@ fn temp_dir(tag: &str) -> PathBuf {
     d
 }
 
+/// The text of a run's log `file`, from `file.gz` where the run is an archived one of
+/// `experiments/` (whose per-episode logs are kept compressed).
+fn log_text(dir: &Path, file: &str) -> String {
+    use std::io::Read;
+    if dir.join(file).exists() {
+        return std::fs::read_to_string(dir.join(file)).unwrap();
+    }
+    let gz = std::fs::File::open(dir.join(format!("{file}.gz"))).unwrap();
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(gz)
+        .read_to_string(&mut text)
+        .unwrap();
+    text
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -570,7 +585,7 @@ fn summary_marks_a_run_that_stopped_early() {
     std::fs::create_dir_all(&cut).unwrap();
     std::fs::copy(seed_8.join("config.toml"), cut.join("config.toml")).unwrap();
     for (file, rows) in [("metrics.csv", 7000), ("eval.csv", 7)] {
-        let text = std::fs::read_to_string(seed_8.join(file)).unwrap();
+        let text = log_text(seed_8, file);
         let kept: Vec<&str> = text.lines().take(rows + 1).collect();
         assert_eq!(kept.len(), rows + 1, "{file}");
         std::fs::write(cut.join(file), kept.join("\n") + "\n").unwrap();
@@ -628,7 +643,7 @@ fn summary_and_plot_tell_apart_configurations_labelled_alike() {
     let d = temp_dir("summary-alike");
     let every = d.join("bc-informed-every-episode-seed-7");
     std::fs::create_dir_all(&every).unwrap();
-    for file in ["metrics.csv", "eval.csv", "final-eval.json"] {
+    for file in ["metrics.csv.gz", "eval.csv", "final-eval.json"] {
         std::fs::copy(both.join(file), every.join(file)).unwrap();
     }
     let config = std::fs::read_to_string(both.join("config.toml")).unwrap();
@@ -903,8 +918,8 @@ fn summary_refuses_bad_runs_and_episodes() {
     let bare = d.join("bare");
     std::fs::create_dir_all(&bare).unwrap();
     std::fs::copy(
-        Path::new(&runs[0]).join("metrics.csv"),
-        bare.join("metrics.csv"),
+        Path::new(&runs[0]).join("metrics.csv.gz"),
+        bare.join("metrics.csv.gz"),
     )
     .unwrap();
     let err = refused(&rearrange(&["summary", "--runs", s(&bare)]));
@@ -1163,18 +1178,13 @@ fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
 /// same run with the log uncompressed: `summary` prints the same table for both.
 #[test]
 fn archived_runs_read_their_gzipped_logs_as_plain_ones() {
-    use std::io::Read;
     let archived = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/runs/paper-seed-7");
     let plain = temp_dir("plain-log").join("paper-seed-7");
     std::fs::create_dir_all(&plain).unwrap();
     for f in ["config.toml", "eval.csv", "final-eval.json"] {
         std::fs::copy(archived.join(f), plain.join(f)).unwrap();
     }
-    let gz = std::fs::File::open(archived.join("metrics.csv.gz")).unwrap();
-    let mut csv = String::new();
-    flate2::read::GzDecoder::new(gz)
-        .read_to_string(&mut csv)
-        .unwrap();
+    let csv = log_text(&archived, "metrics.csv");
     assert_eq!(
         csv.lines().count(),
         10_001,
@@ -1187,7 +1197,7 @@ fn archived_runs_read_their_gzipped_logs_as_plain_ones() {
         String::from_utf8(o.stdout).unwrap().replace(s(dir), "RUN")
     };
     let (a, b) = (table(&archived), table(&plain));
-    assert!(a.contains("RUN"), "{a}");
+    assert!(a.contains("| 10,000 "), "the whole log was read: {a}");
     assert_eq!(a, b);
     // A damaged archive is refused with the file named.
     std::fs::remove_file(plain.join("metrics.csv")).unwrap();

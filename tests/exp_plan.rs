@@ -11,7 +11,6 @@ use rearrange::eval::GreedyPolicy;
 use rearrange::eval::planner::{agreement, compare};
 use rearrange::nn::{Arch, QNet};
 use rearrange::plan::{PlanConfig, plan, plan_all, plan_with, replay};
-use rearrange::render::Camera;
 use rearrange::sim::{Action, EnvConfig, Outcome, Scene};
 
 fn straight_scene() -> Scene {
@@ -163,7 +162,13 @@ fn forward_policy() -> GreedyPolicy {
             };
         }
     }
-    GreedyPolicy::new(&arch, params, Camera::oblique_default()).unwrap()
+    GreedyPolicy::new(
+        &arch,
+        params,
+        rearrange::pixels::CameraView::Oblique,
+        &rearrange::sim::Geometry::default(),
+    )
+    .unwrap()
 }
 
 /// A network whose output ignores the image (fc2 weights 0) and whose bias favours FORWARD

@@ -12,7 +12,7 @@ use rearrange::nn::{Arch, init_params};
 use rearrange::pixels::CameraView;
 use rearrange::render::image::mirror_rows;
 use rearrange::render::{Camera, Renderer};
-use rearrange::sim::{Action, Env, EnvConfig, NUM_ACTIONS, SimState};
+use rearrange::sim::{Action, Env, EnvConfig, Geometry, NUM_ACTIONS, SimState};
 
 use crate::arch_common;
 
@@ -112,12 +112,23 @@ fn the_top_down_image_of_the_mirrored_scene_is_the_mirrored_image_but_for_the_ar
 fn a_mirrored_policy_treats_the_mirrored_image_alike_bit_for_bit() {
     let arch: Arch = arch_common::small_arch([3, 16, 16]);
     let params = init_params(&arch.layout().unwrap(), 4);
-    let mut plain = GreedyPolicy::new(&arch, params.clone(), top_down()).unwrap();
-    let mut sym = GreedyPolicy::new(&arch, params.clone(), top_down())
-        .unwrap()
-        .mirrored(true);
+    let mut plain = GreedyPolicy::new(
+        &arch,
+        params.clone(),
+        CameraView::TopDown,
+        &Geometry::default(),
+    )
+    .unwrap();
+    let mut sym = GreedyPolicy::new(
+        &arch,
+        params.clone(),
+        CameraView::TopDown,
+        &Geometry::default(),
+    )
+    .unwrap()
+    .mirrored(true);
     assert!(sym.is_mirrored() && !plain.is_mirrored());
-    let mut off = GreedyPolicy::new(&arch, params, top_down())
+    let mut off = GreedyPolicy::new(&arch, params, CameraView::TopDown, &Geometry::default())
         .unwrap()
         .mirrored(true)
         .mirrored(false);
@@ -192,7 +203,13 @@ fn mirrored_minibatches_teach_the_mirrored_scene() {
     assert_eq!(bits(&with1), bits(&with2), "1 and 2 threads differ");
     assert_ne!(bits(&with1), bits(&without));
     let probs = |params: &[f32], s: &SimState| {
-        let mut p = GreedyPolicy::new(&arch, params.to_vec(), top_down()).unwrap();
+        let mut p = GreedyPolicy::new(
+            &arch,
+            params.to_vec(),
+            CameraView::TopDown,
+            &Geometry::default(),
+        )
+        .unwrap();
         let q = p.q_values(s).to_vec();
         let max = q.iter().cloned().fold(f32::MIN, f32::max);
         let e: Vec<f32> = q.iter().map(|v| (v - max).exp()).collect();

@@ -120,7 +120,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         gif: Some(&gif),
         filmstrip: Some(&filmstrip),
         size: GIF_SIZE,
-        camera: camera.camera(&rearrange::sim::EnvConfig::default().scenes.geometry),
+        view: camera,
         mirror: args.mirror,
     };
     let trace = show_episode(&arch, params, scene, &figures)?;

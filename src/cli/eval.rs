@@ -211,10 +211,7 @@ impl EvalSet {
     pub fn policy(&self, arch: &Arch, members: &[&[f32]]) -> Result<GreedyPolicy, EvalError> {
         let geometry = EnvConfig::default().scenes.geometry;
         let members = members.iter().map(|p| p.to_vec()).collect();
-        Ok(
-            GreedyPolicy::ensemble(arch, members, self.camera.camera(&geometry))?
-                .mirrored(self.mirror),
-        )
+        Ok(GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?.mirrored(self.mirror))
     }
 }
 

@@ -59,10 +59,10 @@ pub fn run(args: RobustnessArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let env_cfg = EnvConfig::default();
-    let camera = super::common::model_camera(args.model.display(), &tags, args.camera)?
-        .camera(&env_cfg.scenes.geometry);
+    let view = super::common::model_camera(args.model.display(), &tags, args.camera)?;
+    let camera = view.camera(&env_cfg.scenes.geometry);
     let run = |scenes: &[rearrange::sim::Scene], s: Scenario| {
-        run_scenario(&arch, &params, camera, &env_cfg, scenes, s)
+        run_scenario(&arch, &params, view, &env_cfg, scenes, s)
     };
 
     let train2 = eval_scenes(

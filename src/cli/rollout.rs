@@ -14,7 +14,6 @@ use clap::Args;
 use rearrange::eval::robustness::{Scenario, Trace, run_traced};
 use rearrange::eval::{GreedyPolicy, outcome_name};
 use rearrange::nn::Arch;
-use rearrange::render::Camera;
 use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
 use rearrange::sim::generate::{test_scene, train_scene};
 use rearrange::sim::{Env, EnvConfig, Scene};
@@ -85,7 +84,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         gif: args.gif.as_deref(),
         filmstrip: args.filmstrip.as_deref(),
         size: args.size,
-        camera: view.camera(&env_cfg.scenes.geometry),
+        view,
         mirror: args.mirror,
     };
     show_episode(&arch, params, &scene, &figures)?;
@@ -101,7 +100,7 @@ pub struct Figures<'a> {
     /// Side of each view in the GIF, pixels (64..=2048).
     pub size: usize,
     /// The camera the policy sees through, drawn as the agent's view.
-    pub camera: Camera,
+    pub view: rearrange::pixels::CameraView,
     /// Whether the policy also sees the mirrored image ([`GreedyPolicy::mirrored`]).
     pub mirror: bool,
 }
@@ -116,7 +115,10 @@ pub fn show_episode(
     figures: &Figures,
 ) -> anyhow::Result<Trace> {
     let env_cfg = EnvConfig::default();
-    let mut policy = GreedyPolicy::new(arch, params, figures.camera)?.mirrored(figures.mirror);
+    let geometry = env_cfg.scenes.geometry;
+    let camera = figures.view.camera(&geometry);
+    let mut policy =
+        GreedyPolicy::new(arch, params, figures.view, &geometry)?.mirrored(figures.mirror);
     let mut env = Env::new(env_cfg);
     let trace = run_traced(&mut policy, &mut env, scene, Scenario::Unperturbed)?;
     let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();
@@ -130,13 +132,13 @@ pub fn show_episode(
     )
     .replace('_', " ");
     if let Some(path) = figures.gif {
-        let frames = episode_frames(&trace.states, figures.camera, figures.size, &caption)?;
+        let frames = episode_frames(&trace.states, camera, figures.size, &caption)?;
         let bytes = encode_gif(&frames, 8)?;
         write_atomic(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
         println!("gif:     {} ({} frames)", path.display(), frames.len());
     }
     if let Some(path) = figures.filmstrip {
-        let strip = episode_filmstrip(&trace.states, figures.camera, 10, &caption)?;
+        let strip = episode_filmstrip(&trace.states, camera, 10, &caption)?;
         strip
             .save_png(path)
             .with_context(|| format!("cannot write {}", path.display()))?;

@@ -228,7 +228,7 @@ fn drive(
             let records = evaluate(
                 trainer.arch(),
                 trainer.primary_params(),
-                cfg.task.camera.camera(&env_cfg.scenes.geometry),
+                cfg.task.camera,
                 &env_cfg,
                 &scenes,
                 false,

@@ -4,7 +4,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::nn::Arch;
-use crate::render::Camera;
+use crate::pixels::CameraView;
 pub use crate::sim::generate::Distribution;
 use crate::sim::generate::{GenConfig, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome, Scene};
@@ -86,12 +86,12 @@ pub fn run_episode(
 pub fn evaluate(
     arch: &Arch,
     params: &[f32],
-    camera: Camera,
+    view: CameraView,
     env_cfg: &EnvConfig,
     scenes: &[Scene],
     keep_actions: bool,
 ) -> Result<Vec<EpisodeRecord>, EvalError> {
-    evaluate_ensemble(arch, &[params], camera, env_cfg, scenes, keep_actions)
+    evaluate_ensemble(arch, &[params], view, env_cfg, scenes, keep_actions)
 }
 
 /// Like [`evaluate`], for the ensemble of the networks `members` (each flat, `arch`'s layout;
@@ -99,14 +99,14 @@ pub fn evaluate(
 pub fn evaluate_ensemble(
     arch: &Arch,
     members: &[&[f32]],
-    camera: Camera,
+    view: CameraView,
     env_cfg: &EnvConfig,
     scenes: &[Scene],
     keep_actions: bool,
 ) -> Result<Vec<EpisodeRecord>, EvalError> {
     let policy = || {
         let members = members.iter().map(|p| p.to_vec()).collect();
-        GreedyPolicy::ensemble(arch, members, camera)
+        GreedyPolicy::ensemble(arch, members, view, &env_cfg.scenes.geometry)
     };
     evaluate_policy(policy, env_cfg, scenes, keep_actions)
 }

@@ -3,13 +3,14 @@
 //! architecture, acting on the mean of their outputs.
 
 use crate::nn::{Arch, QNet, argmax};
+use crate::pixels::{CameraView, Observer};
 use crate::render::image::mirror_rows;
-use crate::render::{Camera, Renderer};
+use crate::sim::Geometry;
 use crate::sim::{Action, SimState};
 
 use super::EvalError;
 
-/// A Q-network with its renderer and an input buffer: one call renders the state, runs the
+/// A Q-network with its observer and an input buffer: one call renders the state, runs the
 /// network on the image and picks the action. Allocates nothing per call.
 ///
 /// An ensemble ([`GreedyPolicy::ensemble`]) runs every member on the same image and acts on
@@ -30,7 +31,7 @@ pub struct GreedyPolicy {
     others: Vec<Vec<f32>>,
     /// The members' mean output, one per action (used only by an ensemble).
     mean: Vec<f32>,
-    renderer: Renderer,
+    observer: Observer,
     /// One observation, `3 × H × W` CHW in [0, 1].
     obs: Vec<f32>,
     /// With mirroring: the mirrored observation (`3 × H × W`) and the symmetrised output (one
@@ -40,19 +41,25 @@ pub struct GreedyPolicy {
 }
 
 impl GreedyPolicy {
-    /// A policy with parameters `params` (flat, `arch`'s layout) seeing through `camera`. The
-    /// image size is the architecture's input size.
-    pub fn new(arch: &Arch, params: Vec<f32>, camera: Camera) -> Result<Self, EvalError> {
-        Self::ensemble(arch, vec![params], camera)
+    /// A policy with parameters `params` (flat, `arch`'s layout) seeing through the camera
+    /// `view` over a surface of `geometry`. The image size is the architecture's input size.
+    pub fn new(
+        arch: &Arch,
+        params: Vec<f32>,
+        view: CameraView,
+        geometry: &Geometry,
+    ) -> Result<Self, EvalError> {
+        Self::ensemble(arch, vec![params], view, geometry)
     }
 
     /// The ensemble of the networks `members` (each flat, `arch`'s layout; at least one),
-    /// seeing through `camera`. One member is the same policy as [`GreedyPolicy::new`], bit
+    /// seeing through `view`. One member is the same policy as [`GreedyPolicy::new`], bit
     /// for bit.
     pub fn ensemble(
         arch: &Arch,
         members: Vec<Vec<f32>>,
-        camera: Camera,
+        view: CameraView,
+        geometry: &Geometry,
     ) -> Result<Self, EvalError> {
         let mut members = members.into_iter();
         let Some(params) = members.next() else {
@@ -82,13 +89,13 @@ impl GreedyPolicy {
                 net.layout().len
             )));
         }
-        let renderer =
-            Renderer::try_new(camera, w, h, 1).map_err(|e| EvalError::Arch(e.to_string()))?;
+        let observer = Observer::with_size(view, geometry, w, h)
+            .map_err(|e| EvalError::Arch(e.to_string()))?;
         Ok(GreedyPolicy {
             mean: vec![0.0; net.num_actions()],
             net,
             others,
-            renderer,
+            observer,
             obs: vec![0.0; c * h * w],
             mirror_obs: Vec::new(),
             mirror_out: Vec::new(),
@@ -128,10 +135,10 @@ impl GreedyPolicy {
     pub fn q_values(&mut self, state: &SimState) -> &[f32] {
         if self.is_mirrored() {
             // Straight into the buffer that `symmetrised` mirrors in place.
-            self.renderer.render_chw(state, &mut self.mirror_obs);
+            self.observer.chw(state, &mut self.mirror_obs);
             return self.symmetrised();
         }
-        self.renderer.render_chw(state, &mut self.obs);
+        self.observer.chw(state, &mut self.obs);
         Self::outputs(&mut self.net, &self.others, &mut self.mean, &self.obs)
     }
 
@@ -155,7 +162,7 @@ impl GreedyPolicy {
             &self.mirror_obs,
         );
         self.mirror_out.copy_from_slice(q);
-        mirror_rows(&mut self.mirror_obs, self.renderer.size().0);
+        mirror_rows(&mut self.mirror_obs, self.observer.size().0);
         let q = Self::outputs(
             &mut self.net,
             &self.others,

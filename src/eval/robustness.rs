@@ -28,7 +28,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::nn::Arch;
-use crate::render::Camera;
+use crate::pixels::CameraView;
 use crate::sim::geom;
 use crate::sim::{Action, Env, EnvConfig, Outcome, Perturbation, Pose, Scene, SimState};
 
@@ -262,23 +262,24 @@ fn distractor_place(env: &Env) -> Option<Pose> {
     None
 }
 
-/// Runs `scenario` on every scene in parallel, the policy seeing through `camera` (results in
+/// Runs `scenario` on every scene in parallel, the policy seeing through `view` (results in
 /// scene order, independent of the thread count).
 pub fn run_scenario(
     arch: &Arch,
     params: &[f32],
-    camera: Camera,
+    view: CameraView,
     env_cfg: &EnvConfig,
     scenes: &[Scene],
     scenario: Scenario,
 ) -> Result<Vec<Trace>, EvalError> {
-    GreedyPolicy::new(arch, params.to_vec(), camera)?;
+    let geometry = env_cfg.scenes.geometry;
+    GreedyPolicy::new(arch, params.to_vec(), view, &geometry)?;
     scenes
         .par_iter()
         .map_init(
             || {
-                let policy =
-                    GreedyPolicy::new(arch, params.to_vec(), camera).expect("checked above");
+                let policy = GreedyPolicy::new(arch, params.to_vec(), view, &geometry)
+                    .expect("checked above");
                 (policy, Env::new(env_cfg.clone()))
             },
             |(policy, env), scene| run_traced(policy, env, scene, scenario),

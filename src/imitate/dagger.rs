@@ -5,8 +5,8 @@ use crate::dqn::loss::margin_loss;
 use crate::eval::GreedyPolicy;
 use crate::eval::planner::ask_along_episode;
 use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax};
+use crate::pixels::{BatchObserver, CameraView};
 use crate::plan::{PlanConfig, fatal_actions, plan_from};
-use crate::render::{BatchRenderer, Camera};
 use crate::sim::generate::{Distribution, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome, SimState};
 use crate::task::ConfigFile;
@@ -128,10 +128,10 @@ pub struct Imitation {
     net: QNet,
     adam: Adam,
     sample: Pcg64,
-    camera: Camera,
+    view: CameraView,
     env_cfg: EnvConfig,
     plan_cfg: PlanConfig,
-    renderer: BatchRenderer,
+    observer: BatchObserver,
     pub(super) data: Vec<Labelled>,
     pub(super) steps: u64,
     /// Minibatch buffers: `[batch, 3, H, W]` images, `[batch, 5]` output gradients.
@@ -173,9 +173,15 @@ impl Imitation {
             )));
         }
         let env_cfg = config.task.env_config();
-        let camera = config.task.camera.camera(&env_cfg.scenes.geometry);
-        let renderer = BatchRenderer::new(camera, w, h, 1, rayon::current_num_threads())
-            .map_err(|e| arch_err(e.to_string()))?;
+        let view = config.task.camera;
+        let observer = BatchObserver::new(
+            view,
+            &env_cfg.scenes.geometry,
+            w,
+            h,
+            rayon::current_num_threads(),
+        )
+        .map_err(|e| arch_err(e.to_string()))?;
         let b = config.batch_size as usize;
         let adam = Adam::new(
             AdamConfig {
@@ -205,10 +211,10 @@ impl Imitation {
             arch,
             net,
             adam,
-            camera,
+            view,
             env_cfg,
             plan_cfg,
-            renderer,
+            observer,
         })
     }
 
@@ -319,8 +325,13 @@ impl Imitation {
             .map_init(
                 || {
                     // `new` checked that the architecture fits the task and the camera.
-                    let policy = GreedyPolicy::new(&self.arch, params.to_vec(), self.camera)
-                        .expect("checked in Imitation::new");
+                    let policy = GreedyPolicy::new(
+                        &self.arch,
+                        params.to_vec(),
+                        self.view,
+                        &self.env_cfg.scenes.geometry,
+                    )
+                    .expect("checked in Imitation::new");
                     (policy, Env::new(self.env_cfg.clone()))
                 },
                 |(policy, env), scene| {
@@ -438,7 +449,7 @@ impl Imitation {
             self.masks.extend(batch.iter().map(|l| l.shortest));
             self.fatal.clear();
             self.fatal.extend(batch.iter().map(|l| l.fatal));
-            self.renderer.render_chw(&states, &mut self.obs);
+            self.observer.chw(&states, &mut self.obs);
             let q = self.net.forward(&self.obs, b);
             for (row, &mask) in q.chunks(na).zip(&self.masks) {
                 hits += u64::from(mask >> argmax(row) & 1 == 1);

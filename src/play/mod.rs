@@ -10,8 +10,8 @@
 use std::fmt::Write as _;
 
 use crate::eval::EpisodeRecord;
-use crate::pixels::CameraView;
-use crate::render::{Image, Renderer};
+use crate::pixels::{CameraView, OBS_SIDE, Observer};
+use crate::render::Image;
 use crate::sim::{Action, Env, EnvConfig, Scene, SceneError};
 
 /// What a key press asks for.
@@ -77,7 +77,7 @@ pub struct Game {
     actions: Vec<u8>,
     ret: f32,
     records: Vec<EpisodeRecord>,
-    renderer: Renderer,
+    observer: Observer,
 }
 
 impl Game {
@@ -87,7 +87,7 @@ impl Game {
         env_cfg: EnvConfig,
         view: CameraView,
     ) -> Result<Game, SceneError> {
-        let camera = view.camera(&env_cfg.scenes.geometry);
+        let observer = Observer::new(view, &env_cfg.scenes.geometry);
         let mut env = Env::new(env_cfg);
         if let Some(first) = scenes.first() {
             env.reset_to(first)?;
@@ -99,7 +99,7 @@ impl Game {
             actions: Vec::new(),
             ret: 0.0,
             records: Vec::new(),
-            renderer: Renderer::new(camera, 128, 128),
+            observer,
         })
     }
 
@@ -159,8 +159,8 @@ impl Game {
 
     /// The agent's observation of the current state.
     pub fn observation(&mut self) -> Image {
-        let mut img = Image::new(128, 128);
-        self.renderer.render(self.env.state(), &mut img);
+        let mut img = Image::new(OBS_SIDE, OBS_SIDE);
+        self.observer.hwc(self.env.state(), &mut img);
         img
     }
 
