@@ -169,6 +169,17 @@ impl ImitateConfig {
 
 impl ConfigFile for ImitateConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_data()?;
+        self.validate_learning()?;
+        self.validate_planner()?;
+        self.validate_task()?;
+        self.validate_combinations()
+    }
+}
+
+impl ImitateConfig {
+    /// The data set and the rollouts: scene counts, the labelling stride.
+    fn validate_data(&self) -> Result<(), ConfigError> {
         let limit = 1_000_000;
         check(
             "demo_scenes",
@@ -200,6 +211,11 @@ impl ConfigFile for ImitateConfig {
             (1..=1000).contains(&self.label_every),
             "in 1..=1000",
         )?;
+        Ok(())
+    }
+
+    /// The minibatch steps: batch size, learning rate, the losses' weights.
+    fn validate_learning(&self) -> Result<(), ConfigError> {
         check(
             "batch_size",
             self.batch_size,
@@ -224,6 +240,11 @@ impl ConfigFile for ImitateConfig {
             (0.0..=100.0).contains(&self.fatal_weight),
             "in 0..=100",
         )?;
+        Ok(())
+    }
+
+    /// The expert: its budget and clearance margin.
+    fn validate_planner(&self) -> Result<(), ConfigError> {
         check(
             "planner_budget",
             self.planner_budget,
@@ -242,6 +263,11 @@ impl ConfigFile for ImitateConfig {
             (0.0..=100.0).contains(&self.planner_clearance_penalty),
             "in 0..=100",
         )?;
+        Ok(())
+    }
+
+    /// The task: episode limit and action length.
+    fn validate_task(&self) -> Result<(), ConfigError> {
         check(
             "task.max_steps",
             self.task.max_steps,
@@ -254,6 +280,11 @@ impl ConfigFile for ImitateConfig {
             finite_in(self.task.step_cm, 0.0, 10.0),
             "in (0, 10] cm",
         )?;
+        Ok(())
+    }
+
+    /// Settings that only make sense together.
+    fn validate_combinations(&self) -> Result<(), ConfigError> {
         if self.label_ties && self.loss != ImitationLoss::CrossEntropy {
             return Err(ConfigError::OutOfRange {
                 field: "label_ties",
