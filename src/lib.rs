@@ -20,6 +20,7 @@ pub mod dqn;
 pub mod eval;
 pub mod imitate;
 pub mod nn;
+pub mod pixels;
 pub mod plan;
 pub mod play;
 pub mod render;
