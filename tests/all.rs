@@ -42,6 +42,7 @@ mod nn_gradcheck;
 mod nn_kernels;
 mod nn_optim;
 mod nn_torch_reference;
+mod pixels_vec;
 mod readme;
 mod render_cli;
 mod render_determinism;
