@@ -9,6 +9,8 @@
 //! - [`sim`]: the tabletop task (physics, scenes, actions, rewards, episode ends);
 //! - [`render`]: the camera and the software rasterizer that make the observations;
 //! - [`nn`]: the from-scratch CNN engine (layers with manual backprop, Adam, checkpoints);
+//! - [`pixels`]: the observation boundary (camera choice, the agent's image, the pixel environment);
+//! - [`task`]: what the learners share: the task config, config files, seeded streams;
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
 //! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
 //! - [`plan`]: the full-knowledge planner baseline and solvability labels;
@@ -24,5 +26,7 @@ pub mod pixels;
 pub mod plan;
 pub mod play;
 pub mod render;
+pub mod report;
 pub mod sim;
+pub mod task;
 pub mod util;

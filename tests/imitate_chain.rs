@@ -157,15 +157,15 @@ fn a_stopped_chain_writes_no_model() {
 }
 
 /// `Chain::from_scratch(S)` is the chain of the committed runs that the README reports: for
-/// seeds 7 and 8, the link configs and `chain.toml` of `fixtures/imitate/train-seed-{7,8}-clearance`
+/// seeds 7 and 8, the link configs and `chain.toml` of `experiments/imitate/train-seed-{7,8}-clearance`
 /// (the seventeenth round), and the mean of the last link's last 3 checkpoints. With the plain
 /// expert it is the thirteenth round's chain (`train-seed-{7,8}-top-down`), and with the plain
 /// expert and the oblique camera the tenth round's: the configs of
-/// `fixtures/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
+/// `experiments/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
 /// `…-then-9-then-11-test-scenes`.
 #[test]
 fn the_from_scratch_recipe_is_the_measured_chain() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("experiments/imitate");
     // The `config.toml` of each of `dirs`, and of the three links of a chain directory.
     fn load(root: &Path, dirs: &[impl AsRef<str>]) -> Vec<ImitateConfig> {
         dirs.iter()
@@ -196,7 +196,7 @@ fn the_from_scratch_recipe_is_the_measured_chain() {
     assert_eq!(Chain::load(&top.join("chain.toml")).unwrap(), plain);
     let mut oblique = plain.clone();
     for link in &mut oblique.links {
-        link.task.camera = rearrange::render::CameraView::Oblique;
+        link.task.camera = rearrange::pixels::CameraView::Oblique;
     }
     assert_eq!(
         oblique.links,
@@ -290,15 +290,15 @@ fn train_method_dagger_runs_a_chain() {
     // `--camera` sets every link's camera, and nothing else.
     let mut want = Chain::from_scratch(9);
     for link in &mut want.links {
-        assert_eq!(link.task.camera, rearrange::render::CameraView::TopDown);
-        link.task.camera = rearrange::render::CameraView::Oblique;
+        assert_eq!(link.task.camera, rearrange::pixels::CameraView::TopDown);
+        link.task.camera = rearrange::pixels::CameraView::Oblique;
     }
     assert_eq!(printed(&["--seed", "9", "--camera", "oblique"]), want);
     // `--planner-clearance` and `--planner-clearance-penalty` set every link's expert, and
     // nothing else. The default chain has the clearance expert (the seventeenth round's,
-    // fixtures/imitate/train-seed-7-clearance); `--planner-clearance 0` is the thirteenth
+    // experiments/imitate/train-seed-7-clearance); `--planner-clearance 0` is the thirteenth
     // round's plain expert (train-seed-7-top-down), the penalty back at its neutral default.
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/imitate");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("experiments/imitate");
     let seventeenth = root.join("train-seed-7-clearance");
     assert_eq!(
         printed(&[

@@ -52,7 +52,11 @@ fn crc32(data: &[u8]) -> u32 {
     for (i, t) in table.iter_mut().enumerate() {
         let mut c = i as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
         *t = c;
     }
@@ -221,17 +225,30 @@ fn a_seeded_reset_is_the_scene_command_and_the_stream_is_trains() {
     .unwrap();
     let gen_cfg = GenConfig::default();
     env.reset_stream(Some(42)).unwrap();
-    assert_eq!(env.pixel_env().env().current_scene(), train_scene(42, &gen_cfg));
+    assert_eq!(
+        env.pixel_env().env().current_scene(),
+        train_scene(42, &gen_cfg)
+    );
     assert_eq!(env.scene_seed(), Some(42));
     for k in 1..4 {
         env.reset_stream(None).unwrap();
-        let s = rearrange::dqn::seeds::train_scene_seed(42, k);
+        let s = rearrange::task::seeds::train_scene_seed(42, k);
         assert_eq!(env.scene_seed(), Some(s));
         assert_eq!(env.stream_position(), (42, k));
-        assert_eq!(env.pixel_env().env().current_scene(), train_scene(s, &gen_cfg));
+        assert_eq!(
+            env.pixel_env().env().current_scene(),
+            train_scene(s, &gen_cfg)
+        );
     }
     // A test-set scene is eval's, and the stream goes on past it.
-    env.reset(None, &Pick::TestIndex { index: 7, obstacles: 3 }).unwrap();
+    env.reset(
+        None,
+        &Pick::TestIndex {
+            index: 7,
+            obstacles: 3,
+        },
+    )
+    .unwrap();
     let set = eval_scenes(0, 8, 3, Distribution::Test, &gen_cfg);
     assert_eq!(env.pixel_env().env().current_scene(), set[7]);
     assert_eq!(env.stream_position(), (42, 4));
@@ -270,16 +287,43 @@ fn bad_settings_are_refused_with_their_name() {
     assert!(e.contains("friction = -1"), "{e}");
     let mut env = EpisodeEnv::new(cfg, CameraView::Oblique, SceneSource::default(), None).unwrap();
     let e = env
-        .reset(None, &Pick::TestIndex { index: 1 << 40, obstacles: 2 })
+        .reset(
+            None,
+            &Pick::TestIndex {
+                index: 1 << 40,
+                obstacles: 2,
+            },
+        )
         .unwrap_err()
         .to_string();
     assert!(e.contains("test_index"), "{e}");
-    assert!(PixelVecEnv::new(0, EnvConfig::default(), CameraView::Oblique, SceneSource::default(), None, 1).is_err());
-    let mut v = PixelVecEnv::new(2, EnvConfig::default(), CameraView::Oblique, SceneSource::default(), None, 1).unwrap();
+    assert!(
+        PixelVecEnv::new(
+            0,
+            EnvConfig::default(),
+            CameraView::Oblique,
+            SceneSource::default(),
+            None,
+            1
+        )
+        .is_err()
+    );
+    let mut v = PixelVecEnv::new(
+        2,
+        EnvConfig::default(),
+        CameraView::Oblique,
+        SceneSource::default(),
+        None,
+        1,
+    )
+    .unwrap();
     let mut obs = vec![0u8; 2 * OBS_BYTES];
     v.reset(Some(0), &mut obs).unwrap();
     let mut out = vec![VecStep::default(); 2];
-    let e = v.step(&[Action::FORWARD], &mut obs, &mut out).unwrap_err().to_string();
+    let e = v
+        .step(&[Action::FORWARD], &mut obs, &mut out)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("1 actions for 2 environments"), "{e}");
 }
 
@@ -290,8 +334,15 @@ fn run_vec(n: usize, threads: usize, steps: usize) -> (Vec<u8>, Vec<VecStep>) {
         n_steps: 12,
         ..EnvConfig::default()
     };
-    let mut v = PixelVecEnv::new(n, cfg, CameraView::Oblique, SceneSource::default(), None, threads)
-        .unwrap();
+    let mut v = PixelVecEnv::new(
+        n,
+        cfg,
+        CameraView::Oblique,
+        SceneSource::default(),
+        None,
+        threads,
+    )
+    .unwrap();
     assert_eq!(v.threads(), threads);
     let mut obs = vec![0u8; n * OBS_BYTES];
     let mut all_obs = Vec::new();
@@ -301,7 +352,8 @@ fn run_vec(n: usize, threads: usize, steps: usize) -> (Vec<u8>, Vec<VecStep>) {
     let acts = lcg_actions(5, steps * n);
     let mut out = vec![VecStep::default(); n];
     for t in 0..steps {
-        v.step(&acts[t * n..(t + 1) * n], &mut obs, &mut out).unwrap();
+        v.step(&acts[t * n..(t + 1) * n], &mut obs, &mut out)
+            .unwrap();
         all_obs.extend_from_slice(&obs);
         all_steps.extend_from_slice(&out);
     }
@@ -314,10 +366,16 @@ fn the_vector_env_is_its_copies_stepped_one_by_one_on_any_thread_count() {
     let (obs1, steps1) = run_vec(n, 1, steps);
     let (obs2, steps2) = run_vec(n, 2, steps);
     let (obs3, steps3) = run_vec(n, 3, steps);
-    assert!(obs1 == obs2 && obs1 == obs3, "observations depend on the thread count");
+    assert!(
+        obs1 == obs2 && obs1 == obs3,
+        "observations depend on the thread count"
+    );
     assert!(steps1 == steps2 && steps1 == steps3);
     let resets = steps1.iter().filter(|s| s.reset).count();
-    assert!(resets >= n, "the limit of 12 makes every copy autoreset: {resets}");
+    assert!(
+        resets >= n,
+        "the limit of 12 makes every copy autoreset: {resets}"
+    );
     assert!(steps1.iter().any(|s| s.outcome == Some(Outcome::Timeout)));
 
     // The same by hand: copy i is an EpisodeEnv of seed 100 + i, reset to its stream's next
@@ -329,12 +387,19 @@ fn the_vector_env_is_its_copies_stepped_one_by_one_on_any_thread_count() {
     let acts = lcg_actions(5, steps * n);
     let mut frame = vec![0u8; OBS_BYTES];
     for i in 0..n {
-        let mut env =
-            EpisodeEnv::new(cfg.clone(), CameraView::Oblique, SceneSource::default(), None)
-                .unwrap();
+        let mut env = EpisodeEnv::new(
+            cfg.clone(),
+            CameraView::Oblique,
+            SceneSource::default(),
+            None,
+        )
+        .unwrap();
         env.reset_stream(Some(100 + i as u64)).unwrap();
         env.observe(&mut frame);
-        assert!(frame == obs1[i * OBS_BYTES..(i + 1) * OBS_BYTES], "copy {i} reset");
+        assert!(
+            frame == obs1[i * OBS_BYTES..(i + 1) * OBS_BYTES],
+            "copy {i} reset"
+        );
         let mut pending = false;
         for t in 0..steps {
             let want = steps1[t * n + i];
@@ -345,12 +410,19 @@ fn the_vector_env_is_its_copies_stepped_one_by_one_on_any_thread_count() {
             } else {
                 let r = env.step(acts[t * n + i]);
                 assert!(!want.reset);
-                assert_eq!((r.reward.total, r.outcome), (want.reward, want.outcome), "copy {i} step {t}");
+                assert_eq!(
+                    (r.reward.total, r.outcome),
+                    (want.reward, want.outcome),
+                    "copy {i} step {t}"
+                );
                 pending = r.outcome.is_some();
             }
             env.observe(&mut frame);
             let k = (t + 1) * n + i;
-            assert!(frame == obs1[k * OBS_BYTES..(k + 1) * OBS_BYTES], "copy {i} step {t}");
+            assert!(
+                frame == obs1[k * OBS_BYTES..(k + 1) * OBS_BYTES],
+                "copy {i} step {t}"
+            );
         }
     }
 }

@@ -31,12 +31,12 @@
 use rayon::prelude::*;
 
 use super::{CameraView, OBS_SIDE, PixelEnv};
-use crate::dqn::seeds::train_scene_seed;
 use crate::eval::eval_scenes;
 use crate::render::Image;
 use crate::sim::generate::{Distribution, GenError, try_scene};
 use crate::sim::scene::FRICTION_RANGE;
 use crate::sim::{Action, EnvConfig, Outcome, Scene, SceneError, StepResult};
+use crate::task::seeds::train_scene_seed;
 
 /// Bytes of one observation: `OBS_SIDE × OBS_SIDE` RGB, row-major HWC.
 pub const OBS_BYTES: usize = 3 * OBS_SIDE * OBS_SIDE;
