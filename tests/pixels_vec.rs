@@ -114,7 +114,7 @@ fn record_case(
             break;
         }
     }
-    let final_state = serde_json::to_value(env.pixel_env().state()).unwrap();
+    let final_state = serde_json::to_string(env.pixel_env().state()).unwrap();
     env.reset_stream(None).unwrap();
     env.observe(&mut obs);
     json!({
@@ -131,7 +131,7 @@ fn record_case(
         "final_state": final_state,
         "next_scene_seed": env.scene_seed(),
         "next_reset_obs_crc32": crc32(&obs),
-        "next_state": serde_json::to_value(env.pixel_env().state()).unwrap(),
+        "next_state": serde_json::to_string(env.pixel_env().state()).unwrap(),
     })
 }
 
@@ -169,16 +169,16 @@ fn fixture() -> Value {
             150,
         ),
         record_case(
-            "seed 12, top-down, always forward (to the tool leaving the table)",
+            "seed 12, top-down, always left (the tool leaves the table)",
             CameraView::TopDown,
             12,
             Pick::Stream(SceneSource::default()),
-            &|_: &SimState, _| Action::FORWARD,
+            &|_: &SimState, _| Action::LEFT,
             150,
         ),
     ];
     json!({
-        "about": "Written by tests/pixels_vec.rs (REARRANGE_BLESS=1 cargo test --test all pixels_vec::) from the rearrange crate; python/tests/test_rust_fixture.py checks the binding against it. Rewards are f32; obs_crc32 is zlib.crc32 of the 128x128x3 uint8 HWC observation.",
+        "about": "Written by tests/pixels_vec.rs (REARRANGE_BLESS=1 cargo test --test all pixels_vec::) from the rearrange crate; python/tests/test_rust_fixture.py checks the binding against it. Rewards are f32 written exactly; obs_crc32 is zlib.crc32 of the 128x128x3 uint8 HWC observation; final_state and next_state are the SimState as serde_json writes it.",
         "cases": cases,
     })
 }
@@ -189,17 +189,17 @@ fn trajectory_fixture_is_what_the_crate_does_now() {
         env!("CARGO_MANIFEST_DIR"),
         "/python/tests/fixtures/trajectories.json"
     );
+    // Compared as text: the f32s are written exactly (widened to f64), and reading them back
+    // could round differently.
     let now = fixture();
+    let text = serde_json::to_string_pretty(&now).unwrap() + "\n";
     if std::env::var_os("REARRANGE_BLESS").is_some() {
-        let text = serde_json::to_string_pretty(&now).unwrap() + "\n";
         rearrange::util::write_atomic(std::path::Path::new(path), text.as_bytes()).unwrap();
     }
-    let committed: Value = serde_json::from_str(
-        &std::fs::read_to_string(path).expect("python/tests/fixtures/trajectories.json"),
-    )
-    .unwrap();
-    assert_eq!(
-        committed, now,
+    let committed =
+        std::fs::read_to_string(path).expect("python/tests/fixtures/trajectories.json");
+    assert!(
+        committed == text,
         "the crate's trajectories changed: if that is intended, write the fixture again with \
          REARRANGE_BLESS=1 cargo test --test all pixels_vec::"
     );
@@ -210,7 +210,9 @@ fn trajectory_fixture_is_what_the_crate_does_now() {
         .iter()
         .filter_map(|c| c["steps"].as_array().unwrap().last().unwrap()["outcome"].as_str())
         .collect();
-    assert!(outcomes.contains(&"tool_out_of_bounds"), "{outcomes:?}");
+    for want in ["success", "collision", "tool_out_of_bounds"] {
+        assert!(outcomes.contains(&want), "{want} missing: {outcomes:?}");
+    }
     assert!(outcomes.len() == 4, "every case ends: {outcomes:?}");
 }
 

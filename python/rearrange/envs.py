@@ -105,9 +105,12 @@ def _action(action) -> int:
     if isinstance(action, (bool, np.bool_)):
         raise ValueError(f"action {action!r}: expected an int in 0..=4")
     try:
-        return operator.index(np.asarray(action).item() if isinstance(action, np.ndarray) else action)
+        a = operator.index(np.asarray(action).item() if isinstance(action, np.ndarray) else action)
     except TypeError:
         raise ValueError(f"action {action!r}: expected an int in 0..=4") from None
+    if not 0 <= a <= 4:
+        raise ValueError(f"action {a} is not one of the 5 push directions 0..=4")
+    return a
 
 
 def _ended(outcome):

@@ -97,7 +97,7 @@ def test_a_good_scene_dict_starts_that_scene(env):
         ({"friction": -0.5}, "friction = -0.5"),
         ({"distribution": "val"}, "distribution"),
         ({"obstacles": 7}, "obstacles = 7"),
-        ({"render_mode": "human"}, "render_mode"),
+        ({"render_mode": "ansi"}, "render_mode"),
         ({"render_size": 4}, "render_size"),
     ],
 )

@@ -33,9 +33,9 @@ def test_same_actions_same_observations_rewards_and_final_state(case):
         assert (terminated or truncated) == (step["outcome"] is not None)
         assert truncated == (step["outcome"] == "timeout")
     assert terminated or truncated
-    assert env.unwrapped.state() == case["final_state"]
+    assert env.unwrapped._core.state_json() == case["final_state"]
     # The same positions in info (f32 in the crate, so compared as f32).
-    s = case["final_state"]
+    s = json.loads(case["final_state"])
     assert np.array_equal(info["tool"], np.float32(s["tool"]))
     assert np.array_equal(info["object"][:2], np.float32(s["object"]["pos"]))
     assert info["is_success"] == (step["outcome"] == "success")
@@ -43,7 +43,7 @@ def test_same_actions_same_observations_rewards_and_final_state(case):
     obs, info = env.reset()
     assert info["scene_seed"] == case["next_scene_seed"]
     assert crc(obs) == case["next_reset_obs_crc32"]
-    assert env.unwrapped.state() == case["next_state"]
+    assert env.unwrapped._core.state_json() == case["next_state"]
 
 
 def test_the_fixture_covers_several_endings():
