@@ -137,6 +137,17 @@ fn state_info<'py>(py: Python<'py>, d: &Bound<'py, PyDict>, s: &SimState) -> PyR
     Ok(())
 }
 
+/// What `Env.step` returns: the observation, the reward and the outcome's name.
+type StepOut<'py> = (Bound<'py, PyArray3<u8>>, f32, Option<&'static str>);
+
+/// What `VecEnv.step` returns: observations, rewards, outcome names and autoreset flags.
+type VecStepOut<'py> = (
+    Bound<'py, PyArray4<u8>>,
+    Bound<'py, PyArray1<f32>>,
+    Vec<Option<&'static str>>,
+    Bound<'py, PyArray1<bool>>,
+);
+
 /// One environment: a scene stream seen through the camera (`rearrange::pixels::vec::EpisodeEnv`).
 #[pyclass(module = "rearrange._rearrange")]
 struct Env {
@@ -209,11 +220,7 @@ impl Env {
     }
 
     /// One push: `(observation, reward, outcome name or None)`.
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        action: i64,
-    ) -> PyResult<(Bound<'py, PyArray3<u8>>, f32, Option<&'static str>)> {
+    fn step<'py>(&mut self, py: Python<'py>, action: i64) -> PyResult<StepOut<'py>> {
         let a = action_of(action)?;
         if let Some(o) = self.env.pixel_env().env().outcome() {
             return Err(value_error(format!(
@@ -386,12 +393,7 @@ impl VecEnv {
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray1<'py, i64>,
-    ) -> PyResult<(
-        Bound<'py, PyArray4<u8>>,
-        Bound<'py, PyArray1<f32>>,
-        Vec<Option<&'static str>>,
-        Bound<'py, PyArray1<bool>>,
-    )> {
+    ) -> PyResult<VecStepOut<'py>> {
         let n = self.envs.len();
         let raw = actions.as_slice().map_err(value_error)?;
         if raw.len() != n {
