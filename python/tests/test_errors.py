@@ -101,6 +101,7 @@ def test_a_good_scene_dict_starts_that_scene(env):
         ({"render_size": 4}, "render_size"),
     ],
 )
+@pytest.mark.filterwarnings("ignore:.*not in the possible render_modes")
 def test_bad_make_kwargs(kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make(rearrange.ENV_ID, **kwargs)
