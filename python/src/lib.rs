@@ -492,7 +492,7 @@ impl Policy {
         let view = CameraView::from_tags(&tags)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))?;
         let geometry = EnvConfig::default().scenes.geometry;
-        let policy = GreedyPolicy::new(&arch, params, view.camera(&geometry))
+        let policy = GreedyPolicy::new(&arch, params, view, &geometry)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))?;
         let input = arch.input;
         Ok(Policy {
