@@ -196,8 +196,7 @@ fn trajectory_fixture_is_what_the_crate_does_now() {
     if std::env::var_os("REARRANGE_BLESS").is_some() {
         rearrange::util::write_atomic(std::path::Path::new(path), text.as_bytes()).unwrap();
     }
-    let committed =
-        std::fs::read_to_string(path).expect("python/tests/fixtures/trajectories.json");
+    let committed = std::fs::read_to_string(path).expect("python/tests/fixtures/trajectories.json");
     assert!(
         committed == text,
         "the crate's trajectories changed: if that is intended, write the fixture again with \
