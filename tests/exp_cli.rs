@@ -1181,7 +1181,7 @@ fn archived_runs_read_their_gzipped_logs_as_plain_ones() {
     let archived = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/runs/paper-seed-7");
     let plain = temp_dir("plain-log").join("paper-seed-7");
     std::fs::create_dir_all(&plain).unwrap();
-    for f in ["config.toml", "eval.csv", "final-eval.json"] {
+    for f in ["config.toml", "eval.csv", "final-eval.json", "timing.json"] {
         std::fs::copy(archived.join(f), plain.join(f)).unwrap();
     }
     let csv = log_text(&archived, "metrics.csv");
