@@ -7,8 +7,8 @@
 //! ("elem/s"), all copies counted.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rearrange::gym::{EpisodeEnv, OBS_BYTES, PixelVecEnv, SceneSource, VecStep};
 use rearrange::pixels::CameraView;
-use rearrange::pixels::vec::{EpisodeEnv, OBS_BYTES, PixelVecEnv, SceneSource, VecStep};
 use rearrange::sim::{Action, EnvConfig};
 use std::hint::black_box;
 use std::time::Duration;

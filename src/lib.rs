@@ -14,12 +14,15 @@
 //! - [`dqn`]: the learning system of the paper's Algorithm 1;
 //! - [`eval`]: evaluation statistics (success rates with Wilson intervals);
 //! - [`plan`]: the full-knowledge planner baseline and solvability labels;
+//! - [`gym`]: the environment as Gymnasium users see it: scene streams, test-set episodes, the
+//!   parallel vector env (the Rust side of the Python package);
 //! - [`imitate`]: ours, beyond the paper: DAgger with the planner as the expert;
 //! - [`play`]: the game logic of human play in the terminal;
 //! - [`util`]: small shared helpers (atomic file writes).
 
 pub mod dqn;
 pub mod eval;
+pub mod gym;
 pub mod imitate;
 pub mod nn;
 pub mod pixels;

@@ -1,14 +1,12 @@
-//! `pixels::vec`: the scene stream, the parallel vector env (equal to its copies stepped one by
+//! `gym`: the scene stream, the parallel vector env (equal to its copies stepped one by
 //! one, on any thread count), and the trajectory fixture the Python package is checked against
 //! (`python/tests/fixtures/trajectories.json`, written from here with
 //! `REARRANGE_BLESS=1 cargo test --test all pixels_vec::`).
 
 use glam::Vec2;
 use rearrange::eval::eval_scenes;
+use rearrange::gym::{EpisodeEnv, OBS_BYTES, Pick, PixelVecEnv, SceneSource, VecEnvError, VecStep};
 use rearrange::pixels::CameraView;
-use rearrange::pixels::vec::{
-    EpisodeEnv, OBS_BYTES, Pick, PixelVecEnv, SceneSource, VecEnvError, VecStep,
-};
 use rearrange::sim::generate::{Distribution, GenConfig, train_scene};
 use rearrange::sim::{Action, EnvConfig, Outcome, SimState};
 use serde_json::{Value, json};

@@ -18,10 +18,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use rearrange::eval::GreedyPolicy;
+use rearrange::gym::{EpisodeEnv, OBS_BYTES, Pick, PixelVecEnv, SceneSource, VecEnvError, VecStep};
 use rearrange::nn::argmax;
-use rearrange::pixels::vec::{
-    EpisodeEnv, OBS_BYTES, Pick, PixelVecEnv, SceneSource, VecEnvError, VecStep,
-};
 use rearrange::pixels::{CameraView, OBS_SIDE};
 use rearrange::render::{Image, Renderer};
 use rearrange::sim::generate::Distribution;
@@ -148,7 +146,7 @@ type VecStepOut<'py> = (
     Bound<'py, PyArray1<bool>>,
 );
 
-/// One environment: a scene stream seen through the camera (`rearrange::pixels::vec::EpisodeEnv`).
+/// One environment: a scene stream seen through the camera (`rearrange::gym::EpisodeEnv`).
 #[pyclass(module = "rearrange._rearrange")]
 struct Env {
     env: EpisodeEnv,
@@ -318,7 +316,7 @@ impl Env {
     }
 }
 
-/// N environments stepped in parallel inside Rust (`rearrange::pixels::vec::PixelVecEnv`).
+/// N environments stepped in parallel inside Rust (`rearrange::gym::PixelVecEnv`).
 #[pyclass(module = "rearrange._rearrange")]
 struct VecEnv {
     envs: PixelVecEnv,

@@ -342,6 +342,16 @@ pub fn plot_runs(args: &PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The rows of a gzip-compressed CSV log (an archived `metrics.csv.gz`).
+fn read_gzipped_rows<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rdr = csv::Reader::from_reader(flate2::read::GzDecoder::new(file));
+    rdr.deserialize()
+        .collect::<Result<Vec<T>, _>>()
+        .with_context(|| format!("{}: not a gzip-compressed metrics.csv", path.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -393,14 +403,4 @@ mod tests {
         assert_eq!(runs[0].label, "BUFFER CONTROL + INFORMED");
         assert_eq!(runs[1].label, "NEITHER");
     }
-}
-
-/// The rows of a gzip-compressed CSV log (an archived `metrics.csv.gz`).
-fn read_gzipped_rows<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
-    let file =
-        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rdr = csv::Reader::from_reader(flate2::read::GzDecoder::new(file));
-    rdr.deserialize()
-        .collect::<Result<Vec<T>, _>>()
-        .with_context(|| format!("{}: not a gzip-compressed metrics.csv", path.display()))
 }

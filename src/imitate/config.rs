@@ -8,11 +8,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ImitationLoss {
-    /// Softmax cross-entropy on the outputs as logits ([`cross_entropy_loss`]): plain behaviour
+    /// Softmax cross-entropy on the outputs as logits ([`cross_entropy_loss`](super::loss::cross_entropy_loss)): plain behaviour
     /// cloning.
     #[default]
     CrossEntropy,
-    /// DQfD's large-margin loss alone ([`margin_loss`], weight 1, margin `margin`): zero once
+    /// DQfD's large-margin loss alone ([`margin_loss`](crate::dqn::loss::margin_loss), weight 1, margin `margin`): zero once
     /// the expert's output leads every other by the margin.
     Margin,
 }
@@ -63,13 +63,13 @@ pub struct ImitateConfig {
     pub stop_at_unsolvable: bool,
     /// Label each rollout state with *every* first action of a shortest plan, not only the
     /// planner's own first action ([`crate::plan::shortest_first_actions`]: up to 4 more plans
-    /// per label), and learn with the set-valued cross-entropy ([`set_cross_entropy_loss`]).
+    /// per label), and learn with the set-valued cross-entropy ([`set_cross_entropy_loss`](super::loss::set_cross_entropy_loss)).
     /// On the agent's own states about two in three decisions are such ties (README), and the
     /// single label calls the other shortest actions wrong. Demonstration states keep their
     /// one label. Needs `loss = "cross_entropy"`. Off by default: in the one run measured
     /// (README, `experiments/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
     pub label_ties: bool,
-    /// Weight of the fatal-action term ([`fatal_action_loss`]), added to the cross-entropy:
+    /// Weight of the fatal-action term ([`fatal_action_loss`](super::loss::fatal_action_loss)), added to the cross-entropy:
     /// `−fatal_weight · log(1 − p(fatal))` on every data state where some action would end
     /// the episode in failure at once (a collision, the tool or the object out of bounds; with
     /// `fatal_lookahead`, also a dead end). The cross-entropy treats every non-label action
@@ -85,7 +85,7 @@ pub struct ImitateConfig {
     /// keep the immediate ones. Needs `fatal_weight > 0`.
     pub fatal_lookahead: bool,
     /// Mirror each minibatch state left-right with probability ½ (one bit of the minibatch
-    /// stream per state): the state is rendered mirrored ([`SimState::mirrored`]) and its
+    /// stream per state): the state is rendered mirrored ([`SimState::mirrored`](crate::sim::SimState::mirrored)) and its
     /// label, right-action mask and fatal mask are mapped by [`crate::sim::Action::mirrored`].
     /// Every rule of the task is symmetric under the mirror, so this is the data set of the
     /// mirrored scenes for free (up to the robot arm's off-centre base, drawn where it is).

@@ -19,7 +19,7 @@ pub struct Labelled {
     /// action of a shortest plan with `label_ties`, otherwise `1 << action`.
     pub shortest: u8,
     /// Bit mask of the actions the fatal-action term pushes down there: those that would end
-    /// the episode in failure at once ([`fatal_actions`]), and with `fatal_lookahead`, on a
+    /// the episode in failure at once ([`fatal_actions`](crate::plan::fatal_actions)), and with `fatal_lookahead`, on a
     /// rollout state, its dead ends too ([`crate::eval::planner::Asked::dead_ends`]).
     pub fatal: u8,
     /// `true` for a state the network reached itself (a DAgger label), `false` for a

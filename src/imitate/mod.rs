@@ -32,7 +32,7 @@
 //!     π_i ← steps_per_iteration more minibatch steps on D
 //! ```
 //!
-//! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`]`(seed, k)`; rollout
+//! Scenes: demonstration `k` (1-based) is training scene [`train_scene_seed`](crate::task::seeds::train_scene_seed)`(seed, k)`; rollout
 //! `j` (0-based) of iteration `i` continues the numbering, `demo_scenes + (i−1)·rollouts + j + 1`,
 //! so no scene is seen twice (rollout scenes follow `rollout_scenes`: the test sets' random
 //! obstacles by default, or the training rule; demonstration scenes follow the training rule,

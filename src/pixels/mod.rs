@@ -21,8 +21,6 @@
 //! # let _ = r;
 //! ```
 
-pub mod vec;
-
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};

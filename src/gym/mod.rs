@@ -16,7 +16,7 @@
 //! `tests/pixels_vec.rs`), and equal to [`EpisodeEnv`]s stepped one by one.
 //!
 //! ```
-//! use rearrange::pixels::vec::{OBS_BYTES, PixelVecEnv, SceneSource, VecStep};
+//! use rearrange::gym::{OBS_BYTES, PixelVecEnv, SceneSource, VecStep};
 //! use rearrange::pixels::CameraView;
 //! use rearrange::sim::{Action, EnvConfig};
 //! let mut envs = PixelVecEnv::new(4, EnvConfig::default(), CameraView::TopDown,
@@ -30,8 +30,8 @@
 
 use rayon::prelude::*;
 
-use super::{CameraView, OBS_SIDE, PixelEnv};
 use crate::eval::eval_scenes;
+use crate::pixels::{CameraView, OBS_SIDE, PixelEnv};
 use crate::render::Image;
 use crate::sim::generate::{Distribution, GenError, try_scene};
 use crate::sim::scene::FRICTION_RANGE;
