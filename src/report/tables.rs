@@ -255,18 +255,19 @@ fn planner_cells(
 /// `doc` with the block between `<!-- results:NAME -->` and `<!-- /results:NAME -->` replaced
 /// by `table` (`doc_name` names the document in errors).
 pub fn splice(doc: &str, doc_name: &str, name: &str, table: &str) -> Result<String, ReportError> {
-    let (open, close) = markers(name);
-    let missing = |what: &str| ReportError::Markers {
-        doc: doc_name.to_string(),
-        message: format!("no {what} marker for the table `{name}`"),
-    };
-    let a = doc.find(&open).ok_or_else(|| missing(&open))? + open.len();
-    let b = a + doc[a..].find(&close).ok_or_else(|| missing(&close))?;
+    let (a, b) = block_range(doc, doc_name, name)?;
     Ok(format!("{}\n{}{}", &doc[..a], table, &doc[b..]))
 }
 
 /// The block between the markers of `name` in `doc`, as [`splice`] writes it.
 pub fn block<'a>(doc: &'a str, doc_name: &str, name: &str) -> Result<&'a str, ReportError> {
+    let (a, b) = block_range(doc, doc_name, name)?;
+    Ok(doc[a..b].strip_prefix('\n').unwrap_or(&doc[a..b]))
+}
+
+/// The byte range between the end of the opening marker of `name` and the start of its
+/// closing one.
+fn block_range(doc: &str, doc_name: &str, name: &str) -> Result<(usize, usize), ReportError> {
     let (open, close) = markers(name);
     let missing = |what: &str| ReportError::Markers {
         doc: doc_name.to_string(),
@@ -274,7 +275,7 @@ pub fn block<'a>(doc: &'a str, doc_name: &str, name: &str) -> Result<&'a str, Re
     };
     let a = doc.find(&open).ok_or_else(|| missing(&open))? + open.len();
     let b = a + doc[a..].find(&close).ok_or_else(|| missing(&close))?;
-    Ok(doc[a..b].strip_prefix('\n').unwrap_or(&doc[a..b]))
+    Ok((a, b))
 }
 
 fn markers(name: &str) -> (String, String) {

@@ -75,12 +75,6 @@ pub fn words(text: &str) -> String {
     text.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-/// `r % [l, h]`: a summary's success rate and 95 % interval in percent, to one decimal.
-pub fn percent_interval(s: &Summary) -> String {
-    format!(
-        "{:.1} % [{:.1}, {:.1}]",
-        100.0 * s.success_rate,
-        100.0 * s.wilson_low,
-        100.0 * s.wilson_high
-    )
-}
+/// `r % [l, h]`: a summary's success rate and 95 % interval in percent, to one decimal, as
+/// the results tables write it.
+pub use rearrange::report::tables::percent_interval;
