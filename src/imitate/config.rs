@@ -17,7 +17,7 @@ pub enum ImitationLoss {
     Margin,
 }
 
-/// A DAgger run. Defaults: the recipe measured in the README (1,000 demonstrations, 4,000
+/// A DAgger run. Defaults: the recipe measured in docs/experiments/dagger.md (1,000 demonstrations, 4,000
 /// behaviour-cloning steps, then iterations of 150 rollouts labelled at every second state and
 /// 1,500 steps), with Table I's task, batch size 32 and learning rate 3·10⁻⁴.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,7 +35,7 @@ pub struct ImitateConfig {
     /// scene seeds, which no evaluation set uses); the others follow the paper's training rule
     /// (an obstacle directly between object and target). Random placement puts an obstacle
     /// just ahead of the tool's start more often, where the shipped models collide early
-    /// (README item 20). Ours, beyond the paper; Results says what it did. Configs written
+    /// (docs/paper.md, item 20). Ours, beyond the paper; docs/experiments/dagger.md says what it did. Configs written
     /// before the option lack the key and used the training rule only.
     pub demo_test_share: f32,
     /// Behaviour-cloning steps on the demonstrations before the first rollouts.
@@ -49,8 +49,8 @@ pub struct ImitateConfig {
     /// same training scene seeds, which no evaluation set uses), or `train`, the paper's
     /// training rule (an obstacle directly between object and target). Demonstrations follow
     /// the training rule, but for `demo_test_share`. Measured against same-seed controls
-    /// (README), `test` did better on both validation sets and on test at every checkpoint,
-    /// from a trained model (the seventh round) and from scratch (seed 7: 72.0 % against
+    /// (docs/experiments/dagger.md), `test` did better on both validation sets and on test at every checkpoint,
+    /// from a trained model and from scratch (seed 7: 72.0 % against
     /// 59.0 % on test after 6 iterations). Configs written before the option lack the key;
     /// the committed ones say `train`, which they used.
     pub rollout_scenes: Distribution,
@@ -64,16 +64,16 @@ pub struct ImitateConfig {
     /// Label each rollout state with *every* first action of a shortest plan, not only the
     /// planner's own first action ([`crate::plan::shortest_first_actions`]: up to 4 more plans
     /// per label), and learn with the set-valued cross-entropy ([`set_cross_entropy_loss`](super::loss::set_cross_entropy_loss)).
-    /// On the agent's own states about two in three decisions are such ties (README), and the
+    /// On the agent's own states about two in three decisions are such ties (docs/experiments/dagger.md), and the
     /// single label calls the other shortest actions wrong. Demonstration states keep their
     /// one label. Needs `loss = "cross_entropy"`. Off by default: in the one run measured
-    /// (README, `experiments/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
+    /// (`experiments/imitate/from-soup-seed-15-ties/`) it did worse than single labels.
     pub label_ties: bool,
     /// Weight of the fatal-action term ([`fatal_action_loss`](super::loss::fatal_action_loss)), added to the cross-entropy:
     /// `−fatal_weight · log(1 − p(fatal))` on every data state where some action would end
     /// the episode in failure at once (a collision, the tool or the object out of bounds; with
     /// `fatal_lookahead`, also a dead end). The cross-entropy treats every non-label action
-    /// alike. Measured once (README), it did not help: such states are rare, and the agent's
+    /// alike. Measured once (docs/experiments/dagger.md), it did not help: such states are rare, and the agent's
     /// failures are mostly decided before the last step. 0 (the default) leaves it out, and
     /// the run is then the same bit for bit as without the option. Needs
     /// `loss = "cross_entropy"`.

@@ -2,7 +2,7 @@
 //! planner ([`crate::plan`]) as the expert and the paper's Q-network, seeing only pixels, as the
 //! learner.
 //!
-//! Why: measured on the DQN runs (README, issue 7), the network takes the planner's action on
+//! Why: measured on the DQN runs (docs/experiments/dagger.md), the network takes the planner's action on
 //! about 70 % of the planner's own states and almost all of its other choices there are harmless
 //! (the re-planned path is at most 2 actions longer), yet only 42 % of the states it reaches by
 //! itself are still solvable. Its errors compound on the states demonstrations never show. DAgger
