@@ -9,6 +9,7 @@ pub mod average;
 pub mod common;
 pub mod demo;
 pub mod eval;
+pub mod explore;
 pub mod imitate;
 pub mod plan;
 pub mod play;
@@ -75,6 +76,8 @@ pub enum Command {
     Report(report::ReportArgs),
     /// The paper's ablation (Sec. V-D): 3 configurations x seeds, resumable, then eval + plots.
     Ablation(ablation::AblationArgs),
+    /// Pure-exploration success on a scene distribution, uniform and informed, with 95 % intervals.
+    Explore(explore::ExploreArgs),
     /// The shipped trained model, without training: success on a few test scenes with 2, 3
     /// and 4 obstacles, and one episode as an animated GIF and a filmstrip.
     Demo(demo::DemoArgs),
@@ -101,5 +104,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Report(args) => report::run(args),
         Command::Ablation(args) => ablation::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Explore(args) => explore::run(args),
     }
 }

@@ -45,6 +45,60 @@ pub struct TrainConfig {
     pub eval: EvalConfig,
     /// Planner demonstrations (ours, beyond the paper; off by default).
     pub demonstrations: DemoConfig,
+    /// Which scenes training episodes play (ours, beyond the paper; the training distribution
+    /// by default).
+    pub scenes: ScenesConfig,
+}
+
+/// The scenes of the training episodes: ours, beyond the paper (issue 43). By default every
+/// episode plays a scene of the training distribution ([`crate::sim::generate::train_scene`]),
+/// the paper's method bit for bit.
+///
+/// Why: pure exploration never succeeds on training scenes (0 of 1,000 episodes, uniform or
+/// informed; `rearrange explore`, docs/experiments/rl.md), so the buffer holds no success to
+/// learn from. With `near_share = p`, episode k plays a scene of the near distribution
+/// ([`crate::sim::generate::near_scene`]: the target a few cm from the object, the straight
+/// path free) with probability p(k), decided by [`crate::task::seeds::scene_mix_coin`] (a pure
+/// function of the run seed and k, so no stream shifts), and its usual training scene
+/// otherwise. p(k) = `near_share` while k ≤ `near_hold`, then falls linearly to 0 over the
+/// next `near_anneal` episodes (0: it stays at `near_share`): a curriculum from easy scenes to
+/// the training distribution. Evaluation scenes stay the training distribution's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScenesConfig {
+    /// Share of near scenes among training episodes, in [0, 1]. 0: none (the paper).
+    pub near_share: f64,
+    /// Range of the object–target distance of near scenes, cm (`GenConfig::near_distance`).
+    /// Ours: [3, 12].
+    pub near_distance: [f32; 2],
+    /// Episodes at the full `near_share` before the anneal starts. Ours: 0.
+    pub near_hold: u32,
+    /// Episodes over which the share falls linearly to 0 after `near_hold`; 0 keeps it at
+    /// `near_share` for the whole run. Ours: 0.
+    pub near_anneal: u32,
+}
+
+impl Default for ScenesConfig {
+    fn default() -> Self {
+        ScenesConfig {
+            near_share: 0.0,
+            near_distance: [3.0, 12.0],
+            near_hold: 0,
+            near_anneal: 0,
+        }
+    }
+}
+
+impl ScenesConfig {
+    /// p(k): the probability that training episode `k` (1-based) plays a near scene.
+    pub fn near_probability(&self, k: u32) -> f64 {
+        if self.near_anneal == 0 || k <= self.near_hold {
+            self.near_share
+        } else {
+            let past = f64::from(k - self.near_hold);
+            self.near_share * (1.0 - past / f64::from(self.near_anneal)).max(0.0)
+        }
+    }
 }
 
 /// Planner demonstrations: ours, beyond the paper, switched off by default (`probability = 0`
@@ -109,6 +163,9 @@ impl Default for DemoConfig {
     }
 }
 
+/// Largest `learning.n_step` (a stored experience records its horizon in 4 bits).
+pub const MAX_N_STEP: u32 = 16;
+
 /// Which network picks the greedy action while training (Alg. 1 line 6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -142,6 +199,21 @@ pub struct LearningConfig {
     pub exploit_network: ExploitNetwork,
     /// Per-sample TD loss: `squared` (Eq. 2, the paper) or `huber` (δ = 1).
     pub loss: crate::dqn::TdLoss,
+    /// Ours, standard deep Q (van Hasselt et al., AAAI 2016): Double DQN targets, the next
+    /// action chosen by the primary network and valued by the target network,
+    /// `y = r + γ Q_t(x', argmax_a Q_p(x', a))`. `false` (the paper): `max_a Q_t(x', a)`.
+    pub double_dqn: bool,
+    /// Ours, standard deep Q (Sutton & Barto, ch. 7): n-step returns. Each stored experience
+    /// carries `Σ_{i<h} γ^i r_{t+i}` and the state h steps later, `h = min(n, steps left in
+    /// the episode)`, and bootstraps with `γ^h`. 1 (the paper): one-step targets. In 1..=16.
+    pub n_step: u32,
+    /// Ours, standard deep Q (Pardo et al., ICML 2018): a timeout is a truncation, not a
+    /// terminal state: its experience bootstraps from the next state, since the image does not
+    /// show the step count. `false` (the paper, as we read it): every episode end is terminal.
+    pub timeout_bootstrap: bool,
+    /// Ours, standard deep Q (Mnih et al. 2015): copy θᵖ into θᵗ after every this many
+    /// minibatch steps instead of the soft update with `target_tau`. 0 (the paper): soft.
+    pub target_update_every: u32,
 }
 
 /// The exploit probability schedule, Eq. 8 (see [`crate::dqn::schedule::ExploitSchedule`]).
@@ -152,6 +224,10 @@ pub struct ScheduleConfig {
     pub k1: u32,
     /// K2: P_exploit reaches 1 at episode K2 and stays there. Table I: 5000.
     pub k2: u32,
+    /// Ours, an ε floor: the exploration probability 1 − P_exploit never falls below this,
+    /// so P_exploit(k) is `min(Eq. 8, 1 − epsilon_floor)`. 0 (the paper): no exploration at
+    /// all from K2 on.
+    pub epsilon_floor: f64,
 }
 
 /// The network update policy (Sec. IV-D.2; see [`crate::dqn::schedule::UpdateRule`]).
@@ -192,6 +268,12 @@ pub struct UpdateConfig {
     /// No learning until the buffer holds this many experiences. Ours: 1000 (about 16
     /// episodes), so the first minibatches do not repeat a handful of episodes over and over.
     pub min_buffer: u32,
+    /// Ours, standard deep Q: minibatch steps per action, replacing the paper's
+    /// ratio-dependent rounds. After each episode (once the buffer holds `min_buffer`), it
+    /// runs `⌊A₁·s⌋ − ⌊A₀·s⌋` steps, A₀ and A₁ the run's actions before and after the
+    /// episode, so over a run exactly `s` steps an action (Mnih et al.: 0.25, one per 4). 0
+    /// (the paper): the update rule above.
+    pub steps_per_action: f64,
 }
 
 /// The replay buffer and its storing policy (Sec. IV-D.1; see [`crate::dqn::replay`]).
@@ -283,6 +365,7 @@ impl Default for TrainConfig {
             sampler: SamplerConfig::default(),
             eval: EvalConfig::default(),
             demonstrations: DemoConfig::default(),
+            scenes: ScenesConfig::default(),
         }
     }
 }
@@ -299,13 +382,21 @@ impl Default for LearningConfig {
             target_tau: 0.001,
             exploit_network: ExploitNetwork::Target,
             loss: crate::dqn::TdLoss::Squared,
+            double_dqn: false,
+            n_step: 1,
+            timeout_bootstrap: false,
+            target_update_every: 0,
         }
     }
 }
 
 impl Default for ScheduleConfig {
     fn default() -> Self {
-        ScheduleConfig { k1: 200, k2: 5000 }
+        ScheduleConfig {
+            k1: 200,
+            k2: 5000,
+            epsilon_floor: 0.0,
+        }
     }
 }
 
@@ -318,6 +409,7 @@ impl Default for UpdateConfig {
             rare_probability: 0.1,
             several_rounds: 3,
             min_buffer: 1000,
+            steps_per_action: 0.0,
         }
     }
 }
@@ -354,28 +446,59 @@ impl Default for EvalConfig {
 }
 
 impl ConfigFile for TrainConfig {
+    /// Checks every section in turn (each section's checks in its own method below); the
+    /// error names the first bad field.
     fn validate(&self) -> Result<(), ConfigError> {
-        let t = &self.task;
-        let l = &self.learning;
-        let u = &self.update;
-        let r = &self.replay;
-        let s = &self.sampler;
         check("episodes", self.episodes, self.episodes >= 1, ">= 1")?;
-        check("task.max_steps", t.max_steps, t.max_steps >= 1, ">= 1")?;
+        check_task(&self.task)?;
+        self.learning.validate()?;
+        self.schedule.validate()?;
+        self.replay.validate()?;
+        self.update.validate(&self.replay)?;
+        self.sampler.validate()?;
+        self.demonstrations.validate(self.episodes)?;
+        self.eval.validate()?;
+        self.scenes.validate()?;
+        Ok(())
+    }
+}
+
+/// The `task` section's checks.
+fn check_task(t: &TaskConfig) -> Result<(), ConfigError> {
+    check("task.max_steps", t.max_steps, t.max_steps >= 1, ">= 1")?;
+    check(
+        "task.step_cm",
+        t.step_cm,
+        finite_in(t.step_cm, 0.0, 10.0),
+        "in (0, 10] cm",
+    )?;
+    for (i, w) in t.reward_weights.iter().enumerate() {
+        let names = [
+            "task.reward_weights[0]",
+            "task.reward_weights[1]",
+            "task.reward_weights[2]",
+        ];
+        check(names[i], w, w.is_finite() && *w >= 0.0, "finite and >= 0")?;
+    }
+    Ok(())
+}
+
+impl LearningConfig {
+    /// The `learning` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        let l = self;
         check(
-            "task.step_cm",
-            t.step_cm,
-            finite_in(t.step_cm, 0.0, 10.0),
-            "in (0, 10] cm",
+            "learning.n_step",
+            l.n_step,
+            (1..=MAX_N_STEP).contains(&l.n_step),
+            "in 1..=16",
         )?;
-        for (i, w) in t.reward_weights.iter().enumerate() {
-            let names = [
-                "task.reward_weights[0]",
-                "task.reward_weights[1]",
-                "task.reward_weights[2]",
-            ];
-            check(names[i], w, w.is_finite() && *w >= 0.0, "finite and >= 0")?;
-        }
+        check(
+            "learning.target_update_every",
+            l.target_update_every,
+            l.target_update_every <= 10_000_000,
+            "in 0..=10000000",
+        )?;
         check(
             "learning.learning_rate",
             l.learning_rate,
@@ -418,11 +541,33 @@ impl ConfigFile for TrainConfig {
             finite_in(l.target_tau, 0.0, 1.0),
             "in (0, 1]",
         )?;
+        Ok(())
+    }
+}
+
+impl ScheduleConfig {
+    /// The `schedule` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
         check(
-            "schedule.k2",
-            self.schedule.k2,
-            self.schedule.k2 > self.schedule.k1,
-            "> schedule.k1",
+            "schedule.epsilon_floor",
+            self.epsilon_floor,
+            (0.0..=1.0).contains(&self.epsilon_floor),
+            "in [0, 1]",
+        )?;
+        check("schedule.k2", self.k2, self.k2 > self.k1, "> schedule.k1")?;
+        Ok(())
+    }
+}
+
+impl UpdateConfig {
+    /// The `update` section's checks (`min_buffer` against the replay capacity).
+    fn validate(&self, r: &ReplayConfig) -> Result<(), ConfigError> {
+        let u = self;
+        check(
+            "update.steps_per_action",
+            u.steps_per_action,
+            (0.0..=64.0).contains(&u.steps_per_action),
+            "in [0, 64]",
         )?;
         check(
             "update.epsilon1",
@@ -455,16 +600,24 @@ impl ConfigFile for TrainConfig {
             "in 1..=100",
         )?;
         check(
-            "replay.capacity",
-            r.capacity,
-            (1..=10_000_000).contains(&r.capacity),
-            "in 1..=10000000",
-        )?;
-        check(
             "update.min_buffer",
             u.min_buffer,
             u.min_buffer <= r.capacity,
             "<= replay.capacity",
+        )?;
+        Ok(())
+    }
+}
+
+impl ReplayConfig {
+    /// The `replay` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        let r = self;
+        check(
+            "replay.capacity",
+            r.capacity,
+            (1..=10_000_000).contains(&r.capacity),
+            "in 1..=10000000",
         )?;
         check(
             "replay.low_ratio",
@@ -484,6 +637,14 @@ impl ConfigFile for TrainConfig {
             r.minority_keep > 0.0 && r.minority_keep <= 1.0,
             "in (0, 1]",
         )?;
+        Ok(())
+    }
+}
+
+impl SamplerConfig {
+    /// The `sampler` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        let s = self;
         check(
             "sampler.sigma",
             s.sigma,
@@ -502,7 +663,14 @@ impl ConfigFile for TrainConfig {
             s.beta.is_finite() && (0.0..=1e6).contains(&s.beta),
             "in [0, 1e6]",
         )?;
-        let d = &self.demonstrations;
+        Ok(())
+    }
+}
+
+impl DemoConfig {
+    /// The `demonstrations` section's checks (`pretrain_episodes` against the run's episodes).
+    fn validate(&self, episodes: u32) -> Result<(), ConfigError> {
+        let d = self;
         check(
             "demonstrations.probability",
             d.probability,
@@ -536,7 +704,7 @@ impl ConfigFile for TrainConfig {
         check(
             "demonstrations.pretrain_episodes",
             d.pretrain_episodes,
-            d.pretrain_episodes <= self.episodes,
+            d.pretrain_episodes <= episodes,
             "in 0..=episodes",
         )?;
         check(
@@ -545,11 +713,33 @@ impl ConfigFile for TrainConfig {
             d.pretrain_steps <= 10_000_000,
             "in 0..=10000000",
         )?;
+        Ok(())
+    }
+}
+
+impl EvalConfig {
+    /// The `eval` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        check("eval.scenes", self.scenes, self.scenes >= 1, ">= 1")?;
+        Ok(())
+    }
+}
+
+impl ScenesConfig {
+    /// The `scenes` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
         check(
-            "eval.scenes",
-            self.eval.scenes,
-            self.eval.scenes >= 1,
-            ">= 1",
+            "scenes.near_share",
+            self.near_share,
+            (0.0..=1.0).contains(&self.near_share),
+            "in [0, 1]",
+        )?;
+        let [lo, hi] = self.near_distance;
+        check(
+            "scenes.near_distance",
+            format!("[{lo}, {hi}]"),
+            finite_in(lo, 0.0, 40.0) && finite_in(hi, 0.0, 40.0) && lo <= hi,
+            "[lo, hi] with 0 < lo <= hi <= 40 cm",
         )?;
         Ok(())
     }

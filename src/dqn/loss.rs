@@ -41,6 +41,42 @@ pub fn td_targets(
     }
 }
 
+/// TD targets with the extensions (ours): `y_i = r_i + d_i (1 − done_i) Q'_i`, where the
+/// discount `d_i` is `discounts[i]` (γ^h of an n-step return; `gamma` for every i when
+/// `discounts` is empty) and `Q'_i` is `q_next[i, chosen[i]]` when `chosen` is given (Double
+/// DQN: the action the primary network picks, valued by the target network's `q_next`), else
+/// `max_a q_next[i, a]`. With `discounts` empty and `chosen` `None` it is [`td_targets`].
+#[allow(clippy::too_many_arguments)]
+pub fn td_targets_general(
+    q_next: &[f32],
+    num_actions: usize,
+    rewards: &[f32],
+    dones: &[bool],
+    discounts: &[f32],
+    gamma: f32,
+    chosen: Option<&[usize]>,
+    y: &mut [f32],
+) {
+    let n = rewards.len();
+    assert!(dones.len() == n && y.len() >= n && q_next.len() >= n * num_actions);
+    assert!(discounts.is_empty() || discounts.len() == n);
+    assert!(chosen.is_none_or(|c| c.len() == n));
+    for i in 0..n {
+        let row = &q_next[i * num_actions..(i + 1) * num_actions];
+        let value = match chosen {
+            Some(c) => row[c[i]],
+            None => row_max(row),
+        };
+        let d = if discounts.is_empty() {
+            gamma
+        } else {
+            discounts[i]
+        };
+        let not_done = if dones[i] { 0.0 } else { 1.0 };
+        y[i] = rewards[i] + d * not_done * value;
+    }
+}
+
 /// The loss `L` and its gradient. `q` is `[n, num_actions]`; `dq` (same shape) is
 /// overwritten: zero except `dq[i, actions[i]] = ℓ'(q[i, a_i] − y_i) / n`.
 pub fn td_loss(

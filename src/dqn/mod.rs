@@ -22,6 +22,7 @@
 //! ```
 
 pub mod config;
+pub mod explore;
 pub mod loss;
 pub mod metrics;
 pub mod probe;
@@ -34,9 +35,11 @@ pub mod step;
 pub mod train;
 
 pub use config::{ConfigError, ConfigFile, TrainConfig};
-pub use loss::{TdLoss, margin_loss, td_loss, td_targets};
+pub use loss::{TdLoss, margin_loss, td_loss, td_targets, td_targets_general};
 pub use replay::{Experience, ReplayBuffer, StoringRule};
 pub use sampler::{ExplorationSampler, InformedSampler};
 pub use schedule::{ExploitSchedule, UpdateRegime, UpdateRule};
-pub use step::{Batch, StepBuffers, StepConfig, StepStats, train_step};
+pub use step::{
+    Batch, StepBuffers, StepConfig, StepExtras, StepStats, train_step, train_step_with,
+};
 pub use train::{TrainError, Trainer};

@@ -193,6 +193,9 @@ pub struct Experience {
     pub success: bool,
     /// The action came from a demonstrator (the planner), not from the agent.
     pub demo: bool,
+    /// Steps h between `state` and `next_state` (ours, `learning.n_step`): the experience
+    /// bootstraps with γ^h, and `reward` is the discounted sum of h rewards. 1 for one step.
+    pub horizon: u8,
 }
 
 impl Experience {
@@ -212,6 +215,7 @@ impl Experience {
             terminal,
             success: false,
             demo: false,
+            horizon: 1,
         })
     }
 
@@ -224,9 +228,10 @@ impl Experience {
         out.extend_from_slice(&self.reward.to_le_bytes());
         out.push(self.action.index() as u8);
         out.push(u8::from(self.terminal));
-        // Flags byte: bit 0 success, bit 1 demonstration (files without demonstrations read
-        // the same as before the flag existed).
-        out.push(u8::from(self.success) | (u8::from(self.demo) << 1));
+        // Flags byte: bit 0 success, bit 1 demonstration, bits 4–7 the horizon minus 1 (files
+        // without demonstrations or n-step returns read the same as before the flags existed).
+        debug_assert!((1..=16).contains(&self.horizon));
+        out.push(u8::from(self.success) | (u8::from(self.demo) << 1) | ((self.horizon - 1) << 4));
     }
 
     fn read(bytes: &[u8]) -> Result<Self, ReplayError> {
@@ -235,7 +240,7 @@ impl Experience {
         let action = Action::from_index(bytes[r + 4] as usize)
             .ok_or_else(|| ReplayError::Corrupt(format!("action index {}", bytes[r + 4])))?;
         let flags = bytes[r + 6];
-        if flags > 3 {
+        if flags & 0b1100 != 0 {
             return Err(ReplayError::Corrupt(format!("flags byte {flags}")));
         }
         Ok(Experience {
@@ -246,7 +251,30 @@ impl Experience {
             terminal: read_bool(bytes[r + 5])?,
             success: flags & 1 != 0,
             demo: flags & 2 != 0,
+            horizon: (flags >> 4) + 1,
         })
+    }
+}
+
+/// Ours, n-step returns (`learning.n_step`): rewrites an episode's experiences, in order, so
+/// that experience t holds `Σ_{i<h} γ^i r_{t+i}` (summed in `f32` from i = 0), the state and
+/// terminal flag of experience t + h − 1 and horizon h, with `h = min(n, len − t)`. `n = 1`
+/// leaves every experience as it is.
+pub fn n_step_returns(episode: &mut [Experience], n: usize, gamma: f32) {
+    let len = episode.len();
+    for t in 0..len {
+        let h = n.min(len - t);
+        let (mut sum, mut discount) = (0.0f32, 1.0f32);
+        for e in &episode[t..t + h] {
+            sum += discount * e.reward;
+            discount *= gamma;
+        }
+        let last = episode[t + h - 1];
+        let e = &mut episode[t];
+        e.reward = sum;
+        e.next_state = last.next_state;
+        e.terminal = last.terminal;
+        e.horizon = h as u8;
     }
 }
 

@@ -3,7 +3,7 @@
 
 use crate::nn::{Adam, QNet, row_max, soft_update};
 
-use super::loss::{TdLoss, margin_loss, td_loss, td_targets};
+use super::loss::{TdLoss, margin_loss, td_loss, td_targets, td_targets_general};
 
 /// One batch of transitions for [`train_step`].
 #[derive(Clone, Copy, Debug)]
@@ -34,6 +34,11 @@ pub struct StepConfig {
     pub margin: f32,
     /// Weight λ of the large-margin loss; 0 switches it off (the paper has none).
     pub margin_weight: f32,
+    /// Ours: Double DQN targets (`learning.double_dqn`).
+    pub double_dqn: bool,
+    /// Ours: hard target updates (`learning.target_update_every > 0`): no soft update; the
+    /// caller says when to copy θᵖ into θᵗ ([`StepExtras::sync_target`]).
+    pub hard_target: bool,
 }
 
 impl Default for StepConfig {
@@ -45,6 +50,8 @@ impl Default for StepConfig {
             loss: TdLoss::Squared,
             margin: 0.8,
             margin_weight: 0.0,
+            double_dqn: false,
+            hard_target: false,
         }
     }
 }
@@ -63,6 +70,16 @@ pub struct StepStats {
 pub struct StepBuffers {
     y: Vec<f32>,
     dq: Vec<f32>,
+    next_actions: Vec<usize>,
+}
+
+/// What a step needs beyond the [`Batch`] for the extensions (ours), in [`train_step_with`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepExtras<'a> {
+    /// Per transition, the bootstrap discount γ^h of its n-step return; empty: γ for all.
+    pub discounts: &'a [f32],
+    /// With `hard_target`: copy θᵖ into θᵗ after this step.
+    pub sync_target: bool,
 }
 
 /// One DQN learning step, exactly as the benchmark script's `train_step`:
@@ -80,19 +97,65 @@ pub fn train_step(
     cfg: &StepConfig,
     bufs: &mut StepBuffers,
 ) -> StepStats {
+    train_step_with(
+        primary,
+        target,
+        adam,
+        batch,
+        &StepExtras::default(),
+        cfg,
+        bufs,
+    )
+}
+
+/// [`train_step`] with the extensions (ours, each off by default): Double DQN targets
+/// (`cfg.double_dqn`: the next action is the primary network's argmax, valued by the target
+/// network), per-transition discounts of n-step returns (`extras.discounts`), and hard target
+/// updates (`cfg.hard_target`: no soft update; θᵗ ← θᵖ when `extras.sync_target`). With all
+/// off it is [`train_step`], bit for bit.
+pub fn train_step_with(
+    primary: &mut QNet,
+    target: &mut QNet,
+    adam: &mut Adam,
+    batch: &Batch<'_>,
+    extras: &StepExtras<'_>,
+    cfg: &StepConfig,
+    bufs: &mut StepBuffers,
+) -> StepStats {
     let n = batch.actions.len();
     let na = primary.num_actions();
     bufs.y.resize(bufs.y.len().max(n), 0.0);
     bufs.dq.resize(bufs.dq.len().max(n * na), 0.0);
+    if cfg.double_dqn {
+        // Before the forward on `obs`, whose activations the backward pass needs.
+        let q_primary_next = primary.forward(batch.next_obs, n);
+        bufs.next_actions.clear();
+        bufs.next_actions
+            .extend(q_primary_next.chunks_exact(na).map(crate::nn::argmax));
+    }
     let q_next = target.forward(batch.next_obs, n);
-    td_targets(
-        q_next,
-        na,
-        batch.rewards,
-        batch.dones,
-        cfg.gamma,
-        &mut bufs.y,
-    );
+    if !cfg.double_dqn && extras.discounts.is_empty() {
+        td_targets(
+            q_next,
+            na,
+            batch.rewards,
+            batch.dones,
+            cfg.gamma,
+            &mut bufs.y,
+        );
+    } else {
+        let chosen = cfg.double_dqn.then_some(&bufs.next_actions[..]);
+        td_targets_general(
+            q_next,
+            na,
+            batch.rewards,
+            batch.dones,
+            extras.discounts,
+            cfg.gamma,
+            chosen,
+            &mut bufs.y,
+        );
+    }
     let q = primary.forward(batch.obs, n);
     let mut loss = td_loss(q, na, batch.actions, &bufs.y, cfg.loss, &mut bufs.dq);
     if cfg.margin_weight > 0.0 && !batch.expert.is_empty() {
@@ -114,7 +177,11 @@ pub fn train_step(
     primary.backward(batch.obs, n, &bufs.dq[..n * na]);
     let (params, grad) = primary.params_and_grad();
     adam.step(params, grad);
-    soft_update(target.params_mut(), primary.params(), cfg.tau);
+    if !cfg.hard_target {
+        soft_update(target.params_mut(), primary.params(), cfg.tau);
+    } else if extras.sync_target {
+        target.params_mut().copy_from_slice(primary.params());
+    }
     StepStats {
         loss,
         mean_max_q: sum_max / n as f32,

@@ -28,10 +28,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::dqn::config::{ExploitNetwork, TrainConfig};
 use crate::dqn::metrics::EpisodeRow;
-use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule};
+use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule, n_step_returns};
 use crate::dqn::sampler::ExplorationSampler;
 use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
-use crate::dqn::step::{Batch, StepBuffers, StepConfig, train_step};
+use crate::dqn::step::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
 use crate::eval::outcome_name;
 use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax};
 use crate::render::{BatchRenderer, Renderer};
@@ -115,6 +115,34 @@ pub struct Timing {
     pub split: TimeSplit,
 }
 
+/// Wall time of one episode's parts, added to [`TimeSplit`] at its end.
+#[derive(Default)]
+struct EpisodeClock {
+    sim: Duration,
+    render: Duration,
+    act: Duration,
+}
+
+/// Ours: a planner demonstration in progress (see `DemoConfig`).
+struct Demonstration {
+    /// The planner's remaining actions.
+    plan: std::vec::IntoIter<Action>,
+    /// DAgger's labels of the agent's off-plan steps, stored with the episode.
+    labels: Vec<Experience>,
+    /// The agent took the last step.
+    agent_turn: bool,
+}
+
+/// Who chose a step of a demonstration.
+enum DemoStep {
+    /// The agent's greedy action (`agent_share`).
+    Agent(Action),
+    /// The planner's.
+    Planned(Action),
+    /// Neither: no demonstration, or its plan is used up; Algorithm 1 chooses.
+    None,
+}
+
 /// Everything the loop holds between episodes.
 pub struct Trainer {
     config: TrainConfig,
@@ -144,6 +172,7 @@ pub struct Trainer {
     batch_rewards: Vec<f32>,
     batch_dones: Vec<bool>,
     batch_expert: Vec<bool>,
+    batch_discounts: Vec<f32>,
     step_bufs: StepBuffers,
     episode: Vec<Experience>,
     session_start: Instant,
@@ -180,7 +209,10 @@ impl Trainer {
         let batch = l.batch_size as usize;
         let frame = 3 * h * w;
         let env_cfg = env_config(&config);
-        let scene_gen = env_cfg.scenes.clone();
+        let scene_gen = GenConfig {
+            near_distance: config.scenes.near_distance,
+            ..env_cfg.scenes.clone()
+        };
         Ok(Trainer {
             sampler: ExplorationSampler::from_config(&config),
             schedule: ExploitSchedule::from_config(&config),
@@ -192,6 +224,8 @@ impl Trainer {
                 loss: l.loss,
                 margin: config.demonstrations.margin,
                 margin_weight: config.demonstrations.margin_weight,
+                double_dqn: l.double_dqn,
+                hard_target: l.target_update_every > 0,
             },
             rng: Streams {
                 exploit: seeds::stream(config.seed, Stream::ExploitCoin),
@@ -220,6 +254,7 @@ impl Trainer {
             batch_rewards: Vec::with_capacity(batch),
             batch_dones: Vec::with_capacity(batch),
             batch_expert: Vec::with_capacity(batch),
+            batch_discounts: Vec::with_capacity(batch),
             step_bufs: StepBuffers::default(),
             episode: Vec::with_capacity(config.task.max_steps as usize),
             session_start: Instant::now(),
@@ -289,46 +324,33 @@ impl Trainer {
     }
 
     /// One episode of Algorithm 1 (lines 3–15) and its metrics row.
+    ///
+    /// This reads as Algorithm 1; each extension beyond the paper is one switchable piece in a
+    /// method of its own, a no-op with its config at the default:
+    /// - planner demonstrations and their agent steps (`demonstrations`): [`Self::demonstration`],
+    ///   [`Self::demo_step`], [`Self::after_demo_step`];
+    /// - DQfD's pre-training phase (`demonstrations.pretrain_*`): [`Self::pretraining`], and in
+    ///   [`Self::storing_rule_of`] and [`Self::learning_steps`];
+    /// - the training-scene mixture (`scenes`): [`Self::episode_scene`].
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
-        let p_exploit = self.schedule.p_exploit(k);
+        let p_exploit = self.exploit_probability(k);
+        let mut clock = EpisodeClock::default();
 
         // Line 3: a fresh training scene, reproducible from (seed, k).
         let t0 = Instant::now();
-        let scene = generate::train_scene(
-            seeds::train_scene_seed(self.config.seed, u64::from(k)),
-            &self.scene_gen,
-        );
+        let scene = self.episode_scene(k);
         self.env.reset_to(&scene)?;
         let geometry = self.env.state().geometry;
-        let mut sim_time = t0.elapsed();
-        let (mut render_time, mut act_time) = (Duration::ZERO, Duration::ZERO);
+        clock.sim = t0.elapsed();
 
-        // Ours, beyond the paper: with probability p·(1 − P_exploit) the planner drives this
-        // episode (see `DemoConfig`). The coin is drawn only when demonstrations are on, so
-        // with them off the run is the paper's method, stream for stream.
-        let (p_demo, agent_share, pretrain_episodes, pretrain_steps) = {
-            let d = &self.config.demonstrations;
-            (
-                d.probability,
-                d.agent_share,
-                d.pretrain_episodes,
-                d.pretrain_steps,
-            )
-        };
-        // Ours, DQfD's pre-training phase: the first `pretrain_episodes` are demonstrations.
-        let pretraining = k <= pretrain_episodes;
-        let guided = pretraining
-            || p_demo > 0.0 && self.rng.demo.random::<f64>() < p_demo * (1.0 - p_exploit);
-        let mut plan = Vec::new().into_iter();
-        if guided {
-            plan = self.plan_from(self.env.clone()).into_iter();
-        }
-        let is_demo = plan.len() > 0;
+        // Ours: the planner may drive this episode (off by default).
+        let pretraining = self.pretraining(k);
+        let mut demo = self.demonstration(p_exploit, pretraining);
+        let is_demo = demo.is_some();
 
         // Lines 4–12: act until the episode ends, recording e_t = (x_t, a_t, r_t, x_{t+1}).
         self.episode.clear();
-        let mut labels = Vec::new();
         let mut exploit_actions = 0;
         let mut episode_return = 0.0f32;
         let outcome = loop {
@@ -336,80 +358,53 @@ impl Trainer {
             // Lines 5–9. The coin is drawn every step (also when P_exploit is 0 or 1), so the
             // streams do not depend on the schedule's value.
             let exploit = self.rng.exploit.random::<f64>() < p_exploit;
-            // Ours: in a demonstration, the agent takes this step (`agent_share`). The coin is
-            // drawn only in demonstrations with a share, so runs without are unchanged.
-            let agent_turn =
-                plan.len() > 0 && agent_share > 0.0 && self.rng.demo.random::<f64>() < agent_share;
-            let (action, planned) = if agent_turn {
-                exploit_actions += 1;
-                let a = self.greedy(&state, &mut render_time, &mut act_time);
-                match plan.next() {
-                    Some(planned) if planned != a => {
-                        // Off the plan. DAgger's label: what the planner would have done here,
-                        // played on a copy of the episode, is stored as a flagged experience
-                        // beside the agent's own; the planner plans again from wherever the
-                        // agent's step leads (below).
-                        let t = Instant::now();
-                        let mut fork = self.env.clone();
-                        let step = fork.step(planned);
-                        sim_time += t.elapsed();
-                        let mut label = Experience::new(
-                            &state,
-                            planned,
-                            step.reward.total,
-                            fork.state(),
-                            step.outcome.is_some(),
-                        )?;
-                        label.demo = true;
-                        labels.push(label);
-                        plan = Vec::new().into_iter();
-                    }
-                    _ => {}
+            let (action, planned) = match self.demo_step(&mut demo, &state, &mut clock)? {
+                DemoStep::Agent(a) => {
+                    exploit_actions += 1;
+                    (a, false)
                 }
-                (a, false)
-            } else if let Some(a) = plan.next() {
-                (a, true)
-            } else if exploit {
-                exploit_actions += 1;
-                (self.greedy(&state, &mut render_time, &mut act_time), false)
-            } else {
-                (self.sampler.sample(&state, &mut self.rng.explore), false)
+                DemoStep::Planned(a) => (a, true),
+                DemoStep::None if exploit => {
+                    exploit_actions += 1;
+                    (
+                        self.greedy(&state, &mut clock.render, &mut clock.act),
+                        false,
+                    )
+                }
+                DemoStep::None => (self.sampler.sample(&state, &mut self.rng.explore), false),
             };
             // Lines 10–11.
             let t = Instant::now();
             let step = self.env.step(action);
-            sim_time += t.elapsed();
+            clock.sim += t.elapsed();
             episode_return += step.reward.total;
             let mut experience = Experience::new(
                 &state,
                 action,
                 step.reward.total,
                 self.env.state(),
-                step.outcome.is_some(),
+                self.is_terminal(step.outcome),
             )?;
             experience.demo = planned;
             self.episode.push(experience);
             if let Some(outcome) = step.outcome {
                 break outcome;
             }
-            if agent_turn && plan.len() == 0 {
-                plan = self.plan_from(self.env.clone()).into_iter();
-            }
+            self.after_demo_step(&mut demo);
         };
         let steps = self.episode.len() as u32;
-        // The planner's labels of the agent's off-plan steps are stored with the episode.
-        self.episode.append(&mut labels);
+        // Ours, n-step returns (`learning.n_step`; 1, the paper, changes nothing).
+        let n = self.config.learning.n_step as usize;
+        if n > 1 {
+            n_step_returns(&mut self.episode, n, self.config.learning.gamma);
+        }
+        // Ours: the planner's labels of the agent's off-plan steps are stored with the episode.
+        if let Some(d) = &mut demo {
+            self.episode.append(&mut d.labels);
+        }
 
-        // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1). The
-        // pre-training demonstrations (ours) are DQfD's demonstration set: all are kept.
-        let rule = if pretraining {
-            StoringRule {
-                buffer_control: false,
-                ..self.storing_rule
-            }
-        } else {
-            self.storing_rule
-        };
+        // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1).
+        let rule = self.storing_rule_of(pretraining);
         let stored = self.replay.store_episode(
             &self.episode,
             geometry,
@@ -418,39 +413,17 @@ impl Trainer {
             &mut self.rng.store,
         )? as u32;
 
-        // Lines 14–15: learning rounds by the update policy (Sec. IV-D.2). During pre-training
-        // (ours) there is none until its last episode, which runs all its steps at once.
-        let (rounds, learning_steps) = if pretraining {
-            let steps = if k == pretrain_episodes && !self.replay.is_empty() {
-                pretrain_steps
-            } else {
-                0
-            };
-            (0, steps)
-        } else {
-            let rounds = self.update_rule.rounds(
-                self.replay.len(),
-                self.replay.success_ratio(),
-                &mut self.rng.update,
-            );
-            (rounds, rounds * self.config.update.round_steps)
-        };
-        let (mut loss_sum, mut q_sum) = (0.0f64, 0.0f64);
-        for _ in 0..learning_steps {
-            let (loss, max_q, r, l) = self.learn_step();
-            loss_sum += f64::from(loss);
-            q_sum += f64::from(max_q);
-            render_time += r;
-            self.time.learning += l.as_secs_f64();
-        }
+        // Lines 14–15: learning rounds by the update policy (Sec. IV-D.2).
+        let (rounds, learning_steps) = self.learning_steps(k, steps, pretraining);
+        let (loss_sum, q_sum) = self.learn(learning_steps, &mut clock);
 
         let c = &mut self.counters;
         c.episodes = k;
         c.actions += u64::from(steps);
         c.learning_steps += u64::from(learning_steps);
-        self.time.simulation += sim_time.as_secs_f64();
-        self.time.rendering += render_time.as_secs_f64();
-        self.time.acting += act_time.as_secs_f64();
+        self.time.simulation += clock.sim.as_secs_f64();
+        self.time.rendering += clock.render.as_secs_f64();
+        self.time.acting += clock.act.as_secs_f64();
         let mean = |s: f64| (learning_steps > 0).then(|| (s / f64::from(learning_steps)) as f32);
         Ok(EpisodeRow {
             episode: k,
@@ -469,6 +442,176 @@ impl Trainer {
             mean_max_q: mean(q_sum),
             wall_time_s: self.wall_time(),
         })
+    }
+
+    /// Alg. 1 lines 5–9's P_exploit of episode `k`: Eq. 8, at most `1 − epsilon_floor` (ours;
+    /// with the floor at 0, `min(p, 1)` is `p`, bit for bit).
+    fn exploit_probability(&self, k: u32) -> f64 {
+        self.schedule
+            .p_exploit(k)
+            .min(1.0 - self.config.schedule.epsilon_floor)
+    }
+
+    /// Whether an experience that ended with `outcome` is terminal (no bootstrap): every
+    /// episode end, but a timeout with `learning.timeout_bootstrap` (ours: a truncation).
+    pub fn is_terminal(&self, outcome: Option<crate::sim::Outcome>) -> bool {
+        match outcome {
+            None => false,
+            Some(crate::sim::Outcome::Timeout) => !self.config.learning.timeout_bootstrap,
+            Some(_) => true,
+        }
+    }
+
+    /// Lines 14–15: `learning_steps` minibatch steps; the sums of their losses and mean max-Q.
+    fn learn(&mut self, learning_steps: u32, clock: &mut EpisodeClock) -> (f64, f64) {
+        let (mut loss_sum, mut q_sum) = (0.0f64, 0.0f64);
+        let every = u64::from(self.config.learning.target_update_every);
+        for i in 0..learning_steps {
+            // Ours, hard target updates: θᵗ ← θᵖ after every `every`-th step of the run.
+            let index = self.counters.learning_steps + u64::from(i) + 1;
+            let sync = every > 0 && index % every == 0;
+            let (loss, max_q, r, l) = self.learn_step(sync);
+            loss_sum += f64::from(loss);
+            q_sum += f64::from(max_q);
+            clock.render += r;
+            self.time.learning += l.as_secs_f64();
+        }
+        (loss_sum, q_sum)
+    }
+
+    /// Rounds and minibatch steps after episode `k` (Sec. IV-D.2's update policy, or DQfD's
+    /// pre-training, ours: no learning until its last episode, which runs all its steps).
+    /// With `update.steps_per_action` (ours), the run's actions decide instead: see
+    /// `UpdateConfig::steps_per_action`.
+    fn learning_steps(&mut self, k: u32, steps: u32, pretraining: bool) -> (u32, u32) {
+        let per_action = self.config.update.steps_per_action;
+        if pretraining {
+            let d = &self.config.demonstrations;
+            let steps = if k == d.pretrain_episodes && !self.replay.is_empty() {
+                d.pretrain_steps
+            } else {
+                0
+            };
+            return (0, steps);
+        }
+        if per_action > 0.0 {
+            if self.replay.len() < self.update_rule.min_buffer {
+                return (0, 0);
+            }
+            let before = self.counters.actions as f64 * per_action;
+            let after = (self.counters.actions + u64::from(steps)) as f64 * per_action;
+            return (0, (after.floor() - before.floor()) as u32);
+        }
+        let rounds = self.update_rule.rounds(
+            self.replay.len(),
+            self.replay.success_ratio(),
+            &mut self.rng.update,
+        );
+        (rounds, rounds * self.config.update.round_steps)
+    }
+
+    /// Line 13's storing rule; the pre-training demonstrations (ours) are DQfD's demonstration
+    /// set: all are kept.
+    fn storing_rule_of(&self, pretraining: bool) -> StoringRule {
+        if pretraining {
+            StoringRule {
+                buffer_control: false,
+                ..self.storing_rule
+            }
+        } else {
+            self.storing_rule
+        }
+    }
+
+    /// Ours, DQfD's pre-training phase: episode `k` is one of the first `pretrain_episodes`.
+    fn pretraining(&self, k: u32) -> bool {
+        k <= self.config.demonstrations.pretrain_episodes
+    }
+
+    /// Ours (`DemoConfig`): with probability p·(1 − P_exploit), or always while pre-training,
+    /// the planner drives the episode: its plan from the episode's start, or `None` (an
+    /// ordinary episode) when it is not a demonstration or the planner finds no plan. The coin
+    /// is drawn only when demonstrations are on, so with them off the run is the paper's
+    /// method, stream for stream.
+    fn demonstration(&mut self, p_exploit: f64, pretraining: bool) -> Option<Demonstration> {
+        let p_demo = self.config.demonstrations.probability;
+        let guided = pretraining
+            || p_demo > 0.0 && self.rng.demo.random::<f64>() < p_demo * (1.0 - p_exploit);
+        if !guided {
+            return None;
+        }
+        let plan = self.plan_from(self.env.clone());
+        (!plan.is_empty()).then(|| Demonstration {
+            plan: plan.into_iter(),
+            labels: Vec::new(),
+            agent_turn: false,
+        })
+    }
+
+    /// Ours: the demonstration's choice of this step, if any. With `agent_share`, the agent
+    /// takes the step with that probability (a coin drawn only in demonstrations with a share
+    /// and a plan left); when its greedy action leaves the plan, DAgger's label (what the
+    /// planner would have done here, played on a copy of the episode) is kept as a flagged
+    /// experience, and the plan is dropped, to be made again from wherever the agent's step
+    /// leads ([`Self::after_demo_step`]). Otherwise the plan's next action, while it lasts.
+    fn demo_step(
+        &mut self,
+        demo: &mut Option<Demonstration>,
+        state: &SimState,
+        clock: &mut EpisodeClock,
+    ) -> Result<DemoStep, TrainError> {
+        let Some(d) = demo else {
+            return Ok(DemoStep::None);
+        };
+        let agent_share = self.config.demonstrations.agent_share;
+        d.agent_turn =
+            d.plan.len() > 0 && agent_share > 0.0 && self.rng.demo.random::<f64>() < agent_share;
+        if !d.agent_turn {
+            return Ok(d.plan.next().map_or(DemoStep::None, DemoStep::Planned));
+        }
+        let a = self.greedy(state, &mut clock.render, &mut clock.act);
+        if let Some(planned) = d.plan.next()
+            && planned != a
+        {
+            let t = Instant::now();
+            let mut fork = self.env.clone();
+            let step = fork.step(planned);
+            clock.sim += t.elapsed();
+            let mut label = Experience::new(
+                state,
+                planned,
+                step.reward.total,
+                fork.state(),
+                self.is_terminal(step.outcome),
+            )?;
+            label.demo = true;
+            d.labels.push(label);
+            d.plan = Vec::new().into_iter();
+        }
+        Ok(DemoStep::Agent(a))
+    }
+
+    /// Ours: after an agent step that left the plan, the planner plans again from here.
+    fn after_demo_step(&mut self, demo: &mut Option<Demonstration>) {
+        if let Some(d) = demo
+            && d.agent_turn
+            && d.plan.len() == 0
+        {
+            d.plan = self.plan_from(self.env.clone()).into_iter();
+        }
+    }
+
+    /// The scene of training episode `k`: the training distribution's scene of its seed, or
+    /// (ours, `scenes.near_share`) the near distribution's. The coin is looked at only when the
+    /// share is positive, so with the default the scene is the paper's.
+    pub fn episode_scene(&self, k: u32) -> crate::sim::Scene {
+        let seed = seeds::train_scene_seed(self.config.seed, u64::from(k));
+        let p = self.config.scenes.near_probability(k);
+        if p > 0.0 && seeds::scene_mix_coin(self.config.seed, u64::from(k)) < p {
+            generate::near_scene(seed, &self.scene_gen)
+        } else {
+            generate::train_scene(seed, &self.scene_gen)
+        }
     }
 
     /// The planner's actions onwards from `env` (empty when it finds no plan within the
@@ -508,7 +651,7 @@ impl Trainer {
 
     /// One minibatch step: sample uniformly from D, re-render x and x', Eq. 2 loss, Adam, soft
     /// update. Returns loss, mean max-Q, rendering time and learning time.
-    fn learn_step(&mut self) -> (f32, f32, Duration, Duration) {
+    fn learn_step(&mut self, sync_target: bool) -> (f32, f32, Duration, Duration) {
         let n = self.config.learning.batch_size as usize;
         self.replay
             .sample_indices(n, &mut self.rng.sample, &mut self.batch_idx)
@@ -529,15 +672,21 @@ impl Trainer {
         self.batch_rewards.clear();
         self.batch_dones.clear();
         self.batch_expert.clear();
+        self.batch_discounts.clear();
+        let n_step = self.config.learning.n_step > 1;
+        let gamma = self.config.learning.gamma;
         for &i in &self.batch_idx {
             let e = self.replay.get(i);
             self.batch_actions.push(e.action.index());
             self.batch_rewards.push(e.reward);
             self.batch_dones.push(e.terminal);
             self.batch_expert.push(e.demo);
+            if n_step {
+                self.batch_discounts.push(gamma.powi(i32::from(e.horizon)));
+            }
         }
         let t = Instant::now();
-        let stats = train_step(
+        let stats = train_step_with(
             &mut self.primary,
             &mut self.target,
             &mut self.adam,
@@ -548,6 +697,10 @@ impl Trainer {
                 next_obs: &self.batch_next,
                 dones: &self.batch_dones,
                 expert: &self.batch_expert,
+            },
+            &StepExtras {
+                discounts: &self.batch_discounts,
+                sync_target,
             },
             &self.step_cfg,
             &mut self.step_bufs,

@@ -31,6 +31,21 @@
 //! # Test distribution ([`test_scene`])
 //! - `n` obstacles placed uniformly at random (no "between" rule and no lane rule), so the
 //!   target may be blocked, as in the paper's 3- and 4-obstacle tests.
+//!
+//! # Near distribution ([`near_scene`]; ours, beyond the paper, issue 43)
+//! Easy scenes, which the paper's Fig. 5c implies its training distribution had ("only in very
+//! simple scenes" at first) and the training distribution above has none of (its object–target
+//! distance is 11.6–32.6 cm, since a blocker between them needs about 11 cm). It does *not*
+//! follow the "target ahead" guarantee above; instead:
+//! - Tool and object as in both distributions.
+//! - The target centre is `d` from the object's, `d` uniform in `near_distance` (`[3, 12]` cm),
+//!   in a direction uniform within `near_angle` (45°) of straight ahead (+y); so the object
+//!   always has to move forward, at most 45° sideways.
+//! - `train_obstacles` (2) obstacles, placed uniformly as in test scenes, but none on the
+//!   straight path: every obstacle centre is at least `cube_size + body_clearance` (5 cm) from
+//!   the object→target segment, so the straight push is free.
+//! - Its own seed domain: the near scene of seed S has nothing to do with the training or test
+//!   scene of S, and adding this distribution changed neither of those.
 
 use crate::sim::geom::{self, square_square_separation, squares_separation};
 use crate::sim::scene::{Cube, Scene, ScenePhysics};
@@ -44,6 +59,8 @@ use serde::{Deserialize, Serialize};
 const TRAIN_DOMAIN: u64 = 0x7452_4149_4e5f_5343; // "tRAIN_SC"
 /// Mixed into the seed of the test generator (with the obstacle count).
 const TEST_DOMAIN: u64 = 0x5445_5354_5f53_4345; // "TEST_SCE"
+/// Mixed into the seed of the near generator (with the obstacle count).
+const NEAR_DOMAIN: u64 = 0x4e45_4152_5f53_4345; // "NEAR_SCE"
 
 /// Parameters of the generators. `Default` gives the distributions described in the module docs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,6 +87,11 @@ pub struct GenConfig {
     pub lane: Option<f32>,
     /// Attempts before giving up (10 000).
     pub max_attempts: u32,
+    /// Near distribution only: range of the object–target distance, cm (`[3, 12]`).
+    pub near_distance: [f32; 2],
+    /// Near distribution only: largest angle of the object→target direction from straight
+    /// ahead (+y), degrees (45).
+    pub near_angle: f32,
 }
 
 impl Default for GenConfig {
@@ -85,6 +107,8 @@ impl Default for GenConfig {
             body_clearance: 1.0,
             lane: None,
             max_attempts: 10_000,
+            near_distance: [3.0, 12.0],
+            near_angle: 45.0,
         }
     }
 }
@@ -103,7 +127,7 @@ impl GenConfig {
     "no acceptable {distribution} scene for seed {seed} in {attempts} attempts: the generator configuration (or the rejection predicate) admits (almost) none"
 )]
 pub struct GenError {
-    /// `"training"` or `"test"`.
+    /// `"training"`, `"test"` or `"near"`.
     pub distribution: &'static str,
     /// The seed.
     pub seed: u64,
@@ -146,6 +170,9 @@ pub enum Distribution {
     Train,
     /// Test scenes: obstacles placed at random, without the "between" rule (Sec. V-E.4).
     Test,
+    /// Ours, beyond the paper: easy scenes, the target 3–12 cm from the object with a free
+    /// straight path (see the module docs).
+    Near,
 }
 
 /// The scene of `seed` with `n_obstacles` obstacles from `distribution` (for the training
@@ -165,7 +192,38 @@ pub fn try_scene(
             try_train_scene(seed, &cfg)
         }
         Distribution::Test => try_test_scene(seed, n_obstacles, cfg),
+        Distribution::Near => {
+            let cfg = GenConfig {
+                train_obstacles: n_obstacles,
+                ..cfg.clone()
+            };
+            try_near_scene(seed, &cfg)
+        }
     }
+}
+
+/// A near-distribution scene with `cfg.train_obstacles` obstacles (see the module docs).
+///
+/// # Panics
+/// If `cfg` admits no scene (see [`try_near_scene`]).
+pub fn near_scene(seed: u64, cfg: &GenConfig) -> Scene {
+    try_near_scene(seed, cfg).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// [`near_scene`], or an error if `cfg` admits no scene.
+pub fn try_near_scene(seed: u64, cfg: &GenConfig) -> Result<Scene, GenError> {
+    let n = cfg.train_obstacles;
+    let mut rng = rng_for(seed, NEAR_DOMAIN.wrapping_add(n as u64));
+    for _ in 0..cfg.max_attempts {
+        if let Some(scene) = sample_near(&mut rng, n, cfg) {
+            return Ok(scene);
+        }
+    }
+    Err(GenError {
+        distribution: "near",
+        seed,
+        attempts: cfg.max_attempts,
+    })
 }
 
 /// A training-distribution scene (see the module docs).
@@ -355,6 +413,59 @@ fn sample_test(rng: &mut Pcg64, n: usize, cfg: &GenConfig) -> Option<Scene> {
     for _ in 0..n {
         let p = random_obstacle(rng, &scene, cfg);
         if !obstacle_fits(&scene, p, cfg) {
+            return None;
+        }
+        scene.obstacles.push(Cube::at(p));
+    }
+    debug_assert!(scene.validate().is_ok());
+    Some(scene)
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f32 {
+    let ab = b - a;
+    let len2 = ab.length_squared();
+    let t = if len2 == 0.0 {
+        0.0
+    } else {
+        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+    };
+    (p - (a + ab * t)).length()
+}
+
+/// `true` if obstacle centre `p` keeps the near distribution's straight path free: at least
+/// `cube_size + body_clearance` from the object→target segment.
+pub fn off_near_path(scene: &Scene, p: Vec2, cfg: &GenConfig) -> bool {
+    segment_distance(p, scene.object.pos, scene.target) >= scene.cube_size + cfg.body_clearance
+}
+
+fn sample_near(rng: &mut Pcg64, n: usize, cfg: &GenConfig) -> Option<Scene> {
+    let g = cfg.geometry;
+    let tool = Vec2::new(0.5 * g.surface.x, g.tool_radius);
+    let object = round_cm(Vec2::new(
+        tool.x + uniform(rng, -cfg.object_lateral, cfg.object_lateral),
+        uniform(rng, cfg.object_y[0], cfg.object_y[1]),
+    ));
+    let d = uniform(rng, cfg.near_distance[0], cfg.near_distance[1]);
+    let angle = uniform(rng, -cfg.near_angle, cfg.near_angle).to_radians();
+    // The angle is measured from +y: positive turns towards +x. `libm`'s sine and cosine give
+    // the same bits on every platform (the system's need not).
+    let target = round_cm(object + d * Vec2::new(libm::sinf(angle), libm::cosf(angle)));
+    let te = 0.5 * g.target_size + cfg.edge_clearance;
+    if target.x < te || target.x > g.surface.x - te || target.y < te || target.y > g.surface.y - te
+    {
+        return None;
+    }
+    let mut scene = Scene::new(&g, cfg.physics, tool, Cube::at(object), target);
+    let ok = cube_on_surface(&scene, object, cfg)
+        && geom::disc_square_separation(tool, g.tool_radius, object, 0.0, g.cube_size)
+            >= cfg.body_clearance;
+    if !ok {
+        return None;
+    }
+    for _ in 0..n {
+        let p = random_obstacle(rng, &scene, cfg);
+        if !obstacle_fits(&scene, p, cfg) || !off_near_path(&scene, p, cfg) {
             return None;
         }
         scene.obstacles.push(Cube::at(p));

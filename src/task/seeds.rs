@@ -33,6 +33,9 @@ pub enum Stream {
     UpdateCoin,
     /// The demonstration-episode coin (drawn only when demonstrations are on).
     DemoCoin,
+    /// The actions of `rearrange explore`'s measurement episodes (one stream per episode,
+    /// [`episode_stream`]); no training run draws from it.
+    ExploreMeasure,
 }
 
 impl Stream {
@@ -46,6 +49,7 @@ impl Stream {
             Stream::ReplaySample => 5,
             Stream::UpdateCoin => 6,
             Stream::DemoCoin => 7,
+            Stream::ExploreMeasure => 8,
         }
     }
 }
@@ -71,6 +75,15 @@ pub fn stream(seed: u64, consumer: Stream) -> Pcg64 {
     Pcg64::new(mix(seed, 2 * id), mix(seed, 2 * id + 1))
 }
 
+/// The stream of `consumer` for episode `episode` of seed `seed`, for work split into
+/// independent episodes (e.g. run in parallel): [`stream`] of a seed mixed with the episode.
+pub fn episode_stream(seed: u64, consumer: Stream, episode: u64) -> Pcg64 {
+    stream(
+        splitmix64(seed ^ splitmix64(episode ^ 0x4550_4953_4f44_4521)),
+        consumer,
+    )
+}
+
 /// Seed of the scene of training episode `episode` (1-based) of run seed `seed`; top bit clear.
 pub fn train_scene_seed(seed: u64, episode: u64) -> u64 {
     splitmix64(seed ^ splitmix64(episode)) & !(1 << 63)
@@ -80,6 +93,17 @@ pub fn train_scene_seed(seed: u64, episode: u64) -> u64 {
 /// never equals a training scene seed.
 pub fn eval_scene_seed(eval_seed: u64, index: u64) -> u64 {
     splitmix64(eval_seed.wrapping_add(0xE7A1) ^ splitmix64(index)) | (1 << 63)
+}
+
+/// The scene-distribution coin of training episode `episode` (1-based) of run seed `seed`: a
+/// uniform number in `[0, 1)` (53 bits) that decides whether the episode's scene comes from the
+/// near distribution (`scenes.near_share`, ours). A pure function of `(seed, episode)`, like
+/// [`train_scene_seed`], so it holds no state to checkpoint; it is independent of the scene
+/// seed (another salt) and of every [`Stream`].
+pub fn scene_mix_coin(seed: u64, episode: u64) -> f64 {
+    const SALT: u64 = 0x5343_454e_455f_4d49; // "SCENE_MI"
+    let bits = splitmix64(seed ^ SALT ^ splitmix64(episode.wrapping_add(SALT)));
+    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// The full state of a PCG-64 stream, for checkpoints: restoring it continues the stream exactly.
@@ -145,6 +169,8 @@ mod tests {
             Stream::ReplayStore,
             Stream::ReplaySample,
             Stream::UpdateCoin,
+            Stream::DemoCoin,
+            Stream::ExploreMeasure,
         ];
         let mut firsts = Vec::new();
         for s in all {
@@ -170,6 +196,17 @@ mod tests {
         for _ in 0..10 {
             assert_eq!(rng.next_u64(), restored.next_u64());
         }
+    }
+
+    #[test]
+    fn scene_mix_coin_is_uniform_and_reproducible() {
+        let n = 20_000;
+        let coins: Vec<f64> = (1..=n).map(|k| scene_mix_coin(7, k)).collect();
+        assert!(coins.iter().all(|c| (0.0..1.0).contains(c)));
+        let below = coins.iter().filter(|&&c| c < 0.25).count() as f64 / n as f64;
+        assert!((below - 0.25).abs() < 0.015, "{below}");
+        assert_eq!(scene_mix_coin(7, 3), coins[2]);
+        assert_ne!(scene_mix_coin(8, 3), coins[2]);
     }
 
     #[test]

@@ -1,0 +1,126 @@
+//! Contract of `rearrange::dqn::explore` and the training scene mixture (issue 43): pure
+//! exploration counts are a pure function of the seed, whatever the number of threads, and
+//! account for every episode; near scenes are solved by exploration far more often than
+//! training scenes; a run's episode plays its training scene by default and its near scene
+//! when `scenes.near_share` says so, the share falling as `near_hold` / `near_anneal` say.
+
+use rearrange::dqn::TrainConfig;
+use rearrange::dqn::config::{ConfigFile, ScenesConfig};
+use rearrange::dqn::explore::{ExploreOutcomes, explore};
+use rearrange::dqn::sampler::ExplorationSampler;
+use rearrange::dqn::seeds;
+use rearrange::dqn::train::Trainer;
+use rearrange::sim::generate::{Distribution, GenConfig, near_scene, train_scene};
+
+fn measure(d: Distribution, episodes: u32, threads: usize) -> ExploreOutcomes {
+    let config = TrainConfig::default();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        explore(
+            d,
+            2,
+            &GenConfig::default(),
+            &config.task.env_config(),
+            &ExplorationSampler::Uniform,
+            episodes,
+            7,
+        )
+        .unwrap()
+    })
+}
+
+#[test]
+fn exploration_counts_are_reproducible_and_complete() {
+    let a = measure(Distribution::Near, 200, 1);
+    let b = measure(Distribution::Near, 200, 2);
+    assert_eq!(a, b, "1 and 2 threads");
+    let ends =
+        a.successes + a.collisions + a.tool_out_of_bounds + a.object_out_of_bounds + a.timeouts;
+    assert_eq!((a.episodes, ends), (200, 200));
+    assert!(a.success_actions <= a.actions);
+    // Near scenes: exploration succeeds (4.7 % of 1,000 in docs/experiments/rl.md); the
+    // training distribution: 0 of 1,000.
+    let train = measure(Distribution::Train, 200, 2);
+    assert!(
+        a.successes >= 3 && a.successes > train.successes,
+        "{a:?} {train:?}"
+    );
+}
+
+fn trainer(scenes: ScenesConfig) -> Trainer {
+    let mut c = TrainConfig {
+        scenes,
+        ..TrainConfig::default()
+    };
+    c.replay.capacity = 1000;
+    c.validate().unwrap();
+    Trainer::new(c).unwrap()
+}
+
+#[test]
+fn the_near_share_picks_the_scene_of_each_episode() {
+    let gen_cfg = GenConfig::default();
+    let seed = 7;
+    let paper = trainer(ScenesConfig::default());
+    let all_near = trainer(ScenesConfig {
+        near_share: 1.0,
+        ..ScenesConfig::default()
+    });
+    for k in 1..=20u32 {
+        let s = seeds::train_scene_seed(seed, u64::from(k));
+        assert_eq!(
+            paper.episode_scene(k),
+            train_scene(s, &gen_cfg),
+            "episode {k}"
+        );
+        assert_eq!(
+            all_near.episode_scene(k),
+            near_scene(s, &gen_cfg),
+            "episode {k}"
+        );
+    }
+    // Half, then annealed: full share for 100 episodes, falling to 0 over the next 100.
+    let annealed = trainer(ScenesConfig {
+        near_share: 0.5,
+        near_hold: 100,
+        near_anneal: 100,
+        ..ScenesConfig::default()
+    });
+    let is_near = |k: u32| {
+        annealed.episode_scene(k)
+            == near_scene(seeds::train_scene_seed(seed, u64::from(k)), &gen_cfg)
+    };
+    let early = (1..=100).filter(|&k| is_near(k)).count();
+    assert!((35..=65).contains(&early), "{early} of 100");
+    assert!((200..=300).all(|k| !is_near(k)));
+    let c = ScenesConfig {
+        near_share: 0.5,
+        near_hold: 100,
+        near_anneal: 100,
+        ..ScenesConfig::default()
+    };
+    assert_eq!(c.near_probability(100), 0.5);
+    assert_eq!(c.near_probability(150), 0.25);
+    assert_eq!(c.near_probability(200), 0.0);
+}
+
+#[test]
+fn the_scenes_section_is_range_checked() {
+    for (text, field) in [
+        ("[scenes]\nnear_share = 1.5\n", "scenes.near_share"),
+        (
+            "[scenes]\nnear_distance = [5.0, 3.0]\n",
+            "scenes.near_distance",
+        ),
+        (
+            "[scenes]\nnear_distance = [0.0, 3.0]\n",
+            "scenes.near_distance",
+        ),
+    ] {
+        let e = TrainConfig::from_toml_str(text).unwrap_err().to_string();
+        assert!(e.contains(field), "{text}: {e}");
+    }
+}

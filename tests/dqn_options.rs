@@ -1,0 +1,367 @@
+//! Contract of the standard deep-Q options of the trainer (ours, beyond the paper, issue 43;
+//! each a `TrainConfig` field, off by default): n-step returns against hand-computed values;
+//! a timeout bootstraps when it is a truncation (`learning.timeout_bootstrap`) while a
+//! termination never does; Double DQN values the primary network's choice with the target
+//! network; the ε floor caps P_exploit; hard target updates copy θᵖ into θᵗ every C steps and
+//! leave θᵗ alone in between; `update.steps_per_action` runs ⌊A₁s⌋ − ⌊A₀s⌋ steps; and a short
+//! run with every option on (near scenes too) is the same bits on 1 and 2 threads, and when
+//! interrupted and resumed.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rearrange::dqn::TrainConfig;
+use rearrange::dqn::replay::{Experience, n_step_returns};
+use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+use rearrange::dqn::train::Trainer;
+use rearrange::dqn::{td_targets, td_targets_general};
+use rearrange::sim::generate::{GenConfig, train_scene};
+use rearrange::sim::{Action, Outcome};
+
+fn experience(reward: f32, terminal: bool, tool_x: f32) -> Experience {
+    let mut state = train_scene(1, &GenConfig::default()).initial_state();
+    let mut next = state.clone();
+    state.tool.x = tool_x;
+    next.tool.x = tool_x + 1.0;
+    Experience::new(&state, Action::ALL[2], reward, &next, terminal).unwrap()
+}
+
+#[test]
+fn n_step_returns_match_hand_computed_values() {
+    let original: Vec<Experience> = [1.0, 2.0, 3.0, 4.0]
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| experience(r, i == 3, 10.0 + i as f32))
+        .collect();
+    let mut e = original.clone();
+    n_step_returns(&mut e, 3, 0.5);
+    // t = 0: 1 + 0.5·2 + 0.25·3; t = 1: 2 + 0.5·3 + 0.25·4; t = 2: 3 + 0.5·4; t = 3: 4.
+    let want = [
+        (2.75, 3, 2, false),
+        (4.5, 3, 3, true),
+        (5.0, 2, 3, true),
+        (4.0, 1, 3, true),
+    ];
+    for (t, (r, h, last, terminal)) in want.into_iter().enumerate() {
+        assert_eq!(e[t].reward, r, "reward of {t}");
+        assert_eq!(e[t].horizon, h, "horizon of {t}");
+        assert_eq!(e[t].terminal, terminal, "terminal of {t}");
+        assert_eq!(
+            e[t].next_state, original[last].next_state,
+            "next state of {t}"
+        );
+        assert_eq!(e[t].state, original[t].state, "state of {t}");
+    }
+    // n = 1 changes nothing.
+    let mut one = original.clone();
+    n_step_returns(&mut one, 1, 0.5);
+    assert_eq!(one, original);
+    // The target bootstraps with γ^h: y = 2.75 + 0.5³·max(q) for t = 0, and no bootstrap
+    // after a terminal state.
+    let q_next = [0.0, 4.0, 1.0, 2.0, 8.0, -1.0];
+    let mut y = [0.0; 2];
+    td_targets_general(
+        &q_next,
+        3,
+        &[2.75, 5.0],
+        &[false, true],
+        &[0.125, 0.25],
+        0.5,
+        None,
+        &mut y,
+    );
+    assert_eq!(y, [2.75 + 0.125 * 4.0, 5.0]);
+}
+
+#[test]
+fn truncation_bootstraps_and_termination_does_not() {
+    // The targets: a transition that is not done bootstraps, a done one does not.
+    let q_next = [1.0, 3.0, 2.0, 1.0, 3.0, 2.0];
+    let mut y = [0.0; 2];
+    td_targets(&q_next, 3, &[0.5, 0.5], &[false, true], 0.9, &mut y);
+    assert_eq!(y, [0.5 + 0.9 * 3.0, 0.5]);
+    // Which episode ends are done, by the option.
+    let mut c = small_config();
+    let paper = Trainer::new(c.clone()).unwrap();
+    c.learning.timeout_bootstrap = true;
+    let truncating = Trainer::new(c.clone()).unwrap();
+    assert!(paper.is_terminal(Some(Outcome::Timeout)));
+    assert!(!truncating.is_terminal(Some(Outcome::Timeout)));
+    for o in [
+        Outcome::Success,
+        Outcome::Collision,
+        Outcome::ToolOutOfBounds,
+        Outcome::ObjectOutOfBounds,
+    ] {
+        assert!(
+            paper.is_terminal(Some(o)) && truncating.is_terminal(Some(o)),
+            "{o:?}"
+        );
+    }
+    assert!(!truncating.is_terminal(None));
+    // In a run: with 3 steps an episode, timeouts happen; the stored last step of a timeout is
+    // terminal only without the option, of any other end always.
+    for bootstrap in [false, true] {
+        c.learning.timeout_bootstrap = bootstrap;
+        let mut t = Trainer::new(c.clone()).unwrap();
+        let mut seen = [0; 2];
+        for _ in 0..12 {
+            let before = t.replay().len();
+            let row = t.run_episode().unwrap();
+            let last = t.replay().get(t.replay().len() - 1);
+            assert_eq!(
+                t.replay().len() - before,
+                row.steps as usize,
+                "everything stored"
+            );
+            if row.outcome == "timeout" {
+                assert_eq!(
+                    last.terminal, !bootstrap,
+                    "timeout, bootstrap = {bootstrap}"
+                );
+                seen[0] += 1;
+            } else {
+                assert!(last.terminal, "{}", row.outcome);
+                seen[1] += 1;
+            }
+        }
+        assert!(seen[0] > 0, "no timeout in 12 episodes of 3 steps");
+    }
+}
+
+#[test]
+fn double_dqn_values_the_primary_choice_with_the_target_network() {
+    // Target network's next-state values; the primary network prefers action 0 in row 0 and
+    // action 2 in row 1.
+    let q_target = [1.0, 5.0, 2.0, 7.0, 0.0, -3.0];
+    let chosen = [0usize, 2];
+    let mut y = [0.0; 2];
+    td_targets_general(
+        &q_target,
+        3,
+        &[0.0, 1.0],
+        &[false, false],
+        &[],
+        0.5,
+        Some(&chosen),
+        &mut y,
+    );
+    assert_eq!(y, [0.5 * 1.0, 1.0 + 0.5 * -3.0]);
+    // Without it: the target network's max.
+    td_targets_general(
+        &q_target,
+        3,
+        &[0.0, 1.0],
+        &[false, false],
+        &[],
+        0.5,
+        None,
+        &mut y,
+    );
+    assert_eq!(y, [0.5 * 5.0, 1.0 + 0.5 * 7.0]);
+}
+
+/// A trainer small enough for a test that learns from its second episode on.
+fn small_config() -> TrainConfig {
+    let mut c = TrainConfig {
+        seed: 11,
+        episodes: 40,
+        buffer_control: false,
+        ..TrainConfig::default()
+    };
+    c.task.max_steps = 3;
+    c.schedule.k1 = 1;
+    c.schedule.k2 = 3;
+    c.learning.batch_size = 2;
+    c.update.min_buffer = 2;
+    c.update.round_steps = 1;
+    c.replay.capacity = 500;
+    c.eval.every = 0;
+    c
+}
+
+#[test]
+fn the_epsilon_floor_caps_p_exploit() {
+    let mut c = small_config();
+    c.schedule.epsilon_floor = 0.3;
+    let mut t = Trainer::new(c).unwrap();
+    let ps: Vec<f64> = (0..5).map(|_| t.run_episode().unwrap().p_exploit).collect();
+    // Eq. 8 with K1 = 1, K2 = 3: 0, 0.5, 1, 1, 1; capped at 0.7.
+    assert_eq!(ps, [0.0, 0.5, 0.7, 0.7, 0.7]);
+}
+
+#[test]
+fn hard_target_updates_copy_every_c_steps_and_only_then() {
+    let mut c = small_config();
+    c.learning.target_update_every = 3;
+    let mut t = Trainer::new(c).unwrap();
+    let initial = t.target_params().to_vec();
+    let (mut synced, mut between) = (0, 0);
+    for _ in 0..12 {
+        let before = t.counters().learning_steps;
+        let target_before = t.target_params().to_vec();
+        t.run_episode().unwrap();
+        let after = t.counters().learning_steps;
+        let crossed = (before + 1..=after).any(|i| i % 3 == 0);
+        if after > before && after % 3 == 0 {
+            assert_eq!(
+                t.target_params(),
+                t.primary_params(),
+                "synced at step {after}"
+            );
+            synced += 1;
+        }
+        if !crossed {
+            assert_eq!(
+                t.target_params(),
+                &target_before[..],
+                "no sync in {before}..{after}"
+            );
+            if after > before {
+                between += 1;
+                assert_ne!(t.primary_params(), t.target_params());
+            }
+        }
+    }
+    assert!(
+        synced > 0 && between > 0,
+        "synced {synced}, between {between}"
+    );
+    assert_ne!(t.target_params(), &initial[..]);
+}
+
+#[test]
+fn steps_per_action_runs_the_floor_difference() {
+    let mut c = small_config();
+    c.update.steps_per_action = 0.4;
+    let mut t = Trainer::new(c).unwrap();
+    for _ in 0..10 {
+        let a0 = t.counters().actions;
+        let ready = t.replay().len() >= 2;
+        let row = t.run_episode().unwrap();
+        let a1 = t.counters().actions;
+        let want = if ready {
+            ((a1 as f64 * 0.4).floor() - (a0 as f64 * 0.4).floor()) as u32
+        } else {
+            0
+        };
+        assert_eq!(
+            (row.learning_steps, row.rounds),
+            (want, 0),
+            "episode {}",
+            row.episode
+        );
+    }
+    assert!(t.counters().learning_steps > 0);
+}
+
+/// A run with every option of issue 43 on.
+fn everything_on() -> TrainConfig {
+    let mut c = TrainConfig {
+        seed: 5,
+        episodes: 8,
+        ..TrainConfig::default()
+    };
+    c.task.max_steps = 20;
+    c.schedule.k1 = 2;
+    c.schedule.k2 = 6;
+    c.schedule.epsilon_floor = 0.2;
+    c.learning.batch_size = 4;
+    c.learning.double_dqn = true;
+    c.learning.n_step = 3;
+    c.learning.timeout_bootstrap = true;
+    c.learning.target_update_every = 5;
+    c.update.min_buffer = 16;
+    c.update.steps_per_action = 0.25;
+    c.replay.capacity = 3000;
+    c.eval.every = 4;
+    c.eval.scenes = 2;
+    c.scenes.near_share = 0.5;
+    c
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rearrange-opt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn opts(dir: &Path) -> RunOptions {
+    RunOptions {
+        dir: dir.to_path_buf(),
+        checkpoint_every: 3,
+    }
+}
+
+/// metrics, eval (both without their wall-time column), policy and state bytes.
+fn read_run(dir: &Path) -> (Vec<String>, Vec<String>, Vec<u8>, Vec<u8>) {
+    let csv = |f: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.join(f))
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    (
+        csv(run::METRICS_FILE),
+        csv(run::EVAL_FILE),
+        std::fs::read(dir.join(run::POLICY_FILE)).unwrap(),
+        std::fs::read(dir.join(run::STATE_FILE)).unwrap(),
+    )
+}
+
+fn train_in_pool(dir: &Path, threads: usize) -> (Vec<String>, Vec<String>, Vec<u8>, Vec<u8>) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let stop = AtomicBool::new(false);
+    pool.install(|| run::start(everything_on(), &opts(dir), &stop, &mut |_| {}))
+        .unwrap();
+    let files = read_run(dir);
+    std::fs::remove_dir_all(dir).unwrap();
+    files
+}
+
+#[test]
+fn a_run_with_every_option_is_reproducible_and_resumes_exactly() {
+    let a = train_in_pool(&temp_dir("a"), 2);
+    let b = train_in_pool(&temp_dir("b"), 1);
+    let learned: u32 = a.0[1..]
+        .iter()
+        .map(|l| l.split(',').nth(11).unwrap().parse::<u32>().unwrap())
+        .sum();
+    assert!(learned > 0, "{:?}", a.0);
+    assert_eq!(a.0, b.0, "metrics, 1 and 2 threads");
+    assert_eq!(a.1, b.1, "eval, 1 and 2 threads");
+    assert!(
+        a.2 == b.2 && a.3 == b.3,
+        "policy or state differs between 1 and 2 threads"
+    );
+
+    let dir = temp_dir("resumed");
+    let stop = AtomicBool::new(false);
+    let err = run::start(everything_on(), &opts(&dir), &stop, &mut |e| {
+        if let Event::Episode(row, _) = e
+            && row.episode == 5
+        {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap_err();
+    assert!(
+        matches!(err, RunError::Interrupted { episodes: 5, .. }),
+        "{err}"
+    );
+    let stop = AtomicBool::new(false);
+    run::resume(None, &opts(&dir), &stop, &mut |_| {}).unwrap();
+    let resumed = read_run(&dir);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(a.0, resumed.0, "metrics, resumed");
+    assert_eq!(a.1, resumed.1, "eval, resumed");
+    assert!(a.2 == resumed.2, "final weights differ after resuming");
+    assert!(
+        a.3 == resumed.3,
+        "final training states differ after resuming"
+    );
+}
