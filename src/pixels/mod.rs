@@ -21,6 +21,8 @@
 //! # let _ = r;
 //! ```
 
+pub mod vec;
+
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
