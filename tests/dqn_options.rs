@@ -237,8 +237,9 @@ fn steps_per_action_runs_the_floor_difference() {
     let mut t = Trainer::new(c).unwrap();
     for _ in 0..10 {
         let a0 = t.counters().actions;
-        let ready = t.replay().len() >= 2;
         let row = t.run_episode().unwrap();
+        // The buffer is checked after the episode is stored, as the paper's rule does.
+        let ready = t.replay().len() >= 2;
         let a1 = t.counters().actions;
         let want = if ready {
             ((a1 as f64 * 0.4).floor() - (a0 as f64 * 0.4).floor()) as u32

@@ -304,7 +304,8 @@ fn minibatches_come_only_from_written_slots_and_are_uniform() {
 
 #[test]
 fn full_buffer_of_200k_fits_in_64_mb() {
-    assert_eq!(std::mem::size_of::<Experience>(), 192);
+    // 196 since experiences record their n-step horizon (issue 43).
+    assert_eq!(std::mem::size_of::<Experience>(), 196);
     let config = TrainConfig::default();
     let capacity = config.replay.capacity as usize;
     assert_eq!(capacity, 200_000);

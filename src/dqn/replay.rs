@@ -176,7 +176,7 @@ fn read_bool(b: u8) -> Result<bool, ReplayError> {
 }
 
 /// One stored experience e_t = (x_t, a_t, r_t, x_{t+1}), plus the terminal flag and whether its
-/// episode succeeded. 192 bytes in memory.
+/// episode succeeded. 196 bytes in memory.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Experience {
     /// State behind x_t.

@@ -327,11 +327,15 @@ impl Trainer {
     ///
     /// This reads as Algorithm 1; each extension beyond the paper is one switchable piece in a
     /// method of its own, a no-op with its config at the default:
-    /// - planner demonstrations and their agent steps (`demonstrations`): [`Self::demonstration`],
-    ///   [`Self::demo_step`], [`Self::after_demo_step`];
-    /// - DQfD's pre-training phase (`demonstrations.pretrain_*`): [`Self::pretraining`], and in
-    ///   [`Self::storing_rule_of`] and [`Self::learning_steps`];
-    /// - the training-scene mixture (`scenes`): [`Self::episode_scene`].
+    /// - planner demonstrations and their agent steps (`demonstrations`): `demonstration`,
+    ///   `demo_step`, `after_demo_step`;
+    /// - DQfD's pre-training phase (`demonstrations.pretrain_*`): `pretraining`, and in
+    ///   `storing_rule_of` and `learning_steps`;
+    /// - the training-scene mixture (`scenes`): [`Self::episode_scene`];
+    /// - the deep-Q options: `exploit_probability` (ε floor), [`Self::is_terminal`]
+    ///   (timeouts as truncation), n-step returns after the episode, `learning_steps`
+    ///   (`update.steps_per_action`), `learn` (hard target updates), `learn_step` (Double DQN
+    ///   and the n-step discounts).
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
         let p_exploit = self.exploit_probability(k);
