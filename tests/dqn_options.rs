@@ -203,7 +203,7 @@ fn hard_target_updates_copy_every_c_steps_and_only_then() {
         t.run_episode().unwrap();
         let after = t.counters().learning_steps;
         let crossed = (before + 1..=after).any(|i| i % 3 == 0);
-        if after > before && after % 3 == 0 {
+        if after > before && after.is_multiple_of(3) {
             assert_eq!(
                 t.target_params(),
                 t.primary_params(),

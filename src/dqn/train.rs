@@ -473,7 +473,7 @@ impl Trainer {
         for i in 0..learning_steps {
             // Ours, hard target updates: θᵗ ← θᵖ after every `every`-th step of the run.
             let index = self.counters.learning_steps + u64::from(i) + 1;
-            let sync = every > 0 && index % every == 0;
+            let sync = every > 0 && index.is_multiple_of(every);
             let (loss, max_q, r, l) = self.learn_step(sync);
             loss_sum += f64::from(loss);
             q_sum += f64::from(max_q);
