@@ -344,9 +344,14 @@ pub fn plot_runs(args: &PlotArgs) -> anyhow::Result<()> {
 
 /// The rows of a gzip-compressed CSV log (an archived `metrics.csv.gz`).
 fn read_gzipped_rows<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<T>> {
+    use std::io::Read;
     let file =
         std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rdr = csv::Reader::from_reader(flate2::read::GzDecoder::new(file));
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(file)
+        .read_to_string(&mut text)
+        .with_context(|| format!("{}: not a gzip-compressed metrics.csv", path.display()))?;
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
     rdr.deserialize()
         .collect::<Result<Vec<T>, _>>()
         .with_context(|| format!("{}: not a gzip-compressed metrics.csv", path.display()))
