@@ -4,7 +4,7 @@
 //! `REARRANGE_BLESS=1 cargo test --test all pixels_vec::`).
 
 use glam::Vec2;
-use rearrange::eval::eval_scenes;
+use rearrange::eval::{eval_scenes, outcome_name};
 use rearrange::gym::{EpisodeEnv, OBS_BYTES, Pick, PixelVecEnv, SceneSource, VecEnvError, VecStep};
 use rearrange::pixels::CameraView;
 use rearrange::sim::generate::{Distribution, GenConfig, train_scene};
@@ -69,16 +69,6 @@ fn crc32(data: &[u8]) -> u32 {
 fn crc32_is_zlibs() {
     // zlib.crc32(b"123456789") == 0xCBF43926, the check value of CRC-32/ISO-HDLC.
     assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
-}
-
-fn outcome_name(o: Outcome) -> &'static str {
-    match o {
-        Outcome::Success => "success",
-        Outcome::Collision => "collision",
-        Outcome::ToolOutOfBounds => "tool_out_of_bounds",
-        Outcome::ObjectOutOfBounds => "object_out_of_bounds",
-        Outcome::Timeout => "timeout",
-    }
 }
 
 /// One recorded episode of the fixture: the reset's observation, every step's action, reward,

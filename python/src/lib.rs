@@ -17,7 +17,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use rearrange::eval::GreedyPolicy;
+use rearrange::eval::{GreedyPolicy, outcome_name};
 use rearrange::gym::{EpisodeEnv, OBS_BYTES, Pick, PixelVecEnv, SceneSource, VecEnvError, VecStep};
 use rearrange::nn::argmax;
 use rearrange::pixels::{CameraView, OBS_SIDE};
@@ -62,17 +62,6 @@ fn action_of(a: i64) -> PyResult<Action> {
                 "action {a} is not one of the {NUM_ACTIONS} push directions 0..=4"
             ))
         })
-}
-
-/// The name of an outcome in `info["outcome"]` (as in `eval --episodes-jsonl`).
-fn outcome_name(o: Outcome) -> &'static str {
-    match o {
-        Outcome::Success => "success",
-        Outcome::Collision => "collision",
-        Outcome::ToolOutOfBounds => "tool_out_of_bounds",
-        Outcome::ObjectOutOfBounds => "object_out_of_bounds",
-        Outcome::Timeout => "timeout",
-    }
 }
 
 /// The config of a task with episode limit `limit`.
