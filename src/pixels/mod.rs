@@ -38,7 +38,9 @@ pub enum CameraView {
     /// [`Camera::oblique_default`]: perspective, beside and above the robot (the default).
     #[default]
     Oblique,
-    /// [`Camera::top_down`]: orthographic, straight above the work surface.
+    /// [`Camera::top_down`]: orthographic, straight above the work surface. A config may also
+    /// spell it `top-down`, as the command line's `--camera` does.
+    #[serde(alias = "top-down")]
     TopDown,
 }
 
@@ -281,6 +283,9 @@ mod tests {
             let toml = toml::to_string(&std::collections::BTreeMap::from([("v", v)])).unwrap();
             assert_eq!(toml.trim(), format!("v = \"{}\"", v.name()));
         }
+        // The command line's spelling reads too, and is written back as the config's.
+        let dashed: BTreeMap<String, CameraView> = toml::from_str("v = \"top-down\"").unwrap();
+        assert_eq!(dashed["v"], CameraView::TopDown);
         let odd = BTreeMap::from([(CameraView::TAG.to_string(), "fisheye".to_string())]);
         let err = CameraView::from_tags(&odd).unwrap_err();
         assert!(err.contains("fisheye") && err.contains("top_down"), "{err}");
