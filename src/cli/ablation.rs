@@ -32,9 +32,13 @@ use rearrange::dqn::metrics::BufferSummary;
 use rearrange::dqn::run::{self, FINAL_EVAL_FILE, POLICY_FILE, RunOptions, STATE_FILE};
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::eval::{Distribution, Summary, summarize};
+use rearrange::report::runs::{final_eval_older_than_policy, load_run, tell_apart};
+use rearrange::report::summary::{configuration_table, run_table};
 use rearrange::util::write_atomic;
 
-use super::eval::{EvalSet, evaluate_set};
+use rearrange::eval::{EvalSet, evaluate_set};
+
+use super::common::{Fig5, write_fig5};
 
 /// The three configurations: (directory name, buffer control, informed exploration).
 pub const CONFIGS: [(&str, bool, bool); 3] = [
@@ -111,7 +115,7 @@ const FINAL_OBSTACLES: [usize; 3] = [2, 3, 4];
 /// `scenes` scenes of each of [`FINAL_OBSTACLES`]. Anything else (missing, older, unreadable,
 /// other scenes) is `None`, and the run is evaluated again.
 fn kept_final_eval(dir: &Path, scenes: usize) -> Option<Vec<Summary>> {
-    if super::plot::final_eval_older_than_policy(dir) != Some(false) {
+    if final_eval_older_than_policy(dir) != Some(false) {
         return None;
     }
     let path = dir.join(FINAL_EVAL_FILE);
@@ -217,7 +221,7 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
                 summaries
             }
         };
-        let run = super::plot::load_run(dir)?;
+        let run = load_run(dir)?;
         let buffer = BufferSummary::of(&run.metrics);
         table.serialize(AblationRow {
             configuration: name,
@@ -234,17 +238,18 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
         })?;
         logs.push((dir.clone(), run));
     }
-    super::plot::tell_apart(logs.iter_mut().map(|(_, r)| r));
+    tell_apart(logs.iter_mut().map(|(_, r)| r));
     // The same tables as `rearrange summary --runs OUT/*-seed-*`.
-    print!("{}", super::summary::run_table(&logs, &[]));
+    print!("{}", run_table(&logs, &[]));
     println!();
-    print!("{}", super::summary::configuration_table(&logs, &[]));
+    print!("{}", configuration_table(&logs, &[]));
     let path = args.out.join("ablation.csv");
     write_atomic(&path, &table.into_inner()?)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    super::plot::plot_runs(&super::plot::PlotArgs {
-        runs: dirs.iter().map(|d| d.2.clone()).collect(),
-        out: args.out.join("figures"),
+    let runs: Vec<PathBuf> = dirs.iter().map(|d| d.2.clone()).collect();
+    write_fig5(&Fig5 {
+        runs: &runs,
+        out: &args.out.join("figures"),
         human: None,
         planner: None,
         width: 720,

@@ -1,5 +1,6 @@
 //! Helpers the subcommands share: the worker threads, Ctrl-C, the camera a model sees through,
-//! `eval --json` files, and the progress lines of imitation runs. No subcommand's file imports
+//! `eval --json` files, the progress lines of imitation runs, a generated scene, one greedy
+//! episode shown with its figures, and the paper's Fig. 5 written from run directories. No subcommand's file imports
 //! another's; what two of them need lives here.
 
 use std::sync::Arc;
@@ -10,8 +11,19 @@ use anyhow::{Context, bail};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use rearrange::eval::Summary;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rearrange::eval::robustness::{Scenario, Trace, run_traced};
+use rearrange::eval::{GreedyPolicy, Summary, outcome_name};
 use rearrange::imitate::{self, Event, ImitateConfig};
+use rearrange::nn::Arch;
+use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
+use rearrange::report::plots::{Group, fig5};
+use rearrange::report::runs::{human_mean_steps, load_run, planner_mean_length, tell_apart};
+use rearrange::sim::generate::{self, Distribution, GenConfig};
+use rearrange::sim::{Env, EnvConfig, Scene};
+use rearrange::util::write_atomic;
 
 /// Builds the global rayon pool with `threads` workers (default: all cores).
 pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -99,10 +111,7 @@ pub fn model_camera(
 /// The summaries of an `eval --json` file (a run's `final-eval.json`, or any `--json` of
 /// `eval` and `pool`), as written: one per obstacle count evaluated. Errors name the file.
 pub fn read_eval_json(path: &std::path::Path) -> anyhow::Result<Vec<Summary>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{}: not an `eval --json` file", path.display()))
+    Ok(rearrange::report::runs::read_eval_json(path)?)
 }
 
 /// Refuses `--mirror` for a camera whose mirrored image is not the image of the mirrored
@@ -204,4 +213,154 @@ pub fn expert_clearance(config: &ImitateConfig) -> Option<String> {
             config.planner_clearance, config.planner_clearance_penalty
         )
     })
+}
+
+/// The largest `--obstacles` of `scene` and `render`.
+pub const MAX_CLI_OBSTACLES: u64 = 8;
+
+/// The generated scene of `seed` with `obstacles` obstacles (default 2) from `distribution`.
+pub fn generated(
+    seed: u64,
+    obstacles: Option<u64>,
+    distribution: Distribution,
+) -> anyhow::Result<Scene> {
+    let n = obstacles.unwrap_or(2) as usize;
+    if distribution == Distribution::Train && n == 0 {
+        bail!(
+            "--obstacles 0: training scenes need at least 1 obstacle (allowed 1..={MAX_CLI_OBSTACLES})"
+        );
+    }
+    Ok(generate::try_scene(
+        distribution,
+        seed,
+        n,
+        &GenConfig::default(),
+    )?)
+}
+
+/// Where [`show_episode`] draws an episode.
+pub struct Figures<'a> {
+    /// Animated GIF: the agent's view beside the top-down view with the paths so far.
+    pub gif: Option<&'a Path>,
+    /// Filmstrip PNG: the agent's view at up to 10 steps, then the top-down view with the paths.
+    pub filmstrip: Option<&'a Path>,
+    /// Side of each view in the GIF, pixels (64..=2048).
+    pub size: usize,
+    /// The camera the policy sees through, drawn as the agent's view.
+    pub view: rearrange::pixels::CameraView,
+    /// Whether the policy also sees the mirrored image ([`GreedyPolicy::mirrored`]).
+    pub mirror: bool,
+}
+
+/// Runs one greedy episode of the network `arch`/`params` from `scene` (unperturbed), prints
+/// its outcome, length and actions, and writes the figures asked for (atomically), printing
+/// where they went. Returns the trace.
+pub fn show_episode(
+    arch: &Arch,
+    params: Vec<f32>,
+    scene: &Scene,
+    figures: &Figures,
+) -> anyhow::Result<Trace> {
+    let env_cfg = EnvConfig::default();
+    let geometry = env_cfg.scenes.geometry;
+    let camera = figures.view.camera(&geometry);
+    let mut policy =
+        GreedyPolicy::new(arch, params, figures.view, &geometry)?.mirrored(figures.mirror);
+    let mut env = Env::new(env_cfg);
+    let trace = run_traced(&mut policy, &mut env, scene, Scenario::Unperturbed)?;
+    let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();
+    println!("outcome: {}", outcome_name(trace.outcome));
+    println!("steps:   {}", trace.actions.len());
+    println!("actions: {}", actions.join(" "));
+    let caption = format!(
+        "{} AFTER {} STEPS",
+        outcome_name(trace.outcome),
+        trace.actions.len()
+    )
+    .replace('_', " ");
+    if let Some(path) = figures.gif {
+        let frames = episode_frames(&trace.states, camera, figures.size, &caption)?;
+        let bytes = encode_gif(&frames, 8)?;
+        write_atomic(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        println!("gif:     {} ({} frames)", path.display(), frames.len());
+    }
+    if let Some(path) = figures.filmstrip {
+        let strip = episode_filmstrip(&trace.states, camera, 10, &caption)?;
+        strip
+            .save_png(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!(
+            "filmstrip: {} ({}x{})",
+            path.display(),
+            strip.width,
+            strip.height
+        );
+    }
+    Ok(trace)
+}
+
+/// What [`write_fig5`] draws, from which runs, and where.
+pub struct Fig5<'a> {
+    /// Run directories of `train --method dqn`.
+    pub runs: &'a [PathBuf],
+    /// Output directory for fig5a.png .. fig5d.png.
+    pub out: &'a Path,
+    /// Human play records: a line in (c) at their mean actions per success.
+    pub human: Option<&'a Path>,
+    /// Planner results (`plan --json`): a line in (c) at the mean plan length.
+    pub planner: Option<&'a Path>,
+    /// Width of each figure, pixels.
+    pub width: usize,
+    /// Height of each figure, pixels.
+    pub height: usize,
+}
+
+/// Draws the paper's Fig. 5 from run directories as fig5a.png .. fig5d.png (`plot`,
+/// `ablation`): runs whose configs differ only in seed and episodes are one configuration.
+pub fn write_fig5(args: &Fig5) -> anyhow::Result<()> {
+    if !(200..=4000).contains(&args.width) || !(150..=4000).contains(&args.height) {
+        bail!(
+            "--width/--height {}x{}: must lie in 200..=4000 x 150..=4000",
+            args.width,
+            args.height
+        );
+    }
+    let mut runs = args
+        .runs
+        .iter()
+        .map(|dir| load_run(dir))
+        .collect::<Result<Vec<_>, _>>()?;
+    tell_apart(&mut runs);
+    let mut groups: BTreeMap<String, Group> = BTreeMap::new();
+    let mut order: Vec<String> = Vec::new();
+    for run in runs {
+        if !groups.contains_key(&run.key) {
+            order.push(run.key.clone());
+        }
+        let g = groups.entry(run.key).or_insert_with(|| Group {
+            label: run.label,
+            metrics: Vec::new(),
+            eval: Vec::new(),
+            final_eval: Vec::new(),
+        });
+        g.metrics.push(run.metrics);
+        g.eval.push(run.eval);
+        g.final_eval.extend(run.final_eval);
+    }
+    let groups: Vec<Group> = order.iter().map(|k| groups[k].clone()).collect();
+    let human = args.human.map(human_mean_steps).transpose()?.flatten();
+    let planner = args.planner.map(planner_mean_length).transpose()?.flatten();
+    std::fs::create_dir_all(args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let figs = fig5(&groups, human, planner, args.width, args.height);
+    for (img, name) in figs.iter().zip(["fig5a", "fig5b", "fig5c", "fig5d"]) {
+        let path = args.out.join(format!("{name}.png"));
+        img.save_png(&path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    for g in &groups {
+        println!("{}: {} run(s)", g.label, g.metrics.len());
+    }
+    Ok(())
 }

@@ -20,8 +20,8 @@ use rearrange::eval::{Distribution, EpisodeRecord, outcome_name, summarize};
 use rearrange::nn::{Arch, Tags};
 use rearrange::sim::{Outcome, Scene};
 
-use super::eval::{EvalSet, TABLE_HEADER, evaluate_set, table_row};
-use super::rollout::{Figures, show_episode};
+use super::common::{Figures, show_episode};
+use rearrange::eval::{EvalSet, TABLE_HEADER, evaluate_set, table_row};
 
 /// The shipped model, compiled in: `fixtures/model/policy.safetensors`.
 const BUILT_IN_MODEL: &[u8] = include_bytes!(concat!(

@@ -11,7 +11,7 @@ use rearrange::eval::{Summary, pool};
 use rearrange::util::write_atomic;
 
 use super::common::read_eval_json;
-use super::eval::{TABLE_HEADER, table_row, table_row_labelled};
+use rearrange::eval::{TABLE_HEADER, table_row, table_row_labelled};
 
 /// Arguments of `rearrange pool`.
 #[derive(Debug, Args)]

@@ -14,7 +14,8 @@ use super::common::CameraChoice;
 use rearrange::render::{Image, MAX_SUPERSAMPLE, Renderer};
 use rearrange::sim::{Scene, SimState};
 
-use super::scene::{Distribution, generated};
+use super::common::generated;
+use rearrange::sim::generate::Distribution;
 
 /// Allowed `--size` range, pixels.
 pub const SIZES: std::ops::RangeInclusive<usize> = 16..=2048;

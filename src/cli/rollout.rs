@@ -6,18 +6,14 @@
 //! rearrange rollout --model policy.safetensors --scene scene.json --size 256
 //! ```
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::robustness::{Scenario, Trace, run_traced};
-use rearrange::eval::{GreedyPolicy, outcome_name};
-use rearrange::nn::Arch;
-use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
+use super::common::{Figures, show_episode};
 use rearrange::sim::generate::{test_scene, train_scene};
-use rearrange::sim::{Env, EnvConfig, Scene};
-use rearrange::util::write_atomic;
+use rearrange::sim::{EnvConfig, Scene};
 
 /// Arguments of `rearrange rollout`.
 #[derive(Debug, Args)]
@@ -89,65 +85,4 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     };
     show_episode(&arch, params, &scene, &figures)?;
     Ok(())
-}
-
-/// Where [`show_episode`] draws an episode.
-pub struct Figures<'a> {
-    /// Animated GIF: the agent's view beside the top-down view with the paths so far.
-    pub gif: Option<&'a Path>,
-    /// Filmstrip PNG: the agent's view at up to 10 steps, then the top-down view with the paths.
-    pub filmstrip: Option<&'a Path>,
-    /// Side of each view in the GIF, pixels (64..=2048).
-    pub size: usize,
-    /// The camera the policy sees through, drawn as the agent's view.
-    pub view: rearrange::pixels::CameraView,
-    /// Whether the policy also sees the mirrored image ([`GreedyPolicy::mirrored`]).
-    pub mirror: bool,
-}
-
-/// Runs one greedy episode of the network `arch`/`params` from `scene` (unperturbed), prints
-/// its outcome, length and actions, and writes the figures asked for (atomically), printing
-/// where they went. Returns the trace.
-pub fn show_episode(
-    arch: &Arch,
-    params: Vec<f32>,
-    scene: &Scene,
-    figures: &Figures,
-) -> anyhow::Result<Trace> {
-    let env_cfg = EnvConfig::default();
-    let geometry = env_cfg.scenes.geometry;
-    let camera = figures.view.camera(&geometry);
-    let mut policy =
-        GreedyPolicy::new(arch, params, figures.view, &geometry)?.mirrored(figures.mirror);
-    let mut env = Env::new(env_cfg);
-    let trace = run_traced(&mut policy, &mut env, scene, Scenario::Unperturbed)?;
-    let actions: Vec<String> = trace.actions.iter().map(|a| a.to_string()).collect();
-    println!("outcome: {}", outcome_name(trace.outcome));
-    println!("steps:   {}", trace.actions.len());
-    println!("actions: {}", actions.join(" "));
-    let caption = format!(
-        "{} AFTER {} STEPS",
-        outcome_name(trace.outcome),
-        trace.actions.len()
-    )
-    .replace('_', " ");
-    if let Some(path) = figures.gif {
-        let frames = episode_frames(&trace.states, camera, figures.size, &caption)?;
-        let bytes = encode_gif(&frames, 8)?;
-        write_atomic(path, &bytes).with_context(|| format!("cannot write {}", path.display()))?;
-        println!("gif:     {} ({} frames)", path.display(), frames.len());
-    }
-    if let Some(path) = figures.filmstrip {
-        let strip = episode_filmstrip(&trace.states, camera, 10, &caption)?;
-        strip
-            .save_png(path)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        println!(
-            "filmstrip: {} ({}x{})",
-            path.display(),
-            strip.width,
-            strip.height
-        );
-    }
-    Ok(trace)
 }

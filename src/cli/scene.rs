@@ -9,13 +9,12 @@
 use anyhow::{Context, bail};
 use clap::Args;
 pub use rearrange::sim::generate::Distribution;
-use rearrange::sim::generate::{self, GenConfig};
 use rearrange::sim::{Scene, reward};
 use rearrange::util::write_atomic;
 use std::path::PathBuf;
 
 /// Largest `--obstacles`.
-const MAX_CLI_OBSTACLES: u64 = 8;
+use super::common::{MAX_CLI_OBSTACLES, generated};
 
 /// Arguments of `rearrange scene`.
 #[derive(Debug, Args)]
@@ -57,26 +56,6 @@ pub fn run(args: SceneArgs) -> anyhow::Result<()> {
         None => print!("{json}"),
     }
     Ok(())
-}
-
-/// The generated scene of `seed` with `obstacles` obstacles (default 2) from `distribution`.
-pub fn generated(
-    seed: u64,
-    obstacles: Option<u64>,
-    distribution: Distribution,
-) -> anyhow::Result<Scene> {
-    let n = obstacles.unwrap_or(2) as usize;
-    if distribution == Distribution::Train && n == 0 {
-        bail!(
-            "--obstacles 0: training scenes need at least 1 obstacle (allowed 1..={MAX_CLI_OBSTACLES})"
-        );
-    }
-    Ok(generate::try_scene(
-        distribution,
-        seed,
-        n,
-        &GenConfig::default(),
-    )?)
 }
 
 /// One line describing a valid scene.

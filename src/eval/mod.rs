@@ -5,6 +5,7 @@ pub mod episodes;
 pub mod planner;
 pub mod policy;
 pub mod robustness;
+pub mod sets;
 pub mod stats;
 
 pub use episodes::{
@@ -12,6 +13,7 @@ pub use episodes::{
     evaluate_ensemble, evaluate_policy, outcome_name, pool, run_episode, summarize,
 };
 pub use policy::GreedyPolicy;
+pub use sets::{EvalSet, TABLE_HEADER, evaluate_set, table_row, table_row_labelled};
 pub use stats::{Interval, Z95, wilson};
 
 /// Why an evaluation could not run.
