@@ -35,8 +35,9 @@ pub struct ImitateConfig {
     /// scene seeds, which no evaluation set uses); the others follow the paper's training rule
     /// (an obstacle directly between object and target). Random placement puts an obstacle
     /// just ahead of the tool's start more often, where the shipped models collide early
-    /// (docs/paper.md, item 20). Ours, beyond the paper; docs/experiments/dagger.md says what it did. Configs written
-    /// before the option lack the key and used the training rule only.
+    /// (docs/paper.md, "Test-rule demonstrations"). Ours, beyond the paper;
+    /// docs/experiments/dagger.md says what it did. Configs written before the option lack the
+    /// key and used the training rule only.
     pub demo_test_share: f32,
     /// Behaviour-cloning steps on the demonstrations before the first rollouts.
     pub initial_steps: u32,
