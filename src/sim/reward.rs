@@ -189,9 +189,36 @@ pub fn episode_end(
         Some(Outcome::ObjectOutOfBounds)
     } else if steps >= rule.n_steps {
         Some(Outcome::Timeout)
-    } else if dist(state.object.pos, state.target) < rule.eps_suc as f64 {
+    } else if reached(state.object.pos, state.target, rule.eps_suc) {
         Some(Outcome::Success)
     } else {
         None
+    }
+}
+
+/// The success test of [`episode_end`]: the object's centre is closer than `eps_suc` to the
+/// target's, `‖p_man − p_target‖ < ε_suc`.
+pub fn reached(object: Vec2, target: Vec2, eps_suc: f32) -> bool {
+    dist(object, target) < eps_suc as f64
+}
+
+/// The episode end [`episode_end`] would have decided at a step whose recorded end was
+/// `recorded`, had the target been `target` (hindsight relabelling, ours): every failure
+/// (collision, tool or object off the table, timeout) stays what it was, since none of them
+/// depends on the target and all are checked before success; otherwise (no end, or a success
+/// at the old target) it is a success exactly when the object's centre `object` passes
+/// [`reached`] at the new target, and no end if not. So a relabel never turns a failure into a
+/// success, and a success always means what the simulator's test means.
+pub fn relabelled_end(
+    recorded: Option<Outcome>,
+    object: Vec2,
+    target: Vec2,
+    eps_suc: f32,
+) -> Option<Outcome> {
+    match recorded {
+        None | Some(Outcome::Success) => {
+            reached(object, target, eps_suc).then_some(Outcome::Success)
+        }
+        failure => failure,
     }
 }

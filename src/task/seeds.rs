@@ -36,6 +36,9 @@ pub enum Stream {
     /// The actions of `rearrange explore`'s measurement episodes (one stream per episode,
     /// [`episode_stream`]); no training run draws from it.
     ExploreMeasure,
+    /// Hindsight relabelling of sampled minibatch experiences (`her`, ours): the relabel coin
+    /// and the future step of each; drawn only when `her.ratio > 0`.
+    HerRelabel,
 }
 
 impl Stream {
@@ -50,6 +53,7 @@ impl Stream {
             Stream::UpdateCoin => 6,
             Stream::DemoCoin => 7,
             Stream::ExploreMeasure => 8,
+            Stream::HerRelabel => 9,
         }
     }
 }
@@ -171,6 +175,7 @@ mod tests {
             Stream::UpdateCoin,
             Stream::DemoCoin,
             Stream::ExploreMeasure,
+            Stream::HerRelabel,
         ];
         let mut firsts = Vec::new();
         for s in all {
