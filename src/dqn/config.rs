@@ -48,6 +48,88 @@ pub struct TrainConfig {
     /// Which scenes training episodes play (ours, beyond the paper; the training distribution
     /// by default).
     pub scenes: ScenesConfig,
+    /// Hindsight experience replay (ours, beyond the paper; off by default).
+    pub her: HerConfig,
+}
+
+/// Hindsight experience replay (Andrychowicz et al., NeurIPS 2017): ours, beyond the paper
+/// (issue 43), switched off by default (`ratio = 0` is the paper's method, bit for bit: no
+/// stream draws, the same buffer bytes and the same model).
+///
+/// Why: pure exploration never succeeds on training scenes (0 of 1,000 episodes,
+/// docs/experiments/rl.md), so no TD target ever holds the success reward. But every episode
+/// does take the object somewhere: had the target been there, the episode would have been a
+/// success. With `ratio = p`, each experience of a sampled minibatch is relabelled with
+/// probability p (a coin from its own stream, [`crate::task::seeds::Stream::HerRelabel`]):
+/// the target is moved to where the object was after a later step of the same episode
+/// (`strategy`), both images are rendered with the target there, and the reward and terminal
+/// flag are recomputed for it by the simulator's own functions
+/// ([`crate::sim::reward::reward`] and [`crate::sim::reward::relabelled_end`]): a collision,
+/// the tool or object leaving the table and a timeout stay failures with their −1, and a step
+/// is a success exactly when the object's centre is within `ε_suc` of the new target.
+///
+/// With n-step returns (`learning.n_step`) the reward of every step of the experience's
+/// horizon is recomputed for the new target, and the return ends (terminal) at the first
+/// step that ends the episode under it, as the simulator would have ended it; with
+/// `learning.timeout_bootstrap` a timeout stays a truncation. Relabelling happens when a
+/// minibatch is sampled, so the buffer's success share (which drives the storing and update
+/// rules) counts real episode outcomes only. The buffer keeps what relabelling needs (the tool
+/// and object positions of every step of each stored episode, and its end) and saves it in
+/// checkpoints, so resuming stays exact. Experiences of the planner's DAgger labels (their next
+/// state is off the episode's path) are never relabelled, and a relabelled demonstration step
+/// is not an expert's for the new target, so the large-margin loss skips it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HerConfig {
+    /// Share of sampled minibatch experiences that are relabelled, in [0, 1]. 0: none (the
+    /// paper). HER's "future" setting with k = 4 relabels 0.8; ours when on: 0.5, half the
+    /// targets stay the real task's.
+    pub ratio: f64,
+    /// Which later position of the object becomes the new target (see [`HerStrategy`]).
+    /// HER's best: `future`.
+    pub strategy: HerStrategy,
+}
+
+/// Where a relabelled experience's new target comes from (`her.strategy`). Experience t of an
+/// episode of T steps draws a step t' uniformly among its candidates and takes the object's
+/// position after step t' as the target; an experience without candidates is not relabelled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HerStrategy {
+    /// HER's "future": t' in t + 1 ..= T (but never a position off the table, i.e. not T when
+    /// the episode ended with the object off it).
+    Future,
+    /// Ours: "future", without the positions the object already had at step t (within `ε_suc`
+    /// of it): the relabelled x_t never shows the object already on its target, so the step
+    /// is a success only where the object was pushed there.
+    FutureMoved,
+}
+
+impl Default for HerConfig {
+    fn default() -> Self {
+        HerConfig {
+            ratio: 0.0,
+            strategy: HerStrategy::Future,
+        }
+    }
+}
+
+impl HerConfig {
+    /// `true` when relabelling is on (`ratio > 0`).
+    pub fn enabled(&self) -> bool {
+        self.ratio > 0.0
+    }
+
+    /// The `her` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            "her.ratio",
+            self.ratio,
+            (0.0..=1.0).contains(&self.ratio),
+            "in [0, 1]",
+        )?;
+        Ok(())
+    }
 }
 
 /// The scenes of the training episodes: ours, beyond the paper (issue 43). By default every
@@ -366,6 +448,7 @@ impl Default for TrainConfig {
             eval: EvalConfig::default(),
             demonstrations: DemoConfig::default(),
             scenes: ScenesConfig::default(),
+            her: HerConfig::default(),
         }
     }
 }
@@ -459,6 +542,7 @@ impl ConfigFile for TrainConfig {
         self.demonstrations.validate(self.episodes)?;
         self.eval.validate()?;
         self.scenes.validate()?;
+        self.her.validate()?;
         Ok(())
     }
 }
