@@ -23,6 +23,7 @@
 
 pub mod config;
 pub mod explore;
+pub mod her;
 pub mod loss;
 pub mod metrics;
 pub mod probe;

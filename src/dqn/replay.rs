@@ -16,11 +16,21 @@
 //! success ratio r = successes / len is exact and O(1). When an episode ends, each of its
 //! experiences is stored with probability [`StoringRule::probability`]`(success, r)`, r taken
 //! before the episode is added.
+//!
+//! **Hindsight tracks** (ours, `her`): a buffer made with [`ReplayBuffer::with_her`] also keeps
+//! the [`EpisodeTrack`] of every episode it holds experiences of, and for each slot its
+//! episode and step, so a sampled experience can be relabelled ([`crate::dqn::her`]). Tracks
+//! leave with the last of their episode's experiences (the ring displaces oldest first, so
+//! that is the oldest track). Such a buffer is written as version 2 of the binary form
+//! (version 1 and the tracks after it); a buffer without tracks is written as version 1, byte
+//! for byte as before, and both versions are read.
 
 use crate::dqn::config::TrainConfig;
-use crate::sim::{Action, Geometry, Pose, SimState};
+use crate::dqn::her::EpisodeTrack;
+use crate::sim::{Action, Geometry, Outcome, Pose, SimState};
 use glam::Vec2;
 use rand::{Rng, RngExt};
+use std::collections::VecDeque;
 use std::io::{self, Read, Write};
 use std::path::Path;
 
@@ -322,6 +332,31 @@ impl StoringRule {
     }
 }
 
+/// A slot's place in its episode (hindsight tracks): the episode's serial number and the
+/// step index of the experience's state in its track, or [`TrackRef::UNTRACKED`] for an
+/// experience off the episode's path (a DAgger label).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct TrackRef {
+    episode: u64,
+    step: u32,
+}
+
+impl TrackRef {
+    const UNTRACKED: u32 = u32::MAX;
+}
+
+/// The hindsight tracks of a buffer and each slot's place in them.
+#[derive(Clone, Debug, PartialEq, Default)]
+struct HerStore {
+    /// One per slot, indexed like the slots.
+    refs: Vec<TrackRef>,
+    /// Tracks of the episodes still referenced, oldest first; `tracks[i]` has serial
+    /// `front + i`.
+    tracks: VecDeque<EpisodeTrack>,
+    /// Serial of `tracks[0]`.
+    front: u64,
+}
+
 /// The replay buffer: a ring of compact experiences with an exact success count.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReplayBuffer {
@@ -336,11 +371,15 @@ pub struct ReplayBuffer {
     geometry: Option<Geometry>,
     /// Experiences stored since the buffer was created (displaced ones included).
     stored_total: u64,
+    /// Hindsight tracks (ours, `her`); `None` for a buffer without them.
+    her: Option<HerStore>,
 }
 
 /// Magic bytes and version of the binary form.
 const MAGIC: &[u8; 8] = b"RRREPLAY";
 const VERSION: u32 = 1;
+/// The version of a buffer with hindsight tracks: version 1, then the tracks.
+const VERSION_HER: u32 = 2;
 
 impl ReplayBuffer {
     /// An empty buffer of `capacity` experiences (memory is reserved up front).
@@ -355,7 +394,39 @@ impl ReplayBuffer {
             successes: 0,
             geometry: None,
             stored_total: 0,
+            her: None,
         })
+    }
+
+    /// An empty buffer that also keeps hindsight tracks (see the module docs).
+    pub fn with_her(capacity: usize) -> Result<Self, ReplayError> {
+        let mut b = Self::new(capacity)?;
+        b.her = Some(HerStore {
+            refs: Vec::with_capacity(capacity),
+            ..HerStore::default()
+        });
+        Ok(b)
+    }
+
+    /// `true` for a buffer made with [`ReplayBuffer::with_her`].
+    pub fn has_her(&self) -> bool {
+        self.her.is_some()
+    }
+
+    /// The hindsight track of slot `index` and the step of its state in it; `None` without
+    /// tracks or for an untracked experience.
+    pub fn track_of(&self, index: usize) -> Option<(&EpisodeTrack, usize)> {
+        let h = self.her.as_ref()?;
+        let r = h.refs[index];
+        if r.step == TrackRef::UNTRACKED {
+            return None;
+        }
+        Some((&h.tracks[(r.episode - h.front) as usize], r.step as usize))
+    }
+
+    /// Hindsight tracks held (0 without them).
+    pub fn tracks(&self) -> usize {
+        self.her.as_ref().map_or(0, |h| h.tracks.len())
     }
 
     /// Experiences held.
@@ -407,13 +478,20 @@ impl ReplayBuffer {
         self.slots.capacity() * std::mem::size_of::<Experience>()
     }
 
-    /// Adds one experience, displacing the oldest when full.
-    fn push(&mut self, e: Experience) {
+    /// Adds one experience, displacing the oldest when full; `place` is its place in its
+    /// episode (kept only by a buffer with tracks).
+    fn push(&mut self, e: Experience, place: TrackRef) {
         if self.slots.len() < self.capacity {
             self.slots.push(e);
+            if let Some(h) = &mut self.her {
+                h.refs.push(place);
+            }
         } else {
             let old = std::mem::replace(&mut self.slots[self.next], e);
             self.successes -= usize::from(old.success);
+            if let Some(h) = &mut self.her {
+                h.refs[self.next] = place;
+            }
         }
         self.successes += usize::from(e.success);
         self.next = (self.next + 1) % self.capacity;
@@ -432,6 +510,47 @@ impl ReplayBuffer {
         rule: &StoringRule,
         rng: &mut R,
     ) -> Result<usize, ReplayError> {
+        self.store(episode, geometry, success, rule, rng, None)
+    }
+
+    /// [`ReplayBuffer::store_episode`] with the episode's hindsight track: `episode[t]` for
+    /// `t < tracked` is step t of `track` (its state is the track's index t), the experiences
+    /// after them are untracked (never relabelled). The storing draws are those of
+    /// [`ReplayBuffer::store_episode`]. Without tracks in the buffer the track is ignored.
+    ///
+    /// # Panics
+    /// If `tracked` exceeds the episode or the track's steps.
+    #[allow(clippy::too_many_arguments)]
+    pub fn store_episode_tracked<R: Rng + ?Sized>(
+        &mut self,
+        episode: &[Experience],
+        tracked: usize,
+        track: &EpisodeTrack,
+        geometry: Geometry,
+        success: bool,
+        rule: &StoringRule,
+        rng: &mut R,
+    ) -> Result<usize, ReplayError> {
+        assert!(tracked <= episode.len() && tracked <= track.steps());
+        self.store(
+            episode,
+            geometry,
+            success,
+            rule,
+            rng,
+            Some((track, tracked)),
+        )
+    }
+
+    fn store<R: Rng + ?Sized>(
+        &mut self,
+        episode: &[Experience],
+        geometry: Geometry,
+        success: bool,
+        rule: &StoringRule,
+        rng: &mut R,
+        track: Option<(&EpisodeTrack, usize)>,
+    ) -> Result<usize, ReplayError> {
         match self.geometry {
             None => self.geometry = Some(geometry),
             Some(g) if g == geometry => {}
@@ -443,14 +562,50 @@ impl ReplayBuffer {
             }
         }
         let p = rule.probability(success, self.success_ratio());
+        let serial = self
+            .her
+            .as_ref()
+            .map_or(0, |h| h.front + h.tracks.len() as u64);
+        let tracked = track.map_or(0, |(_, n)| n);
         let mut stored = 0;
-        for e in episode {
+        for (t, e) in episode.iter().enumerate() {
             if p >= 1.0 || rng.random_bool(p) {
-                self.push(Experience { success, ..*e });
+                let step = if t < tracked {
+                    t as u32
+                } else {
+                    TrackRef::UNTRACKED
+                };
+                let place = TrackRef {
+                    episode: serial,
+                    step,
+                };
+                self.push(Experience { success, ..*e }, place);
                 stored += 1;
             }
         }
+        if stored > 0 {
+            self.keep_track(track.map(|(t, _)| t));
+        }
         Ok(stored)
+    }
+
+    /// After an episode with stored experiences: adds its track (an empty one when untracked)
+    /// and drops the tracks no slot refers to any more.
+    fn keep_track(&mut self, track: Option<&EpisodeTrack>) {
+        let oldest = if self.slots.len() < self.capacity {
+            0
+        } else {
+            self.next
+        };
+        let Some(h) = &mut self.her else {
+            return;
+        };
+        h.tracks.push_back(track.cloned().unwrap_or_default());
+        let keep_from = h.refs[oldest].episode;
+        while h.front < keep_from {
+            h.tracks.pop_front();
+            h.front += 1;
+        }
     }
 
     /// Fills `out` with `n` slot indices drawn uniformly with replacement from the written
@@ -492,7 +647,12 @@ impl ReplayBuffer {
     pub fn write_to<W: Write>(&self, w: &mut W) -> io::Result<()> {
         let mut head = Vec::with_capacity(80);
         head.extend_from_slice(MAGIC);
-        head.extend_from_slice(&VERSION.to_le_bytes());
+        let version = if self.her.is_some() {
+            VERSION_HER
+        } else {
+            VERSION
+        };
+        head.extend_from_slice(&version.to_le_bytes());
         for v in [
             self.capacity as u64,
             self.slots.len() as u64,
@@ -527,6 +687,9 @@ impl ReplayBuffer {
             }
             w.write_all(&rec)?;
         }
+        if let Some(h) = &self.her {
+            write_her(h, w)?;
+        }
         Ok(())
     }
 
@@ -552,9 +715,9 @@ impl ReplayBuffer {
             ));
         }
         let version = u32::from_le_bytes(head[8..12].try_into().unwrap());
-        if version != VERSION {
+        if version != VERSION && version != VERSION_HER {
             return Err(ReplayError::Corrupt(format!(
-                "version {version}, expected {VERSION}"
+                "version {version}, expected {VERSION} or {VERSION_HER}"
             )));
         }
         let u = |i: usize| u64::from_le_bytes(head[12 + 8 * i..20 + 8 * i].try_into().unwrap());
@@ -584,6 +747,9 @@ impl ReplayBuffer {
                 .map_err(|e| ReplayError::Corrupt(format!("record {i}: {e}")))?;
             buffer.slots.push(Experience::read(&rec)?);
         }
+        if version == VERSION_HER {
+            buffer.her = Some(read_her(r, len as usize)?);
+        }
         let mut extra = [0u8; 1];
         if r.read(&mut extra)? != 0 {
             return Err(ReplayError::Corrupt(
@@ -602,4 +768,110 @@ impl ReplayBuffer {
         buffer.stored_total = stored_total;
         Ok(buffer)
     }
+}
+
+/// Outcomes in the binary form of tracks.
+const OUTCOMES: [Outcome; 5] = [
+    Outcome::Success,
+    Outcome::Collision,
+    Outcome::ToolOutOfBounds,
+    Outcome::ObjectOutOfBounds,
+    Outcome::Timeout,
+];
+
+/// The tracks section of version 2: `front` and the track count (u64 each), one
+/// (episode u64, step u32) per slot, then each track: its outcome (u8), its positions (u32),
+/// and per position the tool's and the object's x, y (f32).
+fn write_her<W: Write>(h: &HerStore, w: &mut W) -> io::Result<()> {
+    let mut out = Vec::with_capacity(16 + 12 * h.refs.len());
+    out.extend_from_slice(&h.front.to_le_bytes());
+    out.extend_from_slice(&(h.tracks.len() as u64).to_le_bytes());
+    for r in &h.refs {
+        out.extend_from_slice(&r.episode.to_le_bytes());
+        out.extend_from_slice(&r.step.to_le_bytes());
+    }
+    for t in &h.tracks {
+        let code = OUTCOMES.iter().position(|&o| o == t.outcome).unwrap() as u8;
+        out.push(code);
+        out.extend_from_slice(&(t.tool.len() as u32).to_le_bytes());
+        for (a, b) in t.tool.iter().zip(&t.object) {
+            for f in [a.x, a.y, b.x, b.y] {
+                out.extend_from_slice(&f.to_le_bytes());
+            }
+        }
+    }
+    w.write_all(&out)
+}
+
+/// Reads [`write_her`]'s section for a buffer of `len` slots, checking every reference.
+fn read_her<R: Read>(r: &mut R, len: usize) -> Result<HerStore, ReplayError> {
+    let corrupt = |what: &str, e: io::Error| ReplayError::Corrupt(format!("tracks, {what}: {e}"));
+    let u64_at = |r: &mut R, what: &str| -> Result<u64, ReplayError> {
+        let mut b = [0u8; 8];
+        r.read_exact(&mut b).map_err(|e| corrupt(what, e))?;
+        Ok(u64::from_le_bytes(b))
+    };
+    let front = u64_at(r, "header")?;
+    let n_tracks = u64_at(r, "header")?;
+    if n_tracks > len as u64 {
+        return Err(ReplayError::Corrupt(format!(
+            "{n_tracks} tracks for {len} experiences"
+        )));
+    }
+    let mut refs = Vec::with_capacity(len);
+    let mut b = vec![0u8; 12 * len];
+    r.read_exact(&mut b).map_err(|e| corrupt("references", e))?;
+    for c in b.chunks_exact(12) {
+        refs.push(TrackRef {
+            episode: u64::from_le_bytes(c[..8].try_into().unwrap()),
+            step: u32::from_le_bytes(c[8..].try_into().unwrap()),
+        });
+    }
+    let mut tracks = VecDeque::with_capacity(n_tracks as usize);
+    for i in 0..n_tracks {
+        let mut head = [0u8; 5];
+        r.read_exact(&mut head)
+            .map_err(|e| corrupt(&format!("track {i}"), e))?;
+        let outcome = *OUTCOMES
+            .get(head[0] as usize)
+            .ok_or_else(|| ReplayError::Corrupt(format!("track {i}: outcome {}", head[0])))?;
+        let n = u32::from_le_bytes(head[1..].try_into().unwrap()) as usize;
+        if n > 1 << 24 {
+            return Err(ReplayError::Corrupt(format!("track {i}: {n} positions")));
+        }
+        let mut p = vec![0u8; 16 * n];
+        r.read_exact(&mut p)
+            .map_err(|e| corrupt(&format!("track {i}"), e))?;
+        let f = |k: usize| f32::from_le_bytes(p[4 * k..4 * k + 4].try_into().unwrap());
+        let mut track = EpisodeTrack {
+            outcome,
+            ..EpisodeTrack::new()
+        };
+        for j in 0..n {
+            track.push(
+                Vec2::new(f(4 * j), f(4 * j + 1)),
+                Vec2::new(f(4 * j + 2), f(4 * j + 3)),
+            );
+        }
+        tracks.push_back(track);
+    }
+    for (i, r) in refs.iter().enumerate() {
+        let k = r.episode.wrapping_sub(front);
+        let bad = r.episode < front
+            || k >= n_tracks
+            || (r.step != TrackRef::UNTRACKED && r.step as usize >= tracks[k as usize].steps());
+        if bad {
+            return Err(ReplayError::Corrupt(format!(
+                "slot {i} refers to episode {} step {}, tracks hold {front}..{}",
+                r.episode,
+                r.step,
+                front + n_tracks
+            )));
+        }
+    }
+    Ok(HerStore {
+        refs,
+        tracks,
+        front,
+    })
 }
