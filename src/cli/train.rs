@@ -409,6 +409,18 @@ fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
             if let Some(r) = report.last_eval {
                 println!("last evaluation {:.1} % success", 100.0 * r);
             }
+            let g = report.targets;
+            if g.sampled > 0 {
+                let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
+                println!(
+                    "minibatch targets {} sampled, {:.2} % successes; {} relabelled ({:.2} % successes, {:.2} % with the object already on the new target)",
+                    g.sampled,
+                    pct(g.successes, g.sampled),
+                    g.relabelled,
+                    pct(g.relabelled_successes, g.relabelled),
+                    pct(g.relabelled_already_there, g.relabelled)
+                );
+            }
             Ok(())
         }
         Err(e @ RunError::Interrupted { .. }) => Err(e.into()),

@@ -95,6 +95,9 @@ pub struct RunReport {
     pub counters: Counters,
     pub timing: Timing,
     pub last_eval: Option<f64>,
+    /// How this session's minibatch targets were made (ours; see
+    /// [`crate::dqn::her::TargetStats`]).
+    pub targets: crate::dqn::her::TargetStats,
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -276,6 +279,7 @@ fn drive(
         counters: trainer.counters(),
         timing: trainer.timing(),
         last_eval,
+        targets: trainer.target_stats(),
     })
 }
 

@@ -27,6 +27,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::dqn::config::{ExploitNetwork, TrainConfig};
+use crate::dqn::her::{self, EpisodeTrack, RelabelRule, Relabelled, TargetStats};
 use crate::dqn::metrics::EpisodeRow;
 use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule, n_step_returns};
 use crate::dqn::sampler::ExplorationSampler;
@@ -72,6 +73,8 @@ struct Streams {
     sample: Pcg64,
     update: Pcg64,
     demo: Pcg64,
+    /// Ours, hindsight relabelling (`her`); drawn only when it is on.
+    her: Pcg64,
 }
 
 /// Where the wall time of training went, seconds.
@@ -175,6 +178,15 @@ pub struct Trainer {
     batch_discounts: Vec<f32>,
     step_bufs: StepBuffers,
     episode: Vec<Experience>,
+    /// Ours, `her`: the positions of the episode in progress, for its hindsight track.
+    track: EpisodeTrack,
+    /// Ours, `her`: the simulator's rules for relabelled rewards.
+    relabel_rule: RelabelRule,
+    /// Ours, `her`: candidate steps of a relabel, and each sampled experience's relabel.
+    her_scratch: Vec<usize>,
+    batch_relabel: Vec<Option<(glam::Vec2, Relabelled)>>,
+    /// Ours: how minibatch targets were made (this session; not part of the training state).
+    target_stats: TargetStats,
     session_start: Instant,
     wall_at_start: f64,
 }
@@ -200,7 +212,11 @@ impl Trainer {
             },
             primary.params().len(),
         );
-        let replay = ReplayBuffer::new(config.replay.capacity as usize)?;
+        let replay = if config.her.enabled() {
+            ReplayBuffer::with_her(config.replay.capacity as usize)?
+        } else {
+            ReplayBuffer::new(config.replay.capacity as usize)?
+        };
         let [_, h, w] = arch.input;
         let camera = config
             .task
@@ -234,7 +250,9 @@ impl Trainer {
                 sample: seeds::stream(config.seed, Stream::ReplaySample),
                 update: seeds::stream(config.seed, Stream::UpdateCoin),
                 demo: seeds::stream(config.seed, Stream::DemoCoin),
+                her: seeds::stream(config.seed, Stream::HerRelabel),
             },
+            relabel_rule: RelabelRule::new(&env_cfg, l.gamma, l.timeout_bootstrap),
             env: Env::new(env_cfg),
             scene_gen,
             renderer: Renderer::new(camera, w, h),
@@ -257,6 +275,10 @@ impl Trainer {
             batch_discounts: Vec::with_capacity(batch),
             step_bufs: StepBuffers::default(),
             episode: Vec::with_capacity(config.task.max_steps as usize),
+            track: EpisodeTrack::new(),
+            her_scratch: Vec::new(),
+            batch_relabel: Vec::with_capacity(batch),
+            target_stats: TargetStats::default(),
             session_start: Instant::now(),
             wall_at_start: 0.0,
             arch,
@@ -355,10 +377,15 @@ impl Trainer {
 
         // Lines 4–12: act until the episode ends, recording e_t = (x_t, a_t, r_t, x_{t+1}).
         self.episode.clear();
+        let her_on = self.config.her.enabled();
+        self.track.clear();
         let mut exploit_actions = 0;
         let mut episode_return = 0.0f32;
         let outcome = loop {
             let state = self.env.state().clone();
+            if her_on {
+                self.track.push(state.tool, state.object.pos);
+            }
             // Lines 5–9. The coin is drawn every step (also when P_exploit is 0 or 1), so the
             // streams do not depend on the schedule's value.
             let exploit = self.rng.exploit.random::<f64>() < p_exploit;
@@ -397,6 +424,11 @@ impl Trainer {
             self.after_demo_step(&mut demo);
         };
         let steps = self.episode.len() as u32;
+        if her_on {
+            let last = self.env.state();
+            self.track.push(last.tool, last.object.pos);
+            self.track.outcome = outcome;
+        }
         // Ours, n-step returns (`learning.n_step`; 1, the paper, changes nothing).
         let n = self.config.learning.n_step as usize;
         if n > 1 {
@@ -409,13 +441,26 @@ impl Trainer {
 
         // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1).
         let rule = self.storing_rule_of(pretraining);
-        let stored = self.replay.store_episode(
-            &self.episode,
-            geometry,
-            outcome.is_success(),
-            &rule,
-            &mut self.rng.store,
-        )? as u32;
+        let stored = if her_on {
+            // Ours: with the episode's hindsight track (its own steps, not the labels).
+            self.replay.store_episode_tracked(
+                &self.episode,
+                steps as usize,
+                &self.track,
+                geometry,
+                outcome.is_success(),
+                &rule,
+                &mut self.rng.store,
+            )?
+        } else {
+            self.replay.store_episode(
+                &self.episode,
+                geometry,
+                outcome.is_success(),
+                &rule,
+                &mut self.rng.store,
+            )?
+        } as u32;
 
         // Lines 14–15: learning rounds by the update policy (Sec. IV-D.2).
         let (rounds, learning_steps) = self.learning_steps(k, steps, pretraining);
@@ -661,11 +706,21 @@ impl Trainer {
             .sample_indices(n, &mut self.rng.sample, &mut self.batch_idx)
             .expect("learning starts only with a non-empty buffer");
         // Store states, not pixels: x_t and x_{t+1} are rendered again from their states.
+        self.relabel_batch();
         let t = Instant::now();
         let (states, nexts): (Vec<_>, Vec<_>) = self
             .batch_idx
             .iter()
-            .map(|&i| self.replay.states(i))
+            .enumerate()
+            .map(|(k, &i)| {
+                let (mut s, mut next) = self.replay.states(i);
+                // Ours, `her`: both images show the new target.
+                if let Some(Some((goal, _))) = self.batch_relabel.get(k) {
+                    s.target = *goal;
+                    next.target = *goal;
+                }
+                (s, next)
+            })
             .unzip();
         let refs: Vec<_> = states.iter().collect();
         self.batch_renderer.render_chw(&refs, &mut self.batch_obs);
@@ -679,16 +734,23 @@ impl Trainer {
         self.batch_discounts.clear();
         let n_step = self.config.learning.n_step > 1;
         let gamma = self.config.learning.gamma;
-        for &i in &self.batch_idx {
+        for (k, &i) in self.batch_idx.iter().enumerate() {
             let e = self.replay.get(i);
+            let (reward, terminal, demo, horizon) = match self.batch_relabel.get(k) {
+                // Ours, `her`: the recomputed return; a demonstrator's action is not an
+                // expert's for a target it did not aim at.
+                Some(Some((_, r))) => (r.reward, r.terminal, false, r.horizon),
+                _ => (e.reward, e.terminal, e.demo, e.horizon),
+            };
             self.batch_actions.push(e.action.index());
-            self.batch_rewards.push(e.reward);
-            self.batch_dones.push(e.terminal);
-            self.batch_expert.push(e.demo);
+            self.batch_rewards.push(reward);
+            self.batch_dones.push(terminal);
+            self.batch_expert.push(demo);
             if n_step {
-                self.batch_discounts.push(gamma.powi(i32::from(e.horizon)));
+                self.batch_discounts.push(gamma.powi(i32::from(horizon)));
             }
         }
+        self.count_targets();
         let t = Instant::now();
         let stats = train_step_with(
             &mut self.primary,
@@ -710,6 +772,70 @@ impl Trainer {
             &mut self.step_bufs,
         );
         (stats.loss, stats.mean_max_q, render, t.elapsed())
+    }
+
+    /// Ours, `her`: decides for each sampled experience whether it is relabelled (a coin from
+    /// the relabel stream, drawn for every sampled experience) and with which target (a second
+    /// draw, among the experience's candidates, when it is), into `batch_relabel`. Untracked
+    /// experiences and those without a candidate keep their own target. Nothing is drawn and
+    /// `batch_relabel` stays empty with HER off.
+    fn relabel_batch(&mut self) {
+        self.batch_relabel.clear();
+        let h = &self.config.her;
+        if !h.enabled() {
+            return;
+        }
+        for &i in &self.batch_idx {
+            let coin = self.rng.her.random::<f64>() < h.ratio;
+            let relabel = coin
+                .then(|| self.replay.track_of(i))
+                .flatten()
+                .and_then(|(track, t)| {
+                    let goal = her::draw_target(
+                        track,
+                        t,
+                        h.strategy,
+                        &self.relabel_rule,
+                        &mut self.her_scratch,
+                        &mut self.rng.her,
+                    )?;
+                    let horizon = usize::from(self.replay.get(i).horizon);
+                    Some((
+                        goal,
+                        her::relabel(track, t, horizon, goal, &self.relabel_rule),
+                    ))
+                });
+            self.batch_relabel.push(relabel);
+        }
+    }
+
+    /// Counts the minibatch's targets into `target_stats`.
+    fn count_targets(&mut self) {
+        let eps_suc = self.relabel_rule.eps_suc;
+        for (k, &i) in self.batch_idx.iter().enumerate() {
+            let s = &mut self.target_stats;
+            s.sampled += 1;
+            match self.batch_relabel.get(k) {
+                Some(Some((goal, r))) => {
+                    let success = r.outcome == Some(crate::sim::Outcome::Success);
+                    s.relabelled += 1;
+                    s.relabelled_successes += u64::from(success);
+                    s.successes += u64::from(success);
+                    let (track, t) = self.replay.track_of(i).expect("relabelled: tracked");
+                    let there = crate::sim::reward::reached(track.object[t], *goal, eps_suc);
+                    s.relabelled_already_there += u64::from(there);
+                }
+                _ => {
+                    let e = self.replay.get(i);
+                    s.successes += u64::from(e.terminal && e.success);
+                }
+            }
+        }
+    }
+
+    /// How the minibatch targets of this session were made (ours; see [`TargetStats`]).
+    pub fn target_stats(&self) -> TargetStats {
+        self.target_stats
     }
 
     /// Records an evaluation that took `seconds` (evaluation runs outside the trainer).
@@ -738,6 +864,11 @@ impl Trainer {
                 RngState::save(&self.rng.update),
                 RngState::save(&self.rng.demo),
             ],
+            her_stream: self
+                .config
+                .her
+                .enabled()
+                .then(|| RngState::save(&self.rng.her)),
         };
         let head = serde_json::to_vec(&header).expect("plain data");
         crate::util::atomic::write_atomic_with(path, |w| {
@@ -828,6 +959,17 @@ impl Trainer {
         trainer.target.params_mut().copy_from_slice(&target);
         trainer.adam = Adam::from_state(trainer.adam.config, m, v, header.adam_step);
         trainer.replay = ReplayBuffer::read_from(&mut r)?;
+        if trainer.replay.has_her() != config.her.enabled() {
+            return Err(bad(format!(
+                "the replay buffer {} hindsight tracks but the config has her.ratio = {}",
+                if trainer.replay.has_her() {
+                    "holds"
+                } else {
+                    "lacks"
+                },
+                config.her.ratio
+            )));
+        }
         let mut rest = [0u8; 1];
         if r.read(&mut rest).map_err(io)? != 0 {
             return Err(bad("trailing bytes after the replay buffer".into()));
@@ -840,6 +982,10 @@ impl Trainer {
             sample: d.restore(),
             update: e.restore(),
             demo: f.restore(),
+            her: header.her_stream.map_or_else(
+                || seeds::stream(config.seed, Stream::HerRelabel),
+                |s| s.restore(),
+            ),
         };
         trainer.counters = header.counters;
         Ok(trainer)
@@ -857,4 +1003,8 @@ struct StateHeader {
     counters: Counters,
     adam_step: u64,
     streams: [RngState; 6],
+    /// Ours, `her`: the relabel stream, written only when HER is on (a run without it never
+    /// draws from it, and states written before the option existed load).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    her_stream: Option<RngState>,
 }
