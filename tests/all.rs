@@ -21,6 +21,7 @@ mod demo_cli;
 mod dqn_cli_sampler;
 mod dqn_config;
 mod dqn_explore;
+mod dqn_her;
 mod dqn_metrics;
 mod dqn_options;
 mod dqn_replay;

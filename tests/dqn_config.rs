@@ -125,6 +125,7 @@ fn out_of_range_values_name_the_field_and_range() {
             "[demonstrations]\npretrain_steps = 10000001",
             "demonstrations.pretrain_steps",
         ),
+        ("[her]\nratio = 1.5", "her.ratio"),
     ];
     for (text, field) in cases {
         match TrainConfig::from_toml_str(text) {
