@@ -413,12 +413,12 @@ fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
             if g.sampled > 0 {
                 let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
                 println!(
-                    "minibatch targets {} sampled, {:.2} % successes; {} relabelled ({:.2} % successes, {:.2} % with the object already on the new target)",
+                    "minibatch targets {} sampled, {:.2} % successes; {} relabelled, {:.2} % of them successes ({:.2} % with the object already on the new target at x_t)",
                     g.sampled,
                     pct(g.successes, g.sampled),
                     g.relabelled,
                     pct(g.relabelled_successes, g.relabelled),
-                    pct(g.relabelled_already_there, g.relabelled)
+                    pct(g.relabelled_trivial, g.relabelled)
                 );
             }
             Ok(())

@@ -226,6 +226,7 @@ pub struct TargetStats {
     pub relabelled: u64,
     /// Relabelled ones that are successes under their new target.
     pub relabelled_successes: u64,
-    /// Relabelled ones whose x_t already had the object within `ε_suc` of the new target.
-    pub relabelled_already_there: u64,
+    /// Relabelled successes whose x_t already had the object within `ε_suc` of the new
+    /// target (no push was needed: the object only had to stay there for one step).
+    pub relabelled_trivial: u64,
 }

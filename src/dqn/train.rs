@@ -823,7 +823,7 @@ impl Trainer {
                     s.successes += u64::from(success);
                     let (track, t) = self.replay.track_of(i).expect("relabelled: tracked");
                     let there = crate::sim::reward::reached(track.object[t], *goal, eps_suc);
-                    s.relabelled_already_there += u64::from(there);
+                    s.relabelled_trivial += u64::from(success && there);
                 }
                 _ => {
                     let e = self.replay.get(i);
