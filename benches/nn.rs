@@ -1,20 +1,31 @@
-//! Benchmarks of the Q-network's two hot paths, comparable with
+//! Benchmarks of the Q-network's hot paths, comparable with
 //! `shared/bench/torch_qnet_bench.py` (run it in the same sitting):
-//! - `train_step_b32`: target forward on 32 next observations, primary forward + backward on
-//!   32 observations, Adam, soft update ([`rearrange::dqn::train_step`]);
+//! - `train_step_b32`, `train_step_b64`, `train_step_b128`: one learning step as `dqn::train`
+//!   runs it ([`rearrange::dqn::train_step_with`]): target forward on the next observations,
+//!   primary forward + backward on the observations, Adam, soft update;
+//! - `train_step_b32_double`: the same with `learning.double_dqn = true` (the primary network's
+//!   forward on the next observations too), as `torch_qnet_bench.py --double` times it;
 //! - `forward_b1`: Q-values of one observation (greedy action choice);
-//! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread
-//!   (criterion reports elements/s = FLOP/s);
-//! - `fma_peak/1thread`: the core's f32 FMA peak, to read the layer figures against.
+//! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread, and
+//!   `fc{1,2}/{forward,backward}_b32_1thread` on a batch of 32 (criterion reports elements/s =
+//!   FLOP/s, nominal: `2·Cout·Ho·Wo·Cin·k·k` per convolution, `2·n·out·in` per linear product);
+//! - `fma_peak/1thread`: one core's f32 FMA peak at the kernels' vector width (AVX2, 8 lanes),
+//!   and `fma_peak/2threads`: the same loop on both threads of a 2-thread pool at once (the
+//!   2-core peak the step is measured against).
+//!
+//! The step benches print their nominal FLOPs ([`step_flops`]); GFLOP/s = GFLOP / time.
+//! Names are regexes for the filter: `cargo bench --bench nn -- '^train_step_b32$'` runs the
+//! b32 step without `train_step_b32_double`.
 
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use rearrange::dqn::{Batch, StepBuffers, StepConfig, train_step};
+use rearrange::dqn::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
 use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
-use rearrange::nn::{Adam, AdamConfig, Arch, QNet};
+use rearrange::nn::linear::{linear_backward, linear_forward};
+use rearrange::nn::{Adam, AdamConfig, Arch, Layer, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
     (0..n)
@@ -22,13 +33,52 @@ fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
         .collect()
 }
 
-fn benches(c: &mut Criterion) {
+/// Nominal FLOPs of one learning step on a batch of `n`: the multiply-adds × 2 of the direct convolutions and matrix products, never of a transform
+/// or padding ([`Arch::forward_flops`]: `2·Cout·Ho·Wo·Cin·k·k` per convolution, `2·out·in` per
+/// linear layer). Per observation: the target forward on the next observation (`F`), the
+/// primary forward (`F`), the weight gradients (`F`) and the input gradients of every layer
+/// but the first, whose input needs none (`F − F₁`); a Double-DQN step adds the primary
+/// forward on the next observation (`F`). `shared/bench/torch_qnet_bench.py` counts `4F` (`5F`)
+/// instead, 3.4 % more than this for the default network (PyTorch skips conv1's input
+/// gradient too): compare times, or scale its GFLOP/s by `(4F − F₁)/4F`.
+fn step_flops(arch: &Arch, n: usize, double: bool) -> u64 {
+    let f = arch.forward_flops().unwrap();
+    let first = first_layer_flops(arch);
+    let per_obs = 4 * f - first + if double { f } else { 0 };
+    n as u64 * per_obs
+}
+
+/// Forward FLOPs of the first convolution or linear layer of `arch` (the one whose input
+/// gradient is never computed).
+fn first_layer_flops(arch: &Arch) -> u64 {
+    let shapes = arch.validate().unwrap();
+    for (i, layer) in arch.layers.iter().enumerate() {
+        let cin = if i == 0 {
+            arch.input[0]
+        } else {
+            shapes[i - 1][0]
+        };
+        let [cout, ho, wo] = shapes[i];
+        match *layer {
+            Layer::Conv2d { kernel, .. } => {
+                return 2 * (cout * ho * wo * cin * kernel * kernel) as u64;
+            }
+            Layer::Linear { .. } => return 2 * (cout * cin) as u64,
+            _ => {}
+        }
+    }
+    0
+}
+
+/// One learning step on a batch of `n` random transitions, through the production entry point
+/// ([`train_step_with`], as `dqn::train` calls it), with `double_dqn` as
+/// `learning.double_dqn` sets it.
+fn bench_step(c: &mut Criterion, name: &str, n: usize, double_dqn: bool) {
     let arch = Arch::default();
     let mut primary = QNet::new(&arch, 0).unwrap();
     let mut target = QNet::with_params(&arch, primary.params().to_vec()).unwrap();
     let mut adam = Adam::new(AdamConfig::default(), primary.params().len());
     let mut rng = Pcg64::seed_from_u64(1);
-    let n = 32;
     let len = primary.input_len();
     let obs = uniform(&mut rng, n * len);
     let next_obs = uniform(&mut rng, n * len);
@@ -43,26 +93,58 @@ fn benches(c: &mut Criterion) {
         dones: &dones,
         expert: &[],
     };
-    let cfg = StepConfig::default();
+    let cfg = StepConfig {
+        double_dqn,
+        ..StepConfig::default()
+    };
     let mut bufs = StepBuffers::default();
-    c.bench_function("train_step_b32", |b| {
+    // Criterion gives a throughput only to named functions of a group; the step keeps its bare
+    // name (as in `torch_qnet_bench.py`), so its FLOPs are printed for reading the time against.
+    eprintln!(
+        "{name}: {:.3} GFLOP per step (nominal)",
+        step_flops(&arch, n, double_dqn) as f64 * 1e-9
+    );
+    c.bench_function(name, |b| {
         b.iter(|| {
-            train_step(
+            train_step_with(
                 &mut primary,
                 &mut target,
                 &mut adam,
                 &batch,
+                &StepExtras::default(),
                 &cfg,
                 &mut bufs,
             )
         })
     });
-    let one = uniform(&mut rng, len);
+}
+
+fn benches(c: &mut Criterion) {
+    bench_step(c, "train_step_b32", 32, false);
+    bench_step(c, "train_step_b32_double", 32, true);
+    let arch = Arch::default();
+    let mut primary = QNet::new(&arch, 0).unwrap();
+    let mut rng = Pcg64::seed_from_u64(3);
+    let one = uniform(&mut rng, primary.input_len());
+    eprintln!(
+        "forward_b1: {:.1} MFLOP (nominal)",
+        arch.forward_flops().unwrap() as f64 * 1e-6
+    );
     c.bench_function("forward_b1", |b| b.iter(|| primary.forward(&one, 1)[0]));
 }
 
+/// The larger batches (0.2–0.5 s a step: fewer samples, longer measurement).
+fn big_batches(c: &mut Criterion) {
+    bench_step(c, "train_step_b64", 64, false);
+    bench_step(c, "train_step_b128", 128, false);
+}
+
 /// Per-layer profile: forward and backward of each production convolution on one image, on a
-/// 1-thread pool (GFLOP/s = 2·Cout·K·Ho·Wo per pass, twice that for a backward with dx).
+/// 1-thread pool, through the same calls (and so the same fixed column split) as the network;
+/// GFLOP/s = 2·Cout·K·Ho·Wo per forward, twice that for a backward with the input gradient
+/// (conv2–6), once for conv1's (weight gradient only, as in the network). Then fc1 and fc2 on a
+/// batch of 32: 2·n·in·out per forward, twice per backward (weight and input gradient; the
+/// network computes fc1's input gradient too, to pass it to conv6).
 fn layers(c: &mut Criterion) {
     let shapes = [
         (3, 128, 128, 16, 5, 2, 2),
@@ -88,17 +170,23 @@ fn layers(c: &mut Criterion) {
             .collect();
         let bias = vec![0.01f32; cout];
         let mut y = vec![0.0; g.out_len()];
+        let fwd_flops = (2 * g.out_len() * g.kdim()) as u64;
         let mut group = c.benchmark_group(format!("conv{}", i + 1));
-        group.throughput(Throughput::Elements((2 * g.out_len() * g.kdim()) as u64));
+        group.throughput(Throughput::Elements(fwd_flops));
         group.bench_function("forward_1thread", |b| {
             b.iter(|| pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true)))
         });
         let (mut col, mut dcol) = (vec![0.0; block], vec![0.0; block]);
         let (mut dw, mut db, mut dx) = (vec![0.0; wt.len()], vec![0.0; cout], vec![0.0; x.len()]);
         let mut dy = uniform(&mut rng, g.out_len());
+        let with_dx = i > 0;
+        group.throughput(Throughput::Elements(
+            fwd_flops * if with_dx { 2 } else { 1 },
+        ));
         group.bench_function("backward_1thread", |b| {
+            // Single-threaded by design (the network runs it per image, in a group's task).
             b.iter(|| {
-                let dx = (i > 0).then_some(&mut dx[..]);
+                let dx = with_dx.then_some(&mut dx[..]);
                 conv_backward(
                     &x, &wt, &g, None, &mut dy, &mut col, &mut dcol, &mut dw, &mut db, dx,
                 )
@@ -106,11 +194,55 @@ fn layers(c: &mut Criterion) {
         });
         group.finish();
     }
+    let n = 32;
+    for (name, fin, fout, relu) in [("fc1", 1024, 256, true), ("fc2", 256, 5, false)] {
+        let x = uniform(&mut rng, n * fin);
+        let wt: Vec<f32> = uniform(&mut rng, fout * fin)
+            .iter()
+            .map(|v| v - 0.5)
+            .collect();
+        let bias = vec![0.01f32; fout];
+        let mut y = vec![0.0; n * fout];
+        let flops = (2 * n * fin * fout) as u64;
+        let mut group = c.benchmark_group(name);
+        group.throughput(Throughput::Elements(flops));
+        group.bench_function("forward_b32_1thread", |b| {
+            b.iter(|| linear_forward(&x, &wt, &bias, n, fin, fout, &mut y, relu))
+        });
+        let (mut dw, mut db, mut dx) = (vec![0.0; wt.len()], vec![0.0; fout], vec![0.0; n * fin]);
+        let mut dy = uniform(&mut rng, n * fout);
+        group.throughput(Throughput::Elements(2 * flops));
+        group.bench_function("backward_b32_1thread", |b| {
+            b.iter(|| {
+                linear_backward(
+                    &x,
+                    &wt,
+                    n,
+                    fin,
+                    fout,
+                    None,
+                    &mut dy,
+                    &mut dw,
+                    &mut db,
+                    Some(&mut dx),
+                )
+            })
+        });
+        group.finish();
+    }
 }
 
-/// The machine's single-core f32 FMA peak, the yardstick for the GFLOP/s above: 12 independent
-/// 8-lane FMA chains (enough to hide the FMA latency), 2·8·12 FLOP per iteration, on one thread.
-/// Run two copies at once (two shells) to see the 2-core figure.
+/// The machine's f32 FMA peak, the yardstick for the GFLOP/s above: 12 independent 8-lane
+/// (AVX2, 256-bit: the widest vector the kernels use; no AVX-512 kernel exists) FMA chains,
+/// enough to hide the FMA latency, 2·8·12 FLOP per iteration.
+/// - `fma_peak/1thread`: on the calling thread (one core);
+/// - `fma_peak/2threads`: one copy on each thread of a 2-thread pool at the same time
+///   (`broadcast`), both counted: the 2-core peak that `train_step_*` is read against.
+///
+/// The same 2-core figure from two processes:
+/// `cargo bench --bench nn --no-run`, then run the printed `target/release/deps/nn-*` binary
+/// twice at once: `B=$(ls -t target/release/deps/nn-* | grep -v '\.d$' | head -1);
+/// ($B --bench '^fma_peak/1thread$' & $B --bench '^fma_peak/1thread$'; wait)`.
 #[cfg(target_arch = "x86_64")]
 fn fma_peak(c: &mut Criterion) {
     use std::arch::x86_64::*;
@@ -142,6 +274,17 @@ fn fma_peak(c: &mut Criterion) {
         // SAFETY: AVX2 and FMA are present (checked above).
         b.iter(|| unsafe { chains(std::hint::black_box(1.0)) })
     });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    group.throughput(Throughput::Elements(2 * ITERS * 12 * 16));
+    group.bench_function("2threads", |b| {
+        b.iter(|| {
+            // SAFETY: as above. `broadcast` runs the closure once on each of the 2 threads.
+            pool.broadcast(|_| unsafe { chains(std::hint::black_box(1.0)) })
+        })
+    });
     group.finish();
 }
 
@@ -157,6 +300,14 @@ criterion_group! {
     targets = benches
 }
 criterion_group! {
+    name = nn_big;
+    config = Criterion::default()
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8));
+    targets = big_batches
+}
+criterion_group! {
     name = nn_layers;
     config = Criterion::default()
         .sample_size(20)
@@ -164,4 +315,4 @@ criterion_group! {
         .measurement_time(Duration::from_secs(1));
     targets = layers, fma_peak
 }
-criterion_main!(nn, nn_layers);
+criterion_main!(nn, nn_big, nn_layers);
