@@ -38,6 +38,7 @@ mod exp_robustness;
 mod imitate;
 mod imitate_chain;
 mod mirror;
+mod nn_bits;
 mod nn_checkpoint;
 mod nn_determinism;
 mod nn_gradcheck;
