@@ -42,6 +42,7 @@ mod nn_bits;
 mod nn_checkpoint;
 mod nn_determinism;
 mod nn_gradcheck;
+mod nn_isa;
 mod nn_kernels;
 mod nn_optim;
 mod nn_torch_reference;

@@ -10,7 +10,8 @@
 //!
 //! in exactly that order, by every code path (the AVX2 tiles of 6, 4 or 2 rows by 16 or 8
 //! columns, the scalar edge, the portable fallback and [`Gemm::naive`]), so the result is
-//! bit-identical whichever path or blocking computes an element. The convolutions call it once per column block of one image;
+//! bit-identical whichever path or blocking computes an element ([`Isa`] names the paths;
+//! `tests/nn_isa.rs` compares them). The convolutions call it once per column block of one image;
 //! it is single-threaded (the callers split work across threads).
 //!
 //! Why not faer here: these products are short and wide (`m` = 16–64 output channels, `k` =
@@ -19,6 +20,8 @@
 //! faster than faer on unpadded rows did (`cargo bench --bench nn`, `conv*/forward_1thread`,
 //! one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %). faer
 //! keeps the weight-gradient product, whose reduction runs over the pixels.
+
+use std::cell::Cell;
 
 /// Rows of `C` per main microkernel tile (broadcasts of `A`).
 pub const MR: usize = 6;
@@ -102,24 +105,42 @@ impl Gemm<'_> {
         unsafe { self.dispatch(c) }
     }
 
-    /// The AVX2 path where the CPU has it, else the portable one.
+    /// [`Gemm::run`] on the given instruction-set path instead of the detected one (for tests
+    /// that compare the paths bit for bit).
+    ///
+    /// # Panics
+    /// If this CPU cannot run `isa` ([`Isa::available`]).
+    pub fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+        assert!(isa.is_available(), "{isa:?} is not available on this CPU");
+        self.check(c.len());
+        // SAFETY: bounds checked above; `c` is exclusively borrowed; `isa` runs on this CPU.
+        unsafe { self.run_on(isa, c.as_mut_ptr()) }
+    }
+
+    /// The path [`force_isa`] set on this thread, else the detected one ([`Isa::detected`]):
+    /// AVX2 + FMA where the CPU has it, else portable.
     ///
     /// # Safety
     /// [`Gemm::check`] has passed, and `c` is valid as [`Gemm::run_raw`] requires.
     unsafe fn dispatch(&self, c: *mut f32) {
+        let isa = FORCED.with(Cell::get).unwrap_or_else(Isa::detected);
+        // SAFETY: the caller's contract; `force_isa` admits only available paths.
+        unsafe { self.run_on(isa, c) }
+    }
+
+    /// # Safety
+    /// As [`Gemm::dispatch`], and this CPU can run `isa`.
+    unsafe fn run_on(&self, isa: Isa, c: *mut f32) {
         if self.m == 0 || self.n == 0 {
             return;
         }
-        #[cfg(target_arch = "x86_64")]
-        {
-            if avx2_fma() {
-                // SAFETY: the CPU has AVX2 and FMA; bounds as documented and checked.
-                unsafe { x86::gemm(self, c) };
-                return;
-            }
+        match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 and FMA; bounds as documented and checked.
+            Isa::Avx2Fma => unsafe { x86::gemm(self, c) },
+            // SAFETY: as above.
+            _ => unsafe { self.portable(c) },
         }
-        // SAFETY: as above.
-        unsafe { self.portable(c) }
     }
 
     /// The naive reference: the module's formula, one element at a time.
@@ -160,6 +181,62 @@ impl Gemm<'_> {
             }
         }
     }
+}
+
+/// An instruction-set path of [`Gemm`]. Every path computes every element in the order of the
+/// module docs, so they agree bit for bit. There is no AVX-512 path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// Scalar fused multiply-adds, row by row: any CPU.
+    Portable,
+    /// The AVX2 + FMA microkernels (x86-64 with both features).
+    Avx2Fma,
+}
+
+impl Isa {
+    /// Every path, portable first.
+    pub const ALL: [Isa; 2] = [Isa::Portable, Isa::Avx2Fma];
+
+    /// The path production code takes on this CPU: AVX2 + FMA where present, else portable.
+    pub fn detected() -> Isa {
+        if avx2_fma() {
+            Isa::Avx2Fma
+        } else {
+            Isa::Portable
+        }
+    }
+
+    /// Whether this CPU can run the path.
+    pub fn is_available(self) -> bool {
+        match self {
+            Isa::Portable => true,
+            Isa::Avx2Fma => avx2_fma(),
+        }
+    }
+
+    /// The paths this CPU can run, portable first.
+    pub fn available() -> Vec<Isa> {
+        Isa::ALL.into_iter().filter(|i| i.is_available()).collect()
+    }
+}
+
+thread_local! {
+    /// The path [`force_isa`] set on this thread (`None`: [`Isa::detected`]).
+    static FORCED: Cell<Option<Isa>> = const { Cell::new(None) };
+}
+
+/// Test hook: every [`Gemm::run`] / [`Gemm::run_raw`] on the calling thread takes `isa`
+/// (`None`: back to detection, the default); returns the previous setting. To run a whole
+/// network on one path, set it on every thread of a rayon pool (`start_handler`) and work
+/// inside that pool. Production code never calls it.
+///
+/// # Panics
+/// If this CPU cannot run `isa`.
+pub fn force_isa(isa: Option<Isa>) -> Option<Isa> {
+    if let Some(i) = isa {
+        assert!(i.is_available(), "{i:?} is not available on this CPU");
+    }
+    FORCED.with(|f| f.replace(isa))
 }
 
 /// Whether the AVX2 + FMA path runs on this CPU.

@@ -1,0 +1,304 @@
+//! Contract: every instruction-set path of every kernel that chooses one at run time gives the
+//! same bits. The one such kernel is the convolutions' matrix product ([`Gemm`], the forward
+//! product `W · col` and the input gradient's `Wᵀ · dy`); its paths are [`Isa::ALL`]: portable
+//! (scalar FMAs) and AVX2 + FMA. There is no AVX-512 path in the crate: the tests print whether
+//! this CPU has AVX-512F, so a note on a machine that has it can say the path ran nowhere.
+//! (faer, which computes the weight gradient and the dense layers, picks its own SIMD path;
+//! it is not ours to force, and the parameter-hash test in `nn_bits` sees its bits.)
+//!
+//! Each path is compared with [`Gemm::naive`] on the production shapes (each convolution's
+//! forward blocks and input-gradient blocks, with the strides the network uses) and on awkward
+//! ones, and whole forward + backward passes of the production and an awkward network are
+//! compared with every `Gemm` of the pass forced onto each path ([`force_isa`]).
+
+use rand_core::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld};
+use rearrange::nn::gemm::{AView, Gemm, Isa, force_isa};
+use rearrange::nn::{Arch, Layer, QNet};
+
+fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+    (0..n)
+        .map(|_| lo + (hi - lo) * ((rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32))
+        .collect()
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Says which paths run here, and that AVX-512 has none.
+fn note_paths() -> Vec<Isa> {
+    let available = Isa::available();
+    #[cfg(target_arch = "x86_64")]
+    let avx512 = std::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx512 = false;
+    eprintln!(
+        "gemm paths compared: {available:?} (detected: {:?}); skipped: {:?}. AVX-512: the crate \
+         has no AVX-512 path; this CPU {} AVX-512F.",
+        Isa::detected(),
+        Isa::ALL
+            .iter()
+            .filter(|i| !available.contains(i))
+            .collect::<Vec<_>>(),
+        if avx512 { "has" } else { "does not have" }
+    );
+    available
+}
+
+/// Runs `product` on every available path and naively; all must agree bit for bit (`C`
+/// starts as NaN, so an element no path writes is seen too).
+fn check_paths(tag: &str, product: &Gemm, clen: usize, paths: &[Isa]) {
+    let mut want = vec![f32::NAN; clen];
+    product.naive(&mut want);
+    for &isa in paths {
+        let mut got = vec![f32::NAN; clen];
+        product.run_isa(isa, &mut got);
+        for i in 0..product.m {
+            for j in 0..product.n {
+                let (g, w) = (got[i * product.ldc + j], want[i * product.ldc + j]);
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "{tag} on {isa:?}: C[{i}, {j}] = {g}, naive {w}"
+                );
+            }
+        }
+    }
+}
+
+/// The production convolutions (conv1–conv6 of [`Arch::default`]).
+fn production_convs() -> Vec<ConvGeom> {
+    vec![
+        ConvGeom::new(3, 128, 128, 16, 5, 2, 2),
+        ConvGeom::new(16, 32, 32, 32, 3, 1, 1),
+        ConvGeom::new(32, 32, 32, 32, 3, 1, 1),
+        ConvGeom::new(32, 16, 16, 64, 3, 1, 1),
+        ConvGeom::new(64, 16, 16, 64, 3, 1, 1),
+        ConvGeom::new(64, 8, 8, 64, 3, 1, 1),
+    ]
+}
+
+/// Every forward block (`W · col`, bias, ReLU, written into the `Cout × Ho·Wo` output) and
+/// every input-gradient block (`Wᵀ · dy` into the padded `dcol`) of each production
+/// convolution, with the widths, strides and views the network uses.
+#[test]
+fn gemm_paths_agree_on_production_shapes() {
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(44);
+    for (li, g) in production_convs().iter().enumerate() {
+        let (hw, kd) = (g.hw_out(), g.kdim());
+        let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
+        let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
+        // Forward: the distinct block widths of the fixed column parts.
+        let mut widths: Vec<usize> = (0..2)
+            .flat_map(|j| {
+                let (q0, q1) = g.part(j);
+                (q0..q1)
+                    .step_by(BLOCK)
+                    .map(move |p0| q1.min(p0 + BLOCK) - p0)
+            })
+            .collect();
+        widths.dedup();
+        for n in widths {
+            let ld = col_ld(n);
+            let col = uniform(&mut rng, kd * ld, 0.0, 1.0);
+            let fwd = Gemm {
+                m: g.cout,
+                n,
+                k: kd,
+                a: AView {
+                    data: &w,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &col,
+                ldb: ld,
+                ldc: hw,
+                init: &bias,
+                relu: true,
+            };
+            check_paths(
+                &format!("conv{} forward n {n}", li + 1),
+                &fwd,
+                (g.cout - 1) * hw + n,
+                &paths,
+            );
+        }
+        // Input gradient: dcol = Wᵀ · dy over blocks of BACKWARD_BLOCK columns of dy.
+        let n = hw.min(BACKWARD_BLOCK);
+        let dy = uniform(&mut rng, g.cout * hw, -1.0, 1.0);
+        let ld = col_ld(n);
+        let bwd = Gemm {
+            m: kd,
+            n,
+            k: g.cout,
+            a: AView {
+                data: &w,
+                rs: 1,
+                cs: kd,
+            },
+            b: &dy,
+            ldb: hw,
+            ldc: ld,
+            init: &[],
+            relu: false,
+        };
+        check_paths(
+            &format!("conv{} input gradient n {n}", li + 1),
+            &bwd,
+            (kd - 1) * ld + n,
+            &paths,
+        );
+    }
+}
+
+/// Awkward shapes: every tile (6/4/2 rows × 16/8 columns and the scalar edge), row counts that
+/// leave 1–5 rows, both views of `A`, padded strides, `k` = 0 and 1, with and without bias and
+/// ReLU, and inputs with negative zeros, ties at zero for the ReLU, and huge and tiny values.
+#[test]
+fn gemm_paths_agree_on_awkward_shapes() {
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(45);
+    for m in [1, 2, 3, 4, 5, 6, 7, 11, 13, 64, 65] {
+        for n in [1, 5, 8, 9, 16, 17, 23, 31, 40, 129] {
+            for k in [0, 1, 2, 3, 27, 75, 577] {
+                let transposed = (m + n + k) % 2 == 1;
+                let relu = (m + 2 * n + k) % 3 != 0;
+                let biased = (m * k + n) % 2 == 0;
+                let (ldb, ldc) = (n + (k % 5), n + (m % 3));
+                let mut a = uniform(&mut rng, (m * k).max(1), -1.0, 1.0);
+                let mut b = uniform(&mut rng, (k.max(1) - 1) * ldb + n, -1.0, 1.0);
+                // A few special values: −0, huge and tiny magnitudes.
+                for (i, v) in a.iter_mut().enumerate().step_by(7) {
+                    *v = [-0.0, 1e17, 1e-30, -3.5][i % 4];
+                }
+                for (i, v) in b.iter_mut().enumerate().step_by(11) {
+                    *v = [-0.0, 0.0, 1e-20, 2e17][i % 4];
+                }
+                let init = if biased {
+                    uniform(&mut rng, m, -1.0, 1.0)
+                } else {
+                    Vec::new()
+                };
+                let view = if transposed {
+                    AView {
+                        data: &a,
+                        rs: 1,
+                        cs: m,
+                    }
+                } else {
+                    AView {
+                        data: &a,
+                        rs: k,
+                        cs: 1,
+                    }
+                };
+                let product = Gemm {
+                    m,
+                    n,
+                    k,
+                    a: view,
+                    b: &b,
+                    ldb,
+                    ldc,
+                    init: &init,
+                    relu,
+                };
+                check_paths(
+                    &format!("m {m} n {n} k {k} transposed {transposed} relu {relu}"),
+                    &product,
+                    (m - 1) * ldc + n,
+                    &paths,
+                );
+            }
+        }
+    }
+}
+
+/// Forward (Q-values) and backward (gradient) of `n` random inputs, every `Gemm` on `isa`, on
+/// a 2-thread pool whose threads all have the path forced.
+fn pass_on(arch: &Arch, n: usize, isa: Isa) -> (Vec<u32>, Vec<u32>) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .start_handler(move |_| {
+            force_isa(Some(isa));
+        })
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut net = QNet::new(arch, 5).unwrap();
+        let mut rng = Pcg64::seed_from_u64(6);
+        let x = uniform(&mut rng, n * net.input_len(), 0.0, 1.0);
+        let dq = uniform(&mut rng, n * net.num_actions(), -1.0, 1.0);
+        let q = bits(net.forward(&x, n));
+        net.zero_grad();
+        net.backward(&x, n, &dq);
+        (q, bits(net.grad()))
+    })
+}
+
+fn check_network_paths(tag: &str, arch: &Arch, n: usize) {
+    let paths = note_paths();
+    let want = pass_on(arch, n, Isa::detected());
+    for &isa in &paths {
+        let got = pass_on(arch, n, isa);
+        assert!(got.0 == want.0, "{tag}: Q-values on {isa:?} differ");
+        let diff = got.1.iter().zip(&want.1).filter(|(a, b)| a != b).count();
+        assert_eq!(diff, 0, "{tag}: {diff} gradient entries on {isa:?} differ");
+    }
+}
+
+/// The production network's forward and backward on 2 images (groups of 0 and 1 image; each
+/// convolution's forward in its two column parts), every path.
+#[test]
+fn network_pass_agrees_on_every_path() {
+    check_network_paths("default network", &Arch::default(), 2);
+}
+
+/// An awkward network (stride 2, padding 0 and 2, odd sizes, a 1×1 convolution) on 3 inputs.
+#[test]
+fn awkward_network_pass_agrees_on_every_path() {
+    use Layer::*;
+    let arch = Arch {
+        input: [3, 19, 13],
+        layers: vec![
+            Conv2d {
+                out_channels: 7,
+                kernel: 3,
+                stride: 2,
+                padding: 2,
+            },
+            Relu,
+            Conv2d {
+                out_channels: 5,
+                kernel: 3,
+                stride: 1,
+                padding: 1,
+            },
+            Relu,
+            MaxPool2d,
+            Conv2d {
+                out_channels: 9,
+                kernel: 1,
+                stride: 1,
+                padding: 0,
+            },
+            Relu,
+            Flatten,
+            Linear { out_features: 5 },
+        ],
+    };
+    check_network_paths("awkward network", &arch, 3);
+}
+
+/// The hook is per thread and undone by `None`.
+#[test]
+fn force_isa_is_per_thread_and_undone() {
+    assert_eq!(force_isa(Some(Isa::Portable)), None);
+    std::thread::spawn(|| assert_eq!(force_isa(None), None))
+        .join()
+        .unwrap();
+    assert_eq!(force_isa(None), Some(Isa::Portable));
+}
