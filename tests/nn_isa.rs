@@ -14,7 +14,7 @@
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld};
-use rearrange::nn::gemm::{AView, Gemm, Isa, force_isa};
+use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, force_isa};
 use rearrange::nn::{Arch, Layer, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
@@ -47,17 +47,49 @@ fn note_paths() -> Vec<Isa> {
     available
 }
 
+/// The two kinds of product, for [`check_paths`].
+trait Product {
+    fn dims(&self) -> (usize, usize, usize);
+    fn naive(&self, c: &mut [f32]);
+    fn run_isa(&self, isa: Isa, c: &mut [f32]);
+}
+
+impl Product for Gemm<'_> {
+    fn dims(&self) -> (usize, usize, usize) {
+        (self.m, self.n, self.ldc)
+    }
+    fn naive(&self, c: &mut [f32]) {
+        Gemm::naive(self, c)
+    }
+    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+        Gemm::run_isa(self, isa, c)
+    }
+}
+
+impl Product for GemmRows<'_> {
+    fn dims(&self) -> (usize, usize, usize) {
+        (self.m, self.n, self.ldc)
+    }
+    fn naive(&self, c: &mut [f32]) {
+        GemmRows::naive(self, c)
+    }
+    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+        GemmRows::run_isa(self, isa, c)
+    }
+}
+
 /// Runs `product` on every available path and naively; all must agree bit for bit (`C`
 /// starts as NaN, so an element no path writes is seen too).
-fn check_paths(tag: &str, product: &Gemm, clen: usize, paths: &[Isa]) {
+fn check_paths(tag: &str, product: &impl Product, clen: usize, paths: &[Isa]) {
+    let (m, n, ldc) = product.dims();
     let mut want = vec![f32::NAN; clen];
     product.naive(&mut want);
     for &isa in paths {
         let mut got = vec![f32::NAN; clen];
         product.run_isa(isa, &mut got);
-        for i in 0..product.m {
-            for j in 0..product.n {
-                let (g, w) = (got[i * product.ldc + j], want[i * product.ldc + j]);
+        for i in 0..m {
+            for j in 0..n {
+                let (g, w) = (got[i * ldc + j], want[i * ldc + j]);
                 assert_eq!(
                     g.to_bits(),
                     w.to_bits(),
@@ -208,6 +240,96 @@ fn gemm_paths_agree_on_awkward_shapes() {
                 };
                 check_paths(
                     &format!("m {m} n {n} k {k} transposed {transposed} relu {relu}"),
+                    &product,
+                    (m - 1) * ldc + n,
+                    &paths,
+                );
+            }
+        }
+    }
+}
+
+/// [`GemmRows`] (`B` by a table of row starts): the implicit-im2col forward segments of the
+/// production convolutions that take that path (conv2–conv5: padded input, one output row of
+/// 32 or 16 columns), and awkward shapes with scattered, repeated and descending row starts.
+#[test]
+fn gemm_rows_paths_agree() {
+    use rearrange::nn::conv::implicit_im2col;
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(46);
+    let mut production = 0;
+    for g in production_convs().iter().filter(|g| implicit_im2col(g)) {
+        let (hp, wp, kd) = (g.h + 2 * g.pad, g.w + 2 * g.pad, g.kdim());
+        let padded = uniform(&mut rng, g.cin * hp * wp, 0.0, 1.0);
+        let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
+        let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
+        let mut offs = Vec::new();
+        for ci in 0..g.cin {
+            for ky in 0..g.k {
+                for kx in 0..g.k {
+                    offs.push(ci * hp * wp + ky * wp + kx);
+                }
+            }
+        }
+        for oy in [0, g.ho / 2, g.ho - 1] {
+            let product = GemmRows {
+                m: g.cout,
+                n: g.wo,
+                k: kd,
+                a: AView {
+                    data: &w,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &padded[oy * wp..],
+                offs: &offs,
+                ldc: g.hw_out(),
+                init: &bias,
+                relu: true,
+            };
+            check_paths(
+                &format!("conv {g:?} implicit row {oy}"),
+                &product,
+                (g.cout - 1) * g.hw_out() + g.wo,
+                &paths,
+            );
+            production += 1;
+        }
+    }
+    assert_eq!(production, 4 * 3, "conv2–conv5 take the implicit path");
+    for m in [1, 2, 5, 6, 7, 16, 33] {
+        for n in [1, 7, 8, 9, 16, 17, 32, 41] {
+            for k in [0, 1, 3, 9, 50] {
+                let blen = 200 + n;
+                let b = uniform(&mut rng, blen, -1.0, 1.0);
+                // Scattered starts, some repeated, some descending.
+                let offs: Vec<usize> = (0..k)
+                    .map(|l| (l * 37 + (l % 3) * 11) % (blen - n + 1))
+                    .collect();
+                let a = uniform(&mut rng, (m * k).max(1), -1.0, 1.0);
+                let init = if (m + n) % 2 == 0 {
+                    uniform(&mut rng, m, -1.0, 1.0)
+                } else {
+                    Vec::new()
+                };
+                let ldc = n + (k % 4);
+                let product = GemmRows {
+                    m,
+                    n,
+                    k,
+                    a: AView {
+                        data: &a,
+                        rs: k,
+                        cs: 1,
+                    },
+                    b: &b,
+                    offs: &offs,
+                    ldc,
+                    init: &init,
+                    relu: (m + k) % 2 == 0,
+                };
+                check_paths(
+                    &format!("rows m {m} n {n} k {k}"),
                     &product,
                     (m - 1) * ldc + n,
                     &paths,

@@ -548,3 +548,51 @@ fn gemm_matches_naive() {
     }
     assert_eq!(cases, ms.len() * ns.len() * ks.len());
 }
+
+/// The forward pass that reads its im2col rows in place from the padded input (stride 1,
+/// outputs at least 16 wide) against the explicit im2col path, bit for bit, on every conv shape
+/// above and on more awkward ones (kernels 1, 2 and 4, padding 0 to 3, rows cut by the column
+/// parts, 1 and 17 channels), with and without ReLU.
+#[test]
+fn conv_forward_implicit_matches_im2col_bits() {
+    use rearrange::nn::conv::{conv_forward_im2col, implicit_im2col};
+    let extra: &[(usize, usize, usize, usize, usize, usize, usize)] = &[
+        (1, 16, 16, 1, 1, 1, 0),
+        (3, 5, 16, 2, 1, 1, 0),
+        (2, 7, 19, 3, 2, 1, 1),
+        (17, 9, 21, 5, 4, 1, 3),
+        (4, 3, 30, 7, 3, 1, 0),
+        (6, 11, 18, 17, 3, 1, 2),
+        (3, 33, 33, 9, 5, 1, 2),
+    ];
+    let mut rng = Pcg64::seed_from_u64(12);
+    let mut implicit = 0;
+    for &(cin, h, w, cout, k, s, p) in CONV_SHAPES.iter().chain(extra) {
+        let g = ConvGeom::new(cin, h, w, cout, k, s, p);
+        implicit += usize::from(implicit_im2col(&g));
+        let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+        let wt = uniform(&mut rng, cout * g.kdim(), -0.5, 0.5);
+        let b = uniform(&mut rng, cout, -0.5, 0.5);
+        let (part, _) = scratch_len(&g);
+        // Scratch full of NaN: a padding the implicit path forgot to write would show.
+        let mut cols = [vec![f32::NAN; part], vec![f32::NAN; part]];
+        for relu in [false, true] {
+            let mut y = vec![f32::NAN; g.out_len()];
+            let mut y_ref = vec![f32::NAN; g.out_len()];
+            conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, relu);
+            conv_forward_im2col(&x, &wt, &b, &g, &mut cols, &mut y_ref, relu);
+            for (i, (a, r)) in y.iter().zip(&y_ref).enumerate() {
+                assert_eq!(
+                    a.to_bits(),
+                    r.to_bits(),
+                    "conv {cin}x{h}x{w} -> {cout} k{k} s{s} p{p} relu {relu}: out[{i}] = {a}, \
+                     im2col {r}"
+                );
+            }
+        }
+    }
+    assert!(
+        implicit >= 8,
+        "only {implicit} shapes took the implicit path"
+    );
+}

@@ -7,6 +7,11 @@
 //! matrix: row `(ci·k + ky)·k + kx`, column `p = oy·Wo + ox` holds
 //! `x[ci, oy·s − pad + ky, ox·s − pad + kx]` (0 outside the image).
 //!
+//! A stride-1 convolution at least 16 outputs wide ([`implicit_im2col`]) never writes its
+//! forward im2col matrix: the product reads each row from a zero-padded copy of the input, where
+//! an output-row segment's row is contiguous ([`GemmRows`]), in the same sum order, so with the
+//! same bits as [`conv_forward_im2col`].
+//!
 //! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
 //! that run in parallel (so one image uses both cores). The split never depends on the number of
 //! threads, so results are bit-identical with 1 or 2 threads.
@@ -15,7 +20,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::ftz::FtzGuard;
-use super::gemm::{AView, Gemm};
+use super::gemm::{AView, Gemm, GemmRows};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
 /// thread count).
@@ -357,9 +362,110 @@ impl SendPtr {
 /// Forward pass of one image: `out = W · im2col(x) + b`, then `max(·, 0)` if `relu`.
 ///
 /// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
+/// `cols` is scratch of at least [`scratch_len`]`(g).0` floats each. The two column parts
+/// ([`ConvGeom::part`]) run in parallel with `rayon::join`. Where [`implicit_im2col`] holds,
+/// the input is copied once, zero-padded, into `cols[0]` and the products read their im2col rows
+/// from it in place ([`GemmRows`]); else [`conv_forward_im2col`]. Both give the same bits: each
+/// output is `fma` over the same `(ci, ky, kx)` order from the bias.
+pub fn conv_forward(
+    x: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    g: &ConvGeom,
+    cols: &mut [Vec<f32>; FORWARD_PARTS],
+    out: &mut [f32],
+    relu: bool,
+) {
+    if !implicit_im2col(g) {
+        return conv_forward_im2col(x, weight, bias, g, cols, out, relu);
+    }
+    let (hw, kd) = (g.hw_out(), g.kdim());
+    assert!(out.len() >= g.out_len() && weight.len() >= g.cout * kd && bias.len() >= g.cout);
+    let (hp, wp) = (g.h + 2 * g.pad, g.w + 2 * g.pad);
+    let padded = &mut cols[0][..g.cin * hp * wp];
+    pad_input(x, g, padded);
+    let padded = &*padded;
+    let base = SendPtr(out.as_mut_ptr());
+    let run = |j: usize| {
+        let _ftz = FtzGuard::new();
+        let (q0, q1) = g.part(j);
+        let base = base.get();
+        OFFSETS.with(|offs| {
+            let mut offs = offs.borrow_mut();
+            offs.clear();
+            for ci in 0..g.cin {
+                for ky in 0..g.k {
+                    for kx in 0..g.k {
+                        offs.push(ci * hp * wp + ky * wp + kx);
+                    }
+                }
+            }
+            // One product per output-row segment: its im2col rows are contiguous in `padded`.
+            for_each_segment(g.wo, q0, q1, |_, oy, ox0, ox1| {
+                let product = GemmRows {
+                    m: g.cout,
+                    n: ox1 - ox0,
+                    k: kd,
+                    a: AView {
+                        data: weight,
+                        rs: kd,
+                        cs: 1,
+                    },
+                    b: &padded[oy * wp + ox0..],
+                    offs: &offs,
+                    ldc: hw,
+                    init: &bias[..g.cout],
+                    relu,
+                };
+                // SAFETY: this segment only writes columns [oy·wo + ox0, oy·wo + ox1) of each
+                // of the Cout rows of `out` (row stride hw, at least Cout·hw long: asserted
+                // above); the parts' column ranges are disjoint, and `out` is exclusively
+                // borrowed during the join.
+                unsafe { product.run_raw(base.add(oy * g.wo + ox0)) };
+            });
+        });
+    };
+    rayon::join(|| run(0), || run(1));
+}
+
+/// Whether [`conv_forward`] reads the im2col matrix in place from a zero-padded copy of the
+/// input: stride 1 (each im2col row of an output-row segment is then contiguous there) and
+/// outputs at least 16 wide (one 16-column tile of the product per segment at least; narrower
+/// rows, as conv6's 8, keep the wider tiles of an explicit block).
+pub fn implicit_im2col(g: &ConvGeom) -> bool {
+    g.stride == 1 && g.wo >= 16
+}
+
+thread_local! {
+    /// The im2col row starts of [`conv_forward`]'s implicit path (reused: no allocation per call).
+    static OFFSETS: std::cell::RefCell<Vec<usize>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Copies `x` (`Cin×H×W`) into `dst` as `Cin×(H+2p)×(W+2p)` with a border of `p` zeros.
+pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
+    let (h, w, p) = (g.h, g.w, g.pad);
+    let (hp, wp) = (h + 2 * p, w + 2 * p);
+    for (ci, plane) in dst[..g.cin * hp * wp].chunks_exact_mut(hp * wp).enumerate() {
+        let src = &x[ci * h * w..(ci + 1) * h * w];
+        plane[..p * wp].fill(0.0);
+        plane[(p + h) * wp..].fill(0.0);
+        for (y, row) in src.chunks_exact(w).enumerate() {
+            let d = &mut plane[(p + y) * wp..(p + y + 1) * wp];
+            d[..p].fill(0.0);
+            d[p..p + w].copy_from_slice(row);
+            d[p + w..].fill(0.0);
+        }
+    }
+}
+
+/// [`conv_forward`] through an explicit im2col block per column block, for every geometry: the
+/// path of the convolutions [`implicit_im2col`] excludes, and the reference the implicit path
+/// is tested against bit for bit (`out = W · im2col(x) + b`, then `max(·, 0)` if `relu`).
+///
+/// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
 /// `cols[j]` is the im2col scratch of part `j` (at least `K · part_len` floats). The parts run
 /// in parallel with `rayon::join`.
-pub fn conv_forward(
+pub fn conv_forward_im2col(
     x: &[f32],
     weight: &[f32],
     bias: &[f32],
@@ -407,8 +513,8 @@ pub fn conv_forward(
     rayon::join(|| run(0, c0), || run(1, c1));
 }
 
-/// Scratch sizes for one conv layer: the im2col block of [`conv_forward`] and of
-/// [`conv_backward`].
+/// Scratch sizes for one conv layer: each forward buffer of [`conv_forward`] (and of
+/// [`conv_forward_im2col`]), and the im2col block of [`conv_backward`].
 pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let part = (0..FORWARD_PARTS)
         .map(|j| g.part(j))
@@ -416,7 +522,16 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
         .max()
         .unwrap_or(0);
     let full = g.hw_out().min(BACKWARD_BLOCK);
-    (g.kdim() * col_ld(part), g.kdim() * col_ld(full))
+    // The implicit path needs the padded input in the first buffer instead; the explicit one
+    // (also [`conv_forward_im2col`]'s, which tests call on every geometry) its blocks.
+    let padded = g.cin * (g.h + 2 * g.pad) * (g.w + 2 * g.pad);
+    let explicit = g.kdim() * col_ld(part);
+    let forward = if implicit_im2col(g) {
+        explicit.max(padded)
+    } else {
+        explicit
+    };
+    (forward, g.kdim() * col_ld(full))
 }
 
 /// Backward pass of one image.

@@ -57,9 +57,85 @@ pub struct Gemm<'a> {
     pub relu: bool,
 }
 
-impl Gemm<'_> {
+/// [`Gemm`] with `B` given by a table of row starts: row `l` of `B` is
+/// `b[offs[l]..offs[l] + n]`. A stride-1 convolution reads its im2col matrix this way straight
+/// from the zero-padded input (row `(ci, ky, kx)` of the block at output row `oy`, columns
+/// `ox0..`, starts at `ci·Hp·Wp + (oy + ky)·Wp + ox0 + kx`), without writing it. Every element
+/// is summed in the same order as by [`Gemm`], on every path.
+#[derive(Clone, Copy, Debug)]
+pub struct GemmRows<'a> {
+    /// Rows of `A` and `C`.
+    pub m: usize,
+    /// Columns of `B` and `C`.
+    pub n: usize,
+    /// Columns of `A`, rows of `B` (the reduction).
+    pub k: usize,
+    pub a: AView<'a>,
+    pub b: &'a [f32],
+    /// Start of each row of `B` in `b` (at least `k` entries).
+    pub offs: &'a [usize],
+    /// Row stride of `C`.
+    pub ldc: usize,
+    pub init: &'a [f32],
+    pub relu: bool,
+}
+
+/// Where row `l` of `B` starts in its slice.
+trait Rows: Copy {
+    /// The start of row `l < k` (checked by [`Spec::check`]).
+    fn at(self, l: usize) -> usize;
+    /// The largest start of rows `0..k` (for the bounds check).
+    fn last(self, k: usize) -> usize;
+}
+
+/// Rows `ldb` apart ([`Gemm`]).
+#[derive(Clone, Copy)]
+struct Strided(usize);
+
+impl Rows for Strided {
+    #[inline(always)]
+    fn at(self, l: usize) -> usize {
+        l * self.0
+    }
+    fn last(self, k: usize) -> usize {
+        (k - 1) * self.0
+    }
+}
+
+/// Rows from a table ([`GemmRows`]).
+#[derive(Clone, Copy)]
+struct Table<'a>(&'a [usize]);
+
+impl Rows for Table<'_> {
+    #[inline(always)]
+    fn at(self, l: usize) -> usize {
+        debug_assert!(l < self.0.len());
+        // SAFETY: `Spec::check` asserted `k ≤ offs.len()`, and callers pass `l < k`.
+        unsafe { *self.0.get_unchecked(l) }
+    }
+    fn last(self, k: usize) -> usize {
+        assert!(self.0.len() >= k, "fewer row offsets than k");
+        self.0[..k].iter().copied().max().unwrap_or(0)
+    }
+}
+
+/// A product of either kind, as every path computes it.
+#[derive(Clone, Copy)]
+struct Spec<'a, R> {
+    m: usize,
+    n: usize,
+    k: usize,
+    a: AView<'a>,
+    b: &'a [f32],
+    rows: R,
+    ldc: usize,
+    init: &'a [f32],
+    relu: bool,
+}
+
+impl<R: Rows> Spec<'_, R> {
     /// Checks that every element the product touches is inside its slice (`C` of `c_len`).
-    fn check(&self, c_len: usize) {
+    fn check(&self, c_len: usize, ldb: Option<usize>) {
         let (m, n, k) = (self.m, self.n, self.k);
         assert!(
             self.init.is_empty() || self.init.len() >= m,
@@ -69,13 +145,13 @@ impl Gemm<'_> {
             return;
         }
         assert!(
-            n <= self.ldb && n <= self.ldc,
+            n <= ldb.unwrap_or(n) && n <= self.ldc,
             "row stride shorter than a row"
         );
         if k > 0 {
             let a_last = (m - 1) * self.a.rs + (k - 1) * self.a.cs;
             assert!(a_last < self.a.data.len(), "A view out of bounds");
-            assert!((k - 1) * self.ldb + n <= self.b.len(), "B out of bounds");
+            assert!(self.rows.last(k) + n <= self.b.len(), "B out of bounds");
         }
         assert!((m - 1) * self.ldc + n <= c_len, "C out of bounds");
     }
@@ -85,43 +161,11 @@ impl Gemm<'_> {
         self.init.get(i).copied().unwrap_or(0.0)
     }
 
-    /// Computes `C` (row-major `m × n`, row stride `ldc`), on the AVX2 path where the CPU has it.
-    pub fn run(&self, c: &mut [f32]) {
-        self.check(c.len());
-        // SAFETY: bounds checked above; `c` is exclusively borrowed.
-        unsafe { self.dispatch(c.as_mut_ptr()) }
-    }
-
-    /// [`Gemm::run`] into a raw `C` (for callers that write disjoint column ranges of one
-    /// output from two threads).
-    ///
-    /// # Safety
-    /// `c` must be valid for writes of rows `0..m`, columns `0..n` with row stride `ldc`, and
-    /// no other thread may access those elements during the call. `A` and `B` are
-    /// bounds-checked.
-    pub unsafe fn run_raw(&self, c: *mut f32) {
-        self.check(usize::MAX);
-        // SAFETY: the caller's contract for `c`; `A` and `B` checked above.
-        unsafe { self.dispatch(c) }
-    }
-
-    /// [`Gemm::run`] on the given instruction-set path instead of the detected one (for tests
-    /// that compare the paths bit for bit).
-    ///
-    /// # Panics
-    /// If this CPU cannot run `isa` ([`Isa::available`]).
-    pub fn run_isa(&self, isa: Isa, c: &mut [f32]) {
-        assert!(isa.is_available(), "{isa:?} is not available on this CPU");
-        self.check(c.len());
-        // SAFETY: bounds checked above; `c` is exclusively borrowed; `isa` runs on this CPU.
-        unsafe { self.run_on(isa, c.as_mut_ptr()) }
-    }
-
     /// The path [`force_isa`] set on this thread, else the detected one ([`Isa::detected`]):
     /// AVX2 + FMA where the CPU has it, else portable.
     ///
     /// # Safety
-    /// [`Gemm::check`] has passed, and `c` is valid as [`Gemm::run_raw`] requires.
+    /// [`Spec::check`] has passed, and `c` is valid as [`Gemm::run_raw`] requires.
     unsafe fn dispatch(&self, c: *mut f32) {
         let isa = FORCED.with(Cell::get).unwrap_or_else(Isa::detected);
         // SAFETY: the caller's contract; `force_isa` admits only available paths.
@@ -129,7 +173,7 @@ impl Gemm<'_> {
     }
 
     /// # Safety
-    /// As [`Gemm::dispatch`], and this CPU can run `isa`.
+    /// As [`Spec::dispatch`], and this CPU can run `isa`.
     unsafe fn run_on(&self, isa: Isa, c: *mut f32) {
         if self.m == 0 || self.n == 0 {
             return;
@@ -144,14 +188,13 @@ impl Gemm<'_> {
     }
 
     /// The naive reference: the module's formula, one element at a time.
-    pub fn naive(&self, c: &mut [f32]) {
-        self.check(c.len());
+    fn naive(&self, c: &mut [f32]) {
         let a = &self.a;
         for i in 0..self.m {
             for j in 0..self.n {
                 let mut s = self.start(i);
                 for l in 0..self.k {
-                    s = a.data[i * a.rs + l * a.cs].mul_add(self.b[l * self.ldb + j], s);
+                    s = a.data[i * a.rs + l * a.cs].mul_add(self.b[self.rows.at(l) + j], s);
                 }
                 c[i * self.ldc + j] = if self.relu { s.max(0.0) } else { s };
             }
@@ -170,7 +213,8 @@ impl Gemm<'_> {
             row.fill(self.start(i));
             for l in 0..self.k {
                 let av = a.data[i * a.rs + l * a.cs];
-                for (cv, &bv) in row.iter_mut().zip(&self.b[l * self.ldb..l * self.ldb + n]) {
+                let b0 = self.rows.at(l);
+                for (cv, &bv) in row.iter_mut().zip(&self.b[b0..b0 + n]) {
                     *cv = av.mul_add(bv, *cv);
                 }
             }
@@ -182,6 +226,93 @@ impl Gemm<'_> {
         }
     }
 }
+
+/// The entry points shared by [`Gemm`] and [`GemmRows`].
+macro_rules! entry_points {
+    ($t:ident) => {
+        impl $t<'_> {
+            /// Computes `C` (row-major `m × n`, row stride `ldc`), on the AVX2 path where the
+            /// CPU has it.
+            pub fn run(&self, c: &mut [f32]) {
+                let (s, ldb) = self.spec();
+                s.check(c.len(), ldb);
+                // SAFETY: bounds checked above; `c` is exclusively borrowed.
+                unsafe { s.dispatch(c.as_mut_ptr()) }
+            }
+
+            /// `run` into a raw `C` (for callers that write disjoint column ranges of one
+            /// output from two threads).
+            ///
+            /// # Safety
+            /// `c` must be valid for writes of rows `0..m`, columns `0..n` with row stride
+            /// `ldc`, and no other thread may access those elements during the call. `A` and
+            /// `B` are bounds-checked.
+            pub unsafe fn run_raw(&self, c: *mut f32) {
+                let (s, ldb) = self.spec();
+                s.check(usize::MAX, ldb);
+                // SAFETY: the caller's contract for `c`; `A` and `B` checked above.
+                unsafe { s.dispatch(c) }
+            }
+
+            /// `run` on the given instruction-set path instead of the detected one (for tests
+            /// that compare the paths bit for bit).
+            ///
+            /// # Panics
+            /// If this CPU cannot run `isa` ([`Isa::available`]).
+            pub fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+                assert!(isa.is_available(), "{isa:?} is not available on this CPU");
+                let (s, ldb) = self.spec();
+                s.check(c.len(), ldb);
+                // SAFETY: bounds checked above; `c` is exclusively borrowed; `isa` runs here.
+                unsafe { s.run_on(isa, c.as_mut_ptr()) }
+            }
+
+            /// The naive reference: the module's formula, one element at a time.
+            pub fn naive(&self, c: &mut [f32]) {
+                let (s, ldb) = self.spec();
+                s.check(c.len(), ldb);
+                s.naive(c);
+            }
+        }
+    };
+}
+
+impl Gemm<'_> {
+    fn spec(&self) -> (Spec<'_, Strided>, Option<usize>) {
+        let s = Spec {
+            m: self.m,
+            n: self.n,
+            k: self.k,
+            a: self.a,
+            b: self.b,
+            rows: Strided(self.ldb),
+            ldc: self.ldc,
+            init: self.init,
+            relu: self.relu,
+        };
+        (s, Some(self.ldb))
+    }
+}
+
+impl GemmRows<'_> {
+    fn spec(&self) -> (Spec<'_, Table<'_>>, Option<usize>) {
+        let s = Spec {
+            m: self.m,
+            n: self.n,
+            k: self.k,
+            a: self.a,
+            b: self.b,
+            rows: Table(self.offs),
+            ldc: self.ldc,
+            init: self.init,
+            relu: self.relu,
+        };
+        (s, None)
+    }
+}
+
+entry_points!(Gemm);
+entry_points!(GemmRows);
 
 /// An instruction-set path of [`Gemm`]. Every path computes every element in the order of the
 /// module docs, so they agree bit for bit. There is no AVX-512 path.
@@ -253,20 +384,20 @@ pub fn avx2_fma() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{AView, Gemm, MR, NR};
+    use super::{AView, MR, NR, Rows, Spec};
     use std::arch::x86_64::*;
 
     /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns. Column strips outermost,
     /// so a strip of `B` (`k × 16` floats) stays in L1 while every row tile of `A` passes over it.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn gemm(g: &Gemm, c: *mut f32) {
-        let Gemm {
+    pub(super) unsafe fn gemm<R: Rows>(g: &Spec<R>, c: *mut f32) {
+        let Spec {
             m,
             n,
             k,
             a,
             b,
-            ldb,
+            rows: brows,
             ldc,
             relu,
             ..
@@ -301,7 +432,7 @@ mod x86 {
                     rows,
                     // SAFETY (both): column j of B and row i, column j of C are in bounds.
                     b: unsafe { b.as_ptr().add(j) },
-                    ldb,
+                    brows,
                     c: unsafe { c.add(i * ldc + j) },
                     ldc,
                     start,
@@ -312,12 +443,12 @@ mod x86 {
                 // C rows i..i+mr, columns j..j+w are the caller's.
                 unsafe {
                     match (h, w) {
-                        (MR, NR) => tile::<MR, 2>(&t),
-                        (4, NR) => tile::<4, 2>(&t),
-                        (_, NR) => tile::<2, 2>(&t),
-                        (MR, 8) => tile::<MR, 1>(&t),
-                        (4, 8) => tile::<4, 1>(&t),
-                        (_, 8) => tile::<2, 1>(&t),
+                        (MR, NR) => tile::<R, MR, 2>(&t),
+                        (4, NR) => tile::<R, 4, 2>(&t),
+                        (_, NR) => tile::<R, 2, 2>(&t),
+                        (MR, 8) => tile::<R, MR, 1>(&t),
+                        (4, 8) => tile::<R, 4, 1>(&t),
+                        (_, 8) => tile::<R, 2, 1>(&t),
                         _ => edge(&t, w),
                     }
                 }
@@ -330,12 +461,12 @@ mod x86 {
     /// One tile of `C`: rows `rows` of `A` (offsets; the last valid one repeated past `mr`),
     /// columns starting at `b` in `B` and at `c` in `C`.
     #[derive(Clone, Copy)]
-    struct Tile<'a> {
+    struct Tile<'a, R> {
         k: usize,
         a: AView<'a>,
         rows: [usize; MR],
         b: *const f32,
-        ldb: usize,
+        brows: R,
         c: *mut f32,
         ldc: usize,
         start: [f32; MR],
@@ -348,13 +479,13 @@ mod x86 {
     /// broadcast fits the 16 AVX registers without spilling).
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    unsafe fn tile<const R: usize, const NV: usize>(t: &Tile) {
+    unsafe fn tile<B: Rows, const R: usize, const NV: usize>(t: &Tile<B>) {
         let Tile {
             k,
             a,
             rows,
             b,
-            ldb,
+            brows,
             c,
             ldc,
             start,
@@ -370,7 +501,7 @@ mod x86 {
         for l in 0..k {
             // SAFETY: row l of B has the tile's columns; A(rows[r], l) is in bounds.
             unsafe {
-                let brow = b.add(l * ldb);
+                let brow = b.add(brows.at(l));
                 let mut bv = [_mm256_setzero_ps(); NV];
                 for (v, x) in bv.iter_mut().enumerate() {
                     *x = _mm256_loadu_ps(brow.add(8 * v));
@@ -397,13 +528,13 @@ mod x86 {
 
     /// Fewer than 8 columns: scalar FMAs in the same order.
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn edge(t: &Tile, w: usize) {
+    unsafe fn edge<B: Rows>(t: &Tile<B>, w: usize) {
         for r in 0..t.mr {
             for jj in 0..w {
                 let mut s = t.start[r];
                 for l in 0..t.k {
                     // SAFETY: as in `tile`.
-                    let bv = unsafe { *t.b.add(l * t.ldb + jj) };
+                    let bv = unsafe { *t.b.add(t.brows.at(l) + jj) };
                     s = t.a.data[t.rows[r] + l * t.a.cs].mul_add(bv, s);
                 }
                 // SAFETY: C row r, column jj of the tile.
