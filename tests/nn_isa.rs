@@ -1,0 +1,426 @@
+//! Contract: every instruction-set path of every kernel that chooses one at run time gives the
+//! same bits. The one such kernel is the convolutions' matrix product ([`Gemm`], the forward
+//! product `W · col` and the input gradient's `Wᵀ · dy`); its paths are [`Isa::ALL`]: portable
+//! (scalar FMAs) and AVX2 + FMA. There is no AVX-512 path in the crate: the tests print whether
+//! this CPU has AVX-512F, so a note on a machine that has it can say the path ran nowhere.
+//! (faer, which computes the weight gradient and the dense layers, picks its own SIMD path;
+//! it is not ours to force, and the parameter-hash test in `nn_bits` sees its bits.)
+//!
+//! Each path is compared with [`Gemm::naive`] on the production shapes (each convolution's
+//! forward blocks and input-gradient blocks, with the strides the network uses) and on awkward
+//! ones, and whole forward + backward passes of the production and an awkward network are
+//! compared with every `Gemm` of the pass forced onto each path ([`force_isa`]).
+
+use rand_core::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld};
+use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, force_isa};
+use rearrange::nn::{Arch, Layer, QNet};
+
+fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+    (0..n)
+        .map(|_| lo + (hi - lo) * ((rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32))
+        .collect()
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Says which paths run here, and that AVX-512 has none.
+fn note_paths() -> Vec<Isa> {
+    let available = Isa::available();
+    #[cfg(target_arch = "x86_64")]
+    let avx512 = std::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx512 = false;
+    eprintln!(
+        "gemm paths compared: {available:?} (detected: {:?}); skipped: {:?}. AVX-512: the crate \
+         has no AVX-512 path; this CPU {} AVX-512F.",
+        Isa::detected(),
+        Isa::ALL
+            .iter()
+            .filter(|i| !available.contains(i))
+            .collect::<Vec<_>>(),
+        if avx512 { "has" } else { "does not have" }
+    );
+    available
+}
+
+/// The two kinds of product, for [`check_paths`].
+trait Product {
+    fn dims(&self) -> (usize, usize, usize);
+    fn naive(&self, c: &mut [f32]);
+    fn run_isa(&self, isa: Isa, c: &mut [f32]);
+}
+
+impl Product for Gemm<'_> {
+    fn dims(&self) -> (usize, usize, usize) {
+        (self.m, self.n, self.ldc)
+    }
+    fn naive(&self, c: &mut [f32]) {
+        Gemm::naive(self, c)
+    }
+    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+        Gemm::run_isa(self, isa, c)
+    }
+}
+
+impl Product for GemmRows<'_> {
+    fn dims(&self) -> (usize, usize, usize) {
+        (self.m, self.n, self.ldc)
+    }
+    fn naive(&self, c: &mut [f32]) {
+        GemmRows::naive(self, c)
+    }
+    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+        GemmRows::run_isa(self, isa, c)
+    }
+}
+
+/// Runs `product` on every available path and naively; all must agree bit for bit (`C`
+/// starts as NaN, so an element no path writes is seen too).
+fn check_paths(tag: &str, product: &impl Product, clen: usize, paths: &[Isa]) {
+    let (m, n, ldc) = product.dims();
+    let mut want = vec![f32::NAN; clen];
+    product.naive(&mut want);
+    for &isa in paths {
+        let mut got = vec![f32::NAN; clen];
+        product.run_isa(isa, &mut got);
+        for i in 0..m {
+            for j in 0..n {
+                let (g, w) = (got[i * ldc + j], want[i * ldc + j]);
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "{tag} on {isa:?}: C[{i}, {j}] = {g}, naive {w}"
+                );
+            }
+        }
+    }
+}
+
+/// The production convolutions (conv1–conv6 of [`Arch::default`]).
+fn production_convs() -> Vec<ConvGeom> {
+    vec![
+        ConvGeom::new(3, 128, 128, 16, 5, 2, 2),
+        ConvGeom::new(16, 32, 32, 32, 3, 1, 1),
+        ConvGeom::new(32, 32, 32, 32, 3, 1, 1),
+        ConvGeom::new(32, 16, 16, 64, 3, 1, 1),
+        ConvGeom::new(64, 16, 16, 64, 3, 1, 1),
+        ConvGeom::new(64, 8, 8, 64, 3, 1, 1),
+    ]
+}
+
+/// Every forward block (`W · col`, bias, ReLU, written into the `Cout × Ho·Wo` output) and
+/// every input-gradient block (`Wᵀ · dy` into the padded `dcol`) of each production
+/// convolution, with the widths, strides and views the network uses.
+#[test]
+fn gemm_paths_agree_on_production_shapes() {
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(44);
+    for (li, g) in production_convs().iter().enumerate() {
+        let (hw, kd) = (g.hw_out(), g.kdim());
+        let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
+        let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
+        // Forward: the distinct block widths of the fixed column parts.
+        let mut widths: Vec<usize> = (0..2)
+            .flat_map(|j| {
+                let (q0, q1) = g.part(j);
+                (q0..q1)
+                    .step_by(BLOCK)
+                    .map(move |p0| q1.min(p0 + BLOCK) - p0)
+            })
+            .collect();
+        widths.dedup();
+        for n in widths {
+            let ld = col_ld(n);
+            let col = uniform(&mut rng, kd * ld, 0.0, 1.0);
+            let fwd = Gemm {
+                m: g.cout,
+                n,
+                k: kd,
+                a: AView {
+                    data: &w,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &col,
+                ldb: ld,
+                ldc: hw,
+                init: &bias,
+                relu: true,
+            };
+            check_paths(
+                &format!("conv{} forward n {n}", li + 1),
+                &fwd,
+                (g.cout - 1) * hw + n,
+                &paths,
+            );
+        }
+        // Input gradient: dcol = Wᵀ · dy over blocks of BACKWARD_BLOCK columns of dy.
+        let n = hw.min(BACKWARD_BLOCK);
+        let dy = uniform(&mut rng, g.cout * hw, -1.0, 1.0);
+        let ld = col_ld(n);
+        let bwd = Gemm {
+            m: kd,
+            n,
+            k: g.cout,
+            a: AView {
+                data: &w,
+                rs: 1,
+                cs: kd,
+            },
+            b: &dy,
+            ldb: hw,
+            ldc: ld,
+            init: &[],
+            relu: false,
+        };
+        check_paths(
+            &format!("conv{} input gradient n {n}", li + 1),
+            &bwd,
+            (kd - 1) * ld + n,
+            &paths,
+        );
+    }
+}
+
+/// Awkward shapes: every tile (6/4/2 rows × 16/8 columns and the scalar edge), row counts that
+/// leave 1–5 rows, both views of `A`, padded strides, `k` = 0 and 1, with and without bias and
+/// ReLU, and inputs with negative zeros, ties at zero for the ReLU, and huge and tiny values.
+#[test]
+fn gemm_paths_agree_on_awkward_shapes() {
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(45);
+    for m in [1, 2, 3, 4, 5, 6, 7, 11, 13, 64, 65] {
+        for n in [1, 5, 8, 9, 16, 17, 23, 31, 40, 129] {
+            for k in [0, 1, 2, 3, 27, 75, 577] {
+                let transposed = (m + n + k) % 2 == 1;
+                let relu = (m + 2 * n + k) % 3 != 0;
+                let biased = (m * k + n) % 2 == 0;
+                let (ldb, ldc) = (n + (k % 5), n + (m % 3));
+                let mut a = uniform(&mut rng, (m * k).max(1), -1.0, 1.0);
+                let mut b = uniform(&mut rng, (k.max(1) - 1) * ldb + n, -1.0, 1.0);
+                // A few special values: −0, huge and tiny magnitudes.
+                for (i, v) in a.iter_mut().enumerate().step_by(7) {
+                    *v = [-0.0, 1e17, 1e-30, -3.5][i % 4];
+                }
+                for (i, v) in b.iter_mut().enumerate().step_by(11) {
+                    *v = [-0.0, 0.0, 1e-20, 2e17][i % 4];
+                }
+                let init = if biased {
+                    uniform(&mut rng, m, -1.0, 1.0)
+                } else {
+                    Vec::new()
+                };
+                let view = if transposed {
+                    AView {
+                        data: &a,
+                        rs: 1,
+                        cs: m,
+                    }
+                } else {
+                    AView {
+                        data: &a,
+                        rs: k,
+                        cs: 1,
+                    }
+                };
+                let product = Gemm {
+                    m,
+                    n,
+                    k,
+                    a: view,
+                    b: &b,
+                    ldb,
+                    ldc,
+                    init: &init,
+                    relu,
+                };
+                check_paths(
+                    &format!("m {m} n {n} k {k} transposed {transposed} relu {relu}"),
+                    &product,
+                    (m - 1) * ldc + n,
+                    &paths,
+                );
+            }
+        }
+    }
+}
+
+/// [`GemmRows`] (`B` by a table of row starts): the implicit-im2col forward segments of the
+/// production convolutions that take that path (conv2–conv5: padded input, one output row of
+/// 32 or 16 columns), and awkward shapes with scattered, repeated and descending row starts.
+#[test]
+fn gemm_rows_paths_agree() {
+    use rearrange::nn::conv::implicit_im2col;
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(46);
+    let mut production = 0;
+    for g in production_convs().iter().filter(|g| implicit_im2col(g)) {
+        let (hp, wp, kd) = (g.h + 2 * g.pad, g.w + 2 * g.pad, g.kdim());
+        let padded = uniform(&mut rng, g.cin * hp * wp, 0.0, 1.0);
+        let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
+        let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
+        let mut offs = Vec::new();
+        for ci in 0..g.cin {
+            for ky in 0..g.k {
+                for kx in 0..g.k {
+                    offs.push(ci * hp * wp + ky * wp + kx);
+                }
+            }
+        }
+        for oy in [0, g.ho / 2, g.ho - 1] {
+            let product = GemmRows {
+                m: g.cout,
+                n: g.wo,
+                k: kd,
+                a: AView {
+                    data: &w,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &padded[oy * wp..],
+                offs: &offs,
+                ldc: g.hw_out(),
+                init: &bias,
+                relu: true,
+            };
+            check_paths(
+                &format!("conv {g:?} implicit row {oy}"),
+                &product,
+                (g.cout - 1) * g.hw_out() + g.wo,
+                &paths,
+            );
+            production += 1;
+        }
+    }
+    assert_eq!(production, 4 * 3, "conv2–conv5 take the implicit path");
+    for m in [1, 2, 5, 6, 7, 16, 33] {
+        for n in [1, 7, 8, 9, 16, 17, 32, 41] {
+            for k in [0, 1, 3, 9, 50] {
+                let blen = 200 + n;
+                let b = uniform(&mut rng, blen, -1.0, 1.0);
+                // Scattered starts, some repeated, some descending.
+                let offs: Vec<usize> = (0..k)
+                    .map(|l| (l * 37 + (l % 3) * 11) % (blen - n + 1))
+                    .collect();
+                let a = uniform(&mut rng, (m * k).max(1), -1.0, 1.0);
+                let init = if (m + n) % 2 == 0 {
+                    uniform(&mut rng, m, -1.0, 1.0)
+                } else {
+                    Vec::new()
+                };
+                let ldc = n + (k % 4);
+                let product = GemmRows {
+                    m,
+                    n,
+                    k,
+                    a: AView {
+                        data: &a,
+                        rs: k,
+                        cs: 1,
+                    },
+                    b: &b,
+                    offs: &offs,
+                    ldc,
+                    init: &init,
+                    relu: (m + k) % 2 == 0,
+                };
+                check_paths(
+                    &format!("rows m {m} n {n} k {k}"),
+                    &product,
+                    (m - 1) * ldc + n,
+                    &paths,
+                );
+            }
+        }
+    }
+}
+
+/// Forward (Q-values) and backward (gradient) of `n` random inputs, every `Gemm` on `isa`, on
+/// a 2-thread pool whose threads all have the path forced.
+fn pass_on(arch: &Arch, n: usize, isa: Isa) -> (Vec<u32>, Vec<u32>) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .start_handler(move |_| {
+            force_isa(Some(isa));
+        })
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut net = QNet::new(arch, 5).unwrap();
+        let mut rng = Pcg64::seed_from_u64(6);
+        let x = uniform(&mut rng, n * net.input_len(), 0.0, 1.0);
+        let dq = uniform(&mut rng, n * net.num_actions(), -1.0, 1.0);
+        let q = bits(net.forward(&x, n));
+        net.zero_grad();
+        net.backward(&x, n, &dq);
+        (q, bits(net.grad()))
+    })
+}
+
+fn check_network_paths(tag: &str, arch: &Arch, n: usize) {
+    let paths = note_paths();
+    let want = pass_on(arch, n, Isa::detected());
+    for &isa in &paths {
+        let got = pass_on(arch, n, isa);
+        assert!(got.0 == want.0, "{tag}: Q-values on {isa:?} differ");
+        let diff = got.1.iter().zip(&want.1).filter(|(a, b)| a != b).count();
+        assert_eq!(diff, 0, "{tag}: {diff} gradient entries on {isa:?} differ");
+    }
+}
+
+/// The production network's forward and backward on 2 images (groups of 0 and 1 image; each
+/// convolution's forward in its two column parts), every path.
+#[test]
+fn network_pass_agrees_on_every_path() {
+    check_network_paths("default network", &Arch::default(), 2);
+}
+
+/// An awkward network (stride 2, padding 0 and 2, odd sizes, a 1×1 convolution) on 3 inputs.
+#[test]
+fn awkward_network_pass_agrees_on_every_path() {
+    use Layer::*;
+    let arch = Arch {
+        input: [3, 19, 13],
+        layers: vec![
+            Conv2d {
+                out_channels: 7,
+                kernel: 3,
+                stride: 2,
+                padding: 2,
+            },
+            Relu,
+            Conv2d {
+                out_channels: 5,
+                kernel: 3,
+                stride: 1,
+                padding: 1,
+            },
+            Relu,
+            MaxPool2d,
+            Conv2d {
+                out_channels: 9,
+                kernel: 1,
+                stride: 1,
+                padding: 0,
+            },
+            Relu,
+            Flatten,
+            Linear { out_features: 5 },
+        ],
+    };
+    check_network_paths("awkward network", &arch, 3);
+}
+
+/// The hook is per thread and undone by `None`.
+#[test]
+fn force_isa_is_per_thread_and_undone() {
+    assert_eq!(force_isa(Some(Isa::Portable)), None);
+    std::thread::spawn(|| assert_eq!(force_isa(None), None))
+        .join()
+        .unwrap();
+    assert_eq!(force_isa(None), Some(Isa::Portable));
+}
