@@ -12,6 +12,7 @@
 mod arch_common;
 mod eval_common;
 mod render_common;
+mod run_common;
 mod state_common;
 
 mod checkpoint_bytes;

@@ -7,14 +7,10 @@
 //! are the bits they were before the option existed; and a short run with HER on is the same
 //! bits on 1 and 2 threads, and when interrupted and resumed.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use glam::Vec2;
 use rearrange::dqn::config::HerStrategy;
 use rearrange::dqn::her::{self, EpisodeTrack, RelabelRule};
 use rearrange::dqn::replay::{Experience, ReplayBuffer, StoringRule, n_step_returns};
-use rearrange::dqn::run::{self, Event, RunError, RunOptions};
 use rearrange::dqn::sampler::ExplorationSampler;
 use rearrange::dqn::seeds::{Stream, stream};
 use rearrange::dqn::train::Trainer;
@@ -22,6 +18,10 @@ use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::sim::generate::{GenConfig, near_scene, train_scene};
 use rearrange::sim::reward::{EndRule, RewardPoints, episode_end, reward};
 use rearrange::sim::{Env, EnvConfig, Outcome, SimState};
+
+use crate::run_common::{
+    assert_same, interrupted_and_resumed, temp_dir, tiny_config, train_in_pool,
+};
 
 /// One pure-exploration episode: its states x_0 … x_T, its one-step experiences, its track and
 /// the obstacles' reference positions.
@@ -418,85 +418,24 @@ fn fnv(bytes: &[u8]) -> u64 {
     })
 }
 
-/// `tests/dqn_train.rs`'s tiny run.
-fn tiny_config() -> TrainConfig {
-    let mut c = TrainConfig {
-        seed: 7,
-        episodes: 8,
-        buffer_control: false,
-        ..TrainConfig::default()
-    };
-    c.task.max_steps = 30;
-    c.schedule.k1 = 2;
-    c.schedule.k2 = 6;
-    c.learning.batch_size = 4;
-    c.update.min_buffer = 16;
-    c.update.round_steps = 2;
-    c.replay.capacity = 5000;
-    c.eval.every = 4;
-    c.eval.scenes = 2;
-    c
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rearrange-her-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn opts(dir: &Path) -> RunOptions {
-    RunOptions {
-        dir: dir.to_path_buf(),
-        checkpoint_every: 3,
-    }
-}
-
-fn run_in_pool(config: TrainConfig, dir: &Path, threads: usize) -> RunFiles {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    let stop = AtomicBool::new(false);
-    pool.install(|| run::start(config, &opts(dir), &stop, &mut |_| {}))
-        .unwrap();
-    let files = read_run(dir);
-    std::fs::remove_dir_all(dir).unwrap();
-    files
-}
-
-type RunFiles = (Vec<String>, Vec<String>, Vec<u8>, Vec<u8>);
-
-/// metrics, eval (both without their wall-time column), policy and state bytes.
-fn read_run(dir: &Path) -> RunFiles {
-    let csv = |f: &str| -> Vec<String> {
-        std::fs::read_to_string(dir.join(f))
-            .unwrap()
-            .lines()
-            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-            .collect()
-    };
-    (
-        csv(run::METRICS_FILE),
-        csv(run::EVAL_FILE),
-        std::fs::read(dir.join(run::POLICY_FILE)).unwrap(),
-        std::fs::read(dir.join(run::STATE_FILE)).unwrap(),
-    )
-}
-
 #[test]
 fn runs_with_her_off_are_unchanged() {
     // FNV-1a of policy.safetensors written by the binary built from main before `her`
     // existed (`train --method dqn --config tiny.toml`, these configs' fields), at 1 and 2
     // threads: the paper's path and the n-step / truncation / Double DQN path.
-    let plain = run_in_pool(tiny_config(), &temp_dir("off1"), 1);
-    assert_eq!(fnv(&plain.2), 0xc94b_bff0_8f88_9d0f, "HER off, 1 thread");
+    let plain = train_in_pool(tiny_config(), &temp_dir("her", "off1"), 1);
+    assert_eq!(
+        fnv(&plain.policy),
+        0xc94b_bff0_8f88_9d0f,
+        "HER off, 1 thread"
+    );
     let mut c = tiny_config();
     c.learning.n_step = 3;
     c.learning.timeout_bootstrap = true;
     c.learning.double_dqn = true;
-    let options = run_in_pool(c.clone(), &temp_dir("off2"), 2);
+    let options = train_in_pool(c.clone(), &temp_dir("her", "off2"), 2);
     assert_eq!(
-        fnv(&options.2),
+        fnv(&options.policy),
         0xf03b_dd5a_628b_bb91,
         "HER off with n-step returns, 2 threads"
     );
@@ -508,8 +447,8 @@ fn runs_with_her_off_are_unchanged() {
     }
     assert!(!t.replay().has_her());
     assert_eq!(t.target_stats().relabelled, 0);
-    assert_eq!(fnv(&options.2), {
-        let dir = temp_dir("off3");
+    assert_eq!(fnv(&options.policy), {
+        let dir = temp_dir("her", "off3");
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("p.safetensors");
         rearrange::nn::save_tagged(&p, t.arch(), t.primary_params(), &Default::default()).unwrap();
@@ -544,18 +483,16 @@ fn her_on() -> TrainConfig {
 
 #[test]
 fn a_run_with_her_is_reproducible_and_resumes_exactly() {
-    let a = run_in_pool(her_on(), &temp_dir("a"), 2);
-    let b = run_in_pool(her_on(), &temp_dir("b"), 1);
-    assert_eq!(a.0, b.0, "metrics, 1 and 2 threads");
-    assert_eq!(a.1, b.1, "eval, 1 and 2 threads");
-    assert!(
-        a.2 == b.2 && a.3 == b.3,
-        "policy or state differs between 1 and 2 threads"
-    );
+    let a = train_in_pool(her_on(), &temp_dir("her", "a"), 2);
+    let b = train_in_pool(her_on(), &temp_dir("her", "b"), 1);
+    assert_same(&a, &b, "1 and 2 threads");
     // Relabelling did something: without it the same run learns other weights.
     let mut off = her_on();
     off.her.ratio = 0.0;
-    assert_ne!(run_in_pool(off, &temp_dir("c"), 2).2, a.2);
+    assert_ne!(
+        train_in_pool(off, &temp_dir("her", "c"), 2).policy,
+        a.policy
+    );
     let mut t = Trainer::new(her_on()).unwrap();
     while !t.finished() {
         t.run_episode().unwrap();
@@ -563,30 +500,6 @@ fn a_run_with_her_is_reproducible_and_resumes_exactly() {
     let s = t.target_stats();
     assert!(s.relabelled > 0 && s.relabelled < s.sampled, "{s:?}");
     assert!(t.replay().has_her() && t.replay().tracks() > 0);
-
-    let dir = temp_dir("resumed");
-    let stop = AtomicBool::new(false);
-    let err = run::start(her_on(), &opts(&dir), &stop, &mut |e| {
-        if let Event::Episode(row, _) = e
-            && row.episode == 5
-        {
-            stop.store(true, Ordering::SeqCst);
-        }
-    })
-    .unwrap_err();
-    assert!(
-        matches!(err, RunError::Interrupted { episodes: 5, .. }),
-        "{err}"
-    );
-    let stop = AtomicBool::new(false);
-    run::resume(None, &opts(&dir), &stop, &mut |_| {}).unwrap();
-    let resumed = read_run(&dir);
-    std::fs::remove_dir_all(&dir).unwrap();
-    assert_eq!(a.0, resumed.0, "metrics, resumed");
-    assert_eq!(a.1, resumed.1, "eval, resumed");
-    assert!(a.2 == resumed.2, "final weights differ after resuming");
-    assert!(
-        a.3 == resumed.3,
-        "final training states differ after resuming"
-    );
+    let resumed = interrupted_and_resumed(her_on(), &temp_dir("her", "resumed"), 5);
+    assert_same(&a, &resumed, "resumed");
 }

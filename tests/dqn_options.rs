@@ -7,16 +7,14 @@
 //! run with every option on (near scenes too) is the same bits on 1 and 2 threads, and when
 //! interrupted and resumed.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::replay::{Experience, n_step_returns};
-use rearrange::dqn::run::{self, Event, RunError, RunOptions};
 use rearrange::dqn::train::Trainer;
 use rearrange::dqn::{td_targets, td_targets_general};
 use rearrange::sim::generate::{GenConfig, train_scene};
 use rearrange::sim::{Action, Outcome};
+
+use crate::run_common::{assert_same, interrupted_and_resumed, temp_dir, train_in_pool};
 
 fn experience(reward: f32, terminal: bool, tool_x: f32) -> Experience {
     let mut state = train_scene(1, &GenConfig::default()).initial_state();
@@ -281,88 +279,16 @@ fn everything_on() -> TrainConfig {
     c
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rearrange-opt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn opts(dir: &Path) -> RunOptions {
-    RunOptions {
-        dir: dir.to_path_buf(),
-        checkpoint_every: 3,
-    }
-}
-
-/// metrics, eval (both without their wall-time column), policy and state bytes.
-fn read_run(dir: &Path) -> (Vec<String>, Vec<String>, Vec<u8>, Vec<u8>) {
-    let csv = |f: &str| -> Vec<String> {
-        std::fs::read_to_string(dir.join(f))
-            .unwrap()
-            .lines()
-            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-            .collect()
-    };
-    (
-        csv(run::METRICS_FILE),
-        csv(run::EVAL_FILE),
-        std::fs::read(dir.join(run::POLICY_FILE)).unwrap(),
-        std::fs::read(dir.join(run::STATE_FILE)).unwrap(),
-    )
-}
-
-fn train_in_pool(dir: &Path, threads: usize) -> (Vec<String>, Vec<String>, Vec<u8>, Vec<u8>) {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    let stop = AtomicBool::new(false);
-    pool.install(|| run::start(everything_on(), &opts(dir), &stop, &mut |_| {}))
-        .unwrap();
-    let files = read_run(dir);
-    std::fs::remove_dir_all(dir).unwrap();
-    files
-}
-
 #[test]
 fn a_run_with_every_option_is_reproducible_and_resumes_exactly() {
-    let a = train_in_pool(&temp_dir("a"), 2);
-    let b = train_in_pool(&temp_dir("b"), 1);
-    let learned: u32 = a.0[1..]
+    let a = train_in_pool(everything_on(), &temp_dir("opt", "a"), 2);
+    let b = train_in_pool(everything_on(), &temp_dir("opt", "b"), 1);
+    let learned: u32 = a.metrics[1..]
         .iter()
         .map(|l| l.split(',').nth(11).unwrap().parse::<u32>().unwrap())
         .sum();
-    assert!(learned > 0, "{:?}", a.0);
-    assert_eq!(a.0, b.0, "metrics, 1 and 2 threads");
-    assert_eq!(a.1, b.1, "eval, 1 and 2 threads");
-    assert!(
-        a.2 == b.2 && a.3 == b.3,
-        "policy or state differs between 1 and 2 threads"
-    );
-
-    let dir = temp_dir("resumed");
-    let stop = AtomicBool::new(false);
-    let err = run::start(everything_on(), &opts(&dir), &stop, &mut |e| {
-        if let Event::Episode(row, _) = e
-            && row.episode == 5
-        {
-            stop.store(true, Ordering::SeqCst);
-        }
-    })
-    .unwrap_err();
-    assert!(
-        matches!(err, RunError::Interrupted { episodes: 5, .. }),
-        "{err}"
-    );
-    let stop = AtomicBool::new(false);
-    run::resume(None, &opts(&dir), &stop, &mut |_| {}).unwrap();
-    let resumed = read_run(&dir);
-    std::fs::remove_dir_all(&dir).unwrap();
-    assert_eq!(a.0, resumed.0, "metrics, resumed");
-    assert_eq!(a.1, resumed.1, "eval, resumed");
-    assert!(a.2 == resumed.2, "final weights differ after resuming");
-    assert!(
-        a.3 == resumed.3,
-        "final training states differ after resuming"
-    );
+    assert!(learned > 0, "{:?}", a.metrics);
+    assert_same(&a, &b, "1 and 2 threads");
+    let resumed = interrupted_and_resumed(everything_on(), &temp_dir("opt", "resumed"), 5);
+    assert_same(&a, &resumed, "resumed");
 }

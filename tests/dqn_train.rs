@@ -5,107 +5,24 @@
 //! re-rendered from stored states, are bit-identical to what the agent saw; and informed
 //! exploration ends fewer episodes in collision than uniform exploration.
 
-use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::replay::{Experience, ReplayBuffer, StoringRule};
-use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+use rearrange::dqn::run::{self, Event, RunError};
 use rearrange::dqn::sampler::ExplorationSampler;
 use rearrange::dqn::seeds::{self, Stream};
 use rearrange::render::{Camera, Renderer};
 use rearrange::sim::generate::{GenConfig, train_scene};
 use rearrange::sim::{Env, EnvConfig, Outcome};
 
-/// A run small enough for a test, that still explores, exploits, stores, learns and evaluates.
-fn tiny_config() -> TrainConfig {
-    let mut c = TrainConfig {
-        seed: 7,
-        episodes: 8,
-        // Without buffer control every episode gets a round, so every run here learns.
-        buffer_control: false,
-        ..TrainConfig::default()
-    };
-    c.task.max_steps = 30;
-    c.schedule.k1 = 2;
-    c.schedule.k2 = 6;
-    c.learning.batch_size = 4;
-    c.update.min_buffer = 16;
-    c.update.round_steps = 2;
-    c.replay.capacity = 5000;
-    c.eval.every = 4;
-    c.eval.scenes = 2;
-    c
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rearrange-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn opts(dir: &Path) -> RunOptions {
-    RunOptions {
-        dir: dir.to_path_buf(),
-        checkpoint_every: 3,
-    }
-}
-
-/// `metrics.csv` / `eval.csv` without their wall-time column (the last one).
-fn csv_without_wall_time(path: &Path) -> Vec<String> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
-        .collect()
-}
-
-/// Everything in a run directory that must be reproducible.
-#[derive(Debug, PartialEq)]
-struct RunFiles {
-    metrics: Vec<String>,
-    eval: Vec<String>,
-    policy: Vec<u8>,
-    state: Vec<u8>,
-    config: String,
-}
-
-fn read_run(dir: &Path) -> RunFiles {
-    RunFiles {
-        metrics: csv_without_wall_time(&dir.join(run::METRICS_FILE)),
-        eval: csv_without_wall_time(&dir.join(run::EVAL_FILE)),
-        policy: std::fs::read(dir.join(run::POLICY_FILE)).unwrap(),
-        state: std::fs::read(dir.join(run::STATE_FILE)).unwrap(),
-        config: std::fs::read_to_string(dir.join(run::CONFIG_FILE)).unwrap(),
-    }
-}
-
-fn assert_same(a: &RunFiles, b: &RunFiles, what: &str) {
-    assert_eq!(a.config, b.config, "{what}: config.toml");
-    assert_eq!(a.metrics, b.metrics, "{what}: metrics.csv");
-    assert_eq!(a.eval, b.eval, "{what}: eval.csv");
-    assert!(a.policy == b.policy, "{what}: policy.safetensors differs");
-    assert!(a.state == b.state, "{what}: train-state.bin differs");
-}
-
-fn train_in_pool(config: TrainConfig, dir: &Path, threads: usize) -> RunFiles {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    let stop = AtomicBool::new(false);
-    pool.install(|| run::start(config, &opts(dir), &stop, &mut |_| {}))
-        .unwrap();
-    let files = read_run(dir);
-    std::fs::remove_dir_all(dir).unwrap();
-    files
-}
+use crate::run_common::{assert_same, opts, read_run, temp_dir, tiny_config, train_in_pool};
 
 #[test]
 fn training_is_reproducible_across_runs_and_thread_counts() {
-    let a = train_in_pool(tiny_config(), &temp_dir("rep-a"), 2);
-    let b = train_in_pool(tiny_config(), &temp_dir("rep-b"), 2);
-    let c = train_in_pool(tiny_config(), &temp_dir("rep-c"), 1);
+    let a = train_in_pool(tiny_config(), &temp_dir("test", "rep-a"), 2);
+    let b = train_in_pool(tiny_config(), &temp_dir("test", "rep-b"), 2);
+    let c = train_in_pool(tiny_config(), &temp_dir("test", "rep-c"), 1);
     assert_eq!(a.metrics.len(), 9, "header + 8 episodes");
     assert_eq!(a.eval.len(), 3, "header + 2 evaluations");
     // The run really learned something: some rows have learning steps.
@@ -119,7 +36,7 @@ fn training_is_reproducible_across_runs_and_thread_counts() {
     // And another seed gives another run.
     let mut other = tiny_config();
     other.seed = 8;
-    let d = train_in_pool(other, &temp_dir("rep-d"), 2);
+    let d = train_in_pool(other, &temp_dir("test", "rep-d"), 2);
     assert_ne!(a.policy, d.policy);
 }
 
@@ -141,8 +58,8 @@ fn demo_config(episodes: u32, p: f64) -> TrainConfig {
 #[test]
 fn demonstration_episodes_succeed_and_runs_stay_reproducible() {
     let config = demo_config(4, 0.6);
-    let a = train_in_pool(config.clone(), &temp_dir("demo-a"), 2);
-    let b = train_in_pool(config, &temp_dir("demo-b"), 1);
+    let a = train_in_pool(config.clone(), &temp_dir("test", "demo-a"), 2);
+    let b = train_in_pool(config, &temp_dir("test", "demo-b"), 1);
     assert_same(&a, &b, "1 and 2 threads with demonstrations");
     let header: Vec<&str> = a.metrics[0].split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
@@ -173,8 +90,8 @@ fn agent_steps_in_demonstrations_are_unflagged_and_the_planner_recovers() {
     let mut config = demo_config(3, 1.0);
     config.demonstrations.agent_share = 0.25;
     config.demonstrations.planner_budget = 1000;
-    let a = train_in_pool(config.clone(), &temp_dir("dagger-a"), 2);
-    let b = train_in_pool(config.clone(), &temp_dir("dagger-b"), 1);
+    let a = train_in_pool(config.clone(), &temp_dir("test", "dagger-a"), 2);
+    let b = train_in_pool(config.clone(), &temp_dir("test", "dagger-b"), 1);
     assert_same(&a, &b, "1 and 2 threads with agent steps in demonstrations");
 
     let mut trainer = rearrange::dqn::Trainer::new(config).unwrap();
@@ -224,8 +141,8 @@ fn pretraining_episodes_are_demonstrations_and_learn_once() {
     let mut config = demo_config(3, 0.0);
     config.demonstrations.pretrain_episodes = 2;
     config.demonstrations.pretrain_steps = 5;
-    let a = train_in_pool(config.clone(), &temp_dir("pretrain-a"), 2);
-    let b = train_in_pool(config.clone(), &temp_dir("pretrain-b"), 1);
+    let a = train_in_pool(config.clone(), &temp_dir("test", "pretrain-a"), 2);
+    let b = train_in_pool(config.clone(), &temp_dir("test", "pretrain-b"), 1);
     assert_same(&a, &b, "1 and 2 threads with pre-training");
 
     let mut trainer = rearrange::dqn::Trainer::new(config).unwrap();
@@ -272,11 +189,11 @@ fn pretraining_episodes_are_demonstrations_and_learn_once() {
 
 #[test]
 fn interrupted_and_resumed_run_equals_an_uninterrupted_one() {
-    let straight = train_in_pool(tiny_config(), &temp_dir("res-a"), 2);
+    let straight = train_in_pool(tiny_config(), &temp_dir("test", "res-a"), 2);
 
     // Stop after episode 4 (as Ctrl-C does: the flag is seen at the end of an episode), then
     // resume to the end.
-    let dir = temp_dir("res-b");
+    let dir = temp_dir("test", "res-b");
     let stop = AtomicBool::new(false);
     let err = run::start(tiny_config(), &opts(&dir), &stop, &mut |e| {
         if let Event::Episode(row, _) = e
@@ -311,7 +228,7 @@ fn interrupted_and_resumed_run_equals_an_uninterrupted_one() {
 
 #[test]
 fn a_run_directory_is_never_overwritten_and_resume_checks_its_input() {
-    let dir = temp_dir("guard");
+    let dir = temp_dir("test", "guard");
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("notes.txt"), "keep me").unwrap();
     let stop = AtomicBool::new(false);
@@ -325,7 +242,7 @@ fn a_run_directory_is_never_overwritten_and_resume_checks_its_input() {
     assert!(err.to_string().contains("not a run directory"), "{err}");
 
     // A corrupt training state is refused with the file named, and nothing is changed.
-    let run_dir = temp_dir("guard-run");
+    let run_dir = temp_dir("test", "guard-run");
     let mut cfg = tiny_config();
     cfg.episodes = 3;
     run::start(cfg, &opts(&run_dir), &stop, &mut |_| {}).unwrap();
