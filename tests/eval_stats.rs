@@ -59,14 +59,6 @@ fn contains_the_estimate_and_narrows_with_n() {
     assert!(w(85, 100) > w(255, 300) && w(255, 300) > w(8500, 10_000));
 }
 
-const OUTCOMES: [Outcome; 5] = [
-    Outcome::Success,
-    Outcome::Collision,
-    Outcome::ToolOutOfBounds,
-    Outcome::ObjectOutOfBounds,
-    Outcome::Timeout,
-];
-
 /// Episodes of one obstacle count: (outcome index, actions, return in hundredths).
 fn records(episodes: &[(usize, u32, i32)]) -> Vec<EpisodeRecord> {
     episodes
@@ -75,7 +67,7 @@ fn records(episodes: &[(usize, u32, i32)]) -> Vec<EpisodeRecord> {
         .map(|(i, &(o, steps, ret))| EpisodeRecord {
             scene: i,
             obstacles: 3,
-            outcome: OUTCOMES[o],
+            outcome: Outcome::ALL[o],
             steps,
             episode_return: ret as f32 / 100.0,
             actions: None,

@@ -119,7 +119,7 @@ fn kept_final_eval(dir: &Path, scenes: usize) -> Option<Vec<Summary>> {
         return None;
     }
     let path = dir.join(FINAL_EVAL_FILE);
-    let summaries = super::common::read_eval_json(&path).ok()?;
+    let summaries = rearrange::report::runs::read_eval_json(&path).ok()?;
     let same = summaries.len() == FINAL_OBSTACLES.len()
         && summaries
             .iter()

@@ -1,6 +1,6 @@
 //! Helpers the subcommands share: the worker threads, Ctrl-C, the camera a model sees through,
-//! `eval --json` files, the progress lines of imitation runs, a generated scene, one greedy
-//! episode shown with its figures, and the paper's Fig. 5 written from run directories. No subcommand's file imports
+//! the progress lines of imitation runs, a generated scene, one greedy episode shown with its
+//! figures, and the paper's Fig. 5 written from run directories. No subcommand's file imports
 //! another's; what two of them need lives here.
 
 use std::sync::Arc;
@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use rearrange::eval::robustness::{Scenario, Trace, run_traced};
-use rearrange::eval::{GreedyPolicy, Summary, outcome_name};
+use rearrange::eval::{GreedyPolicy, outcome_name};
 use rearrange::imitate::{self, Event, ImitateConfig};
 use rearrange::nn::Arch;
 use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
@@ -106,12 +106,6 @@ pub fn model_camera(
         );
     }
     Ok(flag.view())
-}
-
-/// The summaries of an `eval --json` file (a run's `final-eval.json`, or any `--json` of
-/// `eval` and `pool`), as written: one per obstacle count evaluated. Errors name the file.
-pub fn read_eval_json(path: &std::path::Path) -> anyhow::Result<Vec<Summary>> {
-    Ok(rearrange::report::runs::read_eval_json(path)?)
 }
 
 /// Refuses `--mirror` for a camera whose mirrored image is not the image of the mirrored

@@ -10,8 +10,8 @@ use clap::Args;
 use rearrange::eval::{Summary, pool};
 use rearrange::util::write_atomic;
 
-use super::common::read_eval_json;
 use rearrange::eval::{TABLE_HEADER, table_row, table_row_labelled};
+use rearrange::report::runs::read_eval_json;
 
 /// Arguments of `rearrange pool`.
 #[derive(Debug, Args)]

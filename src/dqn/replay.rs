@@ -770,15 +770,6 @@ impl ReplayBuffer {
     }
 }
 
-/// Outcomes in the binary form of tracks.
-const OUTCOMES: [Outcome; 5] = [
-    Outcome::Success,
-    Outcome::Collision,
-    Outcome::ToolOutOfBounds,
-    Outcome::ObjectOutOfBounds,
-    Outcome::Timeout,
-];
-
 /// The tracks section of version 2: `front` and the track count (u64 each), one
 /// (episode u64, step u32) per slot, then each track: its outcome (u8), its positions (u32),
 /// and per position the tool's and the object's x, y (f32).
@@ -791,7 +782,7 @@ fn write_her<W: Write>(h: &HerStore, w: &mut W) -> io::Result<()> {
         out.extend_from_slice(&r.step.to_le_bytes());
     }
     for t in &h.tracks {
-        let code = OUTCOMES.iter().position(|&o| o == t.outcome).unwrap() as u8;
+        let code = Outcome::ALL.iter().position(|&o| o == t.outcome).unwrap() as u8;
         out.push(code);
         out.extend_from_slice(&(t.tool.len() as u32).to_le_bytes());
         for (a, b) in t.tool.iter().zip(&t.object) {
@@ -832,7 +823,7 @@ fn read_her<R: Read>(r: &mut R, len: usize) -> Result<HerStore, ReplayError> {
         let mut head = [0u8; 5];
         r.read_exact(&mut head)
             .map_err(|e| corrupt(&format!("track {i}"), e))?;
-        let outcome = *OUTCOMES
+        let outcome = *Outcome::ALL
             .get(head[0] as usize)
             .ok_or_else(|| ReplayError::Corrupt(format!("track {i}: outcome {}", head[0])))?;
         let n = u32::from_le_bytes(head[1..].try_into().unwrap()) as usize;

@@ -44,6 +44,15 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// Every outcome, in declaration order (the order of their codes in binary forms).
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Success,
+        Outcome::Collision,
+        Outcome::ToolOutOfBounds,
+        Outcome::ObjectOutOfBounds,
+        Outcome::Timeout,
+    ];
+
     /// `true` for [`Outcome::Success`].
     pub fn is_success(self) -> bool {
         self == Outcome::Success
