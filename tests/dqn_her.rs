@@ -20,7 +20,8 @@ use rearrange::sim::reward::{EndRule, RewardPoints, episode_end, reward};
 use rearrange::sim::{Env, EnvConfig, Outcome, SimState};
 
 use crate::run_common::{
-    assert_same, interrupted_and_resumed, temp_dir, tiny_config, train_in_pool,
+    assert_same, interrupted_and_resumed, short_options_config, temp_dir, tiny_config,
+    train_in_pool,
 };
 
 /// One pure-exploration episode: its states x_0 … x_T, its one-step experiences, its track and
@@ -460,23 +461,7 @@ fn runs_with_her_off_are_unchanged() {
 
 /// A short run with HER on, with n-step returns, truncation and near scenes.
 fn her_on() -> TrainConfig {
-    let mut c = TrainConfig {
-        seed: 5,
-        episodes: 8,
-        ..TrainConfig::default()
-    };
-    c.task.max_steps = 20;
-    c.schedule.k1 = 2;
-    c.schedule.k2 = 6;
-    c.learning.batch_size = 4;
-    c.learning.n_step = 3;
-    c.learning.timeout_bootstrap = true;
-    c.update.min_buffer = 16;
-    c.update.steps_per_action = 0.25;
-    c.replay.capacity = 3000;
-    c.eval.every = 4;
-    c.eval.scenes = 2;
-    c.scenes.near_share = 0.5;
+    let mut c = short_options_config();
     c.her.ratio = 0.5;
     c
 }

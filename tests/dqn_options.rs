@@ -14,7 +14,9 @@ use rearrange::dqn::{td_targets, td_targets_general};
 use rearrange::sim::generate::{GenConfig, train_scene};
 use rearrange::sim::{Action, Outcome};
 
-use crate::run_common::{assert_same, interrupted_and_resumed, temp_dir, train_in_pool};
+use crate::run_common::{
+    assert_same, interrupted_and_resumed, short_options_config, temp_dir, train_in_pool,
+};
 
 fn experience(reward: f32, terminal: bool, tool_x: f32) -> Experience {
     let mut state = train_scene(1, &GenConfig::default()).initial_state();
@@ -256,26 +258,10 @@ fn steps_per_action_runs_the_floor_difference() {
 
 /// A run with every option of issue 43 on.
 fn everything_on() -> TrainConfig {
-    let mut c = TrainConfig {
-        seed: 5,
-        episodes: 8,
-        ..TrainConfig::default()
-    };
-    c.task.max_steps = 20;
-    c.schedule.k1 = 2;
-    c.schedule.k2 = 6;
+    let mut c = short_options_config();
     c.schedule.epsilon_floor = 0.2;
-    c.learning.batch_size = 4;
     c.learning.double_dqn = true;
-    c.learning.n_step = 3;
-    c.learning.timeout_bootstrap = true;
     c.learning.target_update_every = 5;
-    c.update.min_buffer = 16;
-    c.update.steps_per_action = 0.25;
-    c.replay.capacity = 3000;
-    c.eval.every = 4;
-    c.eval.scenes = 2;
-    c.scenes.near_share = 0.5;
     c
 }
 

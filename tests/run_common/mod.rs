@@ -29,6 +29,29 @@ pub fn tiny_config() -> TrainConfig {
     c
 }
 
+/// A short run with near scenes, n-step returns, truncation and steps per action (the
+/// options of issue 43 that `dqn_options` and `dqn_her` build on).
+pub fn short_options_config() -> TrainConfig {
+    let mut c = TrainConfig {
+        seed: 5,
+        episodes: 8,
+        ..TrainConfig::default()
+    };
+    c.task.max_steps = 20;
+    c.schedule.k1 = 2;
+    c.schedule.k2 = 6;
+    c.learning.batch_size = 4;
+    c.learning.n_step = 3;
+    c.learning.timeout_bootstrap = true;
+    c.update.min_buffer = 16;
+    c.update.steps_per_action = 0.25;
+    c.replay.capacity = 3000;
+    c.eval.every = 4;
+    c.eval.scenes = 2;
+    c.scenes.near_share = 0.5;
+    c
+}
+
 /// An empty run directory path of the temp dir, unique to this process, `tag` and `name`.
 pub fn temp_dir(tag: &str, name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rearrange-{tag}-{}-{name}", std::process::id()));
