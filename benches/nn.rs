@@ -5,6 +5,8 @@
 //!   primary forward + backward on the observations, Adam, soft update;
 //! - `train_step_b32_double`: the same with `learning.double_dqn = true` (the primary network's
 //!   forward on the next observations too), as `torch_qnet_bench.py --double` times it;
+//! - `train_step_b32_double_half`, `train_step_b32_double_quarter`: that step on networks of
+//!   the paper's pattern with half and a quarter of its channels (`network.channels`);
 //! - `forward_b1`: Q-values of one observation (greedy action choice);
 //! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread, and
 //!   `fc{1,2}/{forward,backward}_b32_1thread` on a batch of 32 (criterion reports elements/s =
@@ -72,9 +74,14 @@ fn first_layer_flops(arch: &Arch) -> u64 {
 
 /// One learning step on a batch of `n` random transitions, through the production entry point
 /// ([`train_step_with`], as `dqn::train` calls it), with `double_dqn` as
-/// `learning.double_dqn` sets it.
+/// `learning.double_dqn` sets it, on the paper's network.
 fn bench_step(c: &mut Criterion, name: &str, n: usize, double_dqn: bool) {
-    let arch = Arch::default();
+    bench_step_of(c, name, &Arch::default(), n, double_dqn)
+}
+
+/// [`bench_step`] on the network `arch`.
+fn bench_step_of(c: &mut Criterion, name: &str, arch: &Arch, n: usize, double_dqn: bool) {
+    let arch = arch.clone();
     let mut primary = QNet::new(&arch, 0).unwrap();
     let mut target = QNet::with_params(&arch, primary.params().to_vec()).unwrap();
     let mut adam = Adam::new(AdamConfig::default(), primary.params().len());
@@ -137,6 +144,16 @@ fn benches(c: &mut Criterion) {
 fn big_batches(c: &mut Criterion) {
     bench_step(c, "train_step_b64", 64, false);
     bench_step(c, "train_step_b128", 128, false);
+}
+
+/// The Double-DQN step of the reinforcement-learning recipes on narrower networks of the
+/// paper's pattern (`network.channels`, `network.hidden`): half and a quarter of the paper's
+/// channels, the hidden layer kept at 256.
+fn narrow(c: &mut Criterion) {
+    let half = Arch::paper_shape([8, 16, 16, 32, 32, 32], 256, 5);
+    let quarter = Arch::paper_shape([4, 8, 8, 16, 16, 16], 256, 5);
+    bench_step_of(c, "train_step_b32_double_half", &half, 32, true);
+    bench_step_of(c, "train_step_b32_double_quarter", &quarter, 32, true);
 }
 
 /// Per-layer profile: forward and backward of each production convolution on one image, on a
@@ -315,4 +332,12 @@ criterion_group! {
         .measurement_time(Duration::from_secs(1));
     targets = layers, fma_peak
 }
-criterion_main!(nn, nn_big, nn_layers);
+criterion_group! {
+    name = nn_narrow;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(4));
+    targets = narrow
+}
+criterion_main!(nn, nn_big, nn_layers, nn_narrow);

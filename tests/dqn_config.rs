@@ -22,6 +22,8 @@ fn defaults_are_table_i() {
     assert_eq!((c.eval.every, c.eval.scenes), (1000, 300));
     assert_eq!(c.learning.exploit_network, ExploitNetwork::Target);
     assert!(c.buffer_control && c.informed_exploration);
+    // Fig. 3: the paper's network.
+    assert_eq!(c.network.arch(), rearrange::nn::Arch::default());
     c.validate().unwrap();
 }
 
@@ -126,6 +128,15 @@ fn out_of_range_values_name_the_field_and_range() {
             "demonstrations.pretrain_steps",
         ),
         ("[her]\nratio = 1.5", "her.ratio"),
+        (
+            "[network]\nchannels = [16, 32, 0, 64, 64, 64]",
+            "network.channels[2]",
+        ),
+        (
+            "[network]\nchannels = [16, 32, 32, 64, 64, 257]",
+            "network.channels[5]",
+        ),
+        ("[network]\nhidden = 0", "network.hidden"),
     ];
     for (text, field) in cases {
         match TrainConfig::from_toml_str(text) {

@@ -5,7 +5,8 @@
 //! network; the ε floor caps P_exploit; hard target updates copy θᵖ into θᵗ every C steps and
 //! leave θᵗ alone in between; `update.steps_per_action` runs ⌊A₁s⌋ − ⌊A₀s⌋ steps; and a short
 //! run with every option on (near scenes too) is the same bits on 1 and 2 threads, and when
-//! interrupted and resumed.
+//! interrupted and resumed; so is one with a narrower network (`network`), whose policy file
+//! records its architecture.
 
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::replay::{Experience, n_step_returns};
@@ -277,4 +278,31 @@ fn a_run_with_every_option_is_reproducible_and_resumes_exactly() {
     assert_same(&a, &b, "1 and 2 threads");
     let resumed = interrupted_and_resumed(everything_on(), &temp_dir("opt", "resumed"), 5);
     assert_same(&a, &resumed, "resumed");
+}
+
+#[test]
+fn a_narrower_network_trains_reproducibly_and_its_policy_records_it() {
+    let narrow = || {
+        let mut c = everything_on();
+        c.network.channels = [4, 8, 8, 12, 12, 8];
+        c.network.hidden = 16;
+        c
+    };
+    let dir = temp_dir("opt", "narrow-a");
+    let a = train_in_pool(narrow(), &dir, 2);
+    let b = train_in_pool(narrow(), &temp_dir("opt", "narrow-b"), 1);
+    assert_same(&a, &b, "narrow, 1 and 2 threads");
+    let resumed = interrupted_and_resumed(narrow(), &temp_dir("opt", "narrow-resumed"), 5);
+    assert_same(&a, &resumed, "narrow, resumed");
+    // The policy file holds the configured architecture (what `eval` builds), not the paper's.
+    std::fs::create_dir_all(&dir).unwrap();
+    let policy = dir.join("policy.safetensors");
+    std::fs::write(&policy, &a.policy).unwrap();
+    let (arch, params) = rearrange::nn::load(&policy).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(arch, narrow().network.arch());
+    assert_ne!(arch, rearrange::nn::Arch::default());
+    assert_eq!(params.len(), arch.layout().unwrap().len);
+    assert!(params.len() < 20_000, "{} parameters", params.len());
+    assert!(a.config.contains("[network]"), "{}", a.config);
 }

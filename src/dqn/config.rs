@@ -50,6 +50,68 @@ pub struct TrainConfig {
     pub scenes: ScenesConfig,
     /// Hindsight experience replay (ours, beyond the paper; off by default).
     pub her: HerConfig,
+    /// The Q-network's widths (the paper's network by default).
+    pub network: NetworkConfig,
+}
+
+/// The widths of the Q-network: ours, beyond the paper (issue 43); the paper's network
+/// (Fig. 3, [`crate::nn::Arch::default`]) by default, bit for bit.
+///
+/// The layer pattern stays the paper's ([`crate::nn::Arch::paper_shape`]: six convolutions
+/// with ReLU, four max poolings, one hidden fully connected layer); only the widths change.
+/// Why: the learning step is nearly all of a run's time, and its cost grows with the widths
+/// (about quadratically in the convolutions' channels), so a narrower network makes more
+/// minibatch steps and plays more episodes in the same wall time. Whether that learns more
+/// per hour is the measurement that decides (docs/experiments/rl.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetworkConfig {
+    /// Output channels of the six convolutions, each in 1..=256. Paper: [16, 32, 32, 64, 64, 64].
+    pub channels: [u32; 6],
+    /// Units of the hidden fully connected layer, in 1..=4096. Paper: 256.
+    pub hidden: u32,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig {
+            channels: crate::nn::PAPER_CHANNELS.map(|c| c as u32),
+            hidden: crate::nn::PAPER_HIDDEN as u32,
+        }
+    }
+}
+
+impl NetworkConfig {
+    /// The architecture: the paper's layer pattern with these widths and one Q-value per
+    /// action.
+    pub fn arch(&self) -> crate::nn::Arch {
+        crate::nn::Arch::paper_shape(
+            self.channels.map(|c| c as usize),
+            self.hidden as usize,
+            crate::sim::NUM_ACTIONS,
+        )
+    }
+
+    /// The `network` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        const NAMES: [&str; 6] = [
+            "network.channels[0]",
+            "network.channels[1]",
+            "network.channels[2]",
+            "network.channels[3]",
+            "network.channels[4]",
+            "network.channels[5]",
+        ];
+        for (name, c) in NAMES.into_iter().zip(self.channels) {
+            check(name, c, (1..=256).contains(&c), "in 1..=256")?;
+        }
+        check(
+            "network.hidden",
+            self.hidden,
+            (1..=4096).contains(&self.hidden),
+            "in 1..=4096",
+        )
+    }
 }
 
 /// Hindsight experience replay (Andrychowicz et al., NeurIPS 2017): ours, beyond the paper
@@ -449,6 +511,7 @@ impl Default for TrainConfig {
             demonstrations: DemoConfig::default(),
             scenes: ScenesConfig::default(),
             her: HerConfig::default(),
+            network: NetworkConfig::default(),
         }
     }
 }
@@ -543,6 +606,7 @@ impl ConfigFile for TrainConfig {
         self.eval.validate()?;
         self.scenes.validate()?;
         self.her.validate()?;
+        self.network.validate()?;
         Ok(())
     }
 }

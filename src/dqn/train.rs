@@ -35,7 +35,7 @@ use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
 use crate::dqn::step::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
 use crate::eval::outcome_name;
 use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax};
-use crate::render::{BatchRenderer, Renderer};
+use crate::pixels::{BatchObserver, Observer};
 use crate::sim::generate::{self, GenConfig};
 use crate::sim::{Action, Env, EnvConfig, SceneError, SimState};
 use crate::task::decimal_f64;
@@ -152,8 +152,10 @@ pub struct Trainer {
     arch: Arch,
     scene_gen: GenConfig,
     env: Env,
-    renderer: Renderer,
-    batch_renderer: BatchRenderer,
+    /// The agent's eye: the camera over the table, one observation at a time (acting) and in
+    /// batches (minibatches).
+    observer: Observer,
+    batch_observer: BatchObserver,
     primary: QNet,
     target: QNet,
     adam: Adam,
@@ -194,7 +196,7 @@ pub struct Trainer {
 impl Trainer {
     /// Algorithm 1, lines 1–2: networks θᵖ = θᵗ from the run seed, an empty buffer.
     pub fn new(config: TrainConfig) -> Result<Trainer, TrainError> {
-        let arch = Arch::default();
+        let arch = config.network.arch();
         let init_seed = {
             let mut r = seeds::stream(config.seed, Stream::Init);
             r.next_u64()
@@ -218,10 +220,9 @@ impl Trainer {
             ReplayBuffer::new(config.replay.capacity as usize)?
         };
         let [_, h, w] = arch.input;
-        let camera = config
-            .task
-            .camera
-            .camera(&env_config(&config).scenes.geometry);
+        let view = config.task.camera;
+        let geometry = env_config(&config).scenes.geometry;
+        let render_err = |e: crate::render::RenderError| TrainError::Arch(e.to_string());
         let batch = l.batch_size as usize;
         let frame = 3 * h * w;
         let env_cfg = env_config(&config);
@@ -255,9 +256,9 @@ impl Trainer {
             relabel_rule: RelabelRule::new(&env_cfg, l.gamma, l.timeout_bootstrap),
             env: Env::new(env_cfg),
             scene_gen,
-            renderer: Renderer::new(camera, w, h),
-            batch_renderer: BatchRenderer::new(camera, w, h, 1, rayon::current_num_threads())
-                .map_err(|e| TrainError::Arch(e.to_string()))?,
+            observer: Observer::with_size(view, &geometry, w, h).map_err(render_err)?,
+            batch_observer: BatchObserver::new(view, &geometry, w, h, rayon::current_num_threads())
+                .map_err(render_err)?,
             primary,
             target,
             adam,
@@ -686,7 +687,7 @@ impl Trainer {
     /// (`exploit_network` can pick θᵖ), adding the time spent to the two counters.
     fn greedy(&mut self, state: &SimState, render: &mut Duration, act: &mut Duration) -> Action {
         let t = Instant::now();
-        self.renderer.render_chw(state, &mut self.obs);
+        self.observer.chw(state, &mut self.obs);
         *render += t.elapsed();
         let t = Instant::now();
         let q = match self.config.learning.exploit_network {
@@ -723,9 +724,9 @@ impl Trainer {
             })
             .unzip();
         let refs: Vec<_> = states.iter().collect();
-        self.batch_renderer.render_chw(&refs, &mut self.batch_obs);
+        self.batch_observer.chw(&refs, &mut self.batch_obs);
         let refs: Vec<_> = nexts.iter().collect();
-        self.batch_renderer.render_chw(&refs, &mut self.batch_next);
+        self.batch_observer.chw(&refs, &mut self.batch_next);
         let render = t.elapsed();
         self.batch_actions.clear();
         self.batch_rewards.clear();

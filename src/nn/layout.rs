@@ -64,6 +64,23 @@ impl Default for Arch {
     /// convolutions with ReLU, four 2×2 max poolings, fc1 1024→256 with ReLU, fc2 256→5.
     /// 371,141 parameters, 71.7 MFLOP per 3×128×128 image.
     fn default() -> Self {
+        Arch::paper_shape(PAPER_CHANNELS, PAPER_HIDDEN, 5)
+    }
+}
+
+/// The output channels of the paper's six convolutions (Fig. 3).
+pub const PAPER_CHANNELS: [usize; 6] = [16, 32, 32, 64, 64, 64];
+/// The width of the paper's hidden fully connected layer.
+pub const PAPER_HIDDEN: usize = 256;
+
+impl Arch {
+    /// The paper's layer pattern on a 3×128×128 image with other widths: a 5×5 stride-2
+    /// convolution with `channels[0]` outputs, then 3×3 convolutions with `channels[1..6]`
+    /// outputs, each with ReLU, 2×2 max poolings after the 1st, 3rd, 5th and 6th, the
+    /// flattened `channels[5]·4·4` features into a hidden layer of `hidden` units with ReLU and
+    /// a linear layer of `outputs` Q-values. [`PAPER_CHANNELS`] and [`PAPER_HIDDEN`] give
+    /// [`Arch::default`].
+    pub fn paper_shape(channels: [usize; 6], hidden: usize, outputs: usize) -> Arch {
         use Layer::*;
         let conv = |out_channels, kernel, stride, padding| Conv2d {
             out_channels,
@@ -71,29 +88,34 @@ impl Default for Arch {
             stride,
             padding,
         };
+        let [c1, c2, c3, c4, c5, c6] = channels;
         Arch {
             input: [3, 128, 128],
             layers: vec![
-                conv(16, 5, 2, 2),
+                conv(c1, 5, 2, 2),
                 Relu,
                 MaxPool2d,
-                conv(32, 3, 1, 1),
+                conv(c2, 3, 1, 1),
                 Relu,
-                conv(32, 3, 1, 1),
-                Relu,
-                MaxPool2d,
-                conv(64, 3, 1, 1),
-                Relu,
-                conv(64, 3, 1, 1),
+                conv(c3, 3, 1, 1),
                 Relu,
                 MaxPool2d,
-                conv(64, 3, 1, 1),
+                conv(c4, 3, 1, 1),
+                Relu,
+                conv(c5, 3, 1, 1),
+                Relu,
+                MaxPool2d,
+                conv(c6, 3, 1, 1),
                 Relu,
                 MaxPool2d,
                 Flatten,
-                Linear { out_features: 256 },
+                Linear {
+                    out_features: hidden,
+                },
                 Relu,
-                Linear { out_features: 5 },
+                Linear {
+                    out_features: outputs,
+                },
             ],
         }
     }

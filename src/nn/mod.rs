@@ -53,6 +53,6 @@ pub use checkpoint::{
     CheckpointError, Tags, average_params, load, load_all, load_average, load_bytes,
     load_expecting, load_tagged, load_tagged_bytes, load_tags, save, save_tagged,
 };
-pub use layout::{Arch, ArchError, Layer, ParamEntry, ParamLayout};
+pub use layout::{Arch, ArchError, Layer, PAPER_CHANNELS, PAPER_HIDDEN, ParamEntry, ParamLayout};
 pub use qnet::{Engine, QNet, init_params};
 pub use rows::{argmax, row_max};
