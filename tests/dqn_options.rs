@@ -288,18 +288,14 @@ fn a_narrower_network_trains_reproducibly_and_its_policy_records_it() {
         c.network.hidden = 16;
         c
     };
-    let dir = temp_dir("opt", "narrow-a");
-    let a = train_in_pool(narrow(), &dir, 2);
+    let a = train_in_pool(narrow(), &temp_dir("opt", "narrow-a"), 2);
     let b = train_in_pool(narrow(), &temp_dir("opt", "narrow-b"), 1);
     assert_same(&a, &b, "narrow, 1 and 2 threads");
     let resumed = interrupted_and_resumed(narrow(), &temp_dir("opt", "narrow-resumed"), 5);
     assert_same(&a, &resumed, "narrow, resumed");
     // The policy file holds the configured architecture (what `eval` builds), not the paper's.
-    std::fs::create_dir_all(&dir).unwrap();
-    let policy = dir.join("policy.safetensors");
-    std::fs::write(&policy, &a.policy).unwrap();
-    let (arch, params) = rearrange::nn::load(&policy).unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
+    let (arch, params) =
+        rearrange::nn::load_bytes(std::path::Path::new("policy.safetensors"), &a.policy).unwrap();
     assert_eq!(arch, narrow().network.arch());
     assert_ne!(arch, rearrange::nn::Arch::default());
     assert_eq!(params.len(), arch.layout().unwrap().len);

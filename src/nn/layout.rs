@@ -73,6 +73,40 @@ pub const PAPER_CHANNELS: [usize; 6] = [16, 32, 32, 64, 64, 64];
 /// The width of the paper's hidden fully connected layer.
 pub const PAPER_HIDDEN: usize = 256;
 
+/// Shape of the activation after a layer: `[c, h, w]`, with `h = w = 1` after `Flatten`.
+pub type Shape = [usize; 3];
+
+/// One named parameter tensor inside the flat buffer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ParamEntry {
+    /// PyTorch `state_dict` name, e.g. `conv1.weight`.
+    pub name: String,
+    /// PyTorch shape, e.g. `[16, 3, 5, 5]` for a conv weight or `[256, 1024]` for a linear one.
+    pub shape: Vec<usize>,
+    /// Start index in the flat buffer.
+    pub offset: usize,
+    /// Number of elements (product of `shape`).
+    pub len: usize,
+    /// Fan-in of the layer (`in·kh·kw` or `in`): PyTorch's default init draws uniformly from
+    /// `±1/√fan_in`, for weights and biases alike.
+    pub fan_in: usize,
+}
+
+/// The named layout of a flat parameter buffer, in `state_dict` order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ParamLayout {
+    pub entries: Vec<ParamEntry>,
+    /// Total number of parameters.
+    pub len: usize,
+}
+
+impl ParamLayout {
+    /// The entry called `name`, if any.
+    pub fn get(&self, name: &str) -> Option<&ParamEntry> {
+        self.entries.iter().find(|e| e.name == name)
+    }
+}
+
 impl Arch {
     /// The paper's layer pattern on a 3×128×128 image with other widths: a 5×5 stride-2
     /// convolution with `channels[0]` outputs, then 3×3 convolutions with `channels[1..6]`
@@ -119,43 +153,7 @@ impl Arch {
             ],
         }
     }
-}
 
-/// Shape of the activation after a layer: `[c, h, w]`, with `h = w = 1` after `Flatten`.
-pub type Shape = [usize; 3];
-
-/// One named parameter tensor inside the flat buffer.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ParamEntry {
-    /// PyTorch `state_dict` name, e.g. `conv1.weight`.
-    pub name: String,
-    /// PyTorch shape, e.g. `[16, 3, 5, 5]` for a conv weight or `[256, 1024]` for a linear one.
-    pub shape: Vec<usize>,
-    /// Start index in the flat buffer.
-    pub offset: usize,
-    /// Number of elements (product of `shape`).
-    pub len: usize,
-    /// Fan-in of the layer (`in·kh·kw` or `in`): PyTorch's default init draws uniformly from
-    /// `±1/√fan_in`, for weights and biases alike.
-    pub fan_in: usize,
-}
-
-/// The named layout of a flat parameter buffer, in `state_dict` order.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ParamLayout {
-    pub entries: Vec<ParamEntry>,
-    /// Total number of parameters.
-    pub len: usize,
-}
-
-impl ParamLayout {
-    /// The entry called `name`, if any.
-    pub fn get(&self, name: &str) -> Option<&ParamEntry> {
-        self.entries.iter().find(|e| e.name == name)
-    }
-}
-
-impl Arch {
     /// Checks the layer grammar and every shape; returns the activation shape after each layer.
     pub fn validate(&self) -> Result<Vec<Shape>, ArchError> {
         let [c, h, w] = self.input;
