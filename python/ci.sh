@@ -15,6 +15,11 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/pip" install --quiet --disable-pip-version-check \
   "maturin>=1.9,<2" "gymnasium>=1.0,<2" "numpy>=1.21" pytest
+# REARRANGE_PY_INSTALL_ONLY=1: only prepare the venv (.ci/run does this while `cargo test`
+# builds, so the downloads overlap the compile; the install above is then a quick no-op).
+if [ -n "${REARRANGE_PY_INSTALL_ONLY:-}" ]; then
+  exit 0
+fi
 
 start=$(date +%s)
 rm -rf target/py-wheels
