@@ -33,6 +33,30 @@ fn readme_results_table_is_what_its_reports_give() {
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
 }
 
+/// The shipped model's page and its SOURCE.md hold the same generated table (the pooled rates
+/// over the test set and the fresh sets, beside the 1.5 cm model's), each exactly what
+/// `docs/experiments/shipped-model.toml` gives.
+#[test]
+fn shipped_model_tables_are_what_their_reports_give() {
+    let spec = TableSpec::load(&root().join("docs/experiments/shipped-model.toml")).unwrap();
+    let table = results_table(&spec, &root()).unwrap();
+    for doc in [
+        "docs/experiments/shipped-model.md",
+        "fixtures/model/SOURCE.md",
+    ] {
+        let text = std::fs::read_to_string(root().join(doc)).unwrap();
+        let found = block(&text, doc, "shipped-model").unwrap();
+        assert_eq!(
+            found, table,
+            "{doc}'s table is stale: run `rearrange report --spec docs/experiments/shipped-model.toml --into {doc}`"
+        );
+    }
+    assert_eq!(spec.rows.len(), 6);
+    // 1,500 and 3,300 scenes of each obstacle count: the pooled figures the page discusses.
+    assert!(table.contains("| 96.6 % [95.6, 97.4] | 91.8 % [90.3, 93.1] | 87.1 % [85.3, 88.7] |"));
+    assert!(table.contains("| 96.3 % [95.6, 96.9] | 91.4 % [90.4, 92.3] | 87.8 % [86.6, 88.9] |"));
+}
+
 #[test]
 fn a_changed_report_changes_the_table() {
     let d = temp_dir("changed");

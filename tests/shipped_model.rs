@@ -4,15 +4,13 @@
 //! (within 1e-5 relative + 1e-5 absolute per value) and the same greedy action, with 1 and 2
 //! threads alike, so an engine change that alters the model's behaviour is caught. Its training
 //! config `fixtures/model/config.toml` is a valid config (of `rearrange imitate`, which made it).
-//! The success rates that `fixtures/model/SOURCE.md` gives over the test set and fresh sets are
-//! those of its committed `eval --json` files pooled (`rearrange::eval::pool`).
+//! (The success rates SOURCE.md gives are a generated table, checked in `report_tables`.)
 //!
 //! The expected values come from `rearrange act` and are regenerated when the model is
 //! replaced: see fixtures/model/README.md. Nothing here depends on this particular model.
 
 use std::path::{Path, PathBuf};
 
-use crate::eval_common::{and_list, pooled_rates, shipped_model_sets, words};
 use rearrange::dqn::ConfigFile;
 use rearrange::imitate::ImitateConfig;
 use rearrange::nn::{QNet, argmax, load};
@@ -109,29 +107,4 @@ fn shipped_training_config_is_valid() {
     if let Err(e) = ImitateConfig::load(&path) {
         panic!("{}: {e}", path.display());
     }
-}
-
-/// "a % [l, h], b % [l, h] and c % [l, h]": the pooled success of the shipped model's test set
-/// and fresh sets `fresh` with 2, 3 and 4 obstacles, as SOURCE.md writes them.
-fn pooled_success(fresh: impl Iterator<Item = u64>) -> String {
-    and_list(&pooled_rates(&shipped_model_sets(fresh)))
-}
-
-#[test]
-fn source_gives_the_pooled_success_of_the_committed_evaluations() {
-    let source = std::fs::read_to_string(fixture("SOURCE.md")).unwrap();
-    let source = words(&source);
-    // The test set and fresh sets 3-6: 1,500 scenes of each obstacle count.
-    let first = pooled_success(3..=6);
-    assert_eq!(
-        first,
-        "96.6 % [95.6, 97.4], 91.8 % [90.3, 93.1] and 87.1 % [85.3, 88.7]"
-    );
-    assert!(
-        source.contains(&format!("the fresh sets 3–6: {first}")),
-        "{first}"
-    );
-    // The test set, sets 3-8 and 11-14: 3,300 scenes of each obstacle count.
-    let all = pooled_success((3..=8).chain(11..=14));
-    assert!(source.contains(&format!("`fresh/`): {all}")), "{all}");
 }

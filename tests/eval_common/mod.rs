@@ -38,14 +38,6 @@ pub fn pooled_per_count(sets: &[Summary]) -> [Summary; 3] {
     })
 }
 
-/// The shipped model's committed evaluations: the test set (`model/eval.json`) and then the
-/// fresh sets `model/fresh/seed-S.json` for each S of `fresh`.
-pub fn shipped_model_sets(fresh: impl Iterator<Item = u64>) -> Vec<String> {
-    let mut files = vec!["model/eval.json".to_string()];
-    files.extend(fresh.map(|s| format!("model/fresh/seed-{s}.json")));
-    files
-}
-
 /// A run's test-set evaluation (`RUN/final-eval.json`) and then its four fresh sets
 /// (`FRESH/NAME/eval-seed-{1,2,3,4}.json`, NAME the last component of RUN).
 pub fn test_and_fresh_sets(run: &str, fresh: &str) -> Vec<String> {
@@ -53,20 +45,6 @@ pub fn test_and_fresh_sets(run: &str, fresh: &str) -> Vec<String> {
     let mut files = vec![format!("{run}/final-eval.json")];
     files.extend((1..=4).map(|s| format!("{fresh}/{name}/eval-seed-{s}.json")));
     files
-}
-
-/// `r % [l, h]` with 2, 3 and 4 obstacles: the committed `eval --json` files `files` (300
-/// scenes of each count each) pooled per obstacle count.
-pub fn pooled_rates(files: &[String]) -> [String; 3] {
-    pooled_per_count(&committed_sets(files)).map(|p| {
-        assert_eq!(p.scenes, 300 * files.len());
-        percent_interval(&p)
-    })
-}
-
-/// "a, b and c", as the READMEs list the figures for 2, 3 and 4 obstacles.
-pub fn and_list(items: &[String; 3]) -> String {
-    format!("{}, {} and {}", items[0], items[1], items[2])
 }
 
 /// `text` with every run of whitespace one space, so that a claim matches however the
