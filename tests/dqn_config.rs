@@ -12,6 +12,7 @@ fn defaults_are_table_i() {
     assert_eq!(c.learning.gamma, 0.99); // γ
     assert_eq!(c.task.max_steps, 150); // n_steps
     assert_eq!(c.task.reward_weights, [0.1, 0.2, 1.0]); // α1, α2, α3
+    assert_eq!(c.task.step_penalty, 0.0); // no step cost (ours, off)
     assert_eq!((c.update.epsilon1, c.update.epsilon2), (0.4, 0.1)); // ε1, ε2
     assert_eq!((c.schedule.k1, c.schedule.k2), (200, 5000)); // K1, K2
     assert_eq!(c.task.step_cm, 1.0); // d_a
@@ -56,6 +57,8 @@ fn resolved_toml_round_trips() {
         ..TrainConfig::default()
     };
     c.sampler.beta = 123.5;
+    c.task.step_penalty = 0.01;
+    assert!(c.to_toml_string().contains("step_penalty = 0.01"));
     assert_eq!(TrainConfig::from_toml_str(&c.to_toml_string()).unwrap(), c);
 }
 
@@ -106,6 +109,8 @@ fn out_of_range_values_name_the_field_and_range() {
             "task.reward_weights[1]",
         ),
         ("[task]\nstep_cm = 0.0", "task.step_cm"),
+        ("[task]\nstep_penalty = 1.5", "task.step_penalty"),
+        ("[task]\nstep_penalty = -0.01", "task.step_penalty"),
         ("[eval]\nscenes = 0", "eval.scenes"),
         (
             "[demonstrations]\nprobability = 1.5",

@@ -60,11 +60,24 @@ proptest! {
         prev in points(), next in points(), out in outcome(),
         d_a in 0.1f32..5.0, w in (0.0f32..2.0, 0.0f32..2.0, 0.0f32..2.0),
     ) {
-        let w = RewardWeights { tool: w.0, target: w.1, term: w.2 };
+        let w = RewardWeights { tool: w.0, target: w.1, term: w.2, step: 0.0 };
         let r = reward::reward(prev, next, out, d_a, w);
         prop_assert_eq!(r.total, w.tool * r.tool + w.target * r.target + w.term * r.term);
         let r0 = reward::reward(prev, next, out, d_a, RewardWeights::default());
         prop_assert_eq!(r0.total, 0.1 * r0.tool + 0.2 * r0.target + 1.0 * r0.term);
+    }
+
+    #[test]
+    fn a_step_cost_is_subtracted_from_the_total_and_nothing_else(
+        prev in points(), next in points(), out in outcome(),
+        d_a in 0.1f32..5.0, cost in 0.0f32..1.0,
+    ) {
+        let paper = RewardWeights::default();
+        let w = RewardWeights { step: cost, ..paper };
+        let r = reward::reward(prev, next, out, d_a, w);
+        let r0 = reward::reward(prev, next, out, d_a, paper);
+        prop_assert_eq!((r.tool, r.target, r.term), (r0.tool, r0.target, r0.term));
+        prop_assert_eq!(r.total, r0.total - cost);
     }
 
     #[test]

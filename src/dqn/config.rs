@@ -628,6 +628,12 @@ fn check_task(t: &TaskConfig) -> Result<(), ConfigError> {
         ];
         check(names[i], w, w.is_finite() && *w >= 0.0, "finite and >= 0")?;
     }
+    check(
+        "task.step_penalty",
+        t.step_penalty,
+        (0.0..=1.0).contains(&t.step_penalty),
+        "in [0, 1]",
+    )?;
     Ok(())
 }
 

@@ -74,6 +74,15 @@ pub struct RewardWeights {
     pub target: f32,
     /// `α3`, weight of `r_term` (paper: 1).
     pub term: f32,
+    /// A cost subtracted from every step's reward (ours, beyond the paper; 0 there). With it,
+    /// moving back and forth until the timeout is worth less than any ending of the episode.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub step: f32,
+}
+
+/// `true` for 0, whose field is left out of the serialised form (so it is unchanged).
+pub(crate) fn is_zero(v: &f32) -> bool {
+    *v == 0.0
 }
 
 impl Default for RewardWeights {
@@ -82,6 +91,7 @@ impl Default for RewardWeights {
             tool: 0.1,
             target: 0.2,
             term: 1.0,
+            step: 0.0,
         }
     }
 }
@@ -95,7 +105,7 @@ pub struct Reward {
     pub target: f32,
     /// `r_term`: +1 on success, −1 on failure, 0 otherwise.
     pub term: f32,
-    /// `α1·tool + α2·target + α3·term`.
+    /// `α1·tool + α2·target + α3·term − step` (`step` the weights' step cost, 0 in the paper).
     pub total: f32,
 }
 
@@ -151,7 +161,8 @@ pub fn reward(
     let tool = ((dist(prev.tool, prev.object) - dist(next.tool, next.object)) / d_a) as f32;
     let target = ((dist(prev.object, prev.target) - dist(next.object, next.target)) / d_a) as f32;
     let term = outcome.map_or(0.0, Outcome::term_reward);
-    let total = w.tool * tool + w.target * target + w.term * term;
+    // Minus a zero step cost is the paper's sum bit for bit.
+    let total = w.tool * tool + w.target * target + w.term * term - w.step;
     Reward {
         tool,
         target,

@@ -22,6 +22,12 @@ pub struct TaskConfig {
     /// Reward weights α1 (tool → object), α2 (object → target), α3 (terminal). Table I:
     /// 0.1, 0.2, 1.
     pub reward_weights: [f32; 3],
+    /// A cost subtracted from every step's reward (ours, beyond the paper: 0, its reward).
+    /// Greedy policies of the reinforcement-learning recipes time out moving the tool back and
+    /// forth between two opposite actions (docs/experiments/rl.md); with a cost c per step, such
+    /// a cycle is worth about −c / (1 − γ) instead of about 0. Allowed: 0 to 1.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub step_penalty: f32,
     /// The observing camera. Ours: `oblique` (beside the robot, as the paper's figures), the
     /// default everywhere; `top_down` (orthographic, from straight above) is the alternative.
     /// Checkpoints of a `top_down` policy record it (the tag `camera`), and `eval`, `rollout`
@@ -40,6 +46,7 @@ impl TaskConfig {
                 tool: self.reward_weights[0],
                 target: self.reward_weights[1],
                 term: self.reward_weights[2],
+                step: self.step_penalty,
             },
             ..EnvConfig::default()
         }
@@ -52,6 +59,7 @@ impl Default for TaskConfig {
             max_steps: 150,
             step_cm: 1.0,
             reward_weights: [0.1, 0.2, 1.0],
+            step_penalty: 0.0,
             camera: crate::pixels::CameraView::Oblique,
         }
     }
