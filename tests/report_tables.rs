@@ -33,28 +33,54 @@ fn readme_results_table_is_what_its_reports_give() {
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
 }
 
-/// The shipped model's page and its SOURCE.md hold the same generated table (the pooled rates
-/// over the test set and the fresh sets, beside the 1.5 cm model's), each exactly what
-/// `docs/experiments/shipped-model.toml` gives.
-#[test]
-fn shipped_model_tables_are_what_their_reports_give() {
-    let spec = TableSpec::load(&root().join("docs/experiments/shipped-model.toml")).unwrap();
-    let table = results_table(&spec, &root()).unwrap();
-    for doc in [
-        "docs/experiments/shipped-model.md",
-        "fixtures/model/SOURCE.md",
-    ] {
+/// `spec`'s table, after checking that each of `docs` holds exactly it in its block (named
+/// after the spec's file).
+fn checked_table(spec: &str, docs: &[&str]) -> (TableSpec, String) {
+    let name = Path::new(spec).file_stem().unwrap().to_str().unwrap();
+    let loaded = TableSpec::load(&root().join(spec)).unwrap();
+    let table = results_table(&loaded, &root()).unwrap();
+    for doc in docs {
         let text = std::fs::read_to_string(root().join(doc)).unwrap();
-        let found = block(&text, doc, "shipped-model").unwrap();
+        let found = block(&text, doc, name).unwrap();
         assert_eq!(
             found, table,
-            "{doc}'s table is stale: run `rearrange report --spec docs/experiments/shipped-model.toml --into {doc}`"
+            "{doc}'s table `{name}` is stale: run `rearrange report --spec {spec} --into {doc}`"
         );
     }
+    (loaded, table)
+}
+
+/// The shipped model's page and its SOURCE.md hold the same generated table (the pooled rates
+/// over the test set and the fresh sets, beside the 1.5 cm model's).
+#[test]
+fn shipped_model_tables_are_what_their_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/shipped-model.toml",
+        &[
+            "docs/experiments/shipped-model.md",
+            "fixtures/model/SOURCE.md",
+        ],
+    );
     assert_eq!(spec.rows.len(), 6);
     // 1,500 and 3,300 scenes of each obstacle count: the pooled figures the page discusses.
     assert!(table.contains("| 96.6 % [95.6, 97.4] | 91.8 % [90.3, 93.1] | 87.1 % [85.3, 88.7] |"));
     assert!(table.contains("| 96.3 % [95.6, 96.9] | 91.4 % [90.4, 92.3] | 87.8 % [86.6, 88.9] |"));
+}
+
+/// The reinforcement-learning page's comparison of its recipes (seeds pooled, one obstacle
+/// count) is generated too.
+#[test]
+fn rl_recipe_table_is_what_its_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/rl-recipes.toml",
+        &["docs/experiments/rl.md"],
+    );
+    assert_eq!(spec.obstacles, [2]);
+    assert!(spec.rows.len() >= 10);
+    // HER at 1,000 episodes: 60 of 600 near scenes.
+    assert!(
+        table.contains("| quarter width + HER, 1,000 episodes: near scenes | 10.0 % [7.8, 12.7] |")
+    );
 }
 
 #[test]
