@@ -7,9 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use crate::eval_common::{
-    committed_sets, percent_interval, pooled_per_count, test_and_fresh_sets, words,
-};
+use crate::eval_common::{committed_sets, percent_interval, pooled_per_count, test_and_fresh_sets};
 use rearrange::nn::{Arch, QNet};
 use rearrange::render::Image;
 
@@ -1060,18 +1058,6 @@ fn the_matched_rounds_two_by_two_on_fresh_sets_is_its_readme_table() {
         );
         assert!(readme.contains(&table), "README lacks:\n{table}");
     }
-    // Neither on the four fresh sets alone, which the README sets beside the test set.
-    let fresh_rate = |seed| {
-        let fresh = rearrange::eval::pool(&committed_sets(&files(false, false, &[seed])[1..]));
-        format!("{:.1} %", 100.0 * fresh.success_rate)
-    };
-    let words = words(&readme);
-    let claim = format!(
-        "{} and {} on them against 10.8 % and 7.9 % on the test set",
-        fresh_rate(7),
-        fresh_rate(8)
-    );
-    assert!(words.contains(&claim), "README lacks: {claim}");
 }
 
 /// A third seed of the paper's three configurations
@@ -1163,15 +1149,6 @@ fn neither_over_three_seeds_on_fresh_sets_is_its_readme_table() {
     table.push(row("seeds 7, 8 and 9, of 13,500", &all));
     let table = table.join("\n");
     assert!(readme.contains(&table), "README lacks:\n{table}");
-    // Seed 9 on the four fresh sets alone.
-    let fresh = rearrange::eval::pool(&committed_sets(&files(9)[1..]));
-    let words = words(&readme);
-    let claim = format!(
-        "seed 9 gets {} of 3,600 ({})",
-        fresh.successes,
-        percent_interval(&fresh)
-    );
-    assert!(words.contains(&claim), "README lacks: {claim}");
 }
 
 /// An archived run (`experiments/`, its per-episode log kept as `metrics.csv.gz`) reads as the

@@ -118,6 +118,114 @@ fn a_changed_report_changes_the_table() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// The ablations' READMEs set each run's test-set figure beside its four fresh sets' (every
+/// obstacle count and all pooled) in generated tables.
+#[test]
+fn fresh_set_tables_are_what_their_reports_give() {
+    let (spec, table) = checked_table(
+        "experiments/ablation-factorial/fresh-sets.toml",
+        &["experiments/ablation-factorial/README.md"],
+    );
+    assert!(spec.all && spec.rows.len() == 16);
+    // Neither's two runs, the ones that do worse on the fresh sets.
+    for (run, all) in [
+        (
+            "neither, seed 7, test set",
+            "97 of 900 (10.8 % [8.9, 13.0])",
+        ),
+        (
+            "neither, seed 7, four fresh sets",
+            "287 of 3,600 (8.0 % [7.1, 8.9])",
+        ),
+        ("neither, seed 8, test set", "71 of 900 (7.9 % [6.3, 9.8])"),
+        (
+            "neither, seed 8, four fresh sets",
+            "236 of 3,600 (6.6 % [5.8, 7.4])",
+        ),
+    ] {
+        let line = table.lines().find(|l| l.starts_with(&format!("| {run} |")));
+        assert!(
+            line.is_some_and(|l| l.contains(&format!("| {all} |"))),
+            "{run}: {table}"
+        );
+    }
+    let (spec, table) = checked_table(
+        "experiments/ablation-seed-9/fresh-sets.toml",
+        &["experiments/ablation-seed-9/README.md"],
+    );
+    assert!(spec.all && spec.rows.len() == 6);
+    assert!(
+        table.contains("| 439 of 3,600 (12.2 % [11.2, 13.3]) |"),
+        "{table}"
+    );
+    assert!(
+        table.contains("| 125 of 900 (13.9 % [11.8, 16.3]) |"),
+        "{table}"
+    );
+}
+
+/// With `all = true` a column pools every listed obstacle count's sets: the successes and
+/// scenes added up, the rate and its Wilson interval recomputed from them.
+#[test]
+fn an_all_column_pools_every_obstacle_count() {
+    let d = temp_dir("all");
+    std::fs::copy(root().join("fixtures/model/eval.json"), d.join("eval.json")).unwrap();
+    let summaries: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(d.join("eval.json")).unwrap()).unwrap();
+    let count = |n: u64, key: &str| {
+        let s = summaries.iter().find(|s| s["obstacles"] == n).unwrap();
+        s[key].as_u64().unwrap()
+    };
+    let (k, n) = (
+        count(2, "successes") + count(4, "successes"),
+        count(2, "scenes") + count(4, "scenes"),
+    );
+    let interval = rearrange::eval::wilson(k, n, rearrange::eval::Z95);
+    let cell = format!(
+        "{k} of {n} ({:.1} % [{:.1}, {:.1}])",
+        100.0 * k as f64 / n as f64,
+        100.0 * interval.low,
+        100.0 * interval.high
+    );
+    std::fs::write(
+        d.join("spec.toml"),
+        "obstacles = [2, 4]\nall = true\n[[rows]]\nlabel = \"m\"\nfiles = [\"eval.json\"]\n",
+    )
+    .unwrap();
+    let spec = TableSpec::load(&d.join("spec.toml")).unwrap();
+    let table = results_table(&spec, &d).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(
+        lines[..2],
+        [
+            "| policy | 2 obstacles | 4 obstacles | all | mean actions of successes |",
+            "|---|---|---|---|---|"
+        ],
+        "{table}"
+    );
+    assert!(lines[2].contains(&format!("| {cell} |")), "{table}");
+    // A quoted row needs the `all` cell too, and a planner row cannot give it.
+    let load = |text: &str| {
+        std::fs::write(d.join("s.toml"), format!("all = true\n{text}")).unwrap();
+        TableSpec::load(&d.join("s.toml"))
+    };
+    let err = load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\", \"3\", \"4\"]\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("has 4 cells; the table has 5") && err.contains("`all`"),
+        "{err}"
+    );
+    assert!(
+        load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\", \"3\", \"4\", \"5\"]\n").is_ok()
+    );
+    let err = load("[[rows]]\nlabel = \"p\"\nplanner = \"r.txt\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("rows[0]") && err.contains("`all`"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn bad_specs_reports_and_documents_are_refused_by_name() {
     let d = temp_dir("bad");

@@ -19,7 +19,8 @@ use rearrange::util::write_atomic;
 pub struct ReportArgs {
     /// The table's spec: TOML `[[rows]]`, each with a `label` and `files` (eval --json reports
     /// pooled per obstacle count), `quoted` (published figures) or `planner` (an
-    /// `eval --planner-budget` text report). The block it fills in a document is named after
+    /// `eval --planner-budget` text report); top-level `obstacles` (the columns, default
+    /// [2, 3, 4]) and `all = true` (a column pooling them). The block it fills in a document is named after
     /// the file (`results.toml` fills `<!-- results:results -->` … `<!-- /results:results -->`).
     #[arg(long, value_name = "FILE.toml")]
     pub spec: PathBuf,

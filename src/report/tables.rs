@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::summary::thousands;
 use crate::eval::{Summary, pool};
 
 /// Why a table could not be written.
@@ -57,6 +58,10 @@ pub struct TableSpec {
     /// The obstacle counts of the columns (default 2, 3, 4).
     #[serde(default = "default_obstacles")]
     pub obstacles: Vec<usize>,
+    /// Whether a column pools every obstacle count's sets of a row (`all`, after the obstacle
+    /// counts; default false).
+    #[serde(default)]
+    pub all: bool,
     /// The rows, in order.
     pub rows: Vec<RowSpec>,
 }
@@ -75,7 +80,8 @@ pub struct RowSpec {
     /// `eval --json` files (paths relative to the repository root), pooled per obstacle count.
     #[serde(default)]
     pub files: Vec<PathBuf>,
-    /// Published figures, one cell per obstacle count and one for the actions.
+    /// Published figures, one cell per obstacle count (and one for `all`, if the table has
+    /// it) and one for the actions.
     #[serde(default)]
     pub quoted: Vec<String>,
     /// An `eval --planner-budget` text report whose planner lines give the planner's row.
@@ -111,18 +117,34 @@ impl TableSpec {
                     ),
                 });
             }
-            if !r.quoted.is_empty() && r.quoted.len() != spec.obstacles.len() + 1 {
+            let columns = spec.columns();
+            if !r.quoted.is_empty() && r.quoted.len() != columns + 1 {
                 return Err(ReportError::Spec {
                     path: path.to_path_buf(),
                     message: format!(
-                        "rows[{i}].quoted has {} cells; the table has {} (one per obstacle count and the actions)",
+                        "rows[{i}].quoted has {} cells; the table has {} (one per obstacle count{} and the actions)",
                         r.quoted.len(),
-                        spec.obstacles.len() + 1
+                        columns + 1,
+                        if spec.all { ", one for `all`" } else { "" }
+                    ),
+                });
+            }
+            if spec.all && r.planner.is_some() {
+                return Err(ReportError::Spec {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "rows[{i}] ({:?}): a `planner` row cannot fill the `all` column",
+                        r.label
                     ),
                 });
             }
         }
         Ok(spec)
+    }
+
+    /// The number of success columns: one per obstacle count, and `all`.
+    fn columns(&self) -> usize {
+        self.obstacles.len() + usize::from(self.all)
     }
 }
 
@@ -149,8 +171,11 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
     for n in &spec.obstacles {
         out.push_str(&format!(" {n} obstacles |"));
     }
+    if spec.all {
+        out.push_str(" all |");
+    }
     out.push_str(" mean actions of successes |\n|---|");
-    for _ in &spec.obstacles {
+    for _ in 0..spec.columns() {
         out.push_str("---|");
     }
     out.push_str("---|\n");
@@ -160,7 +185,7 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
         } else if let Some(p) = &row.planner {
             planner_cells(&root.join(p), &spec.obstacles, &row.agent)?
         } else {
-            pooled_cells(&row.files, root, &spec.obstacles)?
+            pooled_cells(&row.files, root, &spec.obstacles, spec.all)?
         };
         out.push_str(&format!("| {} | {} |\n", row.label, cells.join(" | ")));
     }
@@ -171,6 +196,7 @@ fn pooled_cells(
     files: &[PathBuf],
     root: &Path,
     obstacles: &[usize],
+    all: bool,
 ) -> Result<Vec<String>, ReportError> {
     let mut sets: Vec<Summary> = Vec::new();
     for f in files {
@@ -195,6 +221,15 @@ fn pooled_cells(
         .map(|&n| pool(sets.iter().filter(|s| s.obstacles == n)))
         .collect();
     let mut cells: Vec<String> = pooled.iter().map(percent_interval).collect();
+    if all {
+        let every = pool(sets.iter().filter(|s| obstacles.contains(&s.obstacles)));
+        cells.push(format!(
+            "{} of {} ({})",
+            thousands(every.successes as u64),
+            thousands(every.scenes as u64),
+            percent_interval(&every)
+        ));
+    }
     let actions: Vec<String> = pooled
         .iter()
         .map(|s| {

@@ -47,12 +47,6 @@ pub fn test_and_fresh_sets(run: &str, fresh: &str) -> Vec<String> {
     files
 }
 
-/// `text` with every run of whitespace one space, so that a claim matches however the
-/// paragraph holding it is wrapped.
-pub fn words(text: &str) -> String {
-    text.split_whitespace().collect::<Vec<_>>().join(" ")
-}
-
 /// `r % [l, h]`: a summary's success rate and 95 % interval in percent, to one decimal, as
 /// the results tables write it.
 pub use rearrange::report::tables::percent_interval;
