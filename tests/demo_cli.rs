@@ -120,3 +120,38 @@ fn demo_help_names_every_option() {
         assert!(help.contains(opt), "{opt} in:\n{help}");
     }
 }
+
+/// The episode `demo` draws: the first success of the set with the most obstacles that has
+/// one, else the first episode of the first set (`rearrange::eval::demo_episode`).
+#[test]
+fn demo_draws_the_first_success_of_the_set_with_most_obstacles() {
+    use rearrange::eval::{EpisodeRecord, demo_episode};
+    use rearrange::sim::Outcome::{self, *};
+    let set = |outcomes: &[Outcome]| -> Vec<EpisodeRecord> {
+        outcomes
+            .iter()
+            .enumerate()
+            .map(|(i, &outcome)| EpisodeRecord {
+                scene: i,
+                obstacles: 2,
+                outcome,
+                steps: 10,
+                episode_return: 0.0,
+                actions: None,
+            })
+            .collect()
+    };
+    let sets = [
+        set(&[Success, Timeout]),
+        set(&[Collision, Success, Success]),
+        set(&[Timeout, Timeout]),
+    ];
+    let refs: Vec<&[EpisodeRecord]> = sets.iter().map(Vec::as_slice).collect();
+    let (set_index, scene, _) = demo_episode(&refs);
+    assert_eq!((set_index, scene), (1, 1));
+    let none = [set(&[Timeout]), set(&[Collision, ToolOutOfBounds])];
+    let refs: Vec<&[EpisodeRecord]> = none.iter().map(Vec::as_slice).collect();
+    let (set_index, scene, why) = demo_episode(&refs);
+    assert_eq!((set_index, scene), (0, 0));
+    assert!(why.contains("no episode succeeded"), "{why}");
+}

@@ -16,9 +16,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::eval::{Distribution, EpisodeRecord, outcome_name, summarize};
+use rearrange::eval::{Distribution, EpisodeRecord, demo_episode, outcome_name, summarize};
 use rearrange::nn::{Arch, Tags};
-use rearrange::sim::{Outcome, Scene};
+use rearrange::sim::Scene;
 
 use super::common::{Figures, show_episode};
 use rearrange::eval::{EvalSet, TABLE_HEADER, evaluate_set, table_row};
@@ -109,7 +109,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     println!();
 
     // --- One episode of `rearrange rollout` ---
-    let (set, index, why) = pick_episode(&sets);
+    let records: Vec<&[EpisodeRecord]> = sets.iter().map(|(_, r)| r.as_slice()).collect();
+    let (set, index, why) = demo_episode(&records);
     let (scene, record) = (&sets[set].0[index], &sets[set].1[index]);
     println!(
         "episode: {} obstacles, scene {index} ({why})",
@@ -166,51 +167,4 @@ fn create_out_dir(out: &Path) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(out)
         .with_context(|| format!("--out {}: cannot create the directory", out.display()))
-}
-
-/// The episode to draw, as (set, scene index, why): the first success of the set with the most
-/// obstacles that has one; without any success, the first scene of the first set.
-fn pick_episode(sets: &[(Vec<Scene>, Vec<EpisodeRecord>)]) -> (usize, usize, &'static str) {
-    for (set, (_, records)) in sets.iter().enumerate().rev() {
-        if let Some(i) = records.iter().position(|r| r.outcome == Outcome::Success) {
-            return (set, i, "the first success with the most obstacles");
-        }
-    }
-    (0, 0, "no episode succeeded; the first scene")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn set(outcomes: &[Outcome]) -> (Vec<Scene>, Vec<EpisodeRecord>) {
-        let records = outcomes
-            .iter()
-            .enumerate()
-            .map(|(i, &outcome)| EpisodeRecord {
-                scene: i,
-                obstacles: 2,
-                outcome,
-                steps: 10,
-                episode_return: 0.0,
-                actions: None,
-            })
-            .collect();
-        (Vec::new(), records)
-    }
-
-    #[test]
-    fn picks_the_first_success_of_the_set_with_most_obstacles() {
-        use Outcome::*;
-        let sets = [
-            set(&[Success, Timeout]),
-            set(&[Collision, Success, Success]),
-            set(&[Timeout, Timeout]),
-        ];
-        let (set_index, scene, _) = pick_episode(&sets);
-        assert_eq!((set_index, scene), (1, 1));
-        let none = [set(&[Timeout]), set(&[Collision, ToolOutOfBounds])];
-        let (set_index, scene, _) = pick_episode(&none);
-        assert_eq!((set_index, scene), (0, 0));
-    }
 }

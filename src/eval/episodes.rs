@@ -31,6 +31,18 @@ pub fn eval_scenes(
         .collect()
 }
 
+/// The episode `demo` draws, as (set, episode index, why), from the records of sets ordered
+/// by obstacle count: the first success of the set with the most obstacles that has one;
+/// without any success, the first episode of the first set.
+pub fn demo_episode(sets: &[&[EpisodeRecord]]) -> (usize, usize, &'static str) {
+    for (set, records) in sets.iter().enumerate().rev() {
+        if let Some(i) = records.iter().position(|r| r.outcome == Outcome::Success) {
+            return (set, i, "the first success with the most obstacles");
+        }
+    }
+    (0, 0, "no episode succeeded; the first scene")
+}
+
 /// One evaluation episode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {

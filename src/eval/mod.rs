@@ -9,7 +9,7 @@ pub mod sets;
 pub mod stats;
 
 pub use episodes::{
-    Distribution, EpisodeRecord, Summary, SummaryMismatch, eval_scenes, evaluate,
+    Distribution, EpisodeRecord, Summary, SummaryMismatch, demo_episode, eval_scenes, evaluate,
     evaluate_ensemble, evaluate_policy, outcome_name, pool, run_episode, summarize,
 };
 pub use policy::GreedyPolicy;
