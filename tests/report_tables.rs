@@ -29,8 +29,10 @@ fn readme_results_table_is_what_its_reports_give() {
         "README.md's results table is stale: run `rearrange report --spec docs/results.toml --into README.md`"
     );
     // The rows it covers, so a spec that lost a row cannot pass unseen.
-    assert_eq!(spec.rows.len(), 6);
+    assert_eq!(spec.rows.len(), 7);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
+    // Reinforcement learning without an expert, the best so far (HER, 2 seeds pooled).
+    assert!(table.contains("| 1.7 % [0.9, 3.0] | 1.7 % [0.9, 3.0] | 1.0 % [0.5, 2.2] |"));
 }
 
 /// `spec`'s table, after checking that each of `docs` holds exactly it in its block (named
