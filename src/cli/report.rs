@@ -20,8 +20,9 @@ pub struct ReportArgs {
     /// The table's spec: TOML `[[rows]]`, each with a `label` and `files` (eval --json reports
     /// pooled per obstacle count), `quoted` (published figures) or `planner` (an
     /// `eval --planner-budget` text report); top-level `obstacles` (the columns, default
-    /// [2, 3, 4]) and `all = true` (a column pooling them). The block it fills in a document is named after
-    /// the file (`results.toml` fills `<!-- results:results -->` … `<!-- /results:results -->`).
+    /// [2, 3, 4]), `all = true` (a column pooling them) and `outcomes = true` (a column of
+    /// collisions / tool off / object off / timeouts). The block it fills in a document is
+    /// named after the file (`results.toml` fills `<!-- results:results -->` … `<!-- /results:results -->`).
     #[arg(long, value_name = "FILE.toml")]
     pub spec: PathBuf,
     /// Paths in the spec are relative to this directory (default: the current one).

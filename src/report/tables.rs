@@ -62,6 +62,11 @@ pub struct TableSpec {
     /// counts; default false).
     #[serde(default)]
     pub all: bool,
+    /// Whether a column gives how the failures ended, `collisions / tool off / object off /
+    /// timeouts` (pooled counts, one group per obstacle count, joined by `;`), before the
+    /// actions (default false).
+    #[serde(default)]
+    pub outcomes: bool,
     /// The rows, in order.
     pub rows: Vec<RowSpec>,
 }
@@ -80,8 +85,8 @@ pub struct RowSpec {
     /// `eval --json` files (paths relative to the repository root), pooled per obstacle count.
     #[serde(default)]
     pub files: Vec<PathBuf>,
-    /// Published figures, one cell per obstacle count (and one for `all`, if the table has
-    /// it) and one for the actions.
+    /// Published figures, one cell per obstacle count (and one for `all` and one for the
+    /// outcomes, if the table has them) and one for the actions.
     #[serde(default)]
     pub quoted: Vec<String>,
     /// An `eval --planner-budget` text report whose planner lines give the planner's row.
@@ -122,29 +127,37 @@ impl TableSpec {
                 return Err(ReportError::Spec {
                     path: path.to_path_buf(),
                     message: format!(
-                        "rows[{i}].quoted has {} cells; the table has {} (one per obstacle count{} and the actions)",
+                        "rows[{i}].quoted has {} cells; the table has {} (one per obstacle count{}{} and the actions)",
                         r.quoted.len(),
                         columns + 1,
-                        if spec.all { ", one for `all`" } else { "" }
+                        if spec.all { ", one for `all`" } else { "" },
+                        if spec.outcomes {
+                            ", one for `outcomes`"
+                        } else {
+                            ""
+                        }
                     ),
                 });
             }
-            if spec.all && r.planner.is_some() {
-                return Err(ReportError::Spec {
-                    path: path.to_path_buf(),
-                    message: format!(
-                        "rows[{i}] ({:?}): a `planner` row cannot fill the `all` column",
-                        r.label
-                    ),
-                });
+            for (on, column) in [(spec.all, "all"), (spec.outcomes, "outcomes")] {
+                if on && r.planner.is_some() {
+                    return Err(ReportError::Spec {
+                        path: path.to_path_buf(),
+                        message: format!(
+                            "rows[{i}] ({:?}): a `planner` row cannot fill the `{column}` column",
+                            r.label
+                        ),
+                    });
+                }
             }
         }
         Ok(spec)
     }
 
-    /// The number of success columns: one per obstacle count, and `all`.
+    /// The number of columns before the actions: one per obstacle count, `all` and
+    /// `outcomes`.
     fn columns(&self) -> usize {
-        self.obstacles.len() + usize::from(self.all)
+        self.obstacles.len() + usize::from(self.all) + usize::from(self.outcomes)
     }
 }
 
@@ -174,6 +187,9 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
     if spec.all {
         out.push_str(" all |");
     }
+    if spec.outcomes {
+        out.push_str(" collisions / tool off / object off / timeouts |");
+    }
     out.push_str(" mean actions of successes |\n|---|");
     for _ in 0..spec.columns() {
         out.push_str("---|");
@@ -185,7 +201,7 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
         } else if let Some(p) = &row.planner {
             planner_cells(&root.join(p), &spec.obstacles, &row.agent)?
         } else {
-            pooled_cells(&row.files, root, &spec.obstacles, spec.all)?
+            pooled_cells(&row.files, root, spec)?
         };
         out.push_str(&format!("| {} | {} |\n", row.label, cells.join(" | ")));
     }
@@ -195,9 +211,9 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
 fn pooled_cells(
     files: &[PathBuf],
     root: &Path,
-    obstacles: &[usize],
-    all: bool,
+    spec: &TableSpec,
 ) -> Result<Vec<String>, ReportError> {
+    let obstacles = &spec.obstacles;
     let mut sets: Vec<Summary> = Vec::new();
     for f in files {
         let path = root.join(f);
@@ -221,7 +237,7 @@ fn pooled_cells(
         .map(|&n| pool(sets.iter().filter(|s| s.obstacles == n)))
         .collect();
     let mut cells: Vec<String> = pooled.iter().map(percent_interval).collect();
-    if all {
+    if spec.all {
         let every = pool(sets.iter().filter(|s| obstacles.contains(&s.obstacles)));
         cells.push(format!(
             "{} of {} ({})",
@@ -229,6 +245,18 @@ fn pooled_cells(
             thousands(every.scenes as u64),
             percent_interval(&every)
         ));
+    }
+    if spec.outcomes {
+        let ends: Vec<String> = pooled
+            .iter()
+            .map(|s| {
+                format!(
+                    "{} / {} / {} / {}",
+                    s.collisions, s.tool_out_of_bounds, s.object_out_of_bounds, s.timeouts
+                )
+            })
+            .collect();
+        cells.push(ends.join("; "));
     }
     let actions: Vec<String> = pooled
         .iter()
