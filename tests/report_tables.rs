@@ -85,6 +85,79 @@ fn rl_recipe_table_is_what_its_reports_give() {
     );
 }
 
+/// The reinforcement-learning page's per-seed tables (each run's evaluations, with how the
+/// failures ended) are generated too.
+#[test]
+fn rl_per_seed_tables_are_what_their_reports_give() {
+    let mut rows = 0;
+    for name in [
+        "rl-recipe-a",
+        "rl-quarter",
+        "rl-her",
+        "rl-her-long",
+        "rl-her-test",
+        "rl-step",
+        "rl-wide",
+    ] {
+        let (spec, _) = checked_table(
+            &format!("docs/experiments/{name}.toml"),
+            &["docs/experiments/rl.md"],
+        );
+        assert!(spec.outcomes, "{name}");
+        rows += spec.rows.len();
+    }
+    assert!(rows >= 40, "{rows} rows");
+    let (_, her) = checked_table("docs/experiments/rl-her-long.toml", &[]);
+    // Seed 8 at 3,000 episodes: 114 of 300 near scenes, and how the other 186 ended.
+    assert!(
+        her.contains(
+            "| HER, seed 8, 3,000 episodes: near scenes | 38.0 % [32.7, 43.6] | 22 / 1 / 0 / 163 |"
+        ),
+        "{her}"
+    );
+}
+
+/// The paper's method and its ablation: the final success of every configuration, seeds and
+/// obstacle counts pooled, generated from the runs' final evaluations.
+#[test]
+fn paper_method_ablation_table_is_what_its_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/paper-method-ablation.toml",
+        &["docs/experiments/paper-method-ablation.md"],
+    );
+    assert!(spec.all && spec.rows.len() == 10);
+    let (seeds, per_seed) = checked_table(
+        "docs/experiments/paper-method-ablation-seeds.toml",
+        &["docs/experiments/paper-method-ablation.md"],
+    );
+    assert_eq!(seeds.rows.len(), 15);
+    // Informed sampling without buffer control, seed 7: 149 of 900, as its section says.
+    assert!(per_seed.contains(
+        "| informed sampling without buffer control, seed 7 | 21.3 % [17.1, 26.3] | 18.7 % [14.7, 23.5] | 9.7 % [6.8, 13.5] | 149 of 900 (16.6 % [14.3, 19.1]) |"
+    ), "{per_seed}");
+    for (row, all) in [
+        (
+            "both methods, seeds 7, 8 |",
+            "63 of 1,800 (3.5 % [2.7, 4.5])",
+        ),
+        ("neither, seeds 7, 8 |", "168 of 1,800 (9.3 % [8.1, 10.8])"),
+        (
+            "neither, seeds 7, 8, 9 |",
+            "293 of 2,700 (10.9 % [9.7, 12.1])",
+        ),
+        (
+            "both methods, seeds 7, 8, 9 |",
+            "82 of 2,700 (3.0 % [2.5, 3.8])",
+        ),
+    ] {
+        let line = table.lines().find(|l| l.starts_with(&format!("| {row}")));
+        assert!(
+            line.is_some_and(|l| l.contains(&format!("| {all} |"))),
+            "{row} {all}\n{table}"
+        );
+    }
+}
+
 #[test]
 fn a_changed_report_changes_the_table() {
     let d = temp_dir("changed");
@@ -225,6 +298,76 @@ fn an_all_column_pools_every_obstacle_count() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("rows[0]") && err.contains("`all`"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// With `outcomes = true` a column gives the pooled counts of every failure kind, one group
+/// per obstacle count, from the reports' own counts.
+#[test]
+fn an_outcomes_column_counts_how_the_failures_ended() {
+    let d = temp_dir("outcomes");
+    std::fs::copy(root().join("fixtures/model/eval.json"), d.join("eval.json")).unwrap();
+    let summaries: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(d.join("eval.json")).unwrap()).unwrap();
+    let group = |n: u64| {
+        let s = summaries.iter().find(|s| s["obstacles"] == n).unwrap();
+        let c = |key: &str| s[key].as_u64().unwrap();
+        // Pooling the file with itself doubles every count.
+        format!(
+            "{} / {} / {} / {}",
+            2 * c("collisions"),
+            2 * c("tool_out_of_bounds"),
+            2 * c("object_out_of_bounds"),
+            2 * c("timeouts")
+        )
+    };
+    let cell = format!("{}; {}", group(2), group(3));
+    assert_ne!(
+        group(2),
+        "0 / 0 / 0 / 0",
+        "the fixture should have failures to count"
+    );
+    std::fs::write(
+        d.join("spec.toml"),
+        "obstacles = [2, 3]\noutcomes = true\n[[rows]]\nlabel = \"m\"\nfiles = [\"eval.json\", \"eval.json\"]\n",
+    )
+    .unwrap();
+    let spec = TableSpec::load(&d.join("spec.toml")).unwrap();
+    let table = results_table(&spec, &d).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(
+        lines[..2],
+        [
+            "| policy | 2 obstacles | 3 obstacles | collisions / tool off / object off / timeouts | mean actions of successes |",
+            "|---|---|---|---|---|"
+        ],
+        "{table}"
+    );
+    assert!(lines[2].contains(&format!("| {cell} |")), "{table}");
+    // A quoted row needs the outcomes cell too, and a planner row cannot give it.
+    let load = |text: &str| {
+        std::fs::write(
+            d.join("s.toml"),
+            format!("obstacles = [2]\noutcomes = true\n{text}"),
+        )
+        .unwrap();
+        TableSpec::load(&d.join("s.toml"))
+    };
+    let err = load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\"]\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("has 2 cells; the table has 3") && err.contains("`outcomes`"),
+        "{err}"
+    );
+    assert!(load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\", \"3\"]\n").is_ok());
+    let err = load("[[rows]]\nlabel = \"p\"\nplanner = \"r.txt\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("rows[0]") && err.contains("`outcomes`"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
