@@ -239,14 +239,55 @@ fn fresh_set_tables_are_what_their_reports_give() {
     );
 }
 
+/// The shipped model's `eval --json` report in a fresh directory, and its summaries.
+fn fixture_report(name: &str) -> (PathBuf, Vec<serde_json::Value>) {
+    let d = temp_dir(name);
+    std::fs::copy(root().join("fixtures/model/eval.json"), d.join("eval.json")).unwrap();
+    let summaries =
+        serde_json::from_str(&std::fs::read_to_string(d.join("eval.json")).unwrap()).unwrap();
+    (d, summaries)
+}
+
+/// The lines of the table that `spec` (TOML text, written into `d`) gives.
+fn table_lines(d: &Path, spec: &str) -> Vec<String> {
+    std::fs::write(d.join("spec.toml"), spec).unwrap();
+    let spec = TableSpec::load(&d.join("spec.toml")).unwrap();
+    let table = results_table(&spec, d).unwrap();
+    table.lines().map(str::to_string).collect()
+}
+
+/// With `header` (top-level keys turning on `column`, giving `cells` cells before the
+/// actions), a quoted row needs exactly `cells + 1` cells, and a planner row is refused.
+fn quoted_and_planner_rows_need(d: &Path, header: &str, column: &str, cells: usize) {
+    let load = |text: &str| {
+        std::fs::write(d.join("s.toml"), format!("{header}{text}")).unwrap();
+        TableSpec::load(&d.join("s.toml"))
+    };
+    let quoted = |n: usize| {
+        let cells: Vec<String> = (1..=n).map(|i| format!("\"{i}\"")).collect();
+        format!("[[rows]]\nlabel = \"q\"\nquoted = [{}]\n", cells.join(", "))
+    };
+    let err = load(&quoted(cells)).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!("has {cells} cells; the table has {}", cells + 1))
+            && err.contains(&format!("`{column}`")),
+        "{err}"
+    );
+    assert!(load(&quoted(cells + 1)).is_ok());
+    let err = load("[[rows]]\nlabel = \"p\"\nplanner = \"r.txt\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("rows[0]") && err.contains(&format!("`{column}`")),
+        "{err}"
+    );
+}
+
 /// With `all = true` a column pools every listed obstacle count's sets: the successes and
 /// scenes added up, the rate and its Wilson interval recomputed from them.
 #[test]
 fn an_all_column_pools_every_obstacle_count() {
-    let d = temp_dir("all");
-    std::fs::copy(root().join("fixtures/model/eval.json"), d.join("eval.json")).unwrap();
-    let summaries: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(d.join("eval.json")).unwrap()).unwrap();
+    let (d, summaries) = fixture_report("all");
     let count = |n: u64, key: &str| {
         let s = summaries.iter().find(|s| s["obstacles"] == n).unwrap();
         s[key].as_u64().unwrap()
@@ -262,42 +303,21 @@ fn an_all_column_pools_every_obstacle_count() {
         100.0 * interval.low,
         100.0 * interval.high
     );
-    std::fs::write(
-        d.join("spec.toml"),
+    let lines = table_lines(
+        &d,
         "obstacles = [2, 4]\nall = true\n[[rows]]\nlabel = \"m\"\nfiles = [\"eval.json\"]\n",
-    )
-    .unwrap();
-    let spec = TableSpec::load(&d.join("spec.toml")).unwrap();
-    let table = results_table(&spec, &d).unwrap();
-    let lines: Vec<&str> = table.lines().collect();
+    );
     assert_eq!(
         lines[..2],
         [
             "| policy | 2 obstacles | 4 obstacles | all | mean actions of successes |",
             "|---|---|---|---|---|"
         ],
-        "{table}"
+        "{lines:?}"
     );
-    assert!(lines[2].contains(&format!("| {cell} |")), "{table}");
-    // A quoted row needs the `all` cell too, and a planner row cannot give it.
-    let load = |text: &str| {
-        std::fs::write(d.join("s.toml"), format!("all = true\n{text}")).unwrap();
-        TableSpec::load(&d.join("s.toml"))
-    };
-    let err = load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\", \"3\", \"4\"]\n")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("has 4 cells; the table has 5") && err.contains("`all`"),
-        "{err}"
-    );
-    assert!(
-        load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\", \"3\", \"4\", \"5\"]\n").is_ok()
-    );
-    let err = load("[[rows]]\nlabel = \"p\"\nplanner = \"r.txt\"\n")
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("rows[0]") && err.contains("`all`"), "{err}");
+    assert!(lines[2].contains(&format!("| {cell} |")), "{lines:?}");
+    // 3 obstacle counts and `all`.
+    quoted_and_planner_rows_need(&d, "all = true\n", "all", 4);
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -305,10 +325,7 @@ fn an_all_column_pools_every_obstacle_count() {
 /// per obstacle count, from the reports' own counts.
 #[test]
 fn an_outcomes_column_counts_how_the_failures_ended() {
-    let d = temp_dir("outcomes");
-    std::fs::copy(root().join("fixtures/model/eval.json"), d.join("eval.json")).unwrap();
-    let summaries: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(d.join("eval.json")).unwrap()).unwrap();
+    let (d, summaries) = fixture_report("outcomes");
     let group = |n: u64| {
         let s = summaries.iter().find(|s| s["obstacles"] == n).unwrap();
         let c = |key: &str| s[key].as_u64().unwrap();
@@ -321,53 +338,27 @@ fn an_outcomes_column_counts_how_the_failures_ended() {
             2 * c("timeouts")
         )
     };
-    let cell = format!("{}; {}", group(2), group(3));
     assert_ne!(
         group(2),
         "0 / 0 / 0 / 0",
         "the fixture should have failures to count"
     );
-    std::fs::write(
-        d.join("spec.toml"),
+    let lines = table_lines(
+        &d,
         "obstacles = [2, 3]\noutcomes = true\n[[rows]]\nlabel = \"m\"\nfiles = [\"eval.json\", \"eval.json\"]\n",
-    )
-    .unwrap();
-    let spec = TableSpec::load(&d.join("spec.toml")).unwrap();
-    let table = results_table(&spec, &d).unwrap();
-    let lines: Vec<&str> = table.lines().collect();
+    );
     assert_eq!(
         lines[..2],
         [
             "| policy | 2 obstacles | 3 obstacles | collisions / tool off / object off / timeouts | mean actions of successes |",
             "|---|---|---|---|---|"
         ],
-        "{table}"
+        "{lines:?}"
     );
-    assert!(lines[2].contains(&format!("| {cell} |")), "{table}");
-    // A quoted row needs the outcomes cell too, and a planner row cannot give it.
-    let load = |text: &str| {
-        std::fs::write(
-            d.join("s.toml"),
-            format!("obstacles = [2]\noutcomes = true\n{text}"),
-        )
-        .unwrap();
-        TableSpec::load(&d.join("s.toml"))
-    };
-    let err = load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\"]\n")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("has 2 cells; the table has 3") && err.contains("`outcomes`"),
-        "{err}"
-    );
-    assert!(load("[[rows]]\nlabel = \"q\"\nquoted = [\"1\", \"2\", \"3\"]\n").is_ok());
-    let err = load("[[rows]]\nlabel = \"p\"\nplanner = \"r.txt\"\n")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("rows[0]") && err.contains("`outcomes`"),
-        "{err}"
-    );
+    let cell = format!("{}; {}", group(2), group(3));
+    assert!(lines[2].contains(&format!("| {cell} |")), "{lines:?}");
+    // 1 obstacle count and the outcomes.
+    quoted_and_planner_rows_need(&d, "obstacles = [2]\noutcomes = true\n", "outcomes", 2);
     let _ = std::fs::remove_dir_all(&d);
 }
 
