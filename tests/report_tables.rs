@@ -158,6 +158,18 @@ fn paper_method_ablation_table_is_what_its_reports_give() {
     }
 }
 
+/// The demonstration recipes' results (docs/experiments/demonstrations.md) are generated from
+/// each run's final evaluation.
+#[test]
+fn demonstration_tables_are_what_their_reports_give() {
+    let doc = ["docs/experiments/demonstrations.md"];
+    let (full, table) = checked_table("docs/experiments/demonstrations.toml", &doc);
+    let (two, _) = checked_table("docs/experiments/demonstrations-2.toml", &doc);
+    assert_eq!((full.rows.len(), two.rows.len()), (4, 2));
+    // DQfD pre-training then 250 episodes of the demonstrations recipe: 40, 48 and 35 of 300.
+    assert!(table.contains("| 13.3 % [9.9, 17.6] | 16.0 % [12.3, 20.6] | 11.7 % [8.5, 15.8] |"));
+}
+
 #[test]
 fn a_changed_report_changes_the_table() {
     let d = temp_dir("changed");
