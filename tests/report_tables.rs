@@ -98,6 +98,8 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-her-test",
         "rl-step",
         "rl-wide",
+        "rl-explore",
+        "rl-explore-0",
     ] {
         let (spec, _) = checked_table(
             &format!("docs/experiments/{name}.toml"),
@@ -107,6 +109,10 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         rows += spec.rows.len();
     }
     assert!(rows >= 40, "{rows} rows");
+    let (_, explore) = checked_table("docs/experiments/rl-explore.toml", &[]);
+    assert!(explore.contains(
+        "| `train` (`--distribution train`), informed | 0.0 % [0.0, 0.4] | 51 / 949 / 0 / 0 | – |"
+    ));
     let (_, her) = checked_table("docs/experiments/rl-her-long.toml", &[]);
     // Seed 8 at 3,000 episodes: 114 of 300 near scenes, and how the other 186 ended.
     assert!(
@@ -371,6 +377,69 @@ fn an_outcomes_column_counts_how_the_failures_ended() {
     assert!(lines[2].contains(&format!("| {cell} |")), "{lines:?}");
     // 1 obstacle count and the outcomes.
     quoted_and_planner_rows_need(&d, "obstacles = [2]\noutcomes = true\n", "outcomes", 2);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// An `explore` row is one sampler's line of an `explore --json` file: its counts, the rate and
+/// interval recomputed from them, and the mean actions from the successes' actions; a missing
+/// sampler or obstacle count, or `explore` without `sampler`, is refused by name.
+#[test]
+fn an_explore_row_reads_one_samplers_line() {
+    let d = temp_dir("explore");
+    let line = |sampler: &str, successes: u64, actions: u64| {
+        format!(
+            r#"{{"sampler": "{sampler}", "distribution": "near", "obstacles": 2, "success_rate": 0.5, "wilson_low": 0.0, "wilson_high": 1.0, "episodes": 40, "successes": {successes}, "collisions": 3, "tool_out_of_bounds": 5, "object_out_of_bounds": 1, "timeouts": 2, "actions": 999, "success_actions": {actions}}}"#
+        )
+    };
+    std::fs::write(
+        d.join("x.json"),
+        format!(
+            "[{}, {}]",
+            line("uniform", 29, 290),
+            line("informed", 12, 300)
+        ),
+    )
+    .unwrap();
+    let row = |sampler: &str| {
+        format!("[[rows]]\nlabel = \"r\"\nexplore = \"x.json\"\nsampler = \"{sampler}\"\n")
+    };
+    let lines = table_lines(
+        &d,
+        &format!("obstacles = [2]\noutcomes = true\n{}", row("informed")),
+    );
+    let interval = rearrange::eval::wilson(12, 40, rearrange::eval::Z95);
+    let rate = format!(
+        "30.0 % [{:.1}, {:.1}]",
+        100.0 * interval.low,
+        100.0 * interval.high
+    );
+    assert_eq!(
+        lines[2],
+        format!("| r | {rate} | 3 / 5 / 1 / 2 | 25.0 |"),
+        "{lines:?}"
+    );
+    let load = |text: &str| {
+        std::fs::write(d.join("s.toml"), text).unwrap();
+        TableSpec::load(&d.join("s.toml")).and_then(|s| results_table(&s, &d))
+    };
+    let err = load(&format!("obstacles = [2]\n{}", row("greedy")))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("x.json") && err.contains("no `greedy` line"),
+        "{err}"
+    );
+    let err = load(&format!("obstacles = [3]\n{}", row("uniform")))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("with 3 obstacles"), "{err}");
+    let err = load("[[rows]]\nlabel = \"r\"\nexplore = \"x.json\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("rows[0]") && err.contains("`sampler`"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -18,7 +18,8 @@ use rearrange::util::write_atomic;
 #[derive(Debug, Args)]
 pub struct ReportArgs {
     /// The table's spec: TOML `[[rows]]`, each with a `label` and `files` (eval --json reports
-    /// pooled per obstacle count), `quoted` (published figures) or `planner` (an
+    /// pooled per obstacle count), `explore` and `sampler` (one sampler's line of an explore
+    /// --json file), `quoted` (published figures) or `planner` (an
     /// `eval --planner-budget` text report); top-level `obstacles` (the columns, default
     /// [2, 3, 4]), `all = true` (a column pooling them) and `outcomes = true` (a column of
     /// collisions / tool off / object off / timeouts). The block it fills in a document is

@@ -1,8 +1,9 @@
 //! Results tables written from committed evaluation reports, never typed by hand.
 //!
 //! A table is declared by a TOML spec ([`TableSpec`]): one row per policy, each naming the
-//! `eval --json` files whose sets it pools per obstacle count (or quoting a published figure,
-//! or reading the planner's line of an `eval --planner-budget` report). [`results_table`]
+//! `eval --json` files whose sets it pools per obstacle count (or one sampler's line of an
+//! `explore --json` file, or quoting a published figure, or reading the planner's line of an
+//! `eval --planner-budget` report). [`results_table`]
 //! writes the Markdown table; [`splice`] puts it between the markers
 //! `<!-- results:NAME -->` and `<!-- /results:NAME -->` of a document, so a test can check
 //! that a committed document holds exactly what the reports say.
@@ -75,8 +76,8 @@ fn default_obstacles() -> Vec<usize> {
     vec![2, 3, 4]
 }
 
-/// One row: a label and where its figures come from (exactly one of `files`, `quoted`,
-/// `planner`).
+/// One row: a label and where its figures come from (exactly one of `files`, `explore`,
+/// `quoted`, `planner`).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RowSpec {
@@ -85,6 +86,13 @@ pub struct RowSpec {
     /// `eval --json` files (paths relative to the repository root), pooled per obstacle count.
     #[serde(default)]
     pub files: Vec<PathBuf>,
+    /// An `explore --json` file (relative to the repository root): the row is its `sampler`
+    /// line's episodes, per obstacle count.
+    #[serde(default)]
+    pub explore: Option<PathBuf>,
+    /// With `explore`: which sampler's line (`uniform` or `informed`).
+    #[serde(default)]
+    pub sampler: Option<String>,
     /// Published figures, one cell per obstacle count (and one for `all` and one for the
     /// outcomes, if the table has them) and one for the actions.
     #[serde(default)]
@@ -111,13 +119,23 @@ impl TableSpec {
         })?;
         for (i, r) in spec.rows.iter().enumerate() {
             let sources = usize::from(!r.files.is_empty())
+                + usize::from(r.explore.is_some())
                 + usize::from(!r.quoted.is_empty())
                 + usize::from(r.planner.is_some());
             if sources != 1 {
                 return Err(ReportError::Spec {
                     path: path.to_path_buf(),
                     message: format!(
-                        "rows[{i}] ({:?}) must have exactly one of `files`, `quoted`, `planner`",
+                        "rows[{i}] ({:?}) must have exactly one of `files`, `explore`, `quoted`, `planner`",
+                        r.label
+                    ),
+                });
+            }
+            if r.explore.is_some() != r.sampler.is_some() {
+                return Err(ReportError::Spec {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "rows[{i}] ({:?}): `explore` and `sampler` go together",
                         r.label
                     ),
                 });
@@ -200,20 +218,25 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
             row.quoted.clone()
         } else if let Some(p) = &row.planner {
             planner_cells(&root.join(p), &spec.obstacles, &row.agent)?
+        } else if let (Some(p), Some(sampler)) = (&row.explore, &row.sampler) {
+            pooled_cells(
+                &explore_sets(&root.join(p), sampler, &spec.obstacles)?,
+                spec,
+            )
         } else {
-            pooled_cells(&row.files, root, spec)?
+            pooled_cells(&eval_sets(&row.files, root, &spec.obstacles)?, spec)
         };
         out.push_str(&format!("| {} | {} |\n", row.label, cells.join(" | ")));
     }
     Ok(out)
 }
 
-fn pooled_cells(
+/// The sets of `files`' `eval --json` reports, each of which must have every obstacle count.
+fn eval_sets(
     files: &[PathBuf],
     root: &Path,
-    spec: &TableSpec,
-) -> Result<Vec<String>, ReportError> {
-    let obstacles = &spec.obstacles;
+    obstacles: &[usize],
+) -> Result<Vec<Summary>, ReportError> {
     let mut sets: Vec<Summary> = Vec::new();
     for f in files {
         let path = root.join(f);
@@ -232,6 +255,65 @@ fn pooled_cells(
         }
         sets.extend(summaries);
     }
+    Ok(sets)
+}
+
+/// One line of an `explore --json` file (the fields a table uses).
+#[derive(Deserialize)]
+struct ExploreLine {
+    sampler: String,
+    obstacles: usize,
+    episodes: usize,
+    successes: usize,
+    collisions: usize,
+    tool_out_of_bounds: usize,
+    object_out_of_bounds: usize,
+    timeouts: usize,
+    success_actions: u64,
+}
+
+/// `sampler`'s lines of an `explore --json` file as sets, one per obstacle count (the rate and
+/// interval recomputed from the counts, as [`pool`] does).
+fn explore_sets(
+    path: &Path,
+    sampler: &str,
+    obstacles: &[usize],
+) -> Result<Vec<Summary>, ReportError> {
+    let lines: Vec<ExploreLine> =
+        serde_json::from_str(&read(path)?).map_err(|e| ReportError::Report {
+            path: path.to_path_buf(),
+            message: format!("not an `explore --json` file: {e}"),
+        })?;
+    let mut sets = Vec::new();
+    for &n in obstacles {
+        let l = lines
+            .iter()
+            .find(|l| l.sampler == sampler && l.obstacles == n)
+            .ok_or_else(|| ReportError::Report {
+                path: path.to_path_buf(),
+                message: format!("has no `{sampler}` line with {n} obstacles"),
+            })?;
+        let raw = Summary {
+            obstacles: n,
+            scenes: l.episodes,
+            successes: l.successes,
+            mean_steps_success: (l.successes > 0)
+                .then(|| l.success_actions as f64 / l.successes as f64),
+            collisions: l.collisions,
+            tool_out_of_bounds: l.tool_out_of_bounds,
+            object_out_of_bounds: l.object_out_of_bounds,
+            timeouts: l.timeouts,
+            ..Summary::default()
+        };
+        sets.push(pool([&raw]));
+    }
+    Ok(sets)
+}
+
+/// A row's cells from its sets: each obstacle count's pooled rate, then `all` and the
+/// outcomes if the table has them, then the mean actions.
+fn pooled_cells(sets: &[Summary], spec: &TableSpec) -> Vec<String> {
+    let obstacles = &spec.obstacles;
     let pooled: Vec<Summary> = obstacles
         .iter()
         .map(|&n| pool(sets.iter().filter(|s| s.obstacles == n)))
@@ -266,7 +348,7 @@ fn pooled_cells(
         })
         .collect();
     cells.push(actions.join(" / "));
-    Ok(cells)
+    cells
 }
 
 /// The planner's success per obstacle count from the `planner solved k/n` lines of an
