@@ -158,9 +158,9 @@ fn a_stopped_chain_writes_no_model() {
 
 /// `Chain::from_scratch(S)` is the chain of the committed runs that the README reports: for
 /// seeds 7 and 8, the link configs and `chain.toml` of `experiments/imitate/train-seed-{7,8}-clearance`
-/// (the seventeenth round), and the mean of the last link's last 3 checkpoints. With the plain
-/// expert it is the thirteenth round's chain (`train-seed-{7,8}-top-down`), and with the plain
-/// expert and the oblique camera the tenth round's: the configs of
+/// (the clearance chain), and the mean of the last link's last 3 checkpoints. With the plain
+/// expert it is the top-down plain chain (`train-seed-{7,8}-top-down`), and with the plain
+/// expert and the oblique camera the oblique chain: the configs of
 /// `experiments/imitate/dagger-seed-7-test-scenes`, `…-then-9-test-scenes` and
 /// `…-then-9-then-11-test-scenes`.
 #[test]

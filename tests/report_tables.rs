@@ -98,6 +98,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-her-test",
         "rl-step",
         "rl-wide",
+        "rl-eps",
         "rl-explore",
         "rl-explore-0",
     ] {
