@@ -275,13 +275,16 @@ fn table_lines(d: &Path, spec: &str) -> Vec<String> {
     table.lines().map(str::to_string).collect()
 }
 
+/// `text` written as the spec `s.toml` in `d`, and loaded.
+fn load_spec(d: &Path, text: &str) -> Result<TableSpec, ReportError> {
+    std::fs::write(d.join("s.toml"), text).unwrap();
+    TableSpec::load(&d.join("s.toml"))
+}
+
 /// With `header` (top-level keys turning on `column`, giving `cells` cells before the
 /// actions), a quoted row needs exactly `cells + 1` cells, and a planner row is refused.
 fn quoted_and_planner_rows_need(d: &Path, header: &str, column: &str, cells: usize) {
-    let load = |text: &str| {
-        std::fs::write(d.join("s.toml"), format!("{header}{text}")).unwrap();
-        TableSpec::load(&d.join("s.toml"))
-    };
+    let load = |text: &str| load_spec(d, &format!("{header}{text}"));
     let quoted = |n: usize| {
         let cells: Vec<String> = (1..=n).map(|i| format!("\"{i}\"")).collect();
         format!("[[rows]]\nlabel = \"q\"\nquoted = [{}]\n", cells.join(", "))
@@ -419,10 +422,7 @@ fn an_explore_row_reads_one_samplers_line() {
         format!("| r | {rate} | 3 / 5 / 1 / 2 | 25.0 |"),
         "{lines:?}"
     );
-    let load = |text: &str| {
-        std::fs::write(d.join("s.toml"), text).unwrap();
-        TableSpec::load(&d.join("s.toml")).and_then(|s| results_table(&s, &d))
-    };
+    let load = |text: &str| load_spec(&d, text).and_then(|s| results_table(&s, &d));
     let err = load(&format!("obstacles = [2]\n{}", row("greedy")))
         .unwrap_err()
         .to_string();
@@ -447,11 +447,7 @@ fn an_explore_row_reads_one_samplers_line() {
 #[test]
 fn bad_specs_reports_and_documents_are_refused_by_name() {
     let d = temp_dir("bad");
-    let load = |text: &str| {
-        let p = d.join("s.toml");
-        std::fs::write(&p, text).unwrap();
-        TableSpec::load(&p)
-    };
+    let load = |text: &str| load_spec(&d, text);
     let two = load(
         "[[rows]]\nlabel = \"x\"\nfiles = [\"a.json\"]\nquoted = [\"1\", \"2\", \"3\", \"4\"]\n",
     );

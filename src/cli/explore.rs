@@ -11,7 +11,6 @@ use clap::{Args, ValueEnum};
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::explore::{ExploreOutcomes, explore};
 use rearrange::dqn::sampler::{ExplorationSampler, InformedSampler};
-use rearrange::eval::{Z95, wilson};
 use rearrange::sim::generate::{Distribution, GenConfig};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -146,14 +145,14 @@ pub fn run(args: ExploreArgs) -> anyhow::Result<()> {
                 args.seed,
             )
         })?;
-        let ci = wilson(u64::from(counts.successes), u64::from(counts.episodes), Z95);
+        let summary = counts.summary(args.obstacles as usize);
         rows.push(Row {
             sampler: name,
             distribution: distribution.clone(),
             obstacles: args.obstacles,
-            success_rate: f64::from(counts.successes) / f64::from(counts.episodes),
-            wilson_low: ci.low,
-            wilson_high: ci.high,
+            success_rate: summary.success_rate,
+            wilson_low: summary.wilson_low,
+            wilson_high: summary.wilson_high,
             counts,
         });
     }

@@ -13,15 +13,16 @@
 
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::dqn::sampler::ExplorationSampler;
+use crate::eval::{Summary, pool};
 use crate::sim::generate::{Distribution, GenConfig, GenError, try_scene};
 use crate::sim::{Env, EnvConfig, Outcome};
 use crate::task::seeds::{self, Stream};
 
 /// How the episodes of [`explore`] ended.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ExploreOutcomes {
     /// Episodes played.
     pub episodes: u32,
@@ -42,6 +43,25 @@ pub struct ExploreOutcomes {
 }
 
 impl ExploreOutcomes {
+    /// These episodes as an evaluation [`Summary`] with `obstacles` obstacles: the same counts,
+    /// the success rate and its Wilson interval computed from them as [`pool`] computes every
+    /// pooled figure, and the mean actions of the successes (no returns: 0).
+    pub fn summary(&self, obstacles: usize) -> Summary {
+        let raw = Summary {
+            obstacles,
+            scenes: self.episodes as usize,
+            successes: self.successes as usize,
+            mean_steps_success: (self.successes > 0)
+                .then(|| self.success_actions as f64 / f64::from(self.successes)),
+            collisions: self.collisions as usize,
+            tool_out_of_bounds: self.tool_out_of_bounds as usize,
+            object_out_of_bounds: self.object_out_of_bounds as usize,
+            timeouts: self.timeouts as usize,
+            ..Summary::default()
+        };
+        pool([&raw])
+    }
+
     fn add(&mut self, outcome: Outcome, steps: u32) {
         self.episodes += 1;
         self.actions += u64::from(steps);

@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::summary::thousands;
+use crate::dqn::explore::ExploreOutcomes;
 use crate::eval::{Summary, pool};
 
 /// Why a table could not be written.
@@ -258,22 +259,18 @@ fn eval_sets(
     Ok(sets)
 }
 
-/// One line of an `explore --json` file (the fields a table uses).
+/// One line of an `explore --json` file (the fields a table uses): the sampler, the obstacle
+/// count, and the counts as `explore` writes them.
 #[derive(Deserialize)]
 struct ExploreLine {
     sampler: String,
     obstacles: usize,
-    episodes: usize,
-    successes: usize,
-    collisions: usize,
-    tool_out_of_bounds: usize,
-    object_out_of_bounds: usize,
-    timeouts: usize,
-    success_actions: u64,
+    #[serde(flatten)]
+    counts: ExploreOutcomes,
 }
 
-/// `sampler`'s lines of an `explore --json` file as sets, one per obstacle count (the rate and
-/// interval recomputed from the counts, as [`pool`] does).
+/// `sampler`'s lines of an `explore --json` file as sets, one per obstacle count
+/// ([`ExploreOutcomes::summary`]).
 fn explore_sets(
     path: &Path,
     sampler: &str,
@@ -284,30 +281,19 @@ fn explore_sets(
             path: path.to_path_buf(),
             message: format!("not an `explore --json` file: {e}"),
         })?;
-    let mut sets = Vec::new();
-    for &n in obstacles {
-        let l = lines
-            .iter()
-            .find(|l| l.sampler == sampler && l.obstacles == n)
-            .ok_or_else(|| ReportError::Report {
-                path: path.to_path_buf(),
-                message: format!("has no `{sampler}` line with {n} obstacles"),
-            })?;
-        let raw = Summary {
-            obstacles: n,
-            scenes: l.episodes,
-            successes: l.successes,
-            mean_steps_success: (l.successes > 0)
-                .then(|| l.success_actions as f64 / l.successes as f64),
-            collisions: l.collisions,
-            tool_out_of_bounds: l.tool_out_of_bounds,
-            object_out_of_bounds: l.object_out_of_bounds,
-            timeouts: l.timeouts,
-            ..Summary::default()
-        };
-        sets.push(pool([&raw]));
-    }
-    Ok(sets)
+    obstacles
+        .iter()
+        .map(|&n| {
+            lines
+                .iter()
+                .find(|l| l.sampler == sampler && l.obstacles == n)
+                .map(|l| l.counts.summary(n))
+                .ok_or_else(|| ReportError::Report {
+                    path: path.to_path_buf(),
+                    message: format!("has no `{sampler}` line with {n} obstacles"),
+                })
+        })
+        .collect()
 }
 
 /// A row's cells from its sets: each obstacle count's pooled rate, then `all` and the
