@@ -25,7 +25,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::dqn::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
-use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
+use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len};
 use rearrange::nn::linear::{linear_backward, linear_forward};
 use rearrange::nn::{Adam, AdamConfig, Arch, Layer, QNet};
 
@@ -194,7 +194,10 @@ fn layers(c: &mut Criterion) {
             b.iter(|| pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true)))
         });
         let (mut col, mut dcol) = (vec![0.0; block], vec![0.0; block]);
-        let (mut dw, mut db, mut dx) = (vec![0.0; wt.len()], vec![0.0; cout], vec![0.0; x.len()]);
+        // The weight gradient in the transposed form the network accumulates over a group's
+        // images (converted once per group and step, outside this per-image figure).
+        let (mut dwt, mut db, mut dx) =
+            (vec![0.0; dw_t_len(&g)], vec![0.0; cout], vec![0.0; x.len()]);
         let mut dy = uniform(&mut rng, g.out_len());
         let with_dx = i > 0;
         group.throughput(Throughput::Elements(
@@ -205,7 +208,7 @@ fn layers(c: &mut Criterion) {
             b.iter(|| {
                 let dx = with_dx.then_some(&mut dx[..]);
                 conv_backward(
-                    &x, &wt, &g, None, &mut dy, &mut col, &mut dcol, &mut dw, &mut db, dx,
+                    &x, &wt, &g, None, &mut dy, &mut col, &mut dcol, &mut dwt, &mut db, dx,
                 )
             })
         });

@@ -421,13 +421,16 @@ fn fnv(bytes: &[u8]) -> u64 {
 
 #[test]
 fn runs_with_her_off_are_unchanged() {
-    // FNV-1a of policy.safetensors written by the binary built from main before `her`
-    // existed (`train --method dqn --config tiny.toml`, these configs' fields), at 1 and 2
-    // threads: the paper's path and the n-step / truncation / Double DQN path.
+    // FNV-1a of policy.safetensors written by `train --method dqn --config tiny.toml` (these
+    // configs' fields) at 1 and 2 threads: the paper's path and the n-step / truncation /
+    // Double DQN path. The binary built from main before `her` existed gave the same files
+    // (0xc94b_bff0_8f88_9d0f and 0xf03b_dd5a_628b_bb91) with the engine of its day; the
+    // values here are those of the engine whose every product is its own fixed-order kernel
+    // (issue 44), which changed the last bits of the weight gradients and dense layers.
     let plain = train_in_pool(tiny_config(), &temp_dir("her", "off1"), 1);
     assert_eq!(
         fnv(&plain.policy),
-        0xc94b_bff0_8f88_9d0f,
+        0x409a_ec3a_fca8_6d0e,
         "HER off, 1 thread"
     );
     let mut c = tiny_config();
@@ -437,7 +440,7 @@ fn runs_with_her_off_are_unchanged() {
     let options = train_in_pool(c.clone(), &temp_dir("her", "off2"), 2);
     assert_eq!(
         fnv(&options.policy),
-        0xf03b_dd5a_628b_bb91,
+        0x0409_d5ab_c421_5360,
         "HER off with n-step returns, 2 threads"
     );
     // At ratio 0 the strategy changes nothing, and the buffer keeps no tracks.

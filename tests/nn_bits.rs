@@ -11,10 +11,9 @@
 //!
 //! Hashed: the little-endian bytes of the `f32` values, in flat-buffer order, so the same hash
 //! comes from `hashlib.sha256(np.asarray(v, '<f4').tobytes())`. The hashes were taken on an
-//! AMD EPYC (Zen 1, AVX2 + FMA, no AVX-512). Our own kernels give the same bits on every path
-//! (`nn_isa`), but faer (the weight gradients and the dense layers) chooses its SIMD path and
-//! blocking itself; a machine where these hashes differ while `nn_isa` passes has found faer's
-//! order to depend on the CPU.
+//! AMD EPYC (Zen 3, AVX2 + FMA, no AVX-512). Every product is our own kernel, which gives the
+//! same bits on every path (`nn_isa`), so these hashes should hold on any CPU; a machine where
+//! they differ while `nn_isa` passes has found an order that depends on the CPU.
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -106,10 +105,10 @@ fn run() -> Hashes {
     }
 }
 
-const PRIMARY: &str = "df240ba39c32b22b309cfdea693e8c6a7fd36df0b6315cdd5c495ff7e99062d0";
-const TARGET: &str = "4360df69656859926db3e26e0243e3c8eadcd3643450a75bce6294af471d4486";
-const MOMENTS: &str = "f4cc705c950b1c27bf9465410e55c3ad1cf94b1a85815bc42df8602ae9d34037";
-const STATS: &str = "fa31d4c82738d0eaf82bd4f4b310fb9ad8ce18cb3a60d093fb16e0355a04a270";
+const PRIMARY: &str = "839a9b0b6a2be9c8fdceb1a8b3605c71c1770d3cf75bb89f07322f06ef35b6c8";
+const TARGET: &str = "59f465c929eb59c012563a7eb02e3652316c8357ee6fcb7eb99faa14377794b7";
+const MOMENTS: &str = "076d18504a47d6e8bd48df221486d4e3e90b94ebdd63ccc00a6971afa8cebf64";
+const STATS: &str = "0251f1637543e8824ead7eedc0fed8bf854ab6ce0be0b76b50021052a910bda2";
 
 #[test]
 fn seven_learning_steps_give_the_committed_bits() {

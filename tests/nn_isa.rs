@@ -1,10 +1,9 @@
 //! Contract: every instruction-set path of every kernel that chooses one at run time gives the
-//! same bits. The one such kernel is the convolutions' matrix product ([`Gemm`], the forward
-//! product `W · col` and the input gradient's `Wᵀ · dy`); its paths are [`Isa::ALL`]: portable
-//! (scalar FMAs) and AVX2 + FMA. There is no AVX-512 path in the crate: the tests print whether
-//! this CPU has AVX-512F, so a note on a machine that has it can say the path ran nowhere.
-//! (faer, which computes the weight gradient and the dense layers, picks its own SIMD path;
-//! it is not ours to force, and the parameter-hash test in `nn_bits` sees its bits.)
+//! same bits. The one such kernel is the network's matrix product ([`Gemm`]: the convolutions'
+//! forward product `W · col`, input gradient `Wᵀ · dy` and weight gradient `dWᵀ += col · dyᵀ`,
+//! and the dense layers' products); its paths are [`Isa::ALL`]: portable (scalar FMAs) and
+//! AVX2 + FMA. There is no AVX-512 path in the crate: the tests print whether this CPU has
+//! AVX-512F, so a note on a machine that has it can say the path ran nowhere.
 //!
 //! Each path is compared with [`Gemm::naive`] on the production shapes (each convolution's
 //! forward blocks and input-gradient blocks, with the strides the network uses) and on awkward
@@ -13,7 +12,7 @@
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld};
+use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
 use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, force_isa};
 use rearrange::nn::{Arch, Layer, QNet};
 
@@ -81,11 +80,16 @@ impl Product for GemmRows<'_> {
 /// Runs `product` on every available path and naively; all must agree bit for bit (`C`
 /// starts as NaN, so an element no path writes is seen too).
 fn check_paths(tag: &str, product: &impl Product, clen: usize, paths: &[Isa]) {
+    check_paths_from(tag, product, &vec![f32::NAN; clen], paths)
+}
+
+/// [`check_paths`] with `C` starting as `c0` (an `accumulate` product continues from it).
+fn check_paths_from(tag: &str, product: &impl Product, c0: &[f32], paths: &[Isa]) {
     let (m, n, ldc) = product.dims();
-    let mut want = vec![f32::NAN; clen];
+    let mut want = c0.to_vec();
     product.naive(&mut want);
     for &isa in paths {
-        let mut got = vec![f32::NAN; clen];
+        let mut got = c0.to_vec();
         product.run_isa(isa, &mut got);
         for i in 0..m {
             for j in 0..n {
@@ -150,6 +154,7 @@ fn gemm_paths_agree_on_production_shapes() {
                 ldc: hw,
                 init: &bias,
                 relu: true,
+                accumulate: false,
             };
             check_paths(
                 &format!("conv{} forward n {n}", li + 1),
@@ -176,11 +181,39 @@ fn gemm_paths_agree_on_production_shapes() {
             ldc: ld,
             init: &[],
             relu: false,
+            accumulate: false,
         };
         check_paths(
             &format!("conv{} input gradient n {n}", li + 1),
             &bwd,
             (kd - 1) * ld + n,
+            &paths,
+        );
+        // Weight gradient: dWᵀ (K × cp) += col · dyᵀ, continuing from a non-zero dWᵀ.
+        let cp = dw_ld(g.cout);
+        let col = uniform(&mut rng, kd * ld, 0.0, 1.0);
+        let dyt = uniform(&mut rng, n * cp, -1.0, 1.0);
+        let dwt = Gemm {
+            m: kd,
+            n: cp,
+            k: n,
+            a: AView {
+                data: &col,
+                rs: ld,
+                cs: 1,
+            },
+            b: &dyt,
+            ldb: cp,
+            ldc: cp,
+            init: &[],
+            relu: false,
+            accumulate: true,
+        };
+        let c0 = uniform(&mut rng, kd * cp, -1.0, 1.0);
+        check_paths_from(
+            &format!("conv{} weight gradient n {n}", li + 1),
+            &dwt,
+            &c0,
             &paths,
         );
     }
@@ -237,11 +270,28 @@ fn gemm_paths_agree_on_awkward_shapes() {
                     ldc,
                     init: &init,
                     relu,
+                    accumulate: false,
                 };
                 check_paths(
                     &format!("m {m} n {n} k {k} transposed {transposed} relu {relu}"),
                     &product,
                     (m - 1) * ldc + n,
+                    &paths,
+                );
+                // The same product continuing from a `C` with special values.
+                let mut c0 = uniform(&mut rng, (m - 1) * ldc + n, -1.0, 1.0);
+                for (i, v) in c0.iter_mut().enumerate().step_by(5) {
+                    *v = [-0.0, 1e17, 1e-30, 0.0][i % 4];
+                }
+                let acc = Gemm {
+                    init: &[],
+                    accumulate: true,
+                    ..product
+                };
+                check_paths_from(
+                    &format!("m {m} n {n} k {k} transposed {transposed} relu {relu} accumulate"),
+                    &acc,
+                    &c0,
                     &paths,
                 );
             }
@@ -286,6 +336,7 @@ fn gemm_rows_paths_agree() {
                 ldc: g.hw_out(),
                 init: &bias,
                 relu: true,
+                accumulate: false,
             };
             check_paths(
                 &format!("conv {g:?} implicit row {oy}"),
@@ -327,6 +378,7 @@ fn gemm_rows_paths_agree() {
                     ldc,
                     init: &init,
                     relu: (m + k) % 2 == 0,
+                    accumulate: false,
                 };
                 check_paths(
                     &format!("rows m {m} n {n} k {k}"),

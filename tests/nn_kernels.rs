@@ -8,7 +8,10 @@
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
+use rearrange::nn::conv::{
+    ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
+    weight_grad_to_t,
+};
 use rearrange::nn::linear::{linear_backward, linear_forward};
 use rearrange::nn::pool::{maxpool_backward, maxpool_forward};
 use rearrange::nn::reference::{self, Conv};
@@ -108,6 +111,8 @@ fn conv_matches_reference() {
         let mut db = vec![1.0; cout];
         let mut dx = vec![f32::NAN; x.len()];
         let mut dy_m = dy.clone();
+        let mut dwt = vec![0.0; dw_t_len(&g)];
+        weight_grad_to_t(&dw, &g, &mut dwt);
         conv_backward(
             &x,
             &wt,
@@ -116,10 +121,11 @@ fn conv_matches_reference() {
             &mut dy_m,
             &mut col,
             &mut dcol,
-            &mut dw,
+            &mut dwt,
             &mut db,
             Some(&mut dx),
         );
+        weight_grad_from_t(&dwt, &g, &mut dw);
         let plus1 = |v: &[f64]| v.iter().map(|a| a + 1.0).collect::<Vec<_>>();
         assert_close(&format!("{tag} dx"), &dx, &dx_r, 1e-5);
         assert_close(&format!("{tag} dw (accumulated)"), &dw, &plus1(&dw_r), 1e-5);
@@ -352,6 +358,8 @@ fn conv_backward_with_fused_relu_matches_reference() {
         let (mut dw, mut db) = (vec![0.0; wt.len()], vec![0.0; cout]);
         let mut dx = vec![f32::NAN; x.len()];
         let mut dy_m = dy.clone();
+        let mut dwt = vec![0.0; dw_t_len(&g)];
+        weight_grad_to_t(&dw, &g, &mut dwt);
         conv_backward(
             &x,
             &wt,
@@ -360,10 +368,11 @@ fn conv_backward_with_fused_relu_matches_reference() {
             &mut dy_m,
             &mut col,
             &mut dcol,
-            &mut dw,
+            &mut dwt,
             &mut db,
             Some(&mut dx),
         );
+        weight_grad_from_t(&dwt, &g, &mut dw);
         assert_close(&format!("{tag} masked dy"), &dy_m, &dy_masked, 0.0);
         assert_close(&format!("{tag} dx"), &dx, &dx_r, 1e-5);
         assert_close(&format!("{tag} dw"), &dw, &dw_r, 1e-5);
@@ -513,6 +522,7 @@ fn gemm_matches_naive() {
                     ldc,
                     init: &init,
                     relu,
+                    accumulate: false,
                 };
                 product.run(&mut fast);
                 product.naive(&mut slow);
@@ -595,4 +605,74 @@ fn conv_forward_implicit_matches_im2col_bits() {
         implicit >= 8,
         "only {implicit} shapes took the implicit path"
     );
+}
+
+/// The weight gradient's sum order is the math's, not the kernel's: each `dW[co, (ci, ky, kx)]`
+/// is one fused-multiply-add chain from its value before the call over the output pixels
+/// `p = 0, 1, …` in order, bit for bit, whatever the column blocks (shapes wider than
+/// `BACKWARD_BLOCK` cross blocks), `Cout` (not a multiple of 8: padded tiles), stride or padding.
+#[test]
+fn conv_weight_gradient_is_one_chain_over_the_pixels() {
+    use rearrange::nn::conv::BACKWARD_BLOCK;
+    let mut rng = Pcg64::seed_from_u64(17);
+    let mut crossed = false;
+    for &(cin, h, w, cout, k, s, p) in CONV_SHAPES.iter().chain(&[
+        (2, 40, 30, 9, 3, 1, 1),
+        (3, 64, 64, 4, 5, 2, 2),
+        (4, 32, 32, 8, 3, 1, 1),
+        (5, 9, 13, 17, 3, 1, 0),
+    ]) {
+        let g = ConvGeom::new(cin, h, w, cout, k, s, p);
+        crossed |= g.hw_out() > BACKWARD_BLOCK;
+        let tag = format!("conv {cin}x{h}x{w} -> {cout} k{k} s{s} p{p}");
+        let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+        let wt = uniform(&mut rng, cout * g.kdim(), -0.5, 0.5);
+        let dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
+        let dw0 = uniform(&mut rng, wt.len(), -2.0, 2.0);
+        // The naive chain.
+        let (hw, kd) = (g.hw_out(), g.kdim());
+        let mut want = dw0.clone();
+        for co in 0..cout {
+            for ci in 0..cin {
+                for ky in 0..k {
+                    for kx in 0..k {
+                        let kk = (ci * k + ky) * k + kx;
+                        let mut acc = want[co * kd + kk];
+                        for q in 0..hw {
+                            let (oy, ox) = (q / g.wo, q % g.wo);
+                            let iy = (oy * s + ky) as isize - p as isize;
+                            let ix = (ox * s + kx) as isize - p as isize;
+                            let inside =
+                                (0..h as isize).contains(&iy) && (0..w as isize).contains(&ix);
+                            let xv = if inside {
+                                x[(ci * h + iy as usize) * w + ix as usize]
+                            } else {
+                                0.0
+                            };
+                            acc = xv.mul_add(dy[co * hw + q], acc);
+                        }
+                        want[co * kd + kk] = acc;
+                    }
+                }
+            }
+        }
+        let (_, full) = scratch_len(&g);
+        let (mut col, mut dcol) = (vec![0.0; full], vec![0.0; full]);
+        let (mut dw, mut db) = (dw0.clone(), vec![0.0; cout]);
+        let mut dy_m = dy.clone();
+        let mut dwt = vec![0.0; dw_t_len(&g)];
+        weight_grad_to_t(&dw, &g, &mut dwt);
+        conv_backward(
+            &x, &wt, &g, None, &mut dy_m, &mut col, &mut dcol, &mut dwt, &mut db, None,
+        );
+        weight_grad_from_t(&dwt, &g, &mut dw);
+        for (i, (a, b)) in dw.iter().zip(&want).enumerate() {
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "{tag}: dW[{i}] = {a}, the chain gives {b}"
+            );
+        }
+    }
+    assert!(crossed, "no shape crosses a column block");
 }

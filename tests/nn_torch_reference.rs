@@ -8,7 +8,10 @@
 //! accumulated rounding of reductions with up to ~65k terms).
 
 use rearrange::dqn::{TdLoss, td_loss, td_targets};
-use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, scratch_len};
+use rearrange::nn::conv::{
+    ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
+    weight_grad_to_t,
+};
 use rearrange::nn::linear::{linear_backward, linear_forward};
 use rearrange::nn::pool::{maxpool_backward, maxpool_forward};
 use rearrange::nn::{Adam, AdamConfig, Arch, QNet};
@@ -102,6 +105,8 @@ fn conv_case(fx: &Fixture, tag: &str, g: ConvGeom, salt: u64) {
     let mut dy = hash_values(g.out_len(), salt + 200, -1.0, 1.0);
     let (mut col, mut dcol) = (vec![0.0; full], vec![0.0; full]);
     let (mut dw, mut db, mut dx) = (vec![0.0; w.len()], vec![0.0; b.len()], vec![0.0; x.len()]);
+    let mut dwt = vec![0.0; dw_t_len(&g)];
+    weight_grad_to_t(&dw, &g, &mut dwt);
     conv_backward(
         &x,
         &w,
@@ -110,10 +115,11 @@ fn conv_case(fx: &Fixture, tag: &str, g: ConvGeom, salt: u64) {
         &mut dy,
         &mut col,
         &mut dcol,
-        &mut dw,
+        &mut dwt,
         &mut db,
         Some(&mut dx),
     );
+    weight_grad_from_t(&dwt, &g, &mut dw);
     assert_close(
         &format!("{tag}.dx"),
         &dx,

@@ -1,6 +1,6 @@
 //! 2-D convolution (PyTorch `nn.Conv2d` semantics) as im2col + GEMM, one image at a time: the
-//! forward product and the input gradient's use [`gemm`](super::gemm) (AVX2), the weight
-//! gradient's uses faer.
+//! forward product, the input gradient's and the weight gradient's all use
+//! [`gemm`](super::gemm), whose sum order is fixed by the math on every instruction set.
 //!
 //! Tensors are row-major `C×H×W` per image. For one image the convolution is the matrix product
 //! `out[Cout, Ho·Wo] = W[Cout, K] · col[K, Ho·Wo] + b`, with `K = Cin·k·k` and `col` the im2col
@@ -16,9 +16,6 @@
 //! that run in parallel (so one image uses both cores). The split never depends on the number of
 //! threads, so results are bit-identical with 1 or 2 threads.
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, MatMut, MatRef, Par};
-
 use super::ftz::FtzGuard;
 use super::gemm::{AView, Gemm, GemmRows};
 
@@ -32,9 +29,11 @@ pub const BLOCK: usize = 512;
 /// Largest column block of the backward GEMMs. With 512 the col and dcol blocks of the wider
 /// layers (K = 288, 576) no longer fit in L2 together. Against 256, in one sitting
 /// (`conv*/backward_1thread`): conv1 2–3 % faster, conv3 the same (1.12 ms), conv5 5–6 % slower;
-/// 128 was slower on all three. The shipped model was trained with 512. The block also fixes
-/// the order in which the weight gradient sums over pixels, so changing it changes results in
-/// the last bits.
+/// 128 was slower on all three (measured when faer computed the weight gradient; with ours,
+/// 256 and 512 were within 2 % on every layer). The block fixes the order in which `col2im`
+/// adds the overlapping contributions of neighbouring blocks to the input gradient, so
+/// changing it changes results in the last bits; the weight gradient's order is the pixels'
+/// whatever the block.
 pub const BACKWARD_BLOCK: usize = 512;
 
 /// Geometry of one convolution layer.
@@ -336,16 +335,6 @@ fn col2im_add_scratch(dcol: &mut [f32], g: &ConvGeom, p0: usize, p1: usize, dx: 
     }
 }
 
-/// Row-major `rows × cols` view of a slice.
-pub(crate) fn mat(s: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
-    MatRef::from_row_major_slice(&s[..rows * cols], rows, cols)
-}
-
-/// Mutable row-major `rows × cols` view of a slice.
-pub(crate) fn mat_mut(s: &mut [f32], rows: usize, cols: usize) -> MatMut<'_, f32> {
-    MatMut::from_row_major_slice_mut(&mut s[..rows * cols], rows, cols)
-}
-
 /// A raw pointer that may cross threads; used only where the two users touch disjoint elements.
 #[derive(Clone, Copy)]
 struct SendPtr(*mut f32);
@@ -416,6 +405,7 @@ pub fn conv_forward(
                     ldc: hw,
                     init: &bias[..g.cout],
                     relu,
+                    accumulate: false,
                 };
                 // SAFETY: this segment only writes columns [oy·wo + ox0, oy·wo + ox1) of each
                 // of the Cout rows of `out` (row stride hw, at least Cout·hw long: asserted
@@ -502,6 +492,7 @@ pub fn conv_forward_im2col(
                 ldc: hw,
                 init: &bias[..g.cout],
                 relu,
+                accumulate: false,
             };
             // SAFETY: this block only writes columns [p0, p1) of each of the Cout rows of
             // `out` (row stride hw), which is at least Cout·hw long (asserted above); the parts'
@@ -537,10 +528,15 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
 /// Backward pass of one image.
 ///
 /// `dy` (`Cout×Ho×Wo`) is the gradient with respect to the layer output; if `relu_out` is given
-/// (the fused ReLU's output `y`), `dy` is first masked in place by `y > 0`. Accumulates
-/// `dweight += dy · colᵀ` and `dbias += Σ_p dy` and, if `dx` is given, overwrites it with the
-/// input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are scratch of at least
-/// `K · min(Ho·Wo, BACKWARD_BLOCK)` floats ([`scratch_len`]).
+/// (the fused ReLU's output `y`), `dy` is first masked in place by `y > 0`. Accumulates the
+/// weight gradient into `dweight_t`, **transposed and padded**: `dweight_t[kk·cp + co]` is
+/// `∂/∂W[co, kk]`, with `cp = `[`dw_ld`]`(Cout)` and `kk = (ci·k + ky)·k + kx`, `K × cp` floats
+/// whose padding columns must be 0 (they stay 0; [`weight_grad_to_t`] and [`weight_grad_from_t`]
+/// convert). Each element is one fma chain from its current value over the pixels `p = 0, 1, …`
+/// in order, so a caller that keeps `dweight_t` over several images (as the network does over
+/// a group's) gets one chain over all their pixels. Also accumulates `dbias += Σ_p dy` and, if
+/// `dx` is given, overwrites it with the input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are
+/// scratch of at least `K · min(Ho·Wo, BACKWARD_BLOCK)` floats ([`scratch_len`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv_backward(
     x: &[f32],
@@ -550,11 +546,12 @@ pub fn conv_backward(
     dy: &mut [f32],
     col: &mut [f32],
     dcol: &mut [f32],
-    dweight: &mut [f32],
+    dweight_t: &mut [f32],
     dbias: &mut [f32],
     dx: Option<&mut [f32]>,
 ) {
     let (hw, kd) = (g.hw_out(), g.kdim());
+    let cp = dw_ld(g.cout);
     let dy = &mut dy[..g.out_len()];
     // ReLU mask and bias gradient in one pass over each output channel.
     for (co, (db, row)) in dbias.iter_mut().zip(dy.chunks_exact_mut(hw)).enumerate() {
@@ -562,48 +559,126 @@ pub fn conv_backward(
         *db += mask_and_sum(row, y);
     }
     // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
-    // gradient accumulates over the blocks in order.
+    // gradient's chains continue from block to block, so its sums run over the pixels in order.
     let mut dx = dx;
     if let Some(dx) = dx.as_deref_mut() {
         dx[..g.in_len()].fill(0.0);
     }
-    let mut p0 = 0;
-    while p0 < hw {
-        let p1 = hw.min(p0 + BACKWARD_BLOCK);
-        let n = p1 - p0;
-        let dy_blk = MatRef::from_row_major_slice_with_stride(&dy[p0..], g.cout, n, hw);
-        im2col(x, g, p0, p1, col);
-        let ld = col_ld(n);
-        matmul(
-            mat_mut(dweight, g.cout, kd),
-            Accum::Add,
-            dy_blk,
-            MatRef::from_row_major_slice_with_stride(col, kd, n, ld).transpose(),
-            1.0f32,
-            Par::Seq,
-        );
-        if let Some(dx) = dx.as_deref_mut() {
-            // dcol = Wᵀ · dy: A(i, l) = W[l, i].
+    DYT.with(|dyt| {
+        let mut dyt = dyt.borrow_mut();
+        grow(&mut dyt, BACKWARD_BLOCK.min(hw) * cp);
+        let mut p0 = 0;
+        while p0 < hw {
+            let p1 = hw.min(p0 + BACKWARD_BLOCK);
+            let n = p1 - p0;
+            im2col(x, g, p0, p1, col);
+            let ld = col_ld(n);
+            // dyᵀ of the block (n × cp): the B of the weight-gradient product.
+            transpose_into(&dy[p0..], g.cout, n, hw, &mut dyt, cp);
+            // dWᵀ += col · dyᵀ: each element's fma chain runs over the pixels in order.
             Gemm {
                 m: kd,
-                n,
-                k: g.cout,
+                n: cp,
+                k: n,
                 a: AView {
-                    data: weight,
-                    rs: 1,
-                    cs: kd,
+                    data: col,
+                    rs: ld,
+                    cs: 1,
                 },
-                b: &dy[p0..],
-                ldb: hw,
-                ldc: ld,
+                b: &dyt,
+                ldb: cp,
+                ldc: cp,
                 init: &[],
                 relu: false,
+                accumulate: true,
             }
-            .run(dcol);
-            col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
+            .run(&mut dweight_t[..kd * cp]);
+            if let Some(dx) = dx.as_deref_mut() {
+                // dcol = Wᵀ · dy: A(i, l) = W[l, i].
+                Gemm {
+                    m: kd,
+                    n,
+                    k: g.cout,
+                    a: AView {
+                        data: weight,
+                        rs: 1,
+                        cs: kd,
+                    },
+                    b: &dy[p0..],
+                    ldb: hw,
+                    ldc: ld,
+                    init: &[],
+                    relu: false,
+                    accumulate: false,
+                }
+                .run(dcol);
+                col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
+            }
+            p0 = p1;
         }
-        p0 = p1;
+    });
+}
+
+/// Row stride of [`conv_backward`]'s transposed weight gradient (`K × cp`) and of its `dyᵀ`:
+/// `Cout` rounded up to 8, so the product's tiles are whole 8-lane vectors (the padding
+/// columns are 0 in `dyᵀ`, so they stay 0 in `dWᵀ`).
+pub fn dw_ld(cout: usize) -> usize {
+    cout.div_ceil(8) * 8
+}
+
+/// Length of [`conv_backward`]'s transposed weight gradient: `K · dw_ld(Cout)`.
+pub fn dw_t_len(g: &ConvGeom) -> usize {
+    g.kdim() * dw_ld(g.cout)
+}
+
+/// `dweight` (`[Cout, K]`, the parameters' layout) → the transposed, padded form of
+/// [`conv_backward`] (`dweight_t`, [`dw_t_len`] floats; padding 0). Exact copies.
+pub fn weight_grad_to_t(dweight: &[f32], g: &ConvGeom, dweight_t: &mut [f32]) {
+    let kd = g.kdim();
+    transpose_into(
+        &dweight[..g.cout * kd],
+        g.cout,
+        kd,
+        kd,
+        dweight_t,
+        dw_ld(g.cout),
+    );
+}
+
+/// The transposed, padded weight gradient of [`conv_backward`] → `dweight` (`[Cout, K]`).
+/// Exact copies.
+pub fn weight_grad_from_t(dweight_t: &[f32], g: &ConvGeom, dweight: &mut [f32]) {
+    let kd = g.kdim();
+    transpose_into(
+        dweight_t,
+        kd,
+        g.cout,
+        dw_ld(g.cout),
+        &mut dweight[..g.cout * kd],
+        kd,
+    );
+}
+
+/// `dst[c·ldd + r] = src[r·lds + c]` for `r < rows`, `c < cols`, and zeros in the columns
+/// `rows..ldd` of each of `dst`'s `cols` rows.
+fn transpose_into(src: &[f32], rows: usize, cols: usize, lds: usize, dst: &mut [f32], ldd: usize) {
+    for (c, out) in dst[..cols * ldd].chunks_exact_mut(ldd).enumerate() {
+        for (r, o) in out[..rows].iter_mut().enumerate() {
+            *o = src[r * lds + c];
+        }
+        out[rows..].fill(0.0);
     }
+}
+
+fn grow(v: &mut Vec<f32>, len: usize) {
+    if v.len() < len {
+        v.resize(len, 0.0);
+    }
+}
+
+thread_local! {
+    /// [`conv_backward`]'s `dyᵀ` scratch (reused: no allocation per call).
+    static DYT: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).

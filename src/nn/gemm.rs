@@ -8,18 +8,25 @@
 //! c = init[i];  for l in 0..k { c = fma(a[i, l], b[l, j], c) };  if relu { c = max(c, 0) }
 //! ```
 //!
+//! (with `accumulate`, `c` starts from `C`'s own value instead of `init[i]`, so the sums of
+//! successive products into one `C` form one chain per element, whatever their split)
+//!
 //! in exactly that order, by every code path (the AVX2 tiles of 6, 4 or 2 rows by 16 or 8
 //! columns, the scalar edge, the portable fallback and [`Gemm::naive`]), so the result is
 //! bit-identical whichever path or blocking computes an element ([`Isa`] names the paths;
-//! `tests/nn_isa.rs` compares them). The convolutions call it once per column block of one image;
-//! it is single-threaded (the callers split work across threads).
+//! `tests/nn_isa.rs` compares them). Every product of the network is one: the convolutions'
+//! forward (`W · col`), input gradient (`Wᵀ · dy`) and weight gradient (`dWᵀ += col · dyᵀ`,
+//! `accumulate`, summing over the pixels in order), and the dense layers'
+//! ([`linear`](super::linear)). It is single-threaded (the callers split work across threads).
 //!
-//! Why not faer here: these products are short and wide (`m` = 16–64 output channels, `k` =
-//! 75–576). This kernel reads `A` in place and fuses the bias and the ReLU into the stores;
-//! with the padded im2col rows of [`conv`](super::conv) it makes each layer's forward 3–12 %
-//! faster than faer on unpadded rows did (`cargo bench --bench nn`, `conv*/forward_1thread`,
-//! one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %). faer
-//! keeps the weight-gradient product, whose reduction runs over the pixels.
+//! Why not faer (the crate's first matrix library): its blocking follows the cache sizes it
+//! detects at run time, and it has AVX-512 kernels of its own, so its sum order, hence the
+//! last bits of a training run, depended on the CPU (issue 44's rule is bit-identical results
+//! on every instruction set). These products are short and wide (`m` = 16–64 output channels,
+//! `k` = 75–576); this kernel reads `A` in place and fuses the bias and the ReLU into the
+//! stores; with the padded im2col rows of [`conv`](super::conv) it made each layer's forward
+//! 3–12 % faster than faer on unpadded rows (`cargo bench --bench nn`,
+//! `conv*/forward_1thread`, one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %).
 
 use std::cell::Cell;
 
@@ -27,6 +34,11 @@ use std::cell::Cell;
 pub const MR: usize = 6;
 /// Columns of `C` per main tile (two 8-lane vectors of `B`): 6 × 2 = 12 accumulators.
 pub const NR: usize = 16;
+
+/// Products at most this many columns wide and taller than wide run row tile by row tile
+/// instead of column strip by column strip (the AVX2 path's loop order; no result depends
+/// on it).
+pub const ROW_MAJOR_ORDER_MAX_N: usize = 4 * NR;
 
 /// `A` as a strided view: element `(i, l)` at `data[i·rs + l·cs]`.
 #[derive(Clone, Copy, Debug)]
@@ -55,6 +67,9 @@ pub struct Gemm<'a> {
     pub ldc: usize,
     pub init: &'a [f32],
     pub relu: bool,
+    /// Start every element from `C`'s current value instead of `init` (which must then be
+    /// empty): `C += A · B`, each element's sum continuing its own chain.
+    pub accumulate: bool,
 }
 
 /// [`Gemm`] with `B` given by a table of row starts: row `l` of `B` is
@@ -78,6 +93,8 @@ pub struct GemmRows<'a> {
     pub ldc: usize,
     pub init: &'a [f32],
     pub relu: bool,
+    /// As [`Gemm::accumulate`].
+    pub accumulate: bool,
 }
 
 /// Where row `l` of `B` starts in its slice.
@@ -131,6 +148,7 @@ struct Spec<'a, R> {
     ldc: usize,
     init: &'a [f32],
     relu: bool,
+    accumulate: bool,
 }
 
 impl<R: Rows> Spec<'_, R> {
@@ -140,6 +158,10 @@ impl<R: Rows> Spec<'_, R> {
         assert!(
             self.init.is_empty() || self.init.len() >= m,
             "init shorter than m"
+        );
+        assert!(
+            !self.accumulate || self.init.is_empty(),
+            "accumulate starts from C: init must be empty"
         );
         if m == 0 || n == 0 {
             return;
@@ -192,7 +214,11 @@ impl<R: Rows> Spec<'_, R> {
         let a = &self.a;
         for i in 0..self.m {
             for j in 0..self.n {
-                let mut s = self.start(i);
+                let mut s = if self.accumulate {
+                    c[i * self.ldc + j]
+                } else {
+                    self.start(i)
+                };
                 for l in 0..self.k {
                     s = a.data[i * a.rs + l * a.cs].mul_add(self.b[self.rows.at(l) + j], s);
                 }
@@ -210,7 +236,9 @@ impl<R: Rows> Spec<'_, R> {
         for i in 0..self.m {
             // SAFETY: row i of C, n elements (caller's contract).
             let row = unsafe { std::slice::from_raw_parts_mut(c.add(i * self.ldc), n) };
-            row.fill(self.start(i));
+            if !self.accumulate {
+                row.fill(self.start(i));
+            }
             for l in 0..self.k {
                 let av = a.data[i * a.rs + l * a.cs];
                 let b0 = self.rows.at(l);
@@ -289,6 +317,7 @@ impl Gemm<'_> {
             ldc: self.ldc,
             init: self.init,
             relu: self.relu,
+            accumulate: self.accumulate,
         };
         (s, Some(self.ldb))
     }
@@ -306,6 +335,7 @@ impl GemmRows<'_> {
             ldc: self.ldc,
             init: self.init,
             relu: self.relu,
+            accumulate: self.accumulate,
         };
         (s, None)
     }
@@ -384,77 +414,127 @@ pub fn avx2_fma() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{AView, MR, NR, Rows, Spec};
+    use super::{AView, MR, NR, ROW_MAJOR_ORDER_MAX_N, Rows, Spec};
     use std::arch::x86_64::*;
 
-    /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns. Column strips outermost,
-    /// so a strip of `B` (`k × 16` floats) stays in L1 while every row tile of `A` passes over it.
+    /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns, in one of two orders
+    /// (the order changes no element's sum, only what stays in cache).
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn gemm<R: Rows>(g: &Spec<R>, c: *mut f32) {
         let Spec {
-            m,
-            n,
+            m, n, accumulate, ..
+        } = *g;
+        // Column strips of 16, then 8, then the scalar edge; row tiles of 6, else 4 or 2 with
+        // the last rows repeated.
+        let strip = |j: usize| {
+            if n - j >= NR {
+                NR
+            } else if n - j >= 8 {
+                8
+            } else {
+                n - j
+            }
+        };
+        let height = |i: usize| {
+            let rem = m - i;
+            let h = if rem >= 5 {
+                MR
+            } else if rem >= 3 {
+                4
+            } else {
+                2
+            };
+            (h, h.min(rem))
+        };
+        if accumulate || (n <= ROW_MAJOR_ORDER_MAX_N && m > n) {
+            // Tall and narrow (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout): row
+            // tiles outermost, so the tile's rows of A (k long) stay in L1 while it passes
+            // over the few column strips of B, and A is read once.
+            let mut i = 0;
+            while i < m {
+                let (h, mr) = height(i);
+                let mut j = 0;
+                while j < n {
+                    let w = strip(j);
+                    unsafe { run_tile(g, c, i, h, mr, j, w) };
+                    j += w;
+                }
+                i += mr;
+            }
+        } else {
+            // Column strips outermost, so a strip of B (k × 16 floats) stays in L1 while
+            // every row tile of A passes over it.
+            let mut j = 0;
+            while j < n {
+                let w = strip(j);
+                let mut i = 0;
+                while i < m {
+                    let (h, mr) = height(i);
+                    unsafe { run_tile(g, c, i, h, mr, j, w) };
+                    i += mr;
+                }
+                j += w;
+            }
+        }
+    }
+
+    /// The tile of `C` at rows `i..i + mr` (height `h`, the last row repeated past `mr`) and
+    /// columns `j..j + w`.
+    ///
+    /// # Safety
+    /// As [`gemm`]; the tile is inside `C`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn run_tile<R: Rows>(
+        g: &Spec<R>,
+        c: *mut f32,
+        i: usize,
+        h: usize,
+        mr: usize,
+        j: usize,
+        w: usize,
+    ) {
+        let Spec {
             k,
             a,
             b,
             rows: brows,
             ldc,
             relu,
+            accumulate,
             ..
         } = *g;
-        let mut j = 0;
-        while j < n {
-            let w = if n - j >= NR {
-                NR
-            } else if n - j >= 8 {
-                8
-            } else {
-                n - j
-            };
-            let mut i = 0;
-            while i < m {
-                let rem = m - i;
-                // Tile height: 6 (the main tile), else 4 or 2 with the last rows repeated.
-                let h = if rem >= 5 {
-                    MR
-                } else if rem >= 3 {
-                    4
-                } else {
-                    2
-                };
-                let mr = h.min(rem);
-                // Rows past m repeat the last row (loaded, never stored).
-                let rows: [usize; MR] = std::array::from_fn(|r| (i + r.min(mr - 1)) * a.rs);
-                let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
-                let t = Tile {
-                    k,
-                    a,
-                    rows,
-                    // SAFETY (both): column j of B and row i, column j of C are in bounds.
-                    b: unsafe { b.as_ptr().add(j) },
-                    brows,
-                    c: unsafe { c.add(i * ldc + j) },
-                    ldc,
-                    start,
-                    mr,
-                    relu,
-                };
-                // SAFETY: A rows and B columns j..j+w are in bounds (checked by the caller);
-                // C rows i..i+mr, columns j..j+w are the caller's.
-                unsafe {
-                    match (h, w) {
-                        (MR, NR) => tile::<R, MR, 2>(&t),
-                        (4, NR) => tile::<R, 4, 2>(&t),
-                        (_, NR) => tile::<R, 2, 2>(&t),
-                        (MR, 8) => tile::<R, MR, 1>(&t),
-                        (4, 8) => tile::<R, 4, 1>(&t),
-                        (_, 8) => tile::<R, 2, 1>(&t),
-                        _ => edge(&t, w),
-                    }
-                }
-                i += mr;
+        // Rows past m repeat the last row (loaded, never stored).
+        let rows: [usize; MR] = std::array::from_fn(|r| (i + r.min(mr - 1)) * a.rs);
+        let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
+        let t = Tile {
+            k,
+            a,
+            rows,
+            // SAFETY (both): column j of B and row i, column j of C are in bounds.
+            b: unsafe { b.as_ptr().add(j) },
+            brows,
+            c: unsafe { c.add(i * ldc + j) },
+            ldc,
+            start,
+            mr,
+            relu,
+            accumulate,
+        };
+        // SAFETY: A rows and B columns j..j+w are in bounds (checked by the caller);
+        // C rows i..i+mr, columns j..j+w are the caller's; this CPU has AVX2 and FMA
+        // (the caller's contract).
+        unsafe {
+            match (h, w) {
+                (MR, NR) => tile::<R, MR, 2>(&t),
+                (4, NR) => tile::<R, 4, 2>(&t),
+                (_, NR) => tile::<R, 2, 2>(&t),
+                (MR, 8) => tile::<R, MR, 1>(&t),
+                (4, 8) => tile::<R, 4, 1>(&t),
+                (_, 8) => tile::<R, 2, 1>(&t),
+                _ => edge(&t, w),
             }
-            j += w;
         }
     }
 
@@ -472,6 +552,8 @@ mod x86 {
         start: [f32; MR],
         mr: usize,
         relu: bool,
+        /// Start from `C` (rows past `mr` from row `mr − 1`, never stored).
+        accumulate: bool,
     }
 
     /// One `R × 8·NV` tile: `NV` vectors of `B` per row `l`, one broadcast of `A` per tile row
@@ -491,11 +573,20 @@ mod x86 {
             start,
             mr,
             relu,
+            accumulate,
         } = *t;
         let ap = a.data.as_ptr();
         let mut acc = [[_mm256_setzero_ps(); NV]; R];
-        for (row, &s) in acc.iter_mut().zip(&start) {
-            *row = [_mm256_set1_ps(s); NV];
+        for (r, (row, &s)) in acc.iter_mut().zip(&start).enumerate() {
+            if accumulate {
+                let cr = c.wrapping_add(r.min(mr - 1) * ldc);
+                for (v, x) in row.iter_mut().enumerate() {
+                    // SAFETY: C row min(r, mr − 1), columns 8v..8v+8 of the tile.
+                    *x = unsafe { _mm256_loadu_ps(cr.add(8 * v)) };
+                }
+            } else {
+                *row = [_mm256_set1_ps(s); NV];
+            }
         }
         let rows: [*const f32; R] = std::array::from_fn(|r| ap.wrapping_add(rows[r]));
         for l in 0..k {
@@ -531,7 +622,12 @@ mod x86 {
     unsafe fn edge<B: Rows>(t: &Tile<B>, w: usize) {
         for r in 0..t.mr {
             for jj in 0..w {
-                let mut s = t.start[r];
+                let mut s = if t.accumulate {
+                    // SAFETY: C row r, column jj of the tile.
+                    unsafe { *t.c.add(r * t.ldc + jj) }
+                } else {
+                    t.start[r]
+                };
                 for l in 0..t.k {
                     // SAFETY: as in `tile`.
                     let bv = unsafe { *t.b.add(t.brows.at(l) + jj) };

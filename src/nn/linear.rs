@@ -1,12 +1,17 @@
 //! Fully connected layer over a batch (PyTorch `nn.Linear`): `Y[N, O] = X[N, I] · Wᵀ + b`,
-//! `W` row-major `[O, I]`. One sequential faer GEMM per product: the reduction order is fixed.
+//! `W` row-major `[O, I]`. Every product is a [`Gemm`](super::gemm), so every element's sum
+//! runs in an order the math fixes, on every instruction set:
+//!
+//! - `y[b, o] = b_o`, then `fma(W[o, l], x[b, l], ·)` for `l = 0, 1, …, I − 1`;
+//! - `dW[o, l]` continues its chain with `fma(dy[b, o], x[b, l], ·)` for `b = 0, 1, …` (batch
+//!   order), and `dx[b, l]` sums `fma(dy[b, o], W[o, l], ·)` over `o` from 0.
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Par};
-
-use super::conv::{mat, mat_mut};
+use super::gemm::{AView, Gemm};
 
 /// Forward: `y = x · Wᵀ + b`, then `max(·, 0)` if `relu`. `x` `[n, fin]`, `y` `[n, fout]`.
+///
+/// Computed as `yᵀ = W · xᵀ` (bias and ReLU fused), with `xᵀ`'s rows padded to a multiple of
+/// 8 columns (zeros) so that even one observation runs on whole vectors.
 #[allow(clippy::too_many_arguments)]
 pub fn linear_forward(
     x: &[f32],
@@ -18,23 +23,36 @@ pub fn linear_forward(
     y: &mut [f32],
     relu: bool,
 ) {
-    let y = &mut y[..n * fout];
-    for row in y.chunks_exact_mut(fout) {
-        row.copy_from_slice(&bias[..fout]);
-    }
-    matmul(
-        mat_mut(y, n, fout),
-        Accum::Add,
-        mat(x, n, fin),
-        mat(weight, fout, fin).transpose(),
-        1.0f32,
-        Par::Seq,
-    );
-    if relu {
-        for v in y.iter_mut() {
-            *v = v.max(0.0);
+    let np = n.div_ceil(8) * 8;
+    SCRATCH.with(|s| {
+        let mut s = s.borrow_mut();
+        let (xt, yt) = &mut *s;
+        grow(xt, fin * np);
+        grow(yt, fout * np);
+        transpose_into(&x[..n * fin], n, fin, xt, np);
+        Gemm {
+            m: fout,
+            n: np,
+            k: fin,
+            a: AView {
+                data: weight,
+                rs: fin,
+                cs: 1,
+            },
+            b: xt,
+            ldb: np,
+            ldc: np,
+            init: &bias[..fout],
+            relu,
+            accumulate: false,
         }
-    }
+        .run(&mut yt[..fout * np]);
+        for (b, row) in y[..n * fout].chunks_exact_mut(fout).enumerate() {
+            for (o, v) in row.iter_mut().enumerate() {
+                *v = yt[o * np + b];
+            }
+        }
+    });
 }
 
 /// Backward. If `relu_out` is given, `dy` is first masked in place by `y > 0`. Accumulates
@@ -66,22 +84,66 @@ pub fn linear_backward(
             *b += g;
         }
     }
-    matmul(
-        mat_mut(dweight, fout, fin),
-        Accum::Add,
-        mat(dy, n, fout).transpose(),
-        mat(x, n, fin),
-        1.0f32,
-        Par::Seq,
-    );
-    if let Some(dx) = dx {
-        matmul(
-            mat_mut(dx, n, fin),
-            Accum::Replace,
-            mat(dy, n, fout),
-            mat(weight, fout, fin),
-            1.0f32,
-            Par::Seq,
-        );
+    let dy = &*dy;
+    // dW += dyᵀ · x: A(o, b) = dy[b, o].
+    Gemm {
+        m: fout,
+        n: fin,
+        k: n,
+        a: AView {
+            data: dy,
+            rs: 1,
+            cs: fout,
+        },
+        b: x,
+        ldb: fin,
+        ldc: fin,
+        init: &[],
+        relu: false,
+        accumulate: true,
     }
+    .run(&mut dweight[..fout * fin]);
+    if let Some(dx) = dx {
+        // dx = dy · W.
+        Gemm {
+            m: n,
+            n: fin,
+            k: fout,
+            a: AView {
+                data: dy,
+                rs: fout,
+                cs: 1,
+            },
+            b: weight,
+            ldb: fin,
+            ldc: fin,
+            init: &[],
+            relu: false,
+            accumulate: false,
+        }
+        .run(&mut dx[..n * fin]);
+    }
+}
+
+/// `dst[c·ldd + r] = src[r·cols + c]` (`src` row-major `rows × cols`), zeros in the columns
+/// `rows..ldd`.
+fn transpose_into(src: &[f32], rows: usize, cols: usize, dst: &mut [f32], ldd: usize) {
+    for (c, out) in dst[..cols * ldd].chunks_exact_mut(ldd).enumerate() {
+        for (r, o) in out[..rows].iter_mut().enumerate() {
+            *o = src[r * cols + c];
+        }
+        out[rows..].fill(0.0);
+    }
+}
+
+fn grow(v: &mut Vec<f32>, len: usize) {
+    if v.len() < len {
+        v.resize(len, 0.0);
+    }
+}
+
+thread_local! {
+    /// [`linear_forward`]'s `xᵀ` and `yᵀ` (reused: no allocation per call).
+    static SCRATCH: std::cell::RefCell<(Vec<f32>, Vec<f32>)> =
+        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
 }

@@ -22,7 +22,9 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
 use super::activation::{relu_backward, relu_forward};
-use super::conv::{ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, scratch_len};
+use super::conv::{
+    ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
+};
 use super::ftz::FtzGuard;
 use super::layout::{Arch, ArchError, Layer, ParamLayout};
 use super::linear::{linear_backward, linear_forward};
@@ -91,6 +93,10 @@ struct Group {
     db: Vec<f32>,
     /// Gradient partial of the spatial parameters (the prefix of the flat buffer).
     partial: Vec<f32>,
+    /// `dwt[l]`: the weight gradient of convolution `l` over the group's images so far, in
+    /// [`conv_backward`]'s transposed, padded form; copied into `partial` after the group's
+    /// last image (empty for other ops).
+    dwt: Vec<Vec<f32>>,
 }
 
 /// The compiled network with its workspaces; parameters are passed in (see [`QNet`]).
@@ -210,6 +216,13 @@ impl Engine {
         for grp in &mut groups {
             grp.acts = vec![Vec::new(); spatial.len()];
             grp.argmax = vec![Vec::new(); spatial.len()];
+            grp.dwt = spatial
+                .iter()
+                .map(|op| match op {
+                    Op::Conv { g, .. } => vec![0.0; dw_t_len(g)],
+                    _ => Vec::new(),
+                })
+                .collect();
             grow(&mut grp.tmp, tmp_len);
             for op in &spatial {
                 if let Op::Conv { g, .. } = op {
@@ -429,11 +442,19 @@ impl Engine {
             .for_each(|(gi, grp)| {
                 let _ftz = FtzGuard::new();
                 grp.partial[..sp].fill(0.0);
+                for d in &mut grp.dwt {
+                    d.fill(0.0);
+                }
                 let (i0, i1) = group_range(gi, n);
                 for (slot, i) in (i0..i1).enumerate() {
                     let x = &input[i * in_len..(i + 1) * in_len];
                     grp.da[..flat_len].copy_from_slice(&dflat[i * flat_len..(i + 1) * flat_len]);
                     spatial_backward(spatial, params, x, slot, grp);
+                }
+                for (op, dwt) in spatial.iter().zip(&grp.dwt) {
+                    if let Op::Conv { g, w_off, .. } = *op {
+                        weight_grad_from_t(dwt, &g, &mut grp.partial[w_off..]);
+                    }
                 }
             });
 
@@ -557,7 +578,6 @@ fn spatial_backward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mu
                 let len = ops[cl - 1].out_len();
                 &grp.acts[cl - 1][slot * len..(slot + 1) * len]
             };
-            let (pw, pb) = grp.partial.split_at_mut(b_off);
             conv_backward(
                 input,
                 &params[w_off..w_off + g.cout * g.kdim()],
@@ -566,8 +586,8 @@ fn spatial_backward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mu
                 &mut grp.db,
                 &mut grp.col,
                 &mut grp.dcol,
-                &mut pw[w_off..w_off + g.cout * g.kdim()],
-                &mut pb[..g.cout],
+                &mut grp.dwt[cl],
+                &mut grp.partial[b_off..b_off + g.cout],
                 (cl > 0).then_some(&mut grp.da[..]),
             );
             l = cl;
@@ -588,7 +608,6 @@ fn spatial_backward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mu
                 b_off,
                 relu,
             } => {
-                let (pw, pb) = grp.partial.split_at_mut(b_off);
                 conv_backward(
                     input,
                     &params[w_off..w_off + g.cout * g.kdim()],
@@ -597,8 +616,8 @@ fn spatial_backward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mu
                     &mut grp.da,
                     &mut grp.col,
                     &mut grp.dcol,
-                    &mut pw[w_off..w_off + g.cout * g.kdim()],
-                    &mut pb[..g.cout],
+                    &mut grp.dwt[l],
+                    &mut grp.partial[b_off..b_off + g.cout],
                     (l > 0).then_some(&mut grp.db[..]),
                 );
             }
