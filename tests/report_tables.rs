@@ -99,6 +99,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-step",
         "rl-wide",
         "rl-eps",
+        "rl-a-her",
         "rl-explore",
         "rl-explore-0",
     ] {
