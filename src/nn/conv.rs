@@ -660,8 +660,15 @@ pub fn weight_grad_from_t(dweight_t: &[f32], g: &ConvGeom, dweight: &mut [f32]) 
 }
 
 /// `dst[c·ldd + r] = src[r·lds + c]` for `r < rows`, `c < cols`, and zeros in the columns
-/// `rows..ldd` of each of `dst`'s `cols` rows.
-fn transpose_into(src: &[f32], rows: usize, cols: usize, lds: usize, dst: &mut [f32], ldd: usize) {
+/// `rows..ldd` of each of `dst`'s `cols` rows (exact copies: a layout change, no arithmetic).
+pub(crate) fn transpose_into(
+    src: &[f32],
+    rows: usize,
+    cols: usize,
+    lds: usize,
+    dst: &mut [f32],
+    ldd: usize,
+) {
     for (c, out) in dst[..cols * ldd].chunks_exact_mut(ldd).enumerate() {
         for (r, o) in out[..rows].iter_mut().enumerate() {
             *o = src[r * lds + c];
@@ -670,7 +677,8 @@ fn transpose_into(src: &[f32], rows: usize, cols: usize, lds: usize, dst: &mut [
     }
 }
 
-fn grow(v: &mut Vec<f32>, len: usize) {
+/// Lengthens `v` to at least `len` (zeros); never shortens it.
+pub(crate) fn grow(v: &mut Vec<f32>, len: usize) {
     if v.len() < len {
         v.resize(len, 0.0);
     }

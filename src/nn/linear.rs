@@ -6,6 +6,7 @@
 //! - `dW[o, l]` continues its chain with `fma(dy[b, o], x[b, l], ·)` for `b = 0, 1, …` (batch
 //!   order), and `dx[b, l]` sums `fma(dy[b, o], W[o, l], ·)` over `o` from 0.
 
+use super::conv::{grow, transpose_into};
 use super::gemm::{AView, Gemm};
 
 /// Forward: `y = x · Wᵀ + b`, then `max(·, 0)` if `relu`. `x` `[n, fin]`, `y` `[n, fout]`.
@@ -29,7 +30,7 @@ pub fn linear_forward(
         let (xt, yt) = &mut *s;
         grow(xt, fin * np);
         grow(yt, fout * np);
-        transpose_into(&x[..n * fin], n, fin, xt, np);
+        transpose_into(&x[..n * fin], n, fin, fin, xt, np);
         Gemm {
             m: fout,
             n: np,
@@ -122,23 +123,6 @@ pub fn linear_backward(
             accumulate: false,
         }
         .run(&mut dx[..n * fin]);
-    }
-}
-
-/// `dst[c·ldd + r] = src[r·cols + c]` (`src` row-major `rows × cols`), zeros in the columns
-/// `rows..ldd`.
-fn transpose_into(src: &[f32], rows: usize, cols: usize, dst: &mut [f32], ldd: usize) {
-    for (c, out) in dst[..cols * ldd].chunks_exact_mut(ldd).enumerate() {
-        for (r, o) in out[..rows].iter_mut().enumerate() {
-            *o = src[r * cols + c];
-        }
-        out[rows..].fill(0.0);
-    }
-}
-
-fn grow(v: &mut Vec<f32>, len: usize) {
-    if v.len() < len {
-        v.resize(len, 0.0);
     }
 }
 

@@ -23,7 +23,8 @@ use rayon::prelude::*;
 
 use super::activation::{relu_backward, relu_forward};
 use super::conv::{
-    ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
+    ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, dw_t_len, grow, scratch_len,
+    weight_grad_from_t,
 };
 use super::ftz::FtzGuard;
 use super::layout::{Arch, ArchError, Layer, ParamLayout};
@@ -128,12 +129,6 @@ fn fused_with_pool(ops: &[Op], l: usize) -> bool {
 
 fn group_range(g: usize, n: usize) -> (usize, usize) {
     (g * n / GRAD_GROUPS, (g + 1) * n / GRAD_GROUPS)
-}
-
-fn grow(v: &mut Vec<f32>, len: usize) {
-    if v.len() < len {
-        v.resize(len, 0.0);
-    }
 }
 
 impl Engine {
