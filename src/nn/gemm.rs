@@ -35,9 +35,11 @@ pub const MR: usize = 6;
 /// Columns of `C` per main tile (two 8-lane vectors of `B`): 6 × 2 = 12 accumulators.
 pub const NR: usize = 16;
 
-/// Products at most this many columns wide and taller than wide run row tile by row tile
-/// instead of column strip by column strip (the AVX2 path's loop order; no result depends
-/// on it).
+/// The AVX2 path's loop order (no result depends on it): products at most this many columns
+/// wide and taller than wide, and every `accumulate` product (whose `C` tiles are loaded and
+/// stored, so walking `C` row by row keeps them contiguous: fc1's weight gradient, `C` 256 ×
+/// 1,024, measured 48 → 51 GFLOP/s, within the run-to-run spread), run row tile by row tile
+/// instead of column strip by column strip.
 pub const ROW_MAJOR_ORDER_MAX_N: usize = 4 * NR;
 
 /// `A` as a strided view: element `(i, l)` at `data[i·rs + l·cs]`.
@@ -447,9 +449,10 @@ mod x86 {
             (h, h.min(rem))
         };
         if accumulate || (n <= ROW_MAJOR_ORDER_MAX_N && m > n) {
-            // Tall and narrow (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout): row
-            // tiles outermost, so the tile's rows of A (k long) stay in L1 while it passes
-            // over the few column strips of B, and A is read once.
+            // Tall and narrow (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout), or
+            // accumulating: row tiles outermost, so the tile's rows of A (k long) stay in L1
+            // while it passes over the column strips of B, A is read once, and C is walked in
+            // its own row order.
             let mut i = 0;
             while i < m {
                 let (h, mr) = height(i);
