@@ -306,6 +306,225 @@ fn quoted_and_planner_rows_need(d: &Path, header: &str, column: &str, cells: usi
     );
 }
 
+/// The page that lists every model measured is generated too: earlier shipped models from the
+/// reports kept in `experiments/imitate/earlier-shipped/`, 2-obstacle-only runs from their
+/// `checkpoint-evals.csv`.
+#[test]
+fn every_model_table_is_what_its_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/models.toml",
+        &["docs/experiments/README.md"],
+    );
+    assert_eq!(spec.rows.len(), 36);
+    assert!(table.starts_with(
+        "| model | how it was made | 2 obstacles | 3 obstacles | 4 obstacles | archive |\n"
+    ));
+    assert!(table.contains(
+        "| **96.3 % [93.6, 97.9]** | **91.7 % [88.0, 94.3]** | **85.3 % [80.9, 88.9]** | `fixtures/model/`"
+    ));
+    // The first two-run soup, from the report of the commit that shipped it.
+    assert!(table.contains("| 82.7 % [78.0, 86.5] | 76.3 % [71.2, 80.8] | 64.0 % [58.4, 69.2] |"));
+    // DAgger seed 8 → 10 at iteration 10, from its checkpoint evaluations (221 of 300).
+    assert!(table.contains("| 73.7 % [68.4, 78.3] | – | – |"));
+    // The planner's line of the shipped model's report.
+    assert!(table.contains("| 99.3 % | 97.0 % | 93.0 % |"));
+}
+
+/// The shipped model's lineage on its page, one row read from a CSV of success counts.
+#[test]
+fn lineage_table_is_what_its_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/lineage.toml",
+        &["docs/experiments/shipped-model.md"],
+    );
+    assert_eq!(spec.rows.len(), 6);
+    // The seed-33 pair's average: 282, 265 and 253 of 300.
+    assert!(table.contains("| 94.0 % [90.7, 96.2] | 88.3 % [84.2, 91.5] | 84.3 % [79.8, 88.0] |"));
+}
+
+/// The imitation page's table of which change gave which gain.
+#[test]
+fn dagger_gains_table_is_what_its_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/dagger-gains.toml",
+        &["docs/experiments/dagger.md"],
+    );
+    assert_eq!(spec.rows.len(), 21);
+    assert!(table.contains(
+        "| seed 7, iteration 6 | 59.0 % [53.4, 64.4] | 58.3 % [52.7, 63.8] | 45.7 % [40.1, 51.3] |"
+    ));
+}
+
+/// A `counts` row reads one line of a CSV of success counts; outcomes and actions are `–`.
+#[test]
+fn a_counts_row_reads_successes_out_of_its_scenes() {
+    let d = temp_dir("counts");
+    std::fs::write(
+        d.join("c.csv"),
+        "run,model,test2_successes,test3_successes\nr1,m1,30,301\nr1,m2,30,15\n",
+    )
+    .unwrap();
+    let spec = |model: &str| {
+        format!(
+            "obstacles = [2, 3]\noutcomes = true\n[[rows]]\nlabel = \"x\"\ncounts = \"c.csv\"\nrun = \"r1\"\nmodel = \"{model}\"\nscenes = 300\n"
+        )
+    };
+    let lines = table_lines(&d, &spec("m2"));
+    let rate = |k: u64| {
+        let i = rearrange::eval::wilson(k, 300, rearrange::eval::Z95);
+        format!(
+            "{:.1} % [{:.1}, {:.1}]",
+            k as f64 / 3.0,
+            100.0 * i.low,
+            100.0 * i.high
+        )
+    };
+    assert_eq!(
+        lines[2],
+        format!("| x | {} | {} | –; – | – / – |", rate(30), rate(15)),
+        "{lines:?}"
+    );
+    let table = |text: &str| load_spec(&d, text).and_then(|s| results_table(&s, &d));
+    let err = table(&spec("m1")).unwrap_err().to_string();
+    assert!(
+        err.contains("c.csv") && err.contains("test3_successes is not a count of 0 to 300"),
+        "{err}"
+    );
+    let err = table(&spec("m9")).unwrap_err().to_string();
+    assert!(
+        err.contains("no line of run \"r1\" and model \"m9\""),
+        "{err}"
+    );
+    let err = table(&spec("m2").replace("[2, 3]", "[2, 4]"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no column `test4_successes`"), "{err}");
+    let err = load_spec(&d, &spec("m2").replace("scenes = 300\n", ""))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("rows[0]") && err.contains("go together"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Text columns before and after the figures, a table without the actions column, bold rows,
+/// rows that cover only some obstacle counts, and rows read from `checkpoint-evals.csv`.
+#[test]
+fn text_columns_partial_rows_and_checkpoint_rows() {
+    let (d, summaries) = fixture_report("columns");
+    let two = summaries.iter().find(|s| s["obstacles"] == 2).unwrap();
+    let k = two["successes"].as_u64().unwrap();
+    let n = two["scenes"].as_u64().unwrap();
+    let interval = rearrange::eval::wilson(k, n, rearrange::eval::Z95);
+    let rate = |k: u64, n: u64, i: rearrange::eval::Interval| {
+        format!(
+            "{:.1} % [{:.1}, {:.1}]",
+            100.0 * k as f64 / n as f64,
+            100.0 * i.low,
+            100.0 * i.high
+        )
+    };
+    std::fs::write(
+        d.join("ck.csv"),
+        "iteration,steps,validation_successes,validation_rate,test_successes,test_rate,test_wilson_low,test_wilson_high,test_collisions,test_tool_out,test_object_out,test_timeouts\n\
+         0,0,1,0.0100,30,0.1000,0.07,0.14,200,50,10,10\n\
+         3,9,2,0.0200,45,0.2000,0.15,0.26,150,20,5,5\n",
+    )
+    .unwrap();
+    let header = "first = \"model\"\nbefore = [\"how\"]\nafter = [\"where\"]\nactions = false\n";
+    let lines = table_lines(
+        &d,
+        &format!(
+            "{header}[[rows]]\nlabel = \"m\"\nbold = true\nbefore = [\"h\"]\nafter = [\"w\"]\nfiles = [\"eval.json\"]\nobstacles = [2]\n\
+             [[rows]]\nlabel = \"c\"\nbefore = [\"h2\"]\nafter = [\"w2\"]\ncheckpoints = \"ck.csv\"\niteration = 0\n"
+        ),
+    );
+    assert_eq!(
+        lines[..2],
+        [
+            "| model | how | 2 obstacles | 3 obstacles | 4 obstacles | where |",
+            "|---|---|---|---|---|---|"
+        ],
+        "{lines:?}"
+    );
+    assert_eq!(
+        lines[2],
+        format!("| **m** | h | **{}** | – | – | w |", rate(k, n, interval)),
+        "{lines:?}"
+    );
+    // 30 of 300 (the counts add up to the scenes); the rate column agrees.
+    let i = rearrange::eval::wilson(30, 300, rearrange::eval::Z95);
+    assert_eq!(
+        lines[3],
+        format!("| c | h2 | {} | – | – | w2 |", rate(30, 300, i))
+    );
+
+    let load = |text: &str| load_spec(&d, &format!("{header}{text}"));
+    let table = |text: &str| load(text).and_then(|s| results_table(&s, &d));
+    let row = "[[rows]]\nlabel = \"r\"\nbefore = [\"h\"]\nafter = [\"w\"]\n";
+    // Iteration 3: 45 of 225 scenes, and the file's rate (0.2) agrees.
+    let err = table(&format!("{row}checkpoints = \"ck.csv\"\niteration = 3\n"));
+    assert!(err.is_ok(), "{err:?}");
+    std::fs::write(
+        d.join("bad.csv"),
+        "iteration,test_successes,test_rate,test_collisions,test_tool_out,test_object_out,test_timeouts\n1,45,0.3000,150,20,5,5\n",
+    )
+    .unwrap();
+    let err = table(&format!("{row}checkpoints = \"bad.csv\"\niteration = 1\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad.csv") && err.contains("test_rate 0.3 is not 45 of 225"),
+        "{err}"
+    );
+    let err = table(&format!("{row}checkpoints = \"ck.csv\"\niteration = 7\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("ck.csv") && err.contains("no iteration 7"),
+        "{err}"
+    );
+    for (text, says) in [
+        (
+            "checkpoints = \"ck.csv\"\n",
+            "`checkpoints` and `iteration` go together",
+        ),
+        (
+            "quoted = [\"1\", \"2\", \"3\"]\nobstacles = [2]\n",
+            "`obstacles` goes only with `files`",
+        ),
+        (
+            "files = [\"eval.json\"]\nobstacles = [5]\n",
+            "obstacles has 5",
+        ),
+    ] {
+        let err = load(&format!("{row}{text}")).unwrap_err().to_string();
+        assert!(err.contains("rows[0]") && err.contains(says), "{err}");
+    }
+    let err = load("[[rows]]\nlabel = \"r\"\nbefore = [\"h\", \"x\"]\nafter = [\"w\"]\nquoted = [\"1\", \"2\", \"3\"]\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("before has 2 cells; the table's `before` has 1"),
+        "{err}"
+    );
+    // Without the actions column a quoted row has one cell per obstacle count.
+    let err = load(&format!("{row}quoted = [\"1\", \"2\", \"3\", \"4\"]\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("has 4 cells; the table has 3"), "{err}");
+    let err = load_spec(
+        &d,
+        "obstacles = [3]\n[[rows]]\nlabel = \"r\"\ncheckpoints = \"ck.csv\"\niteration = 0\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("a count the table lacks"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// With `all = true` a column pools every listed obstacle count's sets: the successes and
 /// scenes added up, the rate and its Wilson interval recomputed from them.
 #[test]

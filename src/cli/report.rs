@@ -17,13 +17,17 @@ use rearrange::util::write_atomic;
 /// Arguments of `rearrange report`.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// The table's spec: TOML `[[rows]]`, each with a `label` and `files` (eval --json reports
-    /// pooled per obstacle count), `explore` and `sampler` (one sampler's line of an explore
-    /// --json file), `quoted` (published figures) or `planner` (an
-    /// `eval --planner-budget` text report); top-level `obstacles` (the columns, default
-    /// [2, 3, 4]), `all = true` (a column pooling them) and `outcomes = true` (a column of
-    /// collisions / tool off / object off / timeouts). The block it fills in a document is
-    /// named after the file (`results.toml` fills `<!-- results:results -->` … `<!-- /results:results -->`).
+    /// The table's spec: TOML `[[rows]]`, each with a `label` and one source: `files` (eval
+    /// --json reports pooled per obstacle count; `obstacles` if they cover only some),
+    /// `explore` and `sampler` (one sampler's line of an explore --json file), `checkpoints`
+    /// and `iteration` (one line of an imitate run's checkpoint-evals.csv), `counts`, `run`,
+    /// `model` and `scenes` (a CSV of success counts), `quoted` (published figures) or
+    /// `planner` (an `eval --planner-budget` text report); optional `before`, `after` (text
+    /// cells) and `bold`. Top-level: `obstacles` (the columns, default [2, 3, 4]), `all = true`
+    /// (a column pooling them), `outcomes = true` (collisions / tool off / object off /
+    /// timeouts), `actions = false` (no mean-actions column), `first`, `before`, `after`
+    /// (headers). The block it fills in a document is named after the file (`results.toml`
+    /// fills `<!-- results:results -->` … `<!-- /results:results -->`).
     #[arg(long, value_name = "FILE.toml")]
     pub spec: PathBuf,
     /// Paths in the spec are relative to this directory (default: the current one).

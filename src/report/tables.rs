@@ -2,8 +2,9 @@
 //!
 //! A table is declared by a TOML spec ([`TableSpec`]): one row per policy, each naming the
 //! `eval --json` files whose sets it pools per obstacle count (or one sampler's line of an
-//! `explore --json` file, or quoting a published figure, or reading the planner's line of an
-//! `eval --planner-budget` report). [`results_table`]
+//! `explore --json` file, or one iteration of an `imitate` run's `checkpoint-evals.csv`, or
+//! quoting a published figure, or reading the planner's line of an `eval --planner-budget`
+//! report), with optional text columns before and after the rates. [`results_table`]
 //! writes the Markdown table; [`splice`] puts it between the markers
 //! `<!-- results:NAME -->` and `<!-- /results:NAME -->` of a document, so a test can check
 //! that a committed document holds exactly what the reports say.
@@ -57,6 +58,20 @@ pub enum ReportError {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableSpec {
+    /// The first column's header (default `policy`).
+    #[serde(default = "default_first")]
+    pub first: String,
+    /// Headers of text columns between the label and the rates; each row gives one cell per
+    /// header in its `before`.
+    #[serde(default)]
+    pub before: Vec<String>,
+    /// Headers of text columns after the last figure; each row gives one cell per header in its
+    /// `after`.
+    #[serde(default)]
+    pub after: Vec<String>,
+    /// Whether the last figure column gives the mean actions of successes (default true).
+    #[serde(default = "default_true")]
+    pub actions: bool,
     /// The obstacle counts of the columns (default 2, 3, 4).
     #[serde(default = "default_obstacles")]
     pub obstacles: Vec<usize>,
@@ -77,8 +92,20 @@ fn default_obstacles() -> Vec<usize> {
     vec![2, 3, 4]
 }
 
+fn default_first() -> String {
+    "policy".to_string()
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// The obstacle count of the test set in an `imitate` run's `checkpoint-evals.csv` (the
+/// training count; the file does not name it).
+pub const CHECKPOINT_OBSTACLES: usize = 2;
+
 /// One row: a label and where its figures come from (exactly one of `files`, `explore`,
-/// `quoted`, `planner`).
+/// `checkpoints`, `counts`, `quoted`, `planner`).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RowSpec {
@@ -104,6 +131,41 @@ pub struct RowSpec {
     /// With `planner`: what to call the agent of that report in the actions cell.
     #[serde(default = "default_agent")]
     pub agent: String,
+    /// An `imitate` run's `checkpoint-evals.csv` (relative to the repository root): the row is
+    /// its `iteration`'s test set, which has [`CHECKPOINT_OBSTACLES`] obstacles; the other
+    /// counts' cells are `–`, and so is the mean action count, which the file lacks.
+    #[serde(default)]
+    pub checkpoints: Option<PathBuf>,
+    /// With `checkpoints`: which iteration's line.
+    #[serde(default)]
+    pub iteration: Option<usize>,
+    /// A CSV of success counts with the columns `run`, `model` and `test{N}_successes` for
+    /// each of the table's obstacle counts N (relative to the repository root): the row is the
+    /// line of `run` and `model`, each count out of `scenes`. Outcomes and actions are `–`.
+    #[serde(default)]
+    pub counts: Option<PathBuf>,
+    /// With `counts`: the `run` column's value.
+    #[serde(default)]
+    pub run: Option<String>,
+    /// With `counts`: the `model` column's value.
+    #[serde(default)]
+    pub model: Option<String>,
+    /// With `counts`: the scenes of each set.
+    #[serde(default)]
+    pub scenes: Option<usize>,
+    /// With `files`: the obstacle counts its reports cover, if not all of the table's; the
+    /// others' cells are `–`.
+    #[serde(default)]
+    pub obstacles: Option<Vec<usize>>,
+    /// The cells of the table's `before` columns.
+    #[serde(default)]
+    pub before: Vec<String>,
+    /// The cells of the table's `after` columns.
+    #[serde(default)]
+    pub after: Vec<String>,
+    /// Whether the label and the figures are set in bold.
+    #[serde(default)]
+    pub bold: bool,
 }
 
 fn default_agent() -> String {
@@ -121,16 +183,56 @@ impl TableSpec {
         for (i, r) in spec.rows.iter().enumerate() {
             let sources = usize::from(!r.files.is_empty())
                 + usize::from(r.explore.is_some())
+                + usize::from(r.checkpoints.is_some())
+                + usize::from(r.counts.is_some())
                 + usize::from(!r.quoted.is_empty())
                 + usize::from(r.planner.is_some());
+            let bad = |message: String| ReportError::Spec {
+                path: path.to_path_buf(),
+                message: format!("rows[{i}] ({:?}){message}", r.label),
+            };
             if sources != 1 {
-                return Err(ReportError::Spec {
-                    path: path.to_path_buf(),
-                    message: format!(
-                        "rows[{i}] ({:?}) must have exactly one of `files`, `explore`, `quoted`, `planner`",
-                        r.label
-                    ),
-                });
+                return Err(bad(
+                    " must have exactly one of `files`, `explore`, `checkpoints`, `counts`, `quoted`, `planner`"
+                        .into(),
+                ));
+            }
+            let with_counts = [r.run.is_some(), r.model.is_some(), r.scenes.is_some()];
+            if with_counts.iter().any(|&b| b != r.counts.is_some()) {
+                return Err(bad(
+                    ": `counts`, `run`, `model` and `scenes` go together".into()
+                ));
+            }
+            if r.checkpoints.is_some() != r.iteration.is_some() {
+                return Err(bad(": `checkpoints` and `iteration` go together".into()));
+            }
+            if r.checkpoints.is_some() && !spec.obstacles.contains(&CHECKPOINT_OBSTACLES) {
+                return Err(bad(format!(
+                    ": a `checkpoints` row has {CHECKPOINT_OBSTACLES} obstacles, a count the table lacks"
+                )));
+            }
+            if let Some(counts) = &r.obstacles {
+                if r.files.is_empty() {
+                    return Err(bad(": `obstacles` goes only with `files`".into()));
+                }
+                if let Some(n) = counts.iter().find(|n| !spec.obstacles.contains(n)) {
+                    return Err(bad(format!(
+                        ".obstacles has {n}, which is not one of the table's {:?}",
+                        spec.obstacles
+                    )));
+                }
+            }
+            for (cells, headers, field) in [
+                (&r.before, &spec.before, "before"),
+                (&r.after, &spec.after, "after"),
+            ] {
+                if cells.len() != headers.len() {
+                    return Err(bad(format!(
+                        ".{field} has {} cells; the table's `{field}` has {} headers",
+                        cells.len(),
+                        headers.len()
+                    )));
+                }
             }
             if r.explore.is_some() != r.sampler.is_some() {
                 return Err(ReportError::Spec {
@@ -141,20 +243,21 @@ impl TableSpec {
                     ),
                 });
             }
-            let columns = spec.columns();
-            if !r.quoted.is_empty() && r.quoted.len() != columns + 1 {
+            let figures = spec.figures();
+            if !r.quoted.is_empty() && r.quoted.len() != figures {
                 return Err(ReportError::Spec {
                     path: path.to_path_buf(),
                     message: format!(
-                        "rows[{i}].quoted has {} cells; the table has {} (one per obstacle count{}{} and the actions)",
+                        "rows[{i}].quoted has {} cells; the table has {} (one per obstacle count{}{}{})",
                         r.quoted.len(),
-                        columns + 1,
+                        figures,
                         if spec.all { ", one for `all`" } else { "" },
                         if spec.outcomes {
                             ", one for `outcomes`"
                         } else {
                             ""
-                        }
+                        },
+                        if spec.actions { " and the actions" } else { "" }
                     ),
                 });
             }
@@ -178,6 +281,11 @@ impl TableSpec {
     fn columns(&self) -> usize {
         self.obstacles.len() + usize::from(self.all) + usize::from(self.outcomes)
     }
+
+    /// The number of figure columns: [`Self::columns`] and the actions, if the table has them.
+    fn figures(&self) -> usize {
+        self.columns() + usize::from(self.actions)
+    }
 }
 
 fn read(path: &Path) -> Result<String, ReportError> {
@@ -199,37 +307,205 @@ pub fn percent_interval(s: &Summary) -> String {
 
 /// The Markdown table of `spec`, every path relative to `root`.
 pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportError> {
-    let mut out = String::from("| policy |");
-    for n in &spec.obstacles {
-        out.push_str(&format!(" {n} obstacles |"));
-    }
+    let mut headers = vec![spec.first.clone()];
+    headers.extend(spec.before.iter().cloned());
+    headers.extend(spec.obstacles.iter().map(|n| format!("{n} obstacles")));
     if spec.all {
-        out.push_str(" all |");
+        headers.push("all".into());
     }
     if spec.outcomes {
-        out.push_str(" collisions / tool off / object off / timeouts |");
+        headers.push("collisions / tool off / object off / timeouts".into());
     }
-    out.push_str(" mean actions of successes |\n|---|");
-    for _ in 0..spec.columns() {
+    if spec.actions {
+        headers.push("mean actions of successes".into());
+    }
+    headers.extend(spec.after.iter().cloned());
+    let mut out = format!("| {} |\n|", headers.join(" | "));
+    for _ in &headers {
         out.push_str("---|");
     }
-    out.push_str("---|\n");
+    out.push('\n');
     for row in &spec.rows {
-        let cells = if !row.quoted.is_empty() {
+        let mut figures = if !row.quoted.is_empty() {
             row.quoted.clone()
         } else if let Some(p) = &row.planner {
-            planner_cells(&root.join(p), &spec.obstacles, &row.agent)?
+            let mut cells = planner_cells(&root.join(p), &spec.obstacles, &row.agent)?;
+            if !spec.actions {
+                cells.pop();
+            }
+            cells
         } else if let (Some(p), Some(sampler)) = (&row.explore, &row.sampler) {
             pooled_cells(
                 &explore_sets(&root.join(p), sampler, &spec.obstacles)?,
+                &spec.obstacles,
+                spec,
+            )
+        } else if let (Some(p), Some(run), Some(model), Some(scenes)) =
+            (&row.counts, &row.run, &row.model, row.scenes)
+        {
+            let sets = counted_sets(&root.join(p), run, model, scenes, &spec.obstacles)?;
+            let mut cells = pooled_cells(&sets, &spec.obstacles, spec);
+            // The file has the successes only: no outcomes, no actions.
+            let dashes = |sep: &str| vec![DASH; spec.obstacles.len()].join(sep);
+            if spec.outcomes {
+                cells[spec.obstacles.len() + usize::from(spec.all)] = dashes("; ");
+            }
+            if spec.actions {
+                *cells.last_mut().expect("the actions column") = dashes(" / ");
+            }
+            cells
+        } else if let (Some(p), Some(it)) = (&row.checkpoints, row.iteration) {
+            pooled_cells(
+                &[checkpoint_set(&root.join(p), it)?],
+                &[CHECKPOINT_OBSTACLES],
                 spec,
             )
         } else {
-            pooled_cells(&eval_sets(&row.files, root, &spec.obstacles)?, spec)
+            let counts = row.obstacles.as_deref().unwrap_or(&spec.obstacles);
+            pooled_cells(&eval_sets(&row.files, root, counts)?, counts, spec)
         };
-        out.push_str(&format!("| {} | {} |\n", row.label, cells.join(" | ")));
+        let mut label = row.label.clone();
+        if row.bold {
+            label = bold(&label);
+            for c in figures.iter_mut().filter(|c| c.as_str() != DASH) {
+                *c = bold(c);
+            }
+        }
+        let mut cells = vec![label];
+        cells.extend(row.before.iter().cloned());
+        cells.extend(figures);
+        cells.extend(row.after.iter().cloned());
+        out.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
     Ok(out)
+}
+
+/// The cell of a figure a row does not have.
+const DASH: &str = "–";
+
+fn bold(cell: &str) -> String {
+    format!("**{cell}**")
+}
+
+/// The sets of the line of `run` and `model` in a CSV of success counts, one per obstacle
+/// count of `obstacles`, each out of `scenes` (outcomes not known, left at 0).
+fn counted_sets(
+    path: &Path,
+    run: &str,
+    model: &str,
+    scenes: usize,
+    obstacles: &[usize],
+) -> Result<Vec<Summary>, ReportError> {
+    let bad = |message: String| ReportError::Report {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = read(path)?;
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let headers = reader
+        .headers()
+        .map_err(|e| bad(format!("not a CSV file: {e}")))?
+        .clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(format!("has no column `{name}`")))
+    };
+    let (run_at, model_at) = (column("run")?, column("model")?);
+    let count_at: Vec<usize> = obstacles
+        .iter()
+        .map(|n| column(&format!("test{n}_successes")))
+        .collect::<Result<_, _>>()?;
+    for record in reader.records() {
+        let record = record.map_err(|e| bad(format!("not a CSV file: {e}")))?;
+        if record.get(run_at) != Some(run) || record.get(model_at) != Some(model) {
+            continue;
+        }
+        return obstacles
+            .iter()
+            .zip(&count_at)
+            .map(|(&n, &at)| {
+                let successes: usize = record
+                    .get(at)
+                    .and_then(|c| c.parse().ok())
+                    .filter(|&k| k <= scenes)
+                    .ok_or_else(|| {
+                        bad(format!(
+                            "{run:?}, {model:?}: test{n}_successes is not a count of 0 to {scenes}"
+                        ))
+                    })?;
+                let counts = Summary {
+                    obstacles: n,
+                    scenes,
+                    successes,
+                    ..Summary::default()
+                };
+                Ok(Summary {
+                    mean_steps_success: None,
+                    ..pool([&counts])
+                })
+            })
+            .collect();
+    }
+    Err(bad(format!(
+        "has no line of run {run:?} and model {model:?}"
+    )))
+}
+
+/// The test set of iteration `iteration` of an `imitate` run's `checkpoint-evals.csv`, as a
+/// set of [`CHECKPOINT_OBSTACLES`] obstacles without a mean action count; its rate must be
+/// that of its counts.
+fn checkpoint_set(path: &Path, iteration: usize) -> Result<Summary, ReportError> {
+    #[derive(Deserialize)]
+    struct Line {
+        iteration: usize,
+        test_successes: usize,
+        test_rate: f64,
+        test_collisions: usize,
+        test_tool_out: usize,
+        test_object_out: usize,
+        test_timeouts: usize,
+    }
+    let bad = |message: String| ReportError::Report {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = read(path)?;
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    for line in reader.deserialize::<Line>() {
+        let l = line.map_err(|e| bad(format!("not a `checkpoint-evals.csv` file: {e}")))?;
+        if l.iteration != iteration {
+            continue;
+        }
+        let counts = Summary {
+            obstacles: CHECKPOINT_OBSTACLES,
+            scenes: l.test_successes
+                + l.test_collisions
+                + l.test_tool_out
+                + l.test_object_out
+                + l.test_timeouts,
+            successes: l.test_successes,
+            collisions: l.test_collisions,
+            tool_out_of_bounds: l.test_tool_out,
+            object_out_of_bounds: l.test_object_out,
+            timeouts: l.test_timeouts,
+            ..Summary::default()
+        };
+        // The rate and interval of the counts; the file has no action counts.
+        let set = Summary {
+            mean_steps_success: None,
+            ..pool([&counts])
+        };
+        if (set.success_rate - l.test_rate).abs() > 5e-5 {
+            return Err(bad(format!(
+                "iteration {iteration}: test_rate {} is not {} of {} scenes",
+                l.test_rate, set.successes, set.scenes
+            )));
+        }
+        return Ok(set);
+    }
+    Err(bad(format!("has no iteration {iteration}")))
 }
 
 /// The sets of `files`' `eval --json` reports, each of which must have every obstacle count.
@@ -296,17 +572,30 @@ fn explore_sets(
         .collect()
 }
 
-/// A row's cells from its sets: each obstacle count's pooled rate, then `all` and the
-/// outcomes if the table has them, then the mean actions.
-fn pooled_cells(sets: &[Summary], spec: &TableSpec) -> Vec<String> {
+/// A row's cells from its sets, which cover the obstacle counts `have`: each of the table's
+/// counts' pooled rate (`–` for a count not in `have`), then `all` and the outcomes if the
+/// table has them, then the mean actions if it has them.
+fn pooled_cells(sets: &[Summary], have: &[usize], spec: &TableSpec) -> Vec<String> {
     let obstacles = &spec.obstacles;
-    let pooled: Vec<Summary> = obstacles
+    let pooled: Vec<Option<Summary>> = obstacles
         .iter()
-        .map(|&n| pool(sets.iter().filter(|s| s.obstacles == n)))
+        .map(|&n| {
+            have.contains(&n)
+                .then(|| pool(sets.iter().filter(|s| s.obstacles == n)))
+        })
         .collect();
-    let mut cells: Vec<String> = pooled.iter().map(percent_interval).collect();
+    let or_dash = |f: &dyn Fn(&Summary) -> String| -> Vec<String> {
+        pooled
+            .iter()
+            .map(|p| p.as_ref().map_or(DASH.to_string(), f))
+            .collect()
+    };
+    let mut cells = or_dash(&percent_interval);
     if spec.all {
-        let every = pool(sets.iter().filter(|s| obstacles.contains(&s.obstacles)));
+        let every = pool(
+            sets.iter()
+                .filter(|s| obstacles.contains(&s.obstacles) && have.contains(&s.obstacles)),
+        );
         cells.push(format!(
             "{} of {} ({})",
             thousands(every.successes as u64),
@@ -315,25 +604,21 @@ fn pooled_cells(sets: &[Summary], spec: &TableSpec) -> Vec<String> {
         ));
     }
     if spec.outcomes {
-        let ends: Vec<String> = pooled
-            .iter()
-            .map(|s| {
-                format!(
-                    "{} / {} / {} / {}",
-                    s.collisions, s.tool_out_of_bounds, s.object_out_of_bounds, s.timeouts
-                )
-            })
-            .collect();
+        let ends = or_dash(&|s: &Summary| {
+            format!(
+                "{} / {} / {} / {}",
+                s.collisions, s.tool_out_of_bounds, s.object_out_of_bounds, s.timeouts
+            )
+        });
         cells.push(ends.join("; "));
     }
-    let actions: Vec<String> = pooled
-        .iter()
-        .map(|s| {
+    if spec.actions {
+        let actions = or_dash(&|s: &Summary| {
             s.mean_steps_success
-                .map_or("–".into(), |m| format!("{m:.1}"))
-        })
-        .collect();
-    cells.push(actions.join(" / "));
+                .map_or(DASH.into(), |m| format!("{m:.1}"))
+        });
+        cells.push(actions.join(" / "));
+    }
     cells
 }
 
