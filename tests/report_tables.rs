@@ -5,7 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
-use rearrange::report::tables::{ReportError, TableSpec, block, results_table, splice};
+use rearrange::report::tables::{
+    ReportError, TableSpec, block, figure_text, results_table, splice, splice_figures,
+};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -353,6 +355,117 @@ fn dagger_gains_table_is_what_its_reports_give() {
     assert!(table.contains(
         "| seed 7, iteration 6 | 59.0 % [53.4, 64.4] | 58.3 % [52.7, 63.8] | 45.7 % [40.1, 51.3] |"
     ));
+}
+
+/// The figures in the prose of the experiments overview and of the shipped model's page are
+/// what their reports give.
+#[test]
+fn prose_figures_are_what_their_reports_give() {
+    for (spec, doc, figures) in [
+        (
+            "docs/experiments/overview.toml",
+            "docs/experiments/README.md",
+            20,
+        ),
+        (
+            "docs/experiments/shipped-model-prose.toml",
+            "docs/experiments/shipped-model.md",
+            6,
+        ),
+    ] {
+        let loaded = TableSpec::load(&root().join(spec)).unwrap();
+        let text = std::fs::read_to_string(root().join(doc)).unwrap();
+        let written = splice_figures(&text, doc, &loaded, &root()).unwrap();
+        assert!(
+            written == text,
+            "{doc}'s figures are stale: run `rearrange report --spec {spec} --into {doc}`"
+        );
+        assert_eq!(loaded.figures.len(), figures, "{spec}");
+    }
+    let overview = std::fs::read_to_string(root().join("docs/experiments/README.md")).unwrap();
+    assert!(overview.contains("<!-- figure:shipped-1500-2 -->96.6 % [95.6, 97.4]<!-- /figure -->"));
+}
+
+/// A figure is one obstacle count's sets pooled, in one of three forms; every occurrence of
+/// its markers is rewritten, and a missing or unclosed marker or a bad name is refused.
+#[test]
+fn figures_are_written_between_their_markers() {
+    let (d, summaries) = fixture_report("figures");
+    let s4 = summaries.iter().find(|s| s["obstacles"] == 4).unwrap();
+    let (k, n) = (
+        s4["successes"].as_u64().unwrap(),
+        s4["scenes"].as_u64().unwrap(),
+    );
+    // The same report twice: the counts double, the rate stays.
+    let spec = load_spec(
+        &d,
+        "[[figures]]\nname = \"a\"\nfiles = [\"eval.json\"]\nobstacles = 4\n\
+         [[figures]]\nname = \"b-2\"\nfiles = [\"eval.json\", \"eval.json\"]\nobstacles = 4\nform = \"count\"\n\
+         [[figures]]\nname = \"c\"\nfiles = [\"eval.json\"]\nobstacles = 4\nform = \"percent\"\n",
+    )
+    .unwrap();
+    let i = rearrange::eval::wilson(k, n, rearrange::eval::Z95);
+    let i2 = rearrange::eval::wilson(2 * k, 2 * n, rearrange::eval::Z95);
+    let pct = 100.0 * k as f64 / n as f64;
+    let rate = format!("{pct:.1} % [{:.1}, {:.1}]", 100.0 * i.low, 100.0 * i.high);
+    assert_eq!(figure_text(&spec.figures[0], &d).unwrap(), rate);
+    assert_eq!(
+        figure_text(&spec.figures[1], &d).unwrap(),
+        format!(
+            "{} of {} ({pct:.1} % [{:.1}, {:.1}])",
+            2 * k,
+            2 * n,
+            100.0 * i2.low,
+            100.0 * i2.high
+        )
+    );
+    let doc = "x <!-- figure:a -->old<!-- /figure --> y <!-- figure:a --><!-- /figure -->\n\
+               <!-- figure:b-2 -->?<!-- /figure --> <!-- figure:c -->1 %<!-- /figure -->";
+    let out = splice_figures(doc, "d.md", &spec, &d).unwrap();
+    assert_eq!(
+        out,
+        format!(
+            "x <!-- figure:a -->{rate}<!-- /figure --> y <!-- figure:a -->{rate}<!-- /figure -->\n\
+             <!-- figure:b-2 -->{}<!-- /figure --> <!-- figure:c -->{pct:.1} %<!-- /figure -->",
+            figure_text(&spec.figures[1], &d).unwrap()
+        )
+    );
+    // Written again, nothing changes.
+    assert_eq!(splice_figures(&out, "d.md", &spec, &d).unwrap(), out);
+    let err = splice_figures("<!-- figure:a -->1<!-- /figure -->", "d.md", &spec, &d)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("d.md") && err.contains("figure:b-2"), "{err}");
+    let err = splice_figures(&format!("{doc} <!-- figure:c -->"), "d.md", &spec, &d)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("`c` has no <!-- /figure -->"), "{err}");
+    for (text, says) in [
+        (
+            "[[figures]]\nname = \"A b\"\nfiles = [\"eval.json\"]\nobstacles = 2\n",
+            "lower-case",
+        ),
+        (
+            "[[figures]]\nname = \"a\"\nfiles = [\"eval.json\"]\nobstacles = 2\n[[figures]]\nname = \"a\"\nfiles = [\"eval.json\"]\nobstacles = 3\n",
+            "figures[1] (\"a\"): the name is used twice",
+        ),
+        (
+            "[[figures]]\nname = \"a\"\nfiles = []\nobstacles = 2\n",
+            "`files` is empty",
+        ),
+        ("obstacles = [2]\n", "neither `[[rows]]` nor `[[figures]]`"),
+    ] {
+        let err = load_spec(&d, text).unwrap_err().to_string();
+        assert!(err.contains(says), "{err}");
+    }
+    let seven = load_spec(
+        &d,
+        "[[figures]]\nname = \"a\"\nfiles = [\"eval.json\"]\nobstacles = 7\n",
+    )
+    .unwrap();
+    let err = figure_text(&seven.figures[0], &d).unwrap_err().to_string();
+    assert!(err.contains("no set with 7 obstacles"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// A `counts` row reads one line of a CSV of success counts; outcomes and actions are `–`.

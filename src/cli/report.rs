@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::report::tables::{TableSpec, block, results_table, splice};
+use rearrange::report::tables::{TableSpec, results_table, splice, splice_figures};
 use rearrange::util::write_atomic;
 
 /// Arguments of `rearrange report`.
@@ -44,37 +44,65 @@ pub struct ReportArgs {
 /// Runs `rearrange report`.
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let spec = TableSpec::load(&args.spec)?;
-    let table = results_table(&spec, &args.root)?;
+    let table = if spec.rows.is_empty() {
+        None
+    } else {
+        Some(results_table(&spec, &args.root)?)
+    };
     let name = args
         .spec
         .file_stem()
         .and_then(|s| s.to_str())
         .context("--spec has no file name")?
         .to_string();
+    // The document with this spec's table and figures written in.
+    let written = |doc: &PathBuf| -> anyhow::Result<(String, String)> {
+        let text = std::fs::read_to_string(doc)
+            .with_context(|| format!("cannot read {}", doc.display()))?;
+        let doc_name = doc.display().to_string();
+        let mut new = match &table {
+            Some(t) => splice(&text, &doc_name, &name, t)?,
+            None => text.clone(),
+        };
+        new = splice_figures(&new, &doc_name, &spec, &args.root)?;
+        Ok((text, new))
+    };
+    let what = match (&table, spec.figures.len()) {
+        (Some(_), 0) => format!("the table `{name}`"),
+        (Some(_), n) => format!("the table `{name}` and {n} figures"),
+        (None, n) => format!("{n} figures of `{name}`"),
+    };
     match (&args.into, &args.check) {
         (Some(doc), _) => {
-            let text = std::fs::read_to_string(doc)
-                .with_context(|| format!("cannot read {}", doc.display()))?;
-            let new = splice(&text, &doc.display().to_string(), &name, &table)?;
+            let (_, new) = written(doc)?;
             write_atomic(doc, new.as_bytes())
                 .with_context(|| format!("cannot write {}", doc.display()))?;
-            eprintln!("wrote the table `{name}` into {}", doc.display());
+            eprintln!("wrote {what} into {}", doc.display());
         }
         (None, Some(doc)) => {
-            let text = std::fs::read_to_string(doc)
-                .with_context(|| format!("cannot read {}", doc.display()))?;
-            let found = block(&text, &doc.display().to_string(), &name)?;
-            if found != table {
+            let (old, new) = written(doc)?;
+            if old != new {
                 bail!(
-                    "{}: the table `{name}` differs from what its reports give; run `rearrange report --spec {} --into {}`",
+                    "{} differs from what the reports give ({what}); run `rearrange report --spec {} --into {}`",
                     doc.display(),
                     args.spec.display(),
                     doc.display()
                 );
             }
-            eprintln!("{}: the table `{name}` is its reports'", doc.display());
+            eprintln!("{}: {what}: as the reports give", doc.display());
         }
-        (None, None) => print!("{table}"),
+        (None, None) => {
+            if let Some(t) = &table {
+                print!("{t}");
+            }
+            for f in &spec.figures {
+                println!(
+                    "{}: {}",
+                    f.name,
+                    rearrange::report::tables::figure_text(f, &args.root)?
+                );
+            }
+        }
     }
     Ok(())
 }

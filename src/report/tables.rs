@@ -7,7 +7,9 @@
 //! report), with optional text columns before and after the rates. [`results_table`]
 //! writes the Markdown table; [`splice`] puts it between the markers
 //! `<!-- results:NAME -->` and `<!-- /results:NAME -->` of a document, so a test can check
-//! that a committed document holds exactly what the reports say.
+//! that a committed document holds exactly what the reports say. Single figures in prose
+//! ([`FigureSpec`]) are written the same way between `<!-- figure:NAME -->` and
+//! `<!-- /figure -->` ([`splice_figures`]).
 
 use std::path::{Path, PathBuf};
 
@@ -84,8 +86,41 @@ pub struct TableSpec {
     /// actions (default false).
     #[serde(default)]
     pub outcomes: bool,
-    /// The rows, in order.
+    /// The rows, in order (none for a spec of figures only).
+    #[serde(default)]
     pub rows: Vec<RowSpec>,
+    /// Single figures for prose (`[[figures]]`), each written between the markers
+    /// `<!-- figure:NAME -->` and `<!-- /figure -->` of a document.
+    #[serde(default)]
+    pub figures: Vec<FigureSpec>,
+}
+
+/// One figure in prose: one obstacle count's sets of some `eval --json` reports, pooled.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureSpec {
+    /// Its name in the document's markers (lower-case letters, digits and `-`).
+    pub name: String,
+    /// `eval --json` files (paths relative to the repository root), pooled.
+    pub files: Vec<PathBuf>,
+    /// The obstacle count of the sets.
+    pub obstacles: usize,
+    /// How it is written (default `rate`).
+    #[serde(default)]
+    pub form: FigureForm,
+}
+
+/// How a [`FigureSpec`] is written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureForm {
+    /// `96.3 % [93.6, 97.9]`.
+    #[default]
+    Rate,
+    /// `96.3 %`.
+    Percent,
+    /// `289 of 300 (96.3 % [93.6, 97.9])`.
+    Count,
 }
 
 fn default_obstacles() -> Vec<usize> {
@@ -180,6 +215,28 @@ impl TableSpec {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        if spec.rows.is_empty() && spec.figures.is_empty() {
+            return Err(ReportError::Spec {
+                path: path.to_path_buf(),
+                message: "has neither `[[rows]]` nor `[[figures]]`".into(),
+            });
+        }
+        for (i, f) in spec.figures.iter().enumerate() {
+            let bad = |message: String| ReportError::Spec {
+                path: path.to_path_buf(),
+                message: format!("figures[{i}] ({:?}): {message}", f.name),
+            };
+            let valid = |c: char| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-';
+            if f.name.is_empty() || !f.name.chars().all(valid) {
+                return Err(bad("a name is lower-case letters, digits and `-`".into()));
+            }
+            if spec.figures[..i].iter().any(|g| g.name == f.name) {
+                return Err(bad("the name is used twice".into()));
+            }
+            if f.files.is_empty() {
+                return Err(bad("`files` is empty".into()));
+            }
+        }
         for (i, r) in spec.rows.iter().enumerate() {
             let sources = usize::from(!r.files.is_empty())
                 + usize::from(r.explore.is_some())
@@ -666,6 +723,69 @@ fn planner_cells(
         ratios.join(" / ")
     ));
     Ok(solved)
+}
+
+/// The text of `figure`, every path relative to `root`.
+pub fn figure_text(figure: &FigureSpec, root: &Path) -> Result<String, ReportError> {
+    let n = figure.obstacles;
+    let sets = eval_sets(&figure.files, root, &[n])?;
+    let s = pool(sets.iter().filter(|s| s.obstacles == n));
+    Ok(match figure.form {
+        FigureForm::Rate => percent_interval(&s),
+        FigureForm::Percent => format!("{:.1} %", 100.0 * s.success_rate),
+        FigureForm::Count => format!(
+            "{} of {} ({})",
+            thousands(s.successes as u64),
+            thousands(s.scenes as u64),
+            percent_interval(&s)
+        ),
+    })
+}
+
+/// `doc` with every figure of `spec` written between its markers `<!-- figure:NAME -->` and
+/// `<!-- /figure -->` (each must appear at least once; every occurrence is rewritten).
+pub fn splice_figures(
+    doc: &str,
+    doc_name: &str,
+    spec: &TableSpec,
+    root: &Path,
+) -> Result<String, ReportError> {
+    let mut out = doc.to_string();
+    for f in &spec.figures {
+        let text = figure_text(f, root)?;
+        let open = figure_marker(&f.name);
+        let mut next = String::with_capacity(out.len());
+        let mut rest = out.as_str();
+        let mut seen = false;
+        while let Some(a) = rest.find(&open) {
+            let after = &rest[a + open.len()..];
+            let b = after
+                .find(FIGURE_CLOSE)
+                .ok_or_else(|| ReportError::Markers {
+                    doc: doc_name.to_string(),
+                    message: format!("the figure `{}` has no {FIGURE_CLOSE}", f.name),
+                })?;
+            next.push_str(&rest[..a + open.len()]);
+            next.push_str(&text);
+            rest = &after[b..];
+            seen = true;
+        }
+        if !seen {
+            return Err(ReportError::Markers {
+                doc: doc_name.to_string(),
+                message: format!("no {open} marker for the figure `{}`", f.name),
+            });
+        }
+        next.push_str(rest);
+        out = next;
+    }
+    Ok(out)
+}
+
+const FIGURE_CLOSE: &str = "<!-- /figure -->";
+
+fn figure_marker(name: &str) -> String {
+    format!("<!-- figure:{name} -->")
 }
 
 /// `doc` with the block between `<!-- results:NAME -->` and `<!-- /results:NAME -->` replaced
