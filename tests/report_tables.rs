@@ -357,8 +357,8 @@ fn dagger_gains_table_is_what_its_reports_give() {
     ));
 }
 
-/// The figures in the prose of the experiments overview and of the shipped model's page are
-/// what their reports give.
+/// The figures in the prose of the experiments overview, the shipped model's page, the paper's
+/// method's ablation and the imitation page are what their reports give.
 #[test]
 fn prose_figures_are_what_their_reports_give() {
     for (spec, doc, figures) in [
@@ -370,7 +370,17 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/shipped-model-prose.toml",
             "docs/experiments/shipped-model.md",
-            6,
+            24,
+        ),
+        (
+            "docs/experiments/paper-method-ablation-prose.toml",
+            "docs/experiments/paper-method-ablation.md",
+            28,
+        ),
+        (
+            "docs/experiments/dagger-prose.toml",
+            "docs/experiments/dagger.md",
+            32,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
@@ -458,6 +468,26 @@ fn figures_are_written_between_their_markers() {
         let err = load_spec(&d, text).unwrap_err().to_string();
         assert!(err.contains(says), "{err}");
     }
+    // Several counts pooled: all three sets of the report, 900 scenes.
+    let all = load_spec(
+        &d,
+        "[[figures]]\nname = \"all\"\nfiles = [\"eval.json\"]\nobstacles = [2, 3, 4]\nform = \"count\"\n",
+    )
+    .unwrap();
+    let k_all: u64 = summaries
+        .iter()
+        .map(|s| s["successes"].as_u64().unwrap())
+        .sum();
+    let i_all = rearrange::eval::wilson(k_all, 900, rearrange::eval::Z95);
+    assert_eq!(
+        figure_text(&all.figures[0], &d).unwrap(),
+        format!(
+            "{k_all} of 900 ({:.1} % [{:.1}, {:.1}])",
+            100.0 * k_all as f64 / 900.0,
+            100.0 * i_all.low,
+            100.0 * i_all.high
+        )
+    );
     let seven = load_spec(
         &d,
         "[[figures]]\nname = \"a\"\nfiles = [\"eval.json\"]\nobstacles = 7\n",

@@ -95,7 +95,8 @@ pub struct TableSpec {
     pub figures: Vec<FigureSpec>,
 }
 
-/// One figure in prose: one obstacle count's sets of some `eval --json` reports, pooled.
+/// One figure in prose: the sets of some `eval --json` reports with one or more obstacle
+/// counts, pooled.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FigureSpec {
@@ -103,11 +104,31 @@ pub struct FigureSpec {
     pub name: String,
     /// `eval --json` files (paths relative to the repository root), pooled.
     pub files: Vec<PathBuf>,
-    /// The obstacle count of the sets.
-    pub obstacles: usize,
+    /// The obstacle count of the sets (`2`), or the counts pooled together (`[2, 3, 4]`).
+    pub obstacles: Counts,
     /// How it is written (default `rate`).
     #[serde(default)]
     pub form: FigureForm,
+}
+
+/// One obstacle count or several, as a spec writes them (`2` or `[2, 3, 4]`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum Counts {
+    /// One count.
+    One(usize),
+    /// Several, pooled.
+    Many(Vec<usize>),
+}
+
+impl Counts {
+    /// The counts.
+    pub fn as_slice(&self) -> &[usize] {
+        match self {
+            Counts::One(n) => std::slice::from_ref(n),
+            Counts::Many(v) => v,
+        }
+    }
 }
 
 /// How a [`FigureSpec`] is written.
@@ -235,6 +256,9 @@ impl TableSpec {
             }
             if f.files.is_empty() {
                 return Err(bad("`files` is empty".into()));
+            }
+            if f.obstacles.as_slice().is_empty() {
+                return Err(bad("`obstacles` is empty".into()));
             }
         }
         for (i, r) in spec.rows.iter().enumerate() {
@@ -727,9 +751,9 @@ fn planner_cells(
 
 /// The text of `figure`, every path relative to `root`.
 pub fn figure_text(figure: &FigureSpec, root: &Path) -> Result<String, ReportError> {
-    let n = figure.obstacles;
-    let sets = eval_sets(&figure.files, root, &[n])?;
-    let s = pool(sets.iter().filter(|s| s.obstacles == n));
+    let counts = figure.obstacles.as_slice();
+    let sets = eval_sets(&figure.files, root, counts)?;
+    let s = pool(sets.iter().filter(|s| counts.contains(&s.obstacles)));
     Ok(match figure.form {
         FigureForm::Rate => percent_interval(&s),
         FigureForm::Percent => format!("{:.1} %", 100.0 * s.success_rate),
