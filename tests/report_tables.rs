@@ -358,7 +358,8 @@ fn dagger_gains_table_is_what_its_reports_give() {
 }
 
 /// The figures in the prose of the experiments overview, the shipped model's page, the paper's
-/// method's ablation and the imitation page are what their reports give.
+/// method's ablation, the imitation page and the demonstrations page are what their reports
+/// give.
 #[test]
 fn prose_figures_are_what_their_reports_give() {
     for (spec, doc, figures) in [
@@ -381,6 +382,11 @@ fn prose_figures_are_what_their_reports_give() {
             "docs/experiments/dagger-prose.toml",
             "docs/experiments/dagger.md",
             32,
+        ),
+        (
+            "docs/experiments/demonstrations-prose.toml",
+            "docs/experiments/demonstrations.md",
+            1,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();

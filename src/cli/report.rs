@@ -67,10 +67,14 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         new = splice_figures(&new, &doc_name, &spec, &args.root)?;
         Ok((text, new))
     };
+    let figures = match spec.figures.len() {
+        1 => "1 figure".to_string(),
+        n => format!("{n} figures"),
+    };
     let what = match (&table, spec.figures.len()) {
         (Some(_), 0) => format!("the table `{name}`"),
-        (Some(_), n) => format!("the table `{name}` and {n} figures"),
-        (None, n) => format!("{n} figures of `{name}`"),
+        (Some(_), _) => format!("the table `{name}` and {figures}"),
+        (None, _) => format!("{figures} of `{name}`"),
     };
     match (&args.into, &args.check) {
         (Some(doc), _) => {
