@@ -468,6 +468,15 @@ fn bold(cell: &str) -> String {
     format!("**{cell}**")
 }
 
+/// `counts` with the rate and Wilson interval of its counts, and no mean action count (for
+/// files that have none).
+fn without_actions(counts: &Summary) -> Summary {
+    Summary {
+        mean_steps_success: None,
+        ..pool([counts])
+    }
+}
+
 /// The sets of the line of `run` and `model` in a CSV of success counts, one per obstacle
 /// count of `obstacles`, each out of `scenes` (outcomes not known, left at 0).
 fn counted_sets(
@@ -522,10 +531,7 @@ fn counted_sets(
                     successes,
                     ..Summary::default()
                 };
-                Ok(Summary {
-                    mean_steps_success: None,
-                    ..pool([&counts])
-                })
+                Ok(without_actions(&counts))
             })
             .collect();
     }
@@ -573,11 +579,7 @@ fn checkpoint_set(path: &Path, iteration: usize) -> Result<Summary, ReportError>
             timeouts: l.test_timeouts,
             ..Summary::default()
         };
-        // The rate and interval of the counts; the file has no action counts.
-        let set = Summary {
-            mean_steps_success: None,
-            ..pool([&counts])
-        };
+        let set = without_actions(&counts);
         if (set.success_rate - l.test_rate).abs() > 5e-5 {
             return Err(bad(format!(
                 "iteration {iteration}: test_rate {} is not {} of {} scenes",
