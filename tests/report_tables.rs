@@ -34,7 +34,14 @@ fn readme_results_table_is_what_its_reports_give() {
     assert_eq!(spec.rows.len(), 7);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
     // Reinforcement learning without an expert, the best so far (HER, 2 seeds pooled).
-    assert!(table.contains("| 1.7 % [0.9, 3.0] | 1.7 % [0.9, 3.0] | 1.0 % [0.5, 2.2] |"));
+    assert!(table.contains("| 29.5 % [26.0, 33.3] | 28.2 % [24.7, 31.9] | 23.3 % [20.1, 26.9] |"));
+    // The figures of its prose too.
+    assert_eq!(spec.figures.len(), 2);
+    assert_eq!(
+        splice_figures(&readme, "README.md", &spec, &root()).unwrap(),
+        readme,
+        "README.md's figures are stale: run `rearrange report --spec docs/results.toml --into README.md`"
+    );
 }
 
 /// `spec`'s table, after checking that each of `docs` holds exactly it in its block (named
@@ -102,6 +109,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-wide",
         "rl-eps",
         "rl-a-her",
+        "rl-a-her-avg",
         "rl-explore",
         "rl-explore-0",
     ] {
@@ -358,8 +366,7 @@ fn dagger_gains_table_is_what_its_reports_give() {
 }
 
 /// The figures in the prose of the experiments overview, the shipped model's page, the paper's
-/// method's ablation, the imitation page and the demonstrations page are what their reports
-/// give.
+/// method's ablation, the imitation, demonstrations and RL pages are what their reports give.
 #[test]
 fn prose_figures_are_what_their_reports_give() {
     for (spec, doc, figures) in [
@@ -387,6 +394,11 @@ fn prose_figures_are_what_their_reports_give() {
             "docs/experiments/demonstrations-prose.toml",
             "docs/experiments/demonstrations.md",
             1,
+        ),
+        (
+            "docs/experiments/rl-prose.toml",
+            "docs/experiments/rl.md",
+            7,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
@@ -884,7 +896,8 @@ fn report_command_checks_and_writes_a_document() {
     let doc = d.join("doc.md");
     std::fs::write(
         &doc,
-        "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n",
+        "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n\
+         <!-- figure:rl-near -->stale<!-- /figure --> <!-- figure:rl-test --><!-- /figure -->\n",
     )
     .unwrap();
     let stale = std::process::Command::new(bin)
@@ -911,5 +924,6 @@ fn report_command_checks_and_writes_a_document() {
     assert!(
         text.starts_with("# t\n<!-- results:results -->\n| policy |") && !text.contains("stale")
     );
+    assert!(text.contains("<!-- figure:rl-near -->") && text.contains(" %"));
     let _ = std::fs::remove_dir_all(&d);
 }
