@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::Args;
 
-use rearrange::report::tables::{TableSpec, results_table, splice, splice_figures};
+use rearrange::report::tables::{TableSpec, figure_text, results_table, write_spec};
 use rearrange::util::write_atomic;
 
 /// Arguments of `rearrange report`.
@@ -44,37 +44,27 @@ pub struct ReportArgs {
 /// Runs `rearrange report`.
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let spec = TableSpec::load(&args.spec)?;
-    let table = if spec.rows.is_empty() {
-        None
-    } else {
-        Some(results_table(&spec, &args.root)?)
-    };
     let name = args
         .spec
         .file_stem()
         .and_then(|s| s.to_str())
         .context("--spec has no file name")?
         .to_string();
-    // The document with this spec's table and figures written in.
+    // The document as it is, and with this spec's table and figures written in.
     let written = |doc: &PathBuf| -> anyhow::Result<(String, String)> {
         let text = std::fs::read_to_string(doc)
             .with_context(|| format!("cannot read {}", doc.display()))?;
-        let doc_name = doc.display().to_string();
-        let mut new = match &table {
-            Some(t) => splice(&text, &doc_name, &name, t)?,
-            None => text.clone(),
-        };
-        new = splice_figures(&new, &doc_name, &spec, &args.root)?;
+        let new = write_spec(&text, &doc.display().to_string(), &spec, &name, &args.root)?;
         Ok((text, new))
     };
     let figures = match spec.figures.len() {
         1 => "1 figure".to_string(),
         n => format!("{n} figures"),
     };
-    let what = match (&table, spec.figures.len()) {
-        (Some(_), 0) => format!("the table `{name}`"),
-        (Some(_), _) => format!("the table `{name}` and {figures}"),
-        (None, _) => format!("{figures} of `{name}`"),
+    let what = match (spec.rows.is_empty(), spec.figures.len()) {
+        (false, 0) => format!("the table `{name}`"),
+        (false, _) => format!("the table `{name}` and {figures}"),
+        (true, _) => format!("{figures} of `{name}`"),
     };
     match (&args.into, &args.check) {
         (Some(doc), _) => {
@@ -96,15 +86,11 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             eprintln!("{}: {what}: as the reports give", doc.display());
         }
         (None, None) => {
-            if let Some(t) = &table {
-                print!("{t}");
+            if !spec.rows.is_empty() {
+                print!("{}", results_table(&spec, &args.root)?);
             }
             for f in &spec.figures {
-                println!(
-                    "{}: {}",
-                    f.name,
-                    rearrange::report::tables::figure_text(f, &args.root)?
-                );
+                println!("{}: {}", f.name, figure_text(f, &args.root)?);
             }
         }
     }

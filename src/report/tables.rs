@@ -419,31 +419,29 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
             pooled_cells(
                 &explore_sets(&root.join(p), sampler, &spec.obstacles)?,
                 &spec.obstacles,
+                Known::All,
                 spec,
             )
         } else if let (Some(p), Some(run), Some(model), Some(scenes)) =
             (&row.counts, &row.run, &row.model, row.scenes)
         {
             let sets = counted_sets(&root.join(p), run, model, scenes, &spec.obstacles)?;
-            let mut cells = pooled_cells(&sets, &spec.obstacles, spec);
-            // The file has the successes only: no outcomes, no actions.
-            let dashes = |sep: &str| vec![DASH; spec.obstacles.len()].join(sep);
-            if spec.outcomes {
-                cells[spec.obstacles.len() + usize::from(spec.all)] = dashes("; ");
-            }
-            if spec.actions {
-                *cells.last_mut().expect("the actions column") = dashes(" / ");
-            }
-            cells
+            pooled_cells(&sets, &spec.obstacles, Known::SuccessesOnly, spec)
         } else if let (Some(p), Some(it)) = (&row.checkpoints, row.iteration) {
             pooled_cells(
                 &[checkpoint_set(&root.join(p), it)?],
                 &[CHECKPOINT_OBSTACLES],
+                Known::NoActions,
                 spec,
             )
         } else {
             let counts = row.obstacles.as_deref().unwrap_or(&spec.obstacles);
-            pooled_cells(&eval_sets(&row.files, root, counts)?, counts, spec)
+            pooled_cells(
+                &eval_sets(&row.files, root, counts)?,
+                counts,
+                Known::All,
+                spec,
+            )
         };
         let mut label = row.label.clone();
         if row.bold {
@@ -459,6 +457,16 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
         out.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
     Ok(out)
+}
+
+/// What a row's sets hold beyond successes and scenes: `eval` and `explore` reports hold
+/// everything, `checkpoint-evals.csv` no action counts, a file of success counts nothing more.
+/// (Pooling would turn a missing action count into 0, so the cells say `–` instead.)
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Known {
+    All,
+    NoActions,
+    SuccessesOnly,
 }
 
 /// The cell of a figure a row does not have.
@@ -657,8 +665,8 @@ fn explore_sets(
 
 /// A row's cells from its sets, which cover the obstacle counts `have`: each of the table's
 /// counts' pooled rate (`–` for a count not in `have`), then `all` and the outcomes if the
-/// table has them, then the mean actions if it has them.
-fn pooled_cells(sets: &[Summary], have: &[usize], spec: &TableSpec) -> Vec<String> {
+/// table has them, then the mean actions if it has them (`–` where `known` lacks them).
+fn pooled_cells(sets: &[Summary], have: &[usize], known: Known, spec: &TableSpec) -> Vec<String> {
     let obstacles = &spec.obstacles;
     let pooled: Vec<Option<Summary>> = obstacles
         .iter()
@@ -687,18 +695,19 @@ fn pooled_cells(sets: &[Summary], have: &[usize], spec: &TableSpec) -> Vec<Strin
         ));
     }
     if spec.outcomes {
-        let ends = or_dash(&|s: &Summary| {
-            format!(
+        let ends = or_dash(&|s: &Summary| match known {
+            Known::All | Known::NoActions => format!(
                 "{} / {} / {} / {}",
                 s.collisions, s.tool_out_of_bounds, s.object_out_of_bounds, s.timeouts
-            )
+            ),
+            Known::SuccessesOnly => DASH.into(),
         });
         cells.push(ends.join("; "));
     }
     if spec.actions {
-        let actions = or_dash(&|s: &Summary| {
-            s.mean_steps_success
-                .map_or(DASH.into(), |m| format!("{m:.1}"))
+        let actions = or_dash(&|s: &Summary| match (known, s.mean_steps_success) {
+            (Known::All, Some(m)) => format!("{m:.1}"),
+            _ => DASH.into(),
         });
         cells.push(actions.join(" / "));
     }
@@ -806,6 +815,23 @@ pub fn splice_figures(
         out = next;
     }
     Ok(out)
+}
+
+/// `doc` with what `spec` writes into it: its table (if it has rows) in the block named
+/// `name`, and every one of its figures ([`splice`], [`splice_figures`]).
+pub fn write_spec(
+    doc: &str,
+    doc_name: &str,
+    spec: &TableSpec,
+    name: &str,
+    root: &Path,
+) -> Result<String, ReportError> {
+    let with_table = if spec.rows.is_empty() {
+        doc.to_string()
+    } else {
+        splice(doc, doc_name, name, &results_table(spec, root)?)?
+    };
+    splice_figures(&with_table, doc_name, spec, root)
 }
 
 const FIGURE_CLOSE: &str = "<!-- /figure -->";
