@@ -30,6 +30,7 @@ mod dqn_sampler;
 mod dqn_schedule;
 mod dqn_train;
 mod eval_ensemble;
+mod eval_epsilon;
 mod eval_stats;
 mod exp_cli;
 mod exp_figures;

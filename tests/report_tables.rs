@@ -110,6 +110,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-eps",
         "rl-a-her",
         "rl-a-her-avg",
+        "rl-a-her-eps",
         "rl-explore",
         "rl-explore-0",
     ] {
@@ -398,7 +399,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            12,
+            18,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();

@@ -162,6 +162,7 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
                 distribution: Distribution::Test,
                 camera,
                 mirror: false,
+                epsilon: 0.0,
             };
             let (_, records) = evaluate_set(&arch, &[&params], &set, false)?;
             Ok(summarize(obstacles, &records))

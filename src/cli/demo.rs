@@ -101,6 +101,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             distribution: Distribution::Test,
             camera,
             mirror: args.mirror,
+            epsilon: 0.0,
         };
         let (scenes, records) = evaluate_set(&arch, &[&params], &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));

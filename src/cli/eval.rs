@@ -65,6 +65,12 @@ pub struct EvalArgs {
     /// construction, from the image alone, at twice the cost per action. Top-down camera only.
     #[arg(long)]
     pub mirror: bool,
+    /// Act ε-greedily: each action uniformly random with probability E, else the greedy one
+    /// (ours; the paper evaluates the greedy policy, E = 0; Mnih et al. 2015 evaluate DQN with
+    /// E = 0.05). Each episode draws from its own stream of the eval seed, so the results are
+    /// reproducible and the same on any thread count.
+    #[arg(long, value_name = "E", default_value_t = 0.0)]
+    pub epsilon: f64,
 }
 
 /// Runs `rearrange eval`.
@@ -72,6 +78,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     super::common::init_threads(args.threads)?;
     if !(1..=100_000).contains(&args.scenes) {
         bail!("--scenes {}: must lie in 1..=100000", args.scenes);
+    }
+    if !(0.0..=1.0).contains(&args.epsilon) {
+        bail!("--epsilon {}: must lie in [0, 1]", args.epsilon);
     }
     for &n in &args.obstacles {
         if !(0..=4).contains(&n) {
@@ -87,6 +96,12 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     if args.mirror {
         check_mirror(camera)?;
     }
+    if args.epsilon > 0.0 {
+        eprintln!(
+            "acting ε-greedily: a uniformly random action with probability {} at each step (the paper's greedy policy: --epsilon 0)",
+            args.epsilon
+        );
+    }
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
     println!("{TABLE_HEADER}");
@@ -98,6 +113,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             distribution: args.distribution,
             camera,
             mirror: args.mirror,
+            epsilon: args.epsilon,
         };
         let (scenes, records) = evaluate_set(&arch, &members, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);
@@ -109,7 +125,12 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
-            let mut policy = set.policy(&arch, &members)?;
+            // The agreement with the planner is the greedy policy's, whatever --epsilon.
+            let greedy = EvalSet {
+                epsilon: 0.0,
+                ..set
+            };
+            let mut policy = greedy.policy(&arch, &members)?;
             let agreement =
                 rearrange::eval::planner::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
             let on_policy = if args.on_policy > 0 {

@@ -61,7 +61,8 @@ pub struct EpisodeRecord {
     pub actions: Option<Vec<u8>>,
 }
 
-/// Runs `policy` greedily in `env` from `scene` until the episode ends.
+/// Runs `policy` in `env` from `scene`, the `index`th of its set, until the episode ends
+/// (greedily, or ε-greedily from episode `index`'s stream: [`GreedyPolicy::begin_episode`]).
 pub fn run_episode(
     policy: &mut GreedyPolicy,
     env: &mut Env,
@@ -70,6 +71,7 @@ pub fn run_episode(
     keep_actions: bool,
 ) -> Result<EpisodeRecord, EvalError> {
     env.reset_to(scene).map_err(EvalError::Scene)?;
+    policy.begin_episode(index as u64);
     let mut actions = keep_actions.then(Vec::new);
     let mut ret = 0.0f32;
     loop {

@@ -25,4 +25,7 @@ pub enum EvalError {
     /// A scene was rejected by the simulator.
     #[error("scene: {0}")]
     Scene(crate::sim::SceneError),
+    /// The ε of ε-greedy evaluation is outside `[0, 1]`.
+    #[error("epsilon is {0}; it must be in [0, 1]")]
+    Epsilon(f64),
 }

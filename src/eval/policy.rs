@@ -2,11 +2,15 @@
 //! scene only through the camera image, as the agent does; or of an ensemble of networks of one
 //! architecture, acting on the mean of their outputs.
 
+use rand::RngExt;
+use rand_pcg::Pcg64;
+
 use crate::nn::{Arch, QNet, argmax};
 use crate::pixels::{CameraView, Observer};
 use crate::render::image::mirror_rows;
 use crate::sim::Geometry;
-use crate::sim::{Action, SimState};
+use crate::sim::{Action, NUM_ACTIONS, SimState};
+use crate::task::seeds::{Stream, episode_stream};
 
 use super::EvalError;
 
@@ -24,6 +28,12 @@ use super::EvalError;
 /// construction, made from the image alone. It is exact for the top-down camera up to the
 /// robot arm, whose fixed base is off-centre (so in the mirrored image the arm leans the
 /// other way); the oblique camera is not symmetric at all.
+///
+/// With [`GreedyPolicy::epsilon_greedy`] (ours, beyond the paper, whose Sec. V-E evaluates the
+/// greedy policy), each action is uniformly random with probability ε and greedy otherwise, the
+/// evaluation protocol of Mnih et al. (Nature 2015, ε = 0.05). The coins and random actions of
+/// an episode come from a stream of its own ([`GreedyPolicy::begin_episode`]), so an episode is
+/// still a pure function of its scene, the parameters and the seed.
 pub struct GreedyPolicy {
     /// The network, with the first member's parameters.
     net: QNet,
@@ -38,6 +48,12 @@ pub struct GreedyPolicy {
     /// per action); empty without.
     mirror_obs: Vec<f32>,
     mirror_out: Vec<f32>,
+    /// ε of ε-greedy acting (0: greedy).
+    epsilon: f64,
+    /// The seed of the episodes' streams of ε-greedy acting.
+    epsilon_seed: u64,
+    /// The current episode's stream of ε-greedy acting (`None` when greedy).
+    rng: Option<Pcg64>,
 }
 
 impl GreedyPolicy {
@@ -99,7 +115,39 @@ impl GreedyPolicy {
             obs: vec![0.0; c * h * w],
             mirror_obs: Vec::new(),
             mirror_out: Vec::new(),
+            epsilon: 0.0,
+            epsilon_seed: 0,
+            rng: None,
         })
+    }
+
+    /// The same policy acting ε-greedily (see the type's docs) with the random streams of
+    /// `seed`, or greedily for `epsilon = 0` (the default). `epsilon` must be in `[0, 1]`.
+    pub fn epsilon_greedy(mut self, epsilon: f64, seed: u64) -> Result<Self, EvalError> {
+        if !(0.0..=1.0).contains(&epsilon) {
+            return Err(EvalError::Epsilon(epsilon));
+        }
+        self.epsilon = epsilon;
+        self.epsilon_seed = seed;
+        self.rng = (epsilon > 0.0).then(|| episode_stream(seed, Stream::EvalEpsilon, 0));
+        Ok(self)
+    }
+
+    /// ε of ε-greedy acting (0 for the greedy policy).
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// Starts episode `episode` (e.g. the scene's index in its set): ε-greedy acting draws
+    /// from that episode's own stream from here on. Nothing for the greedy policy.
+    pub fn begin_episode(&mut self, episode: u64) {
+        if self.epsilon > 0.0 {
+            self.rng = Some(episode_stream(
+                self.epsilon_seed,
+                Stream::EvalEpsilon,
+                episode,
+            ));
+        }
     }
 
     /// The same policy, acting on the mean of its outputs on the image and on the image
@@ -204,8 +252,15 @@ impl GreedyPolicy {
         mean
     }
 
-    /// The greedy action in `state` (ties go to the lowest action index).
+    /// The greedy action in `state` (ties go to the lowest action index); with ε-greedy
+    /// acting, a uniformly random one with probability ε (the network then does not run).
     pub fn act(&mut self, state: &SimState) -> Action {
+        if let Some(rng) = self.rng.as_mut()
+            && rng.random::<f64>() < self.epsilon
+        {
+            let a = rng.random_range(0..NUM_ACTIONS);
+            return Action::from_index(a).expect("an index below NUM_ACTIONS");
+        }
         let q = self.q_values(state);
         Action::from_index(argmax(q)).expect("the network has NUM_ACTIONS outputs")
     }

@@ -1,5 +1,5 @@
 //! Evaluation sets as the commands name them (seed, scene count, obstacles, distribution,
-//! camera, mirroring), the greedy episodes on them, and the one-line table row of a summary
+//! camera, mirroring, ε), the episodes on them, and the one-line table row of a summary
 //! that `eval`, `pool`, `demo` and `ablation` print.
 
 use crate::nn::Arch;
@@ -20,15 +20,20 @@ pub struct EvalSet {
     pub camera: CameraView,
     /// Whether the policy also sees the mirrored image (`eval --mirror`).
     pub mirror: bool,
+    /// ε of ε-greedy acting (`eval --epsilon`, ours; 0: the paper's greedy policy). Episode
+    /// `i` draws from its own stream of the set's eval seed and obstacle count.
+    pub epsilon: f64,
 }
 
 impl EvalSet {
-    /// The greedy policy the set is played with: the network `arch` with parameters `members`
-    /// (one, or an ensemble's), through the set's camera, mirrored if the set says so.
+    /// The policy the set is played with: the network `arch` with parameters `members` (one,
+    /// or an ensemble's), through the set's camera, mirrored and ε-greedy if the set says so.
     pub fn policy(&self, arch: &Arch, members: &[&[f32]]) -> Result<GreedyPolicy, EvalError> {
         let geometry = EnvConfig::default().scenes.geometry;
         let members = members.iter().map(|p| p.to_vec()).collect();
-        Ok(GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?.mirrored(self.mirror))
+        GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?
+            .mirrored(self.mirror)
+            .epsilon_greedy(self.epsilon, self.seed ^ (self.obstacles as u64) << 56)
     }
 }
 

@@ -39,6 +39,9 @@ pub enum Stream {
     /// Hindsight relabelling of sampled minibatch experiences (`her`, ours): the relabel coin
     /// and the future step of each; drawn only when `her.ratio > 0`.
     HerRelabel,
+    /// The coins and random actions of ε-greedy evaluation (`eval --epsilon`, one stream per
+    /// episode, [`episode_stream`]); no training run draws from it.
+    EvalEpsilon,
 }
 
 impl Stream {
@@ -54,6 +57,7 @@ impl Stream {
             Stream::DemoCoin => 7,
             Stream::ExploreMeasure => 8,
             Stream::HerRelabel => 9,
+            Stream::EvalEpsilon => 10,
         }
     }
 }
@@ -176,6 +180,7 @@ mod tests {
             Stream::DemoCoin,
             Stream::ExploreMeasure,
             Stream::HerRelabel,
+            Stream::EvalEpsilon,
         ];
         let mut firsts = Vec::new();
         for s in all {
