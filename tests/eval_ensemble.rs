@@ -10,7 +10,7 @@ use rearrange::nn::{Arch, argmax, init_params};
 use rearrange::pixels::CameraView;
 use rearrange::sim::{Env, EnvConfig, SimState};
 
-use crate::arch_common;
+use crate::{arch_common, eval_common};
 
 /// A network for 16×16 images with the task's 5 outputs.
 fn small_arch() -> Arch {
@@ -164,9 +164,7 @@ fn the_command_line_names_the_member_that_does_not_fit() {
             .arg(&json)
             .output()
             .unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{stderr}");
-        assert!(!stderr.contains("panicked"), "{stderr}");
+        let stderr = eval_common::refused_stderr(&out);
         assert!(
             stderr.contains(&second.display().to_string()) && stderr.contains(words),
             "{stderr}"

@@ -10,7 +10,7 @@ use rearrange::nn::{Arch, init_params};
 use rearrange::pixels::CameraView;
 use rearrange::sim::{EnvConfig, NUM_ACTIONS};
 
-use crate::arch_common;
+use crate::{arch_common, eval_common};
 
 fn small_arch() -> Arch {
     arch_common::small_arch([3, 16, 16])
@@ -99,9 +99,7 @@ fn epsilon_outside_zero_to_one_is_refused() {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
+    let stderr = eval_common::refused_stderr(&out);
     assert!(
         stderr.contains("--epsilon 2") && stderr.contains("[0, 1]"),
         "{stderr}"

@@ -1,5 +1,6 @@
 //! Reading committed `eval --json` files and writing their figures as the READMEs do, shared
-//! by the tests that check a README's pooled figures (`shipped_model`, `exp_cli`, `readme`).
+//! by the tests that check a README's pooled figures (`shipped_model`, `exp_cli`, `readme`);
+//! and the check that an `eval` command line is refused cleanly.
 
 use std::path::Path;
 
@@ -50,3 +51,11 @@ pub fn test_and_fresh_sets(run: &str, fresh: &str) -> Vec<String> {
 /// `r % [l, h]`: a summary's success rate and 95 % interval in percent, to one decimal, as
 /// the results tables write it.
 pub use rearrange::report::tables::percent_interval;
+
+/// The standard error of a command that must fail cleanly: a non-zero exit and no panic.
+pub fn refused_stderr(out: &std::process::Output) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
