@@ -34,7 +34,7 @@ fn readme_results_table_is_what_its_reports_give() {
     assert_eq!(spec.rows.len(), 7);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
     // Reinforcement learning without an expert, the best so far (HER, 2 seeds pooled).
-    assert!(table.contains("| 36.8 % [33.1, 40.8] | 34.7 % [31.0, 38.6] | 28.8 % [25.4, 32.6] |"));
+    assert!(table.contains("| 38.0 % [34.2, 41.9] | 36.5 % [32.7, 40.4] | 29.3 % [25.8, 33.1] |"));
     // The figures of its prose too.
     assert_eq!(spec.figures.len(), 2);
     assert_eq!(
@@ -399,7 +399,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            31,
+            44,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
