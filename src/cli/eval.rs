@@ -125,12 +125,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let plans = rearrange::plan::plan_all(&scenes, &cfg)?;
-            // The agreement with the planner is the greedy policy's, whatever --epsilon.
-            let greedy = EvalSet {
-                epsilon: 0.0,
-                ..set
-            };
-            let mut policy = greedy.policy(&arch, &members)?;
+            let mut policy = set.policy(&arch, &members)?;
             let agreement =
                 rearrange::eval::planner::agreement(&mut policy, &scenes, &plans, &cfg.env)?;
             let on_policy = if args.on_policy > 0 {

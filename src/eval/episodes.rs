@@ -14,8 +14,15 @@ use super::EvalError;
 use super::policy::GreedyPolicy;
 use super::stats::{Interval, Z95, wilson};
 
+/// The seed of the evaluation set of eval seed `seed` with `obstacles` obstacles: each
+/// obstacle count's set has scenes (and ε-greedy streams) of its own.
+pub fn set_seed(seed: u64, obstacles: usize) -> u64 {
+    seed ^ (obstacles as u64) << 56
+}
+
 /// The `n` evaluation scenes of eval seed `seed` with `obstacles` obstacles. Scene `i` comes
-/// from [`eval_scene_seed`]`(seed, i)`, disjoint from every training scene seed.
+/// from [`eval_scene_seed`]`(`[`set_seed`]`(seed, obstacles), i)`, disjoint from every
+/// training scene seed.
 pub fn eval_scenes(
     seed: u64,
     n: usize,
@@ -25,7 +32,7 @@ pub fn eval_scenes(
 ) -> Vec<Scene> {
     (0..n as u64)
         .map(|i| {
-            let s = eval_scene_seed(seed ^ (obstacles as u64) << 56, i);
+            let s = eval_scene_seed(set_seed(seed, obstacles), i);
             try_scene(distribution, s, obstacles, scene_gen).unwrap_or_else(|e| panic!("{e}"))
         })
         .collect()

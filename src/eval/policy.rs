@@ -133,11 +133,6 @@ impl GreedyPolicy {
         Ok(self)
     }
 
-    /// ε of ε-greedy acting (0 for the greedy policy).
-    pub fn epsilon(&self) -> f64 {
-        self.epsilon
-    }
-
     /// Starts episode `episode` (e.g. the scene's index in its set): ε-greedy acting draws
     /// from that episode's own stream from here on. Nothing for the greedy policy.
     pub fn begin_episode(&mut self, episode: u64) {

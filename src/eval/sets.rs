@@ -6,7 +6,9 @@ use crate::nn::Arch;
 use crate::pixels::CameraView;
 use crate::sim::{EnvConfig, Scene};
 
-use super::episodes::{Distribution, EpisodeRecord, Summary, eval_scenes, evaluate_policy};
+use super::episodes::{
+    Distribution, EpisodeRecord, Summary, eval_scenes, evaluate_policy, set_seed,
+};
 use super::{EvalError, GreedyPolicy};
 
 /// One evaluation set: `scenes` scenes with `obstacles` obstacles from `distribution`, of
@@ -26,20 +28,19 @@ pub struct EvalSet {
 }
 
 impl EvalSet {
-    /// The policy the set is played with: the network `arch` with parameters `members` (one,
-    /// or an ensemble's), through the set's camera, mirrored and ε-greedy if the set says so.
+    /// The greedy policy of the set: the network `arch` with parameters `members` (one, or an
+    /// ensemble's), through the set's camera, mirrored if the set says so. Its episodes
+    /// ([`evaluate_set`]) add the set's ε; comparisons with the planner use it as it is.
     pub fn policy(&self, arch: &Arch, members: &[&[f32]]) -> Result<GreedyPolicy, EvalError> {
         let geometry = EnvConfig::default().scenes.geometry;
         let members = members.iter().map(|p| p.to_vec()).collect();
-        GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?
-            .mirrored(self.mirror)
-            .epsilon_greedy(self.epsilon, self.seed ^ (self.obstacles as u64) << 56)
+        Ok(GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?.mirrored(self.mirror))
     }
 }
 
-/// The scenes of `set` and the greedy episodes on them of the network `arch` with parameters
-/// `members` (one, or an ensemble's), with the default task and the observation camera (in
-/// scene order; the actions only if `keep_actions`).
+/// The scenes of `set` and the episodes on them of the network `arch` with parameters
+/// `members` (one, or an ensemble's), greedy or with the set's ε, with the default task and
+/// the observation camera (in scene order; the actions only if `keep_actions`).
 pub fn evaluate_set(
     arch: &Arch,
     members: &[&[f32]],
@@ -55,7 +56,10 @@ pub fn evaluate_set(
         &env_cfg.scenes,
     );
     let records = evaluate_policy(
-        || set.policy(arch, members),
+        || {
+            set.policy(arch, members)?
+                .epsilon_greedy(set.epsilon, set_seed(set.seed, set.obstacles))
+        },
         &env_cfg,
         &scenes,
         keep_actions,
