@@ -14,6 +14,7 @@ use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
 use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, force_isa};
+use rearrange::nn::transpose::{transpose_naive, transpose_with};
 use rearrange::nn::{Arch, Layer, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
@@ -300,27 +301,22 @@ fn gemm_paths_agree_on_awkward_shapes() {
 }
 
 /// [`GemmRows`] (`B` by a table of row starts): the implicit-im2col forward segments of the
-/// production convolutions that take that path (conv2–conv5: padded input, one output row of
-/// 32 or 16 columns), and awkward shapes with scattered, repeated and descending row starts.
+/// production convolutions that take that path (conv1–conv5: padded input phases, one output
+/// row of 64, 32 or 16 columns), and awkward shapes with scattered, repeated and descending row starts.
 #[test]
 fn gemm_rows_paths_agree() {
-    use rearrange::nn::conv::implicit_im2col;
+    use rearrange::nn::conv::{implicit_im2col, implicit_offsets, padded_len, phase_width};
     let paths = note_paths();
     let mut rng = Pcg64::seed_from_u64(46);
     let mut production = 0;
     for g in production_convs().iter().filter(|g| implicit_im2col(g)) {
-        let (hp, wp, kd) = (g.h + 2 * g.pad, g.w + 2 * g.pad, g.kdim());
-        let padded = uniform(&mut rng, g.cin * hp * wp, 0.0, 1.0);
+        let kd = g.kdim();
+        let padded = uniform(&mut rng, padded_len(g), 0.0, 1.0);
         let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
         let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
         let mut offs = Vec::new();
-        for ci in 0..g.cin {
-            for ky in 0..g.k {
-                for kx in 0..g.k {
-                    offs.push(ci * hp * wp + ky * wp + kx);
-                }
-            }
-        }
+        implicit_offsets(g, &mut offs);
+        let row_step = g.stride * phase_width(g);
         for oy in [0, g.ho / 2, g.ho - 1] {
             let product = GemmRows {
                 m: g.cout,
@@ -331,7 +327,7 @@ fn gemm_rows_paths_agree() {
                     rs: kd,
                     cs: 1,
                 },
-                b: &padded[oy * wp..],
+                b: &padded[oy * row_step..],
                 offs: &offs,
                 ldc: g.hw_out(),
                 init: &bias,
@@ -347,7 +343,7 @@ fn gemm_rows_paths_agree() {
             production += 1;
         }
     }
-    assert_eq!(production, 4 * 3, "conv2–conv5 take the implicit path");
+    assert_eq!(production, 5 * 3, "conv1–conv5 take the implicit path");
     for m in [1, 2, 5, 6, 7, 16, 33] {
         for n in [1, 7, 8, 9, 16, 17, 32, 41] {
             for k in [0, 1, 3, 9, 50] {
@@ -475,4 +471,56 @@ fn force_isa_is_per_thread_and_undone() {
         .join()
         .unwrap();
     assert_eq!(force_isa(None), Some(Isa::Portable));
+}
+
+/// The transposes are copies: every path equals the naive one on every element, including the
+/// zeroed padding columns, on the network's shapes (`dyᵀ` blocks of each convolution, `xᵀ` of
+/// the dense layers) and on shapes that fill no 8 × 8 block or only some.
+#[test]
+fn transpose_paths_agree() {
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(44);
+    let mut shapes: Vec<(usize, usize, usize, usize)> = Vec::new(); // rows, cols, lds, ldd
+    for g in production_convs() {
+        let hw = g.hw_out();
+        let n = hw.min(BACKWARD_BLOCK);
+        shapes.push((g.cout, n, hw, dw_ld(g.cout)));
+    }
+    for (n, fin) in [(1, 1024), (32, 1024), (32, 256), (5, 256)] {
+        shapes.push((n, fin, fin, n.div_ceil(8) * 8));
+    }
+    for rows in [1, 3, 7, 8, 9, 16, 17] {
+        for cols in [1, 5, 8, 13, 24, 31] {
+            shapes.push((rows, cols, cols + rows % 3, rows + cols % 4));
+        }
+    }
+    for (rows, cols, lds, ldd) in shapes {
+        let src = uniform(&mut rng, (rows - 1) * lds + cols, -1.0, 1.0);
+        // Garbage in `dst` first: every element must be written, the padding with zeros.
+        let mut want = vec![f32::NAN; cols * ldd + 3];
+        transpose_naive(&src, rows, cols, lds, &mut want, ldd);
+        for c in 0..cols {
+            for r in 0..ldd {
+                let v = if r < rows { src[r * lds + c] } else { 0.0 };
+                assert_eq!(
+                    want[c * ldd + r].to_bits(),
+                    v.to_bits(),
+                    "naive {rows}x{cols}"
+                );
+            }
+        }
+        for &isa in &paths {
+            let mut got = vec![f32::NAN; cols * ldd + 3];
+            transpose_with(isa, &src, rows, cols, lds, &mut got, ldd);
+            assert_eq!(
+                bits(&got[..cols * ldd]),
+                bits(&want[..cols * ldd]),
+                "{isa:?} rows {rows} cols {cols} lds {lds} ldd {ldd}"
+            );
+            assert!(
+                got[cols * ldd..].iter().all(|v| v.is_nan()),
+                "{isa:?} wrote past the end"
+            );
+        }
+    }
 }

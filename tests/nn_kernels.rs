@@ -559,10 +559,10 @@ fn gemm_matches_naive() {
     assert_eq!(cases, ms.len() * ns.len() * ks.len());
 }
 
-/// The forward pass that reads its im2col rows in place from the padded input (stride 1,
-/// outputs at least 16 wide) against the explicit im2col path, bit for bit, on every conv shape
-/// above and on more awkward ones (kernels 1, 2 and 4, padding 0 to 3, rows cut by the column
-/// parts, 1 and 17 channels), with and without ReLU.
+/// The forward pass that reads its im2col rows in place from the padded input phases (outputs
+/// at least 16 wide) against the explicit im2col path, bit for bit, on every conv shape above
+/// and on more awkward ones (kernels 1, 2 and 4, padding 0 to 3, strides 2 and 3 with odd
+/// padded widths, rows cut by the column parts, 1 and 17 channels), with and without ReLU.
 #[test]
 fn conv_forward_implicit_matches_im2col_bits() {
     use rearrange::nn::conv::{conv_forward_im2col, implicit_im2col};
@@ -574,6 +574,9 @@ fn conv_forward_implicit_matches_im2col_bits() {
         (4, 3, 30, 7, 3, 1, 0),
         (6, 11, 18, 17, 3, 1, 2),
         (3, 33, 33, 9, 5, 1, 2),
+        (2, 35, 37, 3, 3, 2, 1),
+        (3, 20, 50, 4, 4, 3, 2),
+        (1, 40, 41, 2, 5, 2, 0),
     ];
     let mut rng = Pcg64::seed_from_u64(12);
     let mut implicit = 0;
@@ -621,6 +624,10 @@ fn conv_weight_gradient_is_one_chain_over_the_pixels() {
         (3, 64, 64, 4, 5, 2, 2),
         (4, 32, 32, 8, 3, 1, 1),
         (5, 9, 13, 17, 3, 1, 0),
+        // Strided, copied from the padded phases: odd padded widths, stride 3, no padding.
+        (2, 35, 37, 3, 3, 2, 1),
+        (3, 20, 50, 4, 4, 3, 2),
+        (1, 40, 41, 2, 5, 2, 0),
     ]) {
         let g = ConvGeom::new(cin, h, w, cout, k, s, p);
         crossed |= g.hw_out() > BACKWARD_BLOCK;

@@ -7,10 +7,11 @@
 //! matrix: row `(ci·k + ky)·k + kx`, column `p = oy·Wo + ox` holds
 //! `x[ci, oy·s − pad + ky, ox·s − pad + kx]` (0 outside the image).
 //!
-//! A stride-1 convolution at least 16 outputs wide ([`implicit_im2col`]) never writes its
-//! forward im2col matrix: the product reads each row from a zero-padded copy of the input, where
-//! an output-row segment's row is contiguous ([`GemmRows`]), in the same sum order, so with the
-//! same bits as [`conv_forward_im2col`].
+//! A convolution at least 16 outputs wide ([`implicit_im2col`]) never writes its forward
+//! im2col matrix: the product reads each row from a zero-padded copy of the input, split into
+//! `stride` column phases ([`pad_input`]), where an output-row segment's row is contiguous
+//! ([`GemmRows`]), in the same sum order, so with the same bits as [`conv_forward_im2col`].
+//! The backward pass of a strided convolution copies its im2col rows from the same phases.
 //!
 //! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
 //! that run in parallel (so one image uses both cores). The split never depends on the number of
@@ -18,6 +19,7 @@
 
 use super::ftz::FtzGuard;
 use super::gemm::{AView, Gemm, GemmRows};
+use super::transpose::transpose_into;
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
 /// thread count).
@@ -370,10 +372,10 @@ pub fn conv_forward(
     }
     let (hw, kd) = (g.hw_out(), g.kdim());
     assert!(out.len() >= g.out_len() && weight.len() >= g.cout * kd && bias.len() >= g.cout);
-    let (hp, wp) = (g.h + 2 * g.pad, g.w + 2 * g.pad);
-    let padded = &mut cols[0][..g.cin * hp * wp];
+    let padded = &mut cols[0][..padded_len(g)];
     pad_input(x, g, padded);
     let padded = &*padded;
+    let row_step = g.stride * phase_width(g);
     let base = SendPtr(out.as_mut_ptr());
     let run = |j: usize| {
         let _ftz = FtzGuard::new();
@@ -381,14 +383,7 @@ pub fn conv_forward(
         let base = base.get();
         OFFSETS.with(|offs| {
             let mut offs = offs.borrow_mut();
-            offs.clear();
-            for ci in 0..g.cin {
-                for ky in 0..g.k {
-                    for kx in 0..g.k {
-                        offs.push(ci * hp * wp + ky * wp + kx);
-                    }
-                }
-            }
+            implicit_offsets(g, &mut offs);
             // One product per output-row segment: its im2col rows are contiguous in `padded`.
             for_each_segment(g.wo, q0, q1, |_, oy, ox0, ox1| {
                 let product = GemmRows {
@@ -400,7 +395,7 @@ pub fn conv_forward(
                         rs: kd,
                         cs: 1,
                     },
-                    b: &padded[oy * wp + ox0..],
+                    b: &padded[oy * row_step + ox0..],
                     offs: &offs,
                     ldc: hw,
                     init: &bias[..g.cout],
@@ -418,12 +413,38 @@ pub fn conv_forward(
     rayon::join(|| run(0), || run(1));
 }
 
-/// Whether [`conv_forward`] reads the im2col matrix in place from a zero-padded copy of the
-/// input: stride 1 (each im2col row of an output-row segment is then contiguous there) and
-/// outputs at least 16 wide (one 16-column tile of the product per segment at least; narrower
-/// rows, as conv6's 8, keep the wider tiles of an explicit block).
+/// Whether [`conv_forward`] reads the im2col matrix in place from the zero-padded phases of the
+/// input ([`pad_input`], where each im2col row of an output-row segment is contiguous): outputs
+/// at least 16 wide (one 16-column tile of the product per segment at least; narrower rows, as
+/// conv6's 8, keep the wider tiles of an explicit block).
 pub fn implicit_im2col(g: &ConvGeom) -> bool {
-    g.stride == 1 && g.wo >= 16
+    g.wo >= 16
+}
+
+/// Width of each column phase of [`pad_input`]: `⌈(W + 2·pad) / stride⌉`.
+pub fn phase_width(g: &ConvGeom) -> usize {
+    (g.w + 2 * g.pad).div_ceil(g.stride)
+}
+
+/// Length of [`pad_input`]'s output: `Cin · stride` planes of `(H + 2·pad) × `[`phase_width`].
+pub fn padded_len(g: &ConvGeom) -> usize {
+    g.cin * g.stride * (g.h + 2 * g.pad) * phase_width(g)
+}
+
+/// Where im2col row `(ci, ky, kx)` (in row order) starts in [`pad_input`]'s output for output
+/// row 0, column 0: plane `(ci, kx mod s)`, row `ky`, column `⌊kx / s⌋`. Output row `oy`,
+/// column `ox` of that row is `stride · `[`phase_width`]` · oy + ox` further on.
+pub fn implicit_offsets(g: &ConvGeom, offs: &mut Vec<usize>) {
+    let (s, wq) = (g.stride, phase_width(g));
+    let plane = (g.h + 2 * g.pad) * wq;
+    offs.clear();
+    for ci in 0..g.cin {
+        for ky in 0..g.k {
+            for kx in 0..g.k {
+                offs.push((ci * s + kx % s) * plane + ky * wq + kx / s);
+            }
+        }
+    }
 }
 
 thread_local! {
@@ -431,8 +452,14 @@ thread_local! {
     static OFFSETS: std::cell::RefCell<Vec<usize>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// Copies `x` (`Cin×H×W`) into `dst` as `Cin×(H+2p)×(W+2p)` with a border of `p` zeros.
+/// Copies `x` (`Cin×H×W`) into `dst` ([`padded_len`] floats) as the input with a border of `p`
+/// zeros, `(H+2p)×(W+2p)` per channel, split into `s = stride` column phases: plane `(ci, q)`
+/// (at `(ci·s + q)·(H+2p)·wq`, `wq` = [`phase_width`]) holds padded column `s·j + q` at `j`
+/// (0 past the padded width). With stride 1 that is the padded input itself.
 pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
+    if g.stride > 1 {
+        return pad_input_phases(x, g, dst);
+    }
     let (h, w, p) = (g.h, g.w, g.pad);
     let (hp, wp) = (h + 2 * p, w + 2 * p);
     for (ci, plane) in dst[..g.cin * hp * wp].chunks_exact_mut(hp * wp).enumerate() {
@@ -445,6 +472,52 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
             d[p..p + w].copy_from_slice(row);
             d[p + w..].fill(0.0);
         }
+    }
+}
+
+/// [`pad_input`] for `stride > 1`.
+fn pad_input_phases(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
+    let (h, w, p, s) = (g.h, g.w, g.pad, g.stride);
+    let (hp, wq) = (h + 2 * p, phase_width(g));
+    for (pi, plane) in dst[..padded_len(g)].chunks_exact_mut(hp * wq).enumerate() {
+        let (ci, q) = (pi / s, pi % s);
+        let src = &x[ci * h * w..(ci + 1) * h * w];
+        plane[..p * wq].fill(0.0);
+        plane[(p + h) * wq..].fill(0.0);
+        // Phase columns j whose padded column s·j + q is an input column: p ≤ s·j + q < p + w.
+        let j0 = p.saturating_sub(q).div_ceil(s).min(wq);
+        let j1 = (p + w).saturating_sub(q).div_ceil(s).clamp(j0, wq);
+        for (y, row) in src.chunks_exact(w).enumerate() {
+            let d = &mut plane[(p + y) * wq..(p + y + 1) * wq];
+            d[..j0].fill(0.0);
+            let first = s * j0 + q - p; // input column of phase column j0
+            for (o, v) in d[j0..j1].iter_mut().zip(row[first..].iter().step_by(s)) {
+                *o = *v;
+            }
+            d[j1..].fill(0.0);
+        }
+    }
+}
+
+/// im2col for output columns `[p0, p1)` of a convolution from [`pad_input`]'s output and
+/// [`implicit_offsets`]: every row segment is one contiguous copy (the same values as
+/// [`im2col`]'s).
+fn im2col_padded(
+    padded: &[f32],
+    g: &ConvGeom,
+    offs: &[usize],
+    p0: usize,
+    p1: usize,
+    col: &mut [f32],
+) {
+    let ld = col_ld(p1 - p0);
+    let row_step = g.stride * phase_width(g);
+    for (r, &o) in offs.iter().enumerate() {
+        let row = &mut col[r * ld..];
+        for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
+            let src = &padded[o + oy * row_step + ox0..o + oy * row_step + ox1];
+            row[off..off + (ox1 - ox0)].copy_from_slice(src);
+        });
     }
 }
 
@@ -515,7 +588,7 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let full = g.hw_out().min(BACKWARD_BLOCK);
     // The implicit path needs the padded input in the first buffer instead; the explicit one
     // (also [`conv_forward_im2col`]'s, which tests call on every geometry) its blocks.
-    let padded = g.cin * (g.h + 2 * g.pad) * (g.w + 2 * g.pad);
+    let padded = padded_len(g);
     let explicit = g.kdim() * col_ld(part);
     let forward = if implicit_im2col(g) {
         explicit.max(padded)
@@ -564,17 +637,29 @@ pub fn conv_backward(
     if let Some(dx) = dx.as_deref_mut() {
         dx[..g.in_len()].fill(0.0);
     }
-    DYT.with(|dyt| {
-        let mut dyt = dyt.borrow_mut();
-        grow(&mut dyt, BACKWARD_BLOCK.min(hw) * cp);
+    // A strided convolution copies its im2col rows from the input's padded phases (the
+    // gather of `im2col` is slow at stride 2); a stride-1 one keeps `im2col`'s row copies.
+    let phased = g.stride > 1;
+    BACKWARD_SCRATCH.with(|scratch| {
+        let (dyt, padded, offs) = &mut *scratch.borrow_mut();
+        grow(dyt, BACKWARD_BLOCK.min(hw) * cp);
+        if phased {
+            grow(padded, padded_len(g));
+            pad_input(x, g, padded);
+            implicit_offsets(g, offs);
+        }
         let mut p0 = 0;
         while p0 < hw {
             let p1 = hw.min(p0 + BACKWARD_BLOCK);
             let n = p1 - p0;
-            im2col(x, g, p0, p1, col);
+            if phased {
+                im2col_padded(padded, g, offs, p0, p1, col);
+            } else {
+                im2col(x, g, p0, p1, col);
+            }
             let ld = col_ld(n);
             // dyᵀ of the block (n × cp): the B of the weight-gradient product.
-            transpose_into(&dy[p0..], g.cout, n, hw, &mut dyt, cp);
+            transpose_into(&dy[p0..], g.cout, n, hw, dyt, cp);
             // dWᵀ += col · dyᵀ: each element's fma chain runs over the pixels in order.
             Gemm {
                 m: kd,
@@ -585,7 +670,7 @@ pub fn conv_backward(
                     rs: ld,
                     cs: 1,
                 },
-                b: &dyt,
+                b: dyt,
                 ldb: cp,
                 ldc: cp,
                 init: &[],
@@ -659,24 +744,6 @@ pub fn weight_grad_from_t(dweight_t: &[f32], g: &ConvGeom, dweight: &mut [f32]) 
     );
 }
 
-/// `dst[c·ldd + r] = src[r·lds + c]` for `r < rows`, `c < cols`, and zeros in the columns
-/// `rows..ldd` of each of `dst`'s `cols` rows (exact copies: a layout change, no arithmetic).
-pub(crate) fn transpose_into(
-    src: &[f32],
-    rows: usize,
-    cols: usize,
-    lds: usize,
-    dst: &mut [f32],
-    ldd: usize,
-) {
-    for (c, out) in dst[..cols * ldd].chunks_exact_mut(ldd).enumerate() {
-        for (r, o) in out[..rows].iter_mut().enumerate() {
-            *o = src[r * lds + c];
-        }
-        out[rows..].fill(0.0);
-    }
-}
-
 /// Lengthens `v` to at least `len` (zeros); never shortens it.
 pub(crate) fn grow(v: &mut Vec<f32>, len: usize) {
     if v.len() < len {
@@ -684,9 +751,13 @@ pub(crate) fn grow(v: &mut Vec<f32>, len: usize) {
     }
 }
 
+/// [`conv_backward`]'s scratch: `dyᵀ`, the padded input phases and their im2col row starts.
+type BackwardScratch = (Vec<f32>, Vec<f32>, Vec<usize>);
+
 thread_local! {
-    /// [`conv_backward`]'s `dyᵀ` scratch (reused: no allocation per call).
-    static DYT: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// [`conv_backward`]'s scratch (reused: no allocation per call).
+    static BACKWARD_SCRATCH: std::cell::RefCell<BackwardScratch> =
+        const { std::cell::RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
 }
 
 /// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).

@@ -75,10 +75,11 @@ pub struct Gemm<'a> {
 }
 
 /// [`Gemm`] with `B` given by a table of row starts: row `l` of `B` is
-/// `b[offs[l]..offs[l] + n]`. A stride-1 convolution reads its im2col matrix this way straight
-/// from the zero-padded input (row `(ci, ky, kx)` of the block at output row `oy`, columns
-/// `ox0..`, starts at `ci·Hp·Wp + (oy + ky)·Wp + ox0 + kx`), without writing it. Every element
-/// is summed in the same order as by [`Gemm`], on every path.
+/// `b[offs[l]..offs[l] + n]`. A convolution reads its im2col matrix this way straight from the
+/// zero-padded input phases (at stride 1, row `(ci, ky, kx)` of the block at output row `oy`,
+/// columns `ox0..`, starts at `ci·Hp·Wp + (oy + ky)·Wp + ox0 + kx`; in general see
+/// [`implicit_offsets`](super::conv::implicit_offsets)), without writing it. Every element is
+/// summed in the same order as by [`Gemm`], on every path.
 #[derive(Clone, Copy, Debug)]
 pub struct GemmRows<'a> {
     /// Rows of `A` and `C`.

@@ -6,8 +6,9 @@
 //! - `dW[o, l]` continues its chain with `fma(dy[b, o], x[b, l], ·)` for `b = 0, 1, …` (batch
 //!   order), and `dx[b, l]` sums `fma(dy[b, o], W[o, l], ·)` over `o` from 0.
 
-use super::conv::{grow, transpose_into};
+use super::conv::grow;
 use super::gemm::{AView, Gemm};
+use super::transpose::transpose_into;
 
 /// Forward: `y = x · Wᵀ + b`, then `max(·, 0)` if `relu`. `x` `[n, fin]`, `y` `[n, fout]`.
 ///

@@ -8,6 +8,7 @@
 //!   explicit buffers), [`gemm`]: the convolutions' AVX2 matrix product,
 //!   [`reference`](mod@reference): naive f64 kernels they are tested against;
 //! - [`adam`]: Adam and the soft update; [`rows`]: argmax and max of output rows;
+//!   [`transpose`]: the transposes the products read (exact copies, AVX2 8 × 8 blocks);
 //! - [`qnet`]: the compiled network ([`QNet`]): forward, backward into its gradient buffer;
 //! - [`checkpoint`]: safetensors files a PyTorch user can load into the same network.
 //!
@@ -47,6 +48,7 @@ pub mod pool;
 pub mod qnet;
 pub mod reference;
 pub mod rows;
+pub mod transpose;
 
 pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{
