@@ -524,3 +524,74 @@ fn transpose_paths_agree() {
         }
     }
 }
+
+/// The network's pooling on every path: forward (maxima and recorded entries) and backward
+/// (with and without the ReLU mask) give the same bits, on widths that fill no 8-window chunk,
+/// some, or some with a scalar tail, odd heights and widths, and values with ties, signed zeros
+/// and NaN (the first maximum in row-major order must win as the scalar code picks it).
+#[test]
+fn maxpool_paths_agree() {
+    use rearrange::nn::pool::{maxpool_backward_argmax_with, maxpool_forward_argmax_with};
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(45);
+    let palette = [-1.0f32, -0.0, 0.0, 0.5, 1.0, 2.0, f32::NAN];
+    let mut pick = |rng: &mut Pcg64, n: usize| -> Vec<f32> {
+        (0..n)
+            .map(|_| palette[rng.next_u32() as usize % palette.len()])
+            .collect()
+    };
+    for (c, h) in [(1, 2), (3, 5), (2, 16)] {
+        for w in [2, 3, 15, 16, 17, 31, 32, 33, 64, 65] {
+            let (ho, wo) = (h / 2, w / 2);
+            let x = pick(&mut rng, c * h * w);
+            let dy = pick(&mut rng, c * ho * wo);
+            let mut want: Option<(Vec<u32>, Vec<u8>, Vec<u32>, Vec<u32>)> = None;
+            for &isa in &paths {
+                let mut out = vec![f32::NAN; c * ho * wo];
+                let mut idx = vec![9u8; c * ho * wo];
+                maxpool_forward_argmax_with(isa, &x, c, h, w, &mut out, &mut idx);
+                let mut dx = vec![f32::NAN; c * h * w];
+                maxpool_backward_argmax_with(isa, &idx, c, h, w, &dy, None, &mut dx);
+                let mut dx_relu = vec![f32::NAN; c * h * w];
+                maxpool_backward_argmax_with(isa, &idx, c, h, w, &dy, Some(&out), &mut dx_relu);
+                let got = (bits(&out), idx, bits(&dx), bits(&dx_relu));
+                match &want {
+                    None => want = Some(got),
+                    Some(w0) => assert!(*w0 == got, "{isa:?} c {c} h {h} w {w}"),
+                }
+            }
+            let (_, idx, _, _) = want.unwrap();
+            assert!(
+                idx.iter().all(|&k| k < 4),
+                "c {c} h {h} w {w}: an entry not recorded"
+            );
+        }
+    }
+}
+
+/// The even/odd split of a stride-2 convolution's input rows: every path, every length from 0
+/// to 40 (no 8-element chunk, some, some with a tail), equals the formula.
+#[test]
+fn deinterleave_paths_agree() {
+    use rearrange::nn::transpose::deinterleave_with;
+    let mut rng = Pcg64::seed_from_u64(47);
+    for n in 0..=40 {
+        let src = uniform(&mut rng, 2 * n, -1.0, 1.0);
+        for isa in Isa::available() {
+            let (mut even, mut odd) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+            deinterleave_with(isa, &src, &mut even, &mut odd);
+            for i in 0..n {
+                assert_eq!(
+                    even[i].to_bits(),
+                    src[2 * i].to_bits(),
+                    "{isa:?} n {n} even {i}"
+                );
+                assert_eq!(
+                    odd[i].to_bits(),
+                    src[2 * i + 1].to_bits(),
+                    "{isa:?} n {n} odd {i}"
+                );
+            }
+        }
+    }
+}

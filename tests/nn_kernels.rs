@@ -683,3 +683,45 @@ fn conv_weight_gradient_is_one_chain_over_the_pixels() {
     }
     assert!(crossed, "no shape crosses a column block");
 }
+
+/// The zero-padded column phases a convolution's implicit products read: every element of
+/// `pad_input`'s output equals the formula (padded column `s·j + q` of row `y` at `j` in plane
+/// `(ci, q)`, 0 in the border and past the padded width), for strides 1 to 3, odd and even
+/// widths and paddings 0 to 3; scratch full of NaN first, so an element never written shows.
+#[test]
+fn pad_input_phases_match_the_formula() {
+    use rearrange::nn::conv::{pad_input, padded_len, phase_width};
+    let mut rng = Pcg64::seed_from_u64(21);
+    for (cin, h, w) in [(1, 3, 4), (2, 5, 7), (3, 8, 9), (2, 6, 16), (1, 4, 33)] {
+        for s in 1..=3 {
+            for p in 0..=3 {
+                let g = ConvGeom::new(cin, h, w, 1, 1, s, p);
+                let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+                let mut dst = vec![f32::NAN; padded_len(&g)];
+                pad_input(&x, &g, &mut dst);
+                let (hp, wq) = (h + 2 * p, phase_width(&g));
+                assert_eq!(dst.len(), cin * s * hp * wq);
+                for ci in 0..cin {
+                    for q in 0..s {
+                        for y in 0..hp {
+                            for j in 0..wq {
+                                let col = s * j + q; // padded column
+                                let want = if y >= p && y < p + h && col >= p && col < p + w {
+                                    x[(ci * h + y - p) * w + col - p]
+                                } else {
+                                    0.0
+                                };
+                                let got = dst[((ci * s + q) * hp + y) * wq + j];
+                                assert_eq!(
+                                    got.to_bits(),
+                                    want.to_bits(),
+                                    "{cin}x{h}x{w} s{s} p{p}: plane ({ci}, {q}) row {y} col {j}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

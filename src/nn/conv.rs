@@ -19,7 +19,7 @@
 
 use super::ftz::FtzGuard;
 use super::gemm::{AView, Gemm, GemmRows};
-use super::transpose::transpose_into;
+use super::transpose::{deinterleave, transpose_into};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
 /// thread count).
@@ -457,7 +457,10 @@ thread_local! {
 /// (at `(ci·s + q)·(H+2p)·wq`, `wq` = [`phase_width`]) holds padded column `s·j + q` at `j`
 /// (0 past the padded width). With stride 1 that is the padded input itself.
 pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
-    if g.stride > 1 {
+    if g.stride == 2 {
+        return pad_input_stride2(x, g, dst);
+    }
+    if g.stride > 2 {
         return pad_input_phases(x, g, dst);
     }
     let (h, w, p) = (g.h, g.w, g.pad);
@@ -475,7 +478,7 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
 }
 
-/// [`pad_input`] for `stride > 1`.
+/// [`pad_input`] for `stride > 2` (and the reference of [`pad_input_stride2`]).
 fn pad_input_phases(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     let (h, w, p, s) = (g.h, g.w, g.pad, g.stride);
     let (hp, wq) = (h + 2 * p, phase_width(g));
@@ -495,6 +498,51 @@ fn pad_input_phases(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
                 *o = *v;
             }
             d[j1..].fill(0.0);
+        }
+    }
+}
+
+/// [`pad_input_phases`] for stride 2: each input row's column pairs are split with
+/// [`deinterleave`] straight into its two phase rows (the same values).
+fn pad_input_stride2(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
+    let (h, w, p) = (g.h, g.w, g.pad);
+    let (hp, wq) = (h + 2 * p, phase_width(g));
+    let plane = hp * wq;
+    // Input column c is padded column c + p: phase (c + p) mod 2, column ⌊(c + p) / 2⌋. The
+    // even input columns go to phase p mod 2 from column ⌊p/2⌋, the odd ones to the other
+    // phase from ⌊(p + 1)/2⌋.
+    let (pe, je, jo) = (p % 2, p / 2, (p + 1) / 2);
+    let pairs = w / 2;
+    for ci in 0..g.cin {
+        let planes = &mut dst[2 * ci * plane..2 * (ci + 1) * plane];
+        let (first, second) = planes.split_at_mut(plane);
+        let (even_plane, odd_plane) = if pe == 0 {
+            (first, second)
+        } else {
+            (second, first)
+        };
+        even_plane[..p * wq].fill(0.0);
+        even_plane[(p + h) * wq..].fill(0.0);
+        odd_plane[..p * wq].fill(0.0);
+        odd_plane[(p + h) * wq..].fill(0.0);
+        let src = &x[ci * h * w..(ci + 1) * h * w];
+        for (y, row) in src.chunks_exact(w).enumerate() {
+            let de = &mut even_plane[(p + y) * wq..(p + y + 1) * wq];
+            let dodd = &mut odd_plane[(p + y) * wq..(p + y + 1) * wq];
+            // Even columns: ⌈w/2⌉ of them; odd: ⌊w/2⌋.
+            let (ne, no) = (w.div_ceil(2), pairs);
+            de[..je].fill(0.0);
+            de[je + ne..].fill(0.0);
+            dodd[..jo].fill(0.0);
+            dodd[jo + no..].fill(0.0);
+            deinterleave(
+                &row[..2 * pairs],
+                &mut de[je..je + pairs],
+                &mut dodd[jo..jo + pairs],
+            );
+            if w % 2 == 1 {
+                de[je + pairs] = row[w - 1];
+            }
         }
     }
 }

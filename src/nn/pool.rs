@@ -1,5 +1,11 @@
 //! 2×2 max pooling with stride 2 on one `C×H×W` image (PyTorch `F.max_pool2d(x, 2)`):
 //! output `C×⌊H/2⌋×⌊W/2⌋`; within a window the first maximum in row-major order wins.
+//!
+//! The network's pooling ([`maxpool_forward_argmax`], [`maxpool_backward_argmax`]) takes 8
+//! windows at a time with AVX2 where the CPU has it ([`Isa`]): the same comparisons and selects
+//! as the scalar code, so the same bits (`tests/nn_isa.rs` compares the paths).
+
+use super::gemm::Isa;
 
 /// Forward: `out[c, oy, ox] = max(x[c, 2oy + dy, 2ox + dx])`.
 pub fn maxpool_forward(x: &[f32], c: usize, h: usize, w: usize, out: &mut [f32]) {
@@ -80,7 +86,25 @@ pub fn maxpool_forward_argmax(
     out: &mut [f32],
     idx: &mut [u8],
 ) {
+    maxpool_forward_argmax_with(Isa::detected(), x, c, h, w, out, idx)
+}
+
+/// [`maxpool_forward_argmax`] on the path `isa` (tests compare the paths).
+///
+/// # Panics
+/// If this CPU cannot run `isa`, or a slice is too short.
+pub fn maxpool_forward_argmax_with(
+    isa: Isa,
+    x: &[f32],
+    c: usize,
+    h: usize,
+    w: usize,
+    out: &mut [f32],
+    idx: &mut [u8],
+) {
+    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
     let (ho, wo) = (h / 2, w / 2);
+    assert!(x.len() >= c * h * w && out.len() >= c * ho * wo && idx.len() >= c * ho * wo);
     for ch in 0..c {
         let plane = &x[ch * h * w..(ch + 1) * h * w];
         let dst = &mut out[ch * ho * wo..(ch + 1) * ho * wo];
@@ -89,7 +113,14 @@ pub fn maxpool_forward_argmax(
             let r0 = &plane[2 * oy * w..2 * oy * w + w];
             let r1 = &plane[(2 * oy + 1) * w..(2 * oy + 1) * w + w];
             let row = oy * wo..(oy + 1) * wo;
-            for (ox, (d, k)) in dst[row.clone()].iter_mut().zip(&mut di[row]).enumerate() {
+            let (dst, di) = (&mut dst[row.clone()], &mut di[row]);
+            let mut done = 0;
+            #[cfg(target_arch = "x86_64")]
+            if isa == Isa::Avx2Fma {
+                // SAFETY: AVX2 is present (asserted available); the rows hold 2·wo ≤ w inputs.
+                done = unsafe { x86::forward_row(r0, r1, dst, di) };
+            }
+            for (ox, (d, k)) in dst.iter_mut().zip(di.iter_mut()).enumerate().skip(done) {
                 let i = 2 * ox;
                 let (a, b, e, f) = (r0[i], r0[i + 1], r1[i], r1[i + 1]);
                 let (m1, k1) = if b > a { (b, 1) } else { (a, 0) };
@@ -116,7 +147,29 @@ pub fn maxpool_backward_argmax(
     relu_out: Option<&[f32]>,
     dx: &mut [f32],
 ) {
+    maxpool_backward_argmax_with(Isa::detected(), idx, c, h, w, dy, relu_out, dx)
+}
+
+/// [`maxpool_backward_argmax`] on the path `isa` (tests compare the paths).
+///
+/// # Panics
+/// If this CPU cannot run `isa`, or a slice is too short.
+#[allow(clippy::too_many_arguments)]
+pub fn maxpool_backward_argmax_with(
+    isa: Isa,
+    idx: &[u8],
+    c: usize,
+    h: usize,
+    w: usize,
+    dy: &[f32],
+    relu_out: Option<&[f32]>,
+    dx: &mut [f32],
+) {
+    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
     let (ho, wo) = (h / 2, w / 2);
+    let len = c * ho * wo;
+    assert!(idx.len() >= len && dy.len() >= len && dx.len() >= c * h * w);
+    assert!(relu_out.is_none_or(|y| y.len() >= len));
     for ch in 0..c {
         let dplane = &mut dx[ch * h * w..(ch + 1) * h * w];
         let base = ch * ho * wo;
@@ -125,7 +178,15 @@ pub fn maxpool_backward_argmax(
             let row = base + oy * wo..base + (oy + 1) * wo;
             let g = &dy[row.clone()];
             let k = &idx[row.clone()];
-            for ox in 0..wo {
+            let y = relu_out.map(|y| &y[row.clone()]);
+            let mut done = 0;
+            #[cfg(target_arch = "x86_64")]
+            if isa == Isa::Avx2Fma {
+                // SAFETY: AVX2 is present (asserted available); g, k, y hold wo entries and
+                // d0, d1 w ≥ 2·wo.
+                done = unsafe { x86::backward_row(g, k, y, d0, d1) };
+            }
+            for ox in done..wo {
                 let pass = relu_out.is_none_or(|y| y[row.start + ox] > 0.0);
                 let gv = if pass { g[ox] } else { 0.0 };
                 let i = 2 * ox;
@@ -142,5 +203,126 @@ pub fn maxpool_backward_argmax(
         if h % 2 == 1 {
             dplane[(h - 1) * w..].fill(0.0);
         }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::*;
+
+    /// The even and the odd elements of the 16 floats at `p`, in order.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn deinterleave(p: *const f32) -> (__m256, __m256) {
+        // SAFETY: the caller guarantees 16 readable floats at `p`.
+        unsafe {
+            let (v0, v1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
+            // Per 128-bit lane (0 2 8 10 | 4 6 12 14), then the 64-bit pairs put in order.
+            let even = _mm256_shuffle_ps::<0x88>(v0, v1);
+            let odd = _mm256_shuffle_ps::<0xDD>(v0, v1);
+            let order =
+                |v: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0xD8>(_mm256_castps_pd(v)));
+            (order(even), order(odd))
+        }
+    }
+
+    /// Windows `0..8·⌊wo/8⌋` of one output row (`wo = out.len()`): top inputs `r0`, bottom
+    /// `r1`. The scalar code's selects: `b > a`, then `e > m1`, then `f > m2` (ordered, false
+    /// on NaN), each keeping the earlier entry on ties. Returns the windows done.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `r0`, `r1` hold `2·out.len()` floats and `idx` `out.len()`.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn forward_row(
+        r0: &[f32],
+        r1: &[f32],
+        out: &mut [f32],
+        idx: &mut [u8],
+    ) -> usize {
+        let full = out.len() / 8 * 8;
+        assert!(r0.len() >= 2 * full && r1.len() >= 2 * full && idx.len() >= full);
+        let (one, two, three) = (
+            _mm256_set1_epi32(1),
+            _mm256_set1_epi32(2),
+            _mm256_set1_epi32(3),
+        );
+        for o in (0..full).step_by(8) {
+            // SAFETY: inputs 2o..2o + 16 ≤ 2·full and outputs o..o + 8 ≤ full (asserted).
+            unsafe {
+                let (a, b) = deinterleave(r0.as_ptr().add(2 * o));
+                let (e, f) = deinterleave(r1.as_ptr().add(2 * o));
+                let mb = _mm256_cmp_ps::<_CMP_GT_OQ>(b, a);
+                let m1 = _mm256_blendv_ps(a, b, mb);
+                let k1 = _mm256_and_si256(_mm256_castps_si256(mb), one);
+                let me = _mm256_cmp_ps::<_CMP_GT_OQ>(e, m1);
+                let m2 = _mm256_blendv_ps(m1, e, me);
+                let k2 = _mm256_blendv_epi8(k1, two, _mm256_castps_si256(me));
+                let mf = _mm256_cmp_ps::<_CMP_GT_OQ>(f, m2);
+                let m3 = _mm256_blendv_ps(m2, f, mf);
+                let k3 = _mm256_blendv_epi8(k2, three, _mm256_castps_si256(mf));
+                _mm256_storeu_ps(out.as_mut_ptr().add(o), m3);
+                // Indices 0..4 as bytes: each lane packs its four to its low 4 bytes.
+                let p16 = _mm256_packus_epi32(k3, k3);
+                let p8 = _mm256_packus_epi16(p16, p16);
+                let lo = _mm_cvtsi128_si32(_mm256_castsi256_si128(p8)) as u32;
+                let hi = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(p8)) as u32;
+                idx[o..o + 4].copy_from_slice(&lo.to_le_bytes());
+                idx[o + 4..o + 8].copy_from_slice(&hi.to_le_bytes());
+            }
+        }
+        full
+    }
+
+    /// Windows `0..8·⌊wo/8⌋` of one output row's backward (`wo = g.len()`): the gradient `g`
+    /// (zeroed where `y ≤ 0`, if given) to the recorded entry `k` of each window in rows `d0`
+    /// (top) and `d1` (bottom), 0 to the other three. Returns the windows done.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `k` and `y` hold `g.len()` entries, `d0` and `d1` `2·g.len()`.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn backward_row(
+        g: &[f32],
+        k: &[u8],
+        y: Option<&[f32]>,
+        d0: &mut [f32],
+        d1: &mut [f32],
+    ) -> usize {
+        let full = g.len() / 8 * 8;
+        assert!(k.len() >= full && d0.len() >= 2 * full && d1.len() >= 2 * full);
+        assert!(y.is_none_or(|y| y.len() >= full));
+        let zero = _mm256_setzero_ps();
+        for o in (0..full).step_by(8) {
+            // SAFETY: entries o..o + 8 ≤ full and outputs 2o..2o + 16 ≤ 2·full (asserted).
+            unsafe {
+                let mut gv = _mm256_loadu_ps(g.as_ptr().add(o));
+                if let Some(y) = y {
+                    let pass =
+                        _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_loadu_ps(y.as_ptr().add(o)), zero);
+                    gv = _mm256_and_ps(gv, pass);
+                }
+                let kk = _mm256_cvtepu8_epi32(_mm_loadl_epi64(k.as_ptr().add(o).cast()));
+                let pick = |j: i32| {
+                    _mm256_and_ps(
+                        gv,
+                        _mm256_castsi256_ps(_mm256_cmpeq_epi32(kk, _mm256_set1_epi32(j))),
+                    )
+                };
+                let store = |d: &mut [f32], left: __m256, right: __m256| {
+                    let lo = _mm256_unpacklo_ps(left, right);
+                    let hi = _mm256_unpackhi_ps(left, right);
+                    _mm256_storeu_ps(
+                        d.as_mut_ptr().add(2 * o),
+                        _mm256_permute2f128_ps::<0x20>(lo, hi),
+                    );
+                    _mm256_storeu_ps(
+                        d.as_mut_ptr().add(2 * o + 8),
+                        _mm256_permute2f128_ps::<0x31>(lo, hi),
+                    );
+                };
+                store(d0, pick(0), pick(1));
+                store(d1, pick(2), pick(3));
+            }
+        }
+        full
     }
 }

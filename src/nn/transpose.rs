@@ -5,7 +5,8 @@
 //!
 //! [`transpose_into`] copies 8 × 8 blocks with AVX2 shuffles where the CPU has AVX2 (the
 //! vectors of [`gemm`](super::gemm)'s path; [`Isa`]), the edges and every other CPU one element
-//! at a time; [`transpose_naive`] is the reference.
+//! at a time; [`transpose_naive`] is the reference. [`deinterleave`] splits a row into its even
+//! and odd elements (a stride-2 convolution's input phases), 16 at a time with AVX2.
 
 use super::gemm::Isa;
 
@@ -78,6 +79,38 @@ pub fn transpose_naive(
     }
 }
 
+/// `even[i] = src[2i]`, `odd[i] = src[2i + 1]` for `i < even.len()` (`odd` as long, `src` twice
+/// as long).
+///
+/// # Panics
+/// If the lengths disagree.
+pub fn deinterleave(src: &[f32], even: &mut [f32], odd: &mut [f32]) {
+    deinterleave_with(Isa::detected(), src, even, odd)
+}
+
+/// [`deinterleave`] on the path `isa` (tests compare the paths).
+///
+/// # Panics
+/// As [`deinterleave`], and if this CPU cannot run `isa`.
+pub fn deinterleave_with(isa: Isa, src: &[f32], even: &mut [f32], odd: &mut [f32]) {
+    let n = even.len();
+    assert!(
+        odd.len() == n && src.len() == 2 * n,
+        "deinterleave: lengths disagree"
+    );
+    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2Fma {
+        // SAFETY: AVX2 is present; the lengths were checked.
+        done = unsafe { x86::deinterleave(src, even, odd) };
+    }
+    for i in done..n {
+        even[i] = src[2 * i];
+        odd[i] = src[2 * i + 1];
+    }
+}
+
 fn check(src: &[f32], rows: usize, cols: usize, lds: usize, dst: &[f32], ldd: usize) {
     assert!(ldd >= rows, "transpose: ldd {ldd} < rows {rows}");
     assert!(dst.len() >= cols * ldd, "transpose: dst too short");
@@ -146,6 +179,32 @@ mod x86 {
                 dst[c * ldd + r] = src[r * lds + c];
             }
         }
+    }
+
+    /// Elements `0..8·⌊n/8⌋` of [`super::deinterleave`] (`n = even.len()`); returns how many.
+    ///
+    /// # Safety
+    /// AVX2 must be present; `odd` is as long as `even`, `src` twice as long.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn deinterleave(src: &[f32], even: &mut [f32], odd: &mut [f32]) -> usize {
+        let full = even.len() / 8 * 8;
+        assert!(odd.len() >= full && src.len() >= 2 * full);
+        for o in (0..full).step_by(8) {
+            // SAFETY: inputs 2o..2o + 16 and outputs o..o + 8 are in bounds (asserted).
+            unsafe {
+                let p = src.as_ptr().add(2 * o);
+                let (v0, v1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
+                // Per 128-bit lane (0 2 8 10 | 4 6 12 14), then the 64-bit pairs put in order.
+                let order = |v: __m256| {
+                    _mm256_castpd_ps(_mm256_permute4x64_pd::<0xD8>(_mm256_castps_pd(v)))
+                };
+                let e = order(_mm256_shuffle_ps::<0x88>(v0, v1));
+                let d = order(_mm256_shuffle_ps::<0xDD>(v0, v1));
+                _mm256_storeu_ps(even.as_mut_ptr().add(o), e);
+                _mm256_storeu_ps(odd.as_mut_ptr().add(o), d);
+            }
+        }
+        full
     }
 
     /// One 8 × 8 block: `d[j·ldd + i] = s[i·lds + j]`.
