@@ -511,7 +511,7 @@ fn pad_input_stride2(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     // Input column c is padded column c + p: phase (c + p) mod 2, column ⌊(c + p) / 2⌋. The
     // even input columns go to phase p mod 2 from column ⌊p/2⌋, the odd ones to the other
     // phase from ⌊(p + 1)/2⌋.
-    let (pe, je, jo) = (p % 2, p / 2, (p + 1) / 2);
+    let (pe, je, jo) = (p % 2, p / 2, p.div_ceil(2));
     let pairs = w / 2;
     for ci in 0..g.cin {
         let planes = &mut dst[2 * ci * plane..2 * (ci + 1) * plane];
