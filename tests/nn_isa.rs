@@ -535,7 +535,7 @@ fn maxpool_paths_agree() {
     let paths = note_paths();
     let mut rng = Pcg64::seed_from_u64(45);
     let palette = [-1.0f32, -0.0, 0.0, 0.5, 1.0, 2.0, f32::NAN];
-    let mut pick = |rng: &mut Pcg64, n: usize| -> Vec<f32> {
+    let pick = |rng: &mut Pcg64, n: usize| -> Vec<f32> {
         (0..n)
             .map(|_| palette[rng.next_u32() as usize % palette.len()])
             .collect()
@@ -545,7 +545,9 @@ fn maxpool_paths_agree() {
             let (ho, wo) = (h / 2, w / 2);
             let x = pick(&mut rng, c * h * w);
             let dy = pick(&mut rng, c * ho * wo);
-            let mut want: Option<(Vec<u32>, Vec<u8>, Vec<u32>, Vec<u32>)> = None;
+            // Pooled bits, recorded entries, dx bits without and with the ReLU mask.
+            type Pass = (Vec<u32>, Vec<u8>, Vec<u32>, Vec<u32>);
+            let mut want: Option<Pass> = None;
             for &isa in &paths {
                 let mut out = vec![f32::NAN; c * ho * wo];
                 let mut idx = vec![9u8; c * ho * wo];
