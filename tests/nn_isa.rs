@@ -13,7 +13,7 @@
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
-use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, force_isa};
+use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, RowStarts, force_isa};
 use rearrange::nn::transpose::{transpose_naive, transpose_with};
 use rearrange::nn::{Arch, Layer, QNet};
 
@@ -316,6 +316,7 @@ fn gemm_rows_paths_agree() {
         let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
         let mut offs = Vec::new();
         implicit_offsets(g, &mut offs);
+        let offs = RowStarts::new(offs);
         let row_step = g.stride * phase_width(g);
         for oy in [0, g.ho / 2, g.ho - 1] {
             let product = GemmRows {
@@ -353,6 +354,12 @@ fn gemm_rows_paths_agree() {
                 let offs: Vec<usize> = (0..k)
                     .map(|l| (l * 37 + (l % 3) * 11) % (blen - n + 1))
                     .collect();
+                // Sometimes a longer table than k: the bounds check takes the first k only.
+                let mut offs = offs;
+                if k % 2 == 1 {
+                    offs.push(blen * 10);
+                }
+                let offs = RowStarts::new(offs);
                 let a = uniform(&mut rng, (m * k).max(1), -1.0, 1.0);
                 let init = if (m + n) % 2 == 0 {
                     uniform(&mut rng, m, -1.0, 1.0)
@@ -596,4 +603,44 @@ fn deinterleave_paths_agree() {
             }
         }
     }
+}
+
+/// A row table that reaches past `B` is refused before any product runs, whether the far start
+/// is the table's last entry or not, and a longer table than `k` is checked on its first `k`.
+#[test]
+fn gemm_rows_refuses_a_table_past_b() {
+    let b = vec![1.0f32; 40];
+    let a = vec![1.0f32; 4];
+    let run = |offs: Vec<usize>, k: usize| {
+        let offs = RowStarts::new(offs);
+        let product = GemmRows {
+            m: 1,
+            n: 8,
+            k,
+            a: AView {
+                data: &a,
+                rs: k.max(1),
+                cs: 1,
+            },
+            b: &b,
+            offs: &offs,
+            ldc: 8,
+            init: &[],
+            relu: false,
+            accumulate: false,
+        };
+        let mut c = vec![0.0f32; 8];
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| product.run(&mut c))).is_ok()
+    };
+    assert!(
+        run(vec![0, 32, 10], 3),
+        "starts up to 32 fit 40 floats of B with n = 8"
+    );
+    assert!(!run(vec![0, 33, 10], 3), "a start of 33 reads past B");
+    assert!(!run(vec![33, 0, 10], 3), "the far start first");
+    assert!(
+        run(vec![0, 10, 99], 2),
+        "the third start is not a row of a k = 2 product"
+    );
+    assert!(!run(vec![0, 10, 99], 3));
 }

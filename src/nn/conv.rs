@@ -18,7 +18,7 @@
 //! threads, so results are bit-identical with 1 or 2 threads.
 
 use super::ftz::FtzGuard;
-use super::gemm::{AView, Gemm, GemmRows};
+use super::gemm::{AView, Gemm, GemmRows, RowStarts};
 use super::transpose::{deinterleave, transpose_into};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
@@ -383,7 +383,7 @@ pub fn conv_forward(
         let base = base.get();
         OFFSETS.with(|offs| {
             let mut offs = offs.borrow_mut();
-            implicit_offsets(g, &mut offs);
+            offs.refill(|v| implicit_offsets(g, v));
             // One product per output-row segment: its im2col rows are contiguous in `padded`.
             for_each_segment(g.wo, q0, q1, |_, oy, ox0, ox1| {
                 let product = GemmRows {
@@ -449,7 +449,7 @@ pub fn implicit_offsets(g: &ConvGeom, offs: &mut Vec<usize>) {
 
 thread_local! {
     /// The im2col row starts of [`conv_forward`]'s implicit path (reused: no allocation per call).
-    static OFFSETS: std::cell::RefCell<Vec<usize>> = const { std::cell::RefCell::new(Vec::new()) };
+    static OFFSETS: std::cell::RefCell<RowStarts> = std::cell::RefCell::new(RowStarts::default());
 }
 
 /// Copies `x` (`Cin×H×W`) into `dst` ([`padded_len`] floats) as the input with a border of `p`

@@ -91,13 +91,43 @@ pub struct GemmRows<'a> {
     pub a: AView<'a>,
     pub b: &'a [f32],
     /// Start of each row of `B` in `b` (at least `k` entries).
-    pub offs: &'a [usize],
+    pub offs: &'a RowStarts,
     /// Row stride of `C`.
     pub ldc: usize,
     pub init: &'a [f32],
     pub relu: bool,
     /// As [`Gemm::accumulate`].
     pub accumulate: bool,
+}
+
+/// The row starts of a [`GemmRows`] with their largest value, found once when the table is
+/// made: a convolution makes one table per image and runs one product per output row with it,
+/// and the bounds check of each product then costs nothing per row of `B` (a pass over the
+/// table per product was about 1 % of a learning step's samples).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RowStarts {
+    offs: Vec<usize>,
+    max: usize,
+}
+
+impl RowStarts {
+    /// The table `offs`.
+    pub fn new(offs: Vec<usize>) -> Self {
+        let max = offs.iter().copied().max().unwrap_or(0);
+        RowStarts { offs, max }
+    }
+
+    /// Refills the table in place with what `fill` leaves in its (cleared) buffer.
+    pub fn refill(&mut self, fill: impl FnOnce(&mut Vec<usize>)) {
+        self.offs.clear();
+        fill(&mut self.offs);
+        self.max = self.offs.iter().copied().max().unwrap_or(0);
+    }
+
+    /// The starts, row by row.
+    pub fn as_slice(&self) -> &[usize] {
+        &self.offs
+    }
 }
 
 /// Where row `l` of `B` starts in its slice.
@@ -124,18 +154,23 @@ impl Rows for Strided {
 
 /// Rows from a table ([`GemmRows`]).
 #[derive(Clone, Copy)]
-struct Table<'a>(&'a [usize]);
+struct Table<'a>(&'a RowStarts);
 
 impl Rows for Table<'_> {
     #[inline(always)]
     fn at(self, l: usize) -> usize {
-        debug_assert!(l < self.0.len());
+        debug_assert!(l < self.0.offs.len());
         // SAFETY: `Spec::check` asserted `k ≤ offs.len()`, and callers pass `l < k`.
-        unsafe { *self.0.get_unchecked(l) }
+        unsafe { *self.0.offs.get_unchecked(l) }
     }
     fn last(self, k: usize) -> usize {
-        assert!(self.0.len() >= k, "fewer row offsets than k");
-        self.0[..k].iter().copied().max().unwrap_or(0)
+        let offs = &self.0.offs;
+        assert!(offs.len() >= k, "fewer row offsets than k");
+        if k == offs.len() {
+            self.0.max
+        } else {
+            offs[..k].iter().copied().max().unwrap_or(0)
+        }
     }
 }
 
