@@ -1,14 +1,16 @@
 //! Contract: every instruction-set path of every kernel that chooses one at run time gives the
-//! same bits. The one such kernel is the network's matrix product ([`Gemm`]: the convolutions'
+//! same bits. Those kernels are the network's matrix product ([`Gemm`]: the convolutions'
 //! forward product `W · col`, input gradient `Wᵀ · dy` and weight gradient `dWᵀ += col · dyᵀ`,
-//! and the dense layers' products); its paths are [`Isa::ALL`]: portable (scalar FMAs) and
-//! AVX2 + FMA. There is no AVX-512 path in the crate: the tests print whether this CPU has
+//! and the dense layers' products), the transposes and the even/odd split the products read
+//! (`nn::transpose`), and the pooling (`nn::pool`); their paths are [`Isa::ALL`]: portable
+//! (scalar) and AVX2 (+ FMA for the product). There is no AVX-512 path in the crate: the tests print whether this CPU has
 //! AVX-512F, so a note on a machine that has it can say the path ran nowhere.
 //!
 //! Each path is compared with [`Gemm::naive`] on the production shapes (each convolution's
 //! forward blocks and input-gradient blocks, with the strides the network uses) and on awkward
 //! ones, and whole forward + backward passes of the production and an awkward network are
-//! compared with every `Gemm` of the pass forced onto each path ([`force_isa`]).
+//! compared with every kernel of the pass (products, transposes, pooling) forced onto each
+//! path ([`force_isa`]).
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;

@@ -227,7 +227,7 @@ impl<R: Rows> Spec<'_, R> {
     /// # Safety
     /// [`Spec::check`] has passed, and `c` is valid as [`Gemm::run_raw`] requires.
     unsafe fn dispatch(&self, c: *mut f32) {
-        let isa = FORCED.with(Cell::get).unwrap_or_else(Isa::detected);
+        let isa = current_isa();
         // SAFETY: the caller's contract; `force_isa` admits only available paths.
         unsafe { self.run_on(isa, c) }
     }
@@ -424,8 +424,8 @@ thread_local! {
     static FORCED: Cell<Option<Isa>> = const { Cell::new(None) };
 }
 
-/// Test hook: every [`Gemm::run`] / [`Gemm::run_raw`] on the calling thread takes `isa`
-/// (`None`: back to detection, the default); returns the previous setting. To run a whole
+/// Test hook: every [`Gemm::run`] / [`Gemm::run_raw`], transpose and pooling on the calling
+/// thread takes `isa` (`None`: back to detection, the default); returns the previous setting. To run a whole
 /// network on one path, set it on every thread of a rayon pool (`start_handler`) and work
 /// inside that pool. Production code never calls it.
 ///
@@ -436,6 +436,12 @@ pub fn force_isa(isa: Option<Isa>) -> Option<Isa> {
         assert!(i.is_available(), "{i:?} is not available on this CPU");
     }
     FORCED.with(|f| f.replace(isa))
+}
+
+/// The path the kernels take on the calling thread: the one [`force_isa`] set, else
+/// [`Isa::detected`]. The matrix product, the transposes and the pooling all follow it.
+pub fn current_isa() -> Isa {
+    FORCED.with(Cell::get).unwrap_or_else(Isa::detected)
 }
 
 /// Whether the AVX2 + FMA path runs on this CPU.

@@ -5,7 +5,7 @@
 //! windows at a time with AVX2 where the CPU has it ([`Isa`]): the same comparisons and selects
 //! as the scalar code, so the same bits (`tests/nn_isa.rs` compares the paths).
 
-use super::gemm::Isa;
+use super::gemm::{Isa, current_isa};
 
 /// Forward: `out[c, oy, ox] = max(x[c, 2oy + dy, 2ox + dx])`.
 pub fn maxpool_forward(x: &[f32], c: usize, h: usize, w: usize, out: &mut [f32]) {
@@ -86,7 +86,7 @@ pub fn maxpool_forward_argmax(
     out: &mut [f32],
     idx: &mut [u8],
 ) {
-    maxpool_forward_argmax_with(Isa::detected(), x, c, h, w, out, idx)
+    maxpool_forward_argmax_with(current_isa(), x, c, h, w, out, idx)
 }
 
 /// [`maxpool_forward_argmax`] on the path `isa` (tests compare the paths).
@@ -147,7 +147,7 @@ pub fn maxpool_backward_argmax(
     relu_out: Option<&[f32]>,
     dx: &mut [f32],
 ) {
-    maxpool_backward_argmax_with(Isa::detected(), idx, c, h, w, dy, relu_out, dx)
+    maxpool_backward_argmax_with(current_isa(), idx, c, h, w, dy, relu_out, dx)
 }
 
 /// [`maxpool_backward_argmax`] on the path `isa` (tests compare the paths).

@@ -8,7 +8,7 @@
 //! at a time; [`transpose_naive`] is the reference. [`deinterleave`] splits a row into its even
 //! and odd elements (a stride-2 convolution's input phases), 16 at a time with AVX2.
 
-use super::gemm::Isa;
+use super::gemm::{Isa, current_isa};
 
 /// `dst[c·ldd + r] = src[r·lds + c]` for `r < rows`, `c < cols`, and zeros in the columns
 /// `rows..ldd` of each of `dst`'s `cols` rows.
@@ -23,7 +23,7 @@ pub fn transpose_into(
     dst: &mut [f32],
     ldd: usize,
 ) {
-    transpose_with(Isa::detected(), src, rows, cols, lds, dst, ldd)
+    transpose_with(current_isa(), src, rows, cols, lds, dst, ldd)
 }
 
 /// [`transpose_into`] on the path `isa` (tests compare the paths).
@@ -85,7 +85,7 @@ pub fn transpose_naive(
 /// # Panics
 /// If the lengths disagree.
 pub fn deinterleave(src: &[f32], even: &mut [f32], odd: &mut [f32]) {
-    deinterleave_with(Isa::detected(), src, even, odd)
+    deinterleave_with(current_isa(), src, even, odd)
 }
 
 /// [`deinterleave`] on the path `isa` (tests compare the paths).
