@@ -16,7 +16,7 @@ use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
 use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, RowStarts, force_isa};
-use rearrange::nn::transpose::{transpose_naive, transpose_with};
+use rearrange::nn::transpose::{transpose_into, transpose_naive};
 use rearrange::nn::{Arch, Layer, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
@@ -47,6 +47,14 @@ fn note_paths() -> Vec<Isa> {
         if avx512 { "has" } else { "does not have" }
     );
     available
+}
+
+/// Runs `f` with every kernel on the calling thread forced onto `isa`, then restores the path.
+fn on_path<T>(isa: Isa, f: impl FnOnce() -> T) -> T {
+    let before = force_isa(Some(isa));
+    let out = f();
+    force_isa(before);
+    out
 }
 
 /// The two kinds of product, for [`check_paths`].
@@ -520,7 +528,7 @@ fn transpose_paths_agree() {
         }
         for &isa in &paths {
             let mut got = vec![f32::NAN; cols * ldd + 3];
-            transpose_with(isa, &src, rows, cols, lds, &mut got, ldd);
+            on_path(isa, || transpose_into(&src, rows, cols, lds, &mut got, ldd));
             assert_eq!(
                 bits(&got[..cols * ldd]),
                 bits(&want[..cols * ldd]),
@@ -540,7 +548,7 @@ fn transpose_paths_agree() {
 /// and NaN (the first maximum in row-major order must win as the scalar code picks it).
 #[test]
 fn maxpool_paths_agree() {
-    use rearrange::nn::pool::{maxpool_backward_argmax_with, maxpool_forward_argmax_with};
+    use rearrange::nn::pool::{maxpool_backward_argmax, maxpool_forward_argmax};
     let paths = note_paths();
     let mut rng = Pcg64::seed_from_u64(45);
     let palette = [-1.0f32, -0.0, 0.0, 0.5, 1.0, 2.0, f32::NAN];
@@ -560,11 +568,17 @@ fn maxpool_paths_agree() {
             for &isa in &paths {
                 let mut out = vec![f32::NAN; c * ho * wo];
                 let mut idx = vec![9u8; c * ho * wo];
-                maxpool_forward_argmax_with(isa, &x, c, h, w, &mut out, &mut idx);
+                on_path(isa, || {
+                    maxpool_forward_argmax(&x, c, h, w, &mut out, &mut idx)
+                });
                 let mut dx = vec![f32::NAN; c * h * w];
-                maxpool_backward_argmax_with(isa, &idx, c, h, w, &dy, None, &mut dx);
+                on_path(isa, || {
+                    maxpool_backward_argmax(&idx, c, h, w, &dy, None, &mut dx)
+                });
                 let mut dx_relu = vec![f32::NAN; c * h * w];
-                maxpool_backward_argmax_with(isa, &idx, c, h, w, &dy, Some(&out), &mut dx_relu);
+                on_path(isa, || {
+                    maxpool_backward_argmax(&idx, c, h, w, &dy, Some(&out), &mut dx_relu)
+                });
                 let got = (bits(&out), idx, bits(&dx), bits(&dx_relu));
                 match &want {
                     None => want = Some(got),
@@ -584,13 +598,13 @@ fn maxpool_paths_agree() {
 /// to 40 (no 8-element chunk, some, some with a tail), equals the formula.
 #[test]
 fn deinterleave_paths_agree() {
-    use rearrange::nn::transpose::deinterleave_with;
+    use rearrange::nn::transpose::deinterleave;
     let mut rng = Pcg64::seed_from_u64(47);
     for n in 0..=40 {
         let src = uniform(&mut rng, 2 * n, -1.0, 1.0);
         for isa in Isa::available() {
             let (mut even, mut odd) = (vec![f32::NAN; n], vec![f32::NAN; n]);
-            deinterleave_with(isa, &src, &mut even, &mut odd);
+            on_path(isa, || deinterleave(&src, &mut even, &mut odd));
             for i in 0..n {
                 assert_eq!(
                     even[i].to_bits(),

@@ -2,8 +2,9 @@
 //! output `C×⌊H/2⌋×⌊W/2⌋`; within a window the first maximum in row-major order wins.
 //!
 //! The network's pooling ([`maxpool_forward_argmax`], [`maxpool_backward_argmax`]) takes 8
-//! windows at a time with AVX2 where the CPU has it ([`Isa`]): the same comparisons and selects
-//! as the scalar code, so the same bits (`tests/nn_isa.rs` compares the paths).
+//! windows at a time with AVX2 on the AVX2 path ([`Isa`], [`current_isa`]): the same
+//! comparisons and selects as the scalar code, so the same bits (`tests/nn_isa.rs` compares
+//! the paths).
 
 use super::gemm::{Isa, current_isa};
 
@@ -86,23 +87,7 @@ pub fn maxpool_forward_argmax(
     out: &mut [f32],
     idx: &mut [u8],
 ) {
-    maxpool_forward_argmax_with(current_isa(), x, c, h, w, out, idx)
-}
-
-/// [`maxpool_forward_argmax`] on the path `isa` (tests compare the paths).
-///
-/// # Panics
-/// If this CPU cannot run `isa`, or a slice is too short.
-pub fn maxpool_forward_argmax_with(
-    isa: Isa,
-    x: &[f32],
-    c: usize,
-    h: usize,
-    w: usize,
-    out: &mut [f32],
-    idx: &mut [u8],
-) {
-    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
+    let isa = current_isa();
     let (ho, wo) = (h / 2, w / 2);
     assert!(x.len() >= c * h * w && out.len() >= c * ho * wo && idx.len() >= c * ho * wo);
     for ch in 0..c {
@@ -117,7 +102,7 @@ pub fn maxpool_forward_argmax_with(
             let mut done = 0;
             #[cfg(target_arch = "x86_64")]
             if isa == Isa::Avx2Fma {
-                // SAFETY: AVX2 is present (asserted available); the rows hold 2·wo ≤ w inputs.
+                // SAFETY: `current_isa` gives only paths this CPU runs; the rows hold 2·wo ≤ w inputs.
                 done = unsafe { x86::forward_row(r0, r1, dst, di) };
             }
             for (ox, (d, k)) in dst.iter_mut().zip(di.iter_mut()).enumerate().skip(done) {
@@ -147,25 +132,7 @@ pub fn maxpool_backward_argmax(
     relu_out: Option<&[f32]>,
     dx: &mut [f32],
 ) {
-    maxpool_backward_argmax_with(current_isa(), idx, c, h, w, dy, relu_out, dx)
-}
-
-/// [`maxpool_backward_argmax`] on the path `isa` (tests compare the paths).
-///
-/// # Panics
-/// If this CPU cannot run `isa`, or a slice is too short.
-#[allow(clippy::too_many_arguments)]
-pub fn maxpool_backward_argmax_with(
-    isa: Isa,
-    idx: &[u8],
-    c: usize,
-    h: usize,
-    w: usize,
-    dy: &[f32],
-    relu_out: Option<&[f32]>,
-    dx: &mut [f32],
-) {
-    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
+    let isa = current_isa();
     let (ho, wo) = (h / 2, w / 2);
     let len = c * ho * wo;
     assert!(idx.len() >= len && dy.len() >= len && dx.len() >= c * h * w);
@@ -182,7 +149,7 @@ pub fn maxpool_backward_argmax_with(
             let mut done = 0;
             #[cfg(target_arch = "x86_64")]
             if isa == Isa::Avx2Fma {
-                // SAFETY: AVX2 is present (asserted available); g, k, y hold wo entries and
+                // SAFETY: `current_isa` gives only paths this CPU runs; g, k, y hold wo entries and
                 // d0, d1 w ≥ 2·wo.
                 done = unsafe { x86::backward_row(g, k, y, d0, d1) };
             }

@@ -11,7 +11,8 @@
 use super::gemm::{Isa, current_isa};
 
 /// `dst[c·ldd + r] = src[r·lds + c]` for `r < rows`, `c < cols`, and zeros in the columns
-/// `rows..ldd` of each of `dst`'s `cols` rows.
+/// `rows..ldd` of each of `dst`'s `cols` rows, on the calling thread's path
+/// ([`current_isa`]; tests set it with [`force_isa`](super::gemm::force_isa)).
 ///
 /// # Panics
 /// If `ldd < rows`, `lds < cols` (with `rows > 1`) or a slice is too short.
@@ -23,24 +24,8 @@ pub fn transpose_into(
     dst: &mut [f32],
     ldd: usize,
 ) {
-    transpose_with(current_isa(), src, rows, cols, lds, dst, ldd)
-}
-
-/// [`transpose_into`] on the path `isa` (tests compare the paths).
-///
-/// # Panics
-/// As [`transpose_into`], and if this CPU cannot run `isa`.
-pub fn transpose_with(
-    isa: Isa,
-    src: &[f32],
-    rows: usize,
-    cols: usize,
-    lds: usize,
-    dst: &mut [f32],
-    ldd: usize,
-) {
+    let isa = current_isa();
     check(src, rows, cols, lds, dst, ldd);
-    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
     if ldd == 0 || cols == 0 {
         return;
     }
@@ -48,7 +33,7 @@ pub fn transpose_with(
     match isa {
         Isa::Portable => blocked_scalar(src, rows, cols, lds, dst, ldd),
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: AVX2 is present (checked above); the bounds were checked by `check`.
+        // SAFETY: `current_isa` gives only paths this CPU runs; the bounds were checked by `check`.
         Isa::Avx2Fma => unsafe { x86::transpose(src, rows, cols, lds, dst, ldd) },
         #[cfg(not(target_arch = "x86_64"))]
         Isa::Avx2Fma => unreachable!("no AVX2 path off x86-64"),
@@ -80,29 +65,21 @@ pub fn transpose_naive(
 }
 
 /// `even[i] = src[2i]`, `odd[i] = src[2i + 1]` for `i < even.len()` (`odd` as long, `src` twice
-/// as long).
+/// as long), on the calling thread's path ([`current_isa`]).
 ///
 /// # Panics
 /// If the lengths disagree.
 pub fn deinterleave(src: &[f32], even: &mut [f32], odd: &mut [f32]) {
-    deinterleave_with(current_isa(), src, even, odd)
-}
-
-/// [`deinterleave`] on the path `isa` (tests compare the paths).
-///
-/// # Panics
-/// As [`deinterleave`], and if this CPU cannot run `isa`.
-pub fn deinterleave_with(isa: Isa, src: &[f32], even: &mut [f32], odd: &mut [f32]) {
+    let isa = current_isa();
     let n = even.len();
     assert!(
         odd.len() == n && src.len() == 2 * n,
         "deinterleave: lengths disagree"
     );
-    assert!(isa.is_available(), "{isa:?} is not available on this CPU");
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx2Fma {
-        // SAFETY: AVX2 is present; the lengths were checked.
+        // SAFETY: `current_isa` gives only paths this CPU runs; the lengths were checked.
         done = unsafe { x86::deinterleave(src, even, odd) };
     }
     for i in done..n {
