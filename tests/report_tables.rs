@@ -111,6 +111,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-a-her",
         "rl-a-her-avg",
         "rl-a-her-eps",
+        "rl-a-her-ens",
         "rl-explore",
         "rl-explore-0",
     ] {
