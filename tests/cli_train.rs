@@ -85,8 +85,27 @@ fn train_eval_act_end_to_end() {
         "train-state.bin",
         "timing.json",
         "policy-ep000002.safetensors",
+        "target-ep000002.safetensors",
     ] {
         assert!(out.join(f).exists(), "{f} missing");
+    }
+    // The target network is saved beside the primary at each evaluation: a network of the
+    // same architecture and camera, with other weights (the soft update lags the primary).
+    for k in ["000002", "000004"] {
+        let (arch, primary) =
+            rearrange::nn::load(&out.join(format!("policy-ep{k}.safetensors"))).unwrap();
+        let (tarch, target) =
+            rearrange::nn::load(&out.join(format!("target-ep{k}.safetensors"))).unwrap();
+        assert_eq!(arch, tarch, "episode {k}");
+        assert_eq!(primary.len(), target.len());
+        assert_ne!(
+            primary, target,
+            "episode {k}: the target is not the primary"
+        );
+        assert_eq!(
+            rearrange::nn::load_tags(&out.join(format!("target-ep{k}.safetensors"))).unwrap(),
+            rearrange::nn::load_tags(&out.join(format!("policy-ep{k}.safetensors"))).unwrap(),
+        );
     }
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().count(), 5, "{metrics}");

@@ -5,6 +5,7 @@
 //! DIR/metrics.csv             one row per episode (EpisodeRow)
 //! DIR/eval.csv                one row per evaluation (EvalRow)
 //! DIR/policy-epNNNNNN.safetensors   the primary network at each evaluation
+//! DIR/target-epNNNNNN.safetensors   the target network (θ⁻, the soft-updated copy) then
 //! DIR/policy.safetensors      the latest primary network (PyTorch-loadable)
 //! DIR/train-state.bin         everything needed to continue: networks, Adam, streams, buffer
 //! DIR/timing.json             wall time and where it went (the one non-reproducible file)
@@ -257,9 +258,14 @@ fn drive(
             evals.append(&eval_row)?;
             last_eval = Some(s.success_rate);
             on_event(Event::Eval(&eval_row));
-            let path = dir.join(format!("policy-ep{k:06}.safetensors"));
             let tags = trainer.config().task.camera.tags();
+            let path = dir.join(format!("policy-ep{k:06}.safetensors"));
             crate::nn::save_tagged(&path, trainer.arch(), trainer.primary_params(), &tags)?;
+            // The target network too: a running mean of the primary, which may act better
+            // (docs/experiments/rl.md, "Which scenes each checkpoint solves"). Training never
+            // reads it back; the state file holds the networks it resumes from.
+            let path = dir.join(format!("target-ep{k:06}.safetensors"));
+            crate::nn::save_tagged(&path, trainer.arch(), trainer.target_params(), &tags)?;
         }
 
         let interrupted = stop.load(Ordering::SeqCst);
