@@ -478,7 +478,8 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
 }
 
-/// [`pad_input`] for `stride > 2` (and the reference of [`pad_input_stride2`]).
+/// [`pad_input`] for `stride > 2` (`tests/nn_kernels.rs` checks every stride against the
+/// formula).
 fn pad_input_phases(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     let (h, w, p, s) = (g.h, g.w, g.pad, g.stride);
     let (hp, wq) = (h + 2 * p, phase_width(g));
