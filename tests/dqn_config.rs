@@ -163,3 +163,29 @@ fn load_names_a_missing_file() {
     let msg = TrainConfig::load(path).unwrap_err().to_string();
     assert!(msg.contains("/nonexistent/dir/train.toml"), "{msg}");
 }
+
+/// Every committed reinforcement-learning recipe (`experiments/rl/*/config.toml`, the run
+/// commands of docs/experiments/rl.md) still loads: a renamed or removed key would break them.
+/// The one that acts with the target network says so.
+#[test]
+fn every_committed_rl_recipe_loads() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("experiments/rl");
+    let mut loaded = 0;
+    for entry in std::fs::read_dir(&root).expect("experiments/rl exists") {
+        let path = entry.expect("a directory entry").path().join("config.toml");
+        if path.exists() {
+            let cfg =
+                TrainConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            if path.to_string_lossy().contains("recipe-a-her-target") {
+                assert_eq!(cfg.learning.exploit_network, ExploitNetwork::Target);
+                assert!(cfg.her.ratio > 0.0);
+            }
+            loaded += 1;
+        }
+    }
+    assert!(
+        loaded >= 7,
+        "only {loaded} recipes under {}",
+        root.display()
+    );
+}
