@@ -113,7 +113,7 @@ pub struct RowStarts {
 impl RowStarts {
     /// The table `offs`.
     pub fn new(offs: Vec<usize>) -> Self {
-        let max = offs.iter().copied().max().unwrap_or(0);
+        let max = largest(&offs);
         RowStarts { offs, max }
     }
 
@@ -121,13 +121,13 @@ impl RowStarts {
     pub fn refill(&mut self, fill: impl FnOnce(&mut Vec<usize>)) {
         self.offs.clear();
         fill(&mut self.offs);
-        self.max = self.offs.iter().copied().max().unwrap_or(0);
+        self.max = largest(&self.offs);
     }
+}
 
-    /// The starts, row by row.
-    pub fn as_slice(&self) -> &[usize] {
-        &self.offs
-    }
+/// The largest of `offs` (0 for none): the bound [`RowStarts`] keeps and [`Table`] checks.
+fn largest(offs: &[usize]) -> usize {
+    offs.iter().copied().max().unwrap_or(0)
 }
 
 /// Where row `l` of `B` starts in its slice.
@@ -169,7 +169,7 @@ impl Rows for Table<'_> {
         if k == offs.len() {
             self.0.max
         } else {
-            offs[..k].iter().copied().max().unwrap_or(0)
+            largest(&offs[..k])
         }
     }
 }
@@ -425,9 +425,9 @@ thread_local! {
 }
 
 /// Test hook: every [`Gemm::run`] / [`Gemm::run_raw`], transpose and pooling on the calling
-/// thread takes `isa` (`None`: back to detection, the default); returns the previous setting. To run a whole
-/// network on one path, set it on every thread of a rayon pool (`start_handler`) and work
-/// inside that pool. Production code never calls it.
+/// thread takes `isa` (`None`: back to detection, the default); returns the previous setting.
+/// To run a whole network on one path, set it on every thread of a rayon pool
+/// (`start_handler`) and work inside that pool. Production code never calls it.
 ///
 /// # Panics
 /// If this CPU cannot run `isa`.

@@ -102,7 +102,8 @@ pub fn maxpool_forward_argmax(
             let mut done = 0;
             #[cfg(target_arch = "x86_64")]
             if isa == Isa::Avx2Fma {
-                // SAFETY: `current_isa` gives only paths this CPU runs; the rows hold 2·wo ≤ w inputs.
+                // SAFETY: `current_isa` gives only paths this CPU runs; the rows hold
+                // 2·wo ≤ w inputs.
                 done = unsafe { x86::forward_row(r0, r1, dst, di) };
             }
             for (ox, (d, k)) in dst.iter_mut().zip(di.iter_mut()).enumerate().skip(done) {
