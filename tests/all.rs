@@ -19,6 +19,7 @@ mod checkpoint_bytes;
 mod cli_errors;
 mod cli_train;
 mod demo_cli;
+mod dqn_augment;
 mod dqn_cli_sampler;
 mod dqn_config;
 mod dqn_explore;

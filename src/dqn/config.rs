@@ -50,6 +50,10 @@ pub struct TrainConfig {
     pub scenes: ScenesConfig,
     /// Hindsight experience replay (ours, beyond the paper; off by default).
     pub her: HerConfig,
+    /// Augmentation of replayed minibatches (ours, beyond the paper; off by default, and then
+    /// left out of serialised configs, so every earlier run's files are unchanged).
+    #[serde(skip_serializing_if = "AugmentConfig::is_off")]
+    pub augment: AugmentConfig,
     /// The Q-network's widths (the paper's network by default).
     pub network: NetworkConfig,
 }
@@ -150,6 +154,64 @@ pub struct HerConfig {
     /// Which later position of the object becomes the new target (see [`HerStrategy`]).
     /// HER's best: `future`.
     pub strategy: HerStrategy,
+}
+
+/// Augmentation of replayed minibatches: ours, beyond the paper (issue 43), off by default
+/// (both fields 0: the paper's method bit for bit, and no number is drawn).
+///
+/// Why: the Q-network learns from a few hundred thousand images of correlated episodes, and
+/// its greedy policy changes much from one checkpoint to the next (docs/experiments/rl.md).
+/// Augmenting pixel inputs is the standard remedy in deep RL from images (DrQ, Kostrikov et
+/// al. 2021; RAD, Laskin et al. 2020), and the mirror is an exact symmetry of this task (the
+/// imitation recipe's `mirror_augment`). Every draw comes from the run's own augmentation
+/// stream ([`crate::task::seeds::Stream::Augment`]), saved in checkpoints, so resuming stays
+/// exact. The order within a minibatch: hindsight relabelling first, then for each sampled
+/// experience in turn the mirror coin (when `mirror > 0`) and the shifts of x_t and x_{t+1}
+/// (when `shift > 0`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AugmentConfig {
+    /// Probability, in [0, 1], that a sampled experience is mirrored left-right: x_t and
+    /// x_{t+1} (with a relabelled target) are rendered mirrored across the middle of the
+    /// table ([`crate::sim::SimState::mirrored`]) and the action is mapped by
+    /// [`crate::sim::Action::mirrored`] (1 ↔ 5, 2 ↔ 4). Every rule of the task is symmetric
+    /// under the mirror, so the reward and the episode's end stay; only the robot arm's
+    /// off-centre base is drawn where it is. 0: never.
+    pub mirror: f64,
+    /// Random translations, pixels, in 0..=16: each rendered image of the minibatch (x_t and
+    /// x_{t+1} independently, as DrQ does) is shifted by (dx, dy) drawn uniformly from
+    /// [−shift, shift]², its edge pixels repeated ([`crate::render::image::shift_planes`]).
+    /// DrQ's value is 4 for 84-pixel images. 0: none.
+    pub shift: u32,
+}
+
+impl AugmentConfig {
+    /// `true` when any augmentation is on.
+    pub fn enabled(&self) -> bool {
+        self.mirror > 0.0 || self.shift > 0
+    }
+
+    /// `true` when augmentation is off (the section is then not serialised).
+    pub fn is_off(&self) -> bool {
+        !self.enabled()
+    }
+
+    /// The `augment` section's checks.
+    fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            "augment.mirror",
+            self.mirror,
+            (0.0..=1.0).contains(&self.mirror),
+            "in [0, 1]",
+        )?;
+        check(
+            "augment.shift",
+            self.shift,
+            self.shift <= 16,
+            "in 0..=16 pixels",
+        )?;
+        Ok(())
+    }
 }
 
 /// Where a relabelled experience's new target comes from (`her.strategy`). Experience t of an
@@ -511,6 +573,7 @@ impl Default for TrainConfig {
             demonstrations: DemoConfig::default(),
             scenes: ScenesConfig::default(),
             her: HerConfig::default(),
+            augment: AugmentConfig::default(),
             network: NetworkConfig::default(),
         }
     }
@@ -606,6 +669,7 @@ impl ConfigFile for TrainConfig {
         self.eval.validate()?;
         self.scenes.validate()?;
         self.her.validate()?;
+        self.augment.validate()?;
         self.network.validate()?;
         Ok(())
     }

@@ -21,6 +21,7 @@
 //!     minibatch = buffer.sample_indices(batch, sample_rng) → re-render → Adam step → soft update
 //! ```
 
+pub mod augment;
 pub mod config;
 pub mod explore;
 pub mod her;

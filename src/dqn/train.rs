@@ -26,6 +26,7 @@ use rand::{Rng, RngExt};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
+use crate::dqn::augment::Augmentation;
 use crate::dqn::config::{ExploitNetwork, TrainConfig};
 use crate::dqn::her::{self, EpisodeTrack, RelabelRule, Relabelled, TargetStats};
 use crate::dqn::metrics::EpisodeRow;
@@ -75,6 +76,8 @@ struct Streams {
     demo: Pcg64,
     /// Ours, hindsight relabelling (`her`); drawn only when it is on.
     her: Pcg64,
+    /// Ours, minibatch augmentation (`augment`); drawn only when it is on.
+    augment: Pcg64,
 }
 
 /// Where the wall time of training went, seconds.
@@ -187,6 +190,9 @@ pub struct Trainer {
     /// Ours, `her`: candidate steps of a relabel, and each sampled experience's relabel.
     her_scratch: Vec<usize>,
     batch_relabel: Vec<Option<(glam::Vec2, Relabelled)>>,
+    /// Ours, `augment`: each sampled experience's augmentation (empty when it is off).
+    batch_aug: Vec<Augmentation>,
+    shift_scratch: Vec<f32>,
     /// Ours: how minibatch targets were made (this session; not part of the training state).
     target_stats: TargetStats,
     session_start: Instant,
@@ -252,6 +258,7 @@ impl Trainer {
                 update: seeds::stream(config.seed, Stream::UpdateCoin),
                 demo: seeds::stream(config.seed, Stream::DemoCoin),
                 her: seeds::stream(config.seed, Stream::HerRelabel),
+                augment: seeds::stream(config.seed, Stream::Augment),
             },
             relabel_rule: RelabelRule::new(&env_cfg, l.gamma, l.timeout_bootstrap),
             env: Env::new(env_cfg),
@@ -279,6 +286,8 @@ impl Trainer {
             track: EpisodeTrack::new(),
             her_scratch: Vec::new(),
             batch_relabel: Vec::with_capacity(batch),
+            batch_aug: Vec::with_capacity(batch),
+            shift_scratch: Vec::new(),
             target_stats: TargetStats::default(),
             session_start: Instant::now(),
             wall_at_start: 0.0,
@@ -708,6 +717,7 @@ impl Trainer {
             .expect("learning starts only with a non-empty buffer");
         // Store states, not pixels: x_t and x_{t+1} are rendered again from their states.
         self.relabel_batch();
+        self.augment_batch();
         let t = Instant::now();
         let (states, nexts): (Vec<_>, Vec<_>) = self
             .batch_idx
@@ -720,13 +730,30 @@ impl Trainer {
                     s.target = *goal;
                     next.target = *goal;
                 }
-                (s, next)
+                // Ours, `augment.mirror`: the mirrored scene (and target).
+                match self.batch_aug.get(k) {
+                    Some(a) => a.states(s, next),
+                    None => (s, next),
+                }
             })
             .unzip();
         let refs: Vec<_> = states.iter().collect();
         self.batch_observer.chw(&refs, &mut self.batch_obs);
         let refs: Vec<_> = nexts.iter().collect();
         self.batch_observer.chw(&refs, &mut self.batch_next);
+        // Ours, `augment.shift`.
+        if self.config.augment.shift > 0 {
+            let size = self.observer.size();
+            for (k, a) in self.batch_aug.iter().enumerate() {
+                a.shift_frames(
+                    k,
+                    size,
+                    &mut self.batch_obs,
+                    &mut self.batch_next,
+                    &mut self.shift_scratch,
+                );
+            }
+        }
         let render = t.elapsed();
         self.batch_actions.clear();
         self.batch_rewards.clear();
@@ -743,7 +770,11 @@ impl Trainer {
                 Some(Some((_, r))) => (r.reward, r.terminal, false, r.horizon),
                 _ => (e.reward, e.terminal, e.demo, e.horizon),
             };
-            self.batch_actions.push(e.action.index());
+            let action = self
+                .batch_aug
+                .get(k)
+                .map_or(e.action, |a| a.action(e.action));
+            self.batch_actions.push(action.index());
             self.batch_rewards.push(reward);
             self.batch_dones.push(terminal);
             self.batch_expert.push(demo);
@@ -810,6 +841,20 @@ impl Trainer {
         }
     }
 
+    /// Ours, `augment`: draws each sampled experience's augmentation into `batch_aug`, in
+    /// minibatch order ([`Augmentation::draw`]). Nothing is drawn and `batch_aug` stays empty
+    /// with augmentation off.
+    fn augment_batch(&mut self) {
+        self.batch_aug.clear();
+        if !self.config.augment.enabled() {
+            return;
+        }
+        for _ in 0..self.batch_idx.len() {
+            let a = Augmentation::draw(&self.config.augment, &mut self.rng.augment);
+            self.batch_aug.push(a);
+        }
+    }
+
     /// Counts the minibatch's targets into `target_stats`.
     fn count_targets(&mut self) {
         let eps_suc = self.relabel_rule.eps_suc;
@@ -870,6 +915,11 @@ impl Trainer {
                 .her
                 .enabled()
                 .then(|| RngState::save(&self.rng.her)),
+            augment_stream: self
+                .config
+                .augment
+                .enabled()
+                .then(|| RngState::save(&self.rng.augment)),
         };
         let head = serde_json::to_vec(&header).expect("plain data");
         crate::util::atomic::write_atomic_with(path, |w| {
@@ -987,6 +1037,10 @@ impl Trainer {
                 || seeds::stream(config.seed, Stream::HerRelabel),
                 |s| s.restore(),
             ),
+            augment: header.augment_stream.map_or_else(
+                || seeds::stream(config.seed, Stream::Augment),
+                |s| s.restore(),
+            ),
         };
         trainer.counters = header.counters;
         Ok(trainer)
@@ -1008,4 +1062,7 @@ struct StateHeader {
     /// draws from it, and states written before the option existed load).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     her_stream: Option<RngState>,
+    /// Ours, `augment`: the augmentation stream, written only when augmentation is on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    augment_stream: Option<RngState>,
 }

@@ -46,6 +46,49 @@ pub fn mirror_rows(chw: &mut [f32], width: usize) {
     }
 }
 
+/// Translates every `height × width` plane of `chw` by `dx` columns and `dy` rows (positive:
+/// right and down) into `out`, repeating the edge pixels where the shift uncovers the image:
+/// `out[c][y][x] = chw[c][clamp(y − dy)][clamp(x − dx)]`, each coordinate clamped to the plane.
+/// An exact copy of values, so the result does not depend on how it is computed. This is the
+/// random shift of DrQ (Kostrikov, Yarats & Fergus, ICLR 2021), who pad by 4 repeated pixels
+/// and crop back, which is the same map for |dx|, |dy| ≤ 4.
+///
+/// # Panics
+/// If `width` or `height` is 0, `width · height` does not divide `chw.len()`, or `out` is not
+/// as long as `chw`.
+pub fn shift_planes(chw: &[f32], width: usize, height: usize, dx: i32, dy: i32, out: &mut [f32]) {
+    let plane = width * height;
+    assert!(
+        plane > 0 && chw.len().is_multiple_of(plane) && out.len() == chw.len(),
+        "shift_planes: {} values are not planes of {width} × {height}, or out has {}",
+        chw.len(),
+        out.len()
+    );
+    let clamp = |v: i64, n: usize| v.clamp(0, n as i64 - 1) as usize;
+    // Columns of the output: the source column of each, and the stretch copied as one slice.
+    let x0 = (i64::from(dx).max(0) as usize).min(width);
+    let x1 = (width as i64 + i64::from(dx.min(0))).max(0) as usize;
+    for (src, dst) in chw.chunks_exact(plane).zip(out.chunks_exact_mut(plane)) {
+        for (y, row) in dst.chunks_exact_mut(width).enumerate() {
+            let sy = clamp(y as i64 - i64::from(dy), height);
+            let s = &src[sy * width..(sy + 1) * width];
+            if x0 >= x1 {
+                // Shifted by the whole width or more: every pixel repeats one edge column.
+                row.fill(if dx > 0 { s[0] } else { s[width - 1] });
+                continue;
+            }
+            // Output columns x0..x1 read source columns x0 − dx .. x1 − dx, all inside.
+            let (lo, hi) = (
+                (x0 as i64 - i64::from(dx)) as usize,
+                (x1 as i64 - i64::from(dx)) as usize,
+            );
+            row[x0..x1].copy_from_slice(&s[lo..hi]);
+            row[..x0].fill(s[0]);
+            row[x1..].fill(s[width - 1]);
+        }
+    }
+}
+
 impl Image {
     /// A black `width × height` image.
     pub fn new(width: usize, height: usize) -> Image {

@@ -42,6 +42,9 @@ pub enum Stream {
     /// The coins and random actions of ε-greedy evaluation (`eval --epsilon`, one stream per
     /// episode, [`episode_stream`]); no training run draws from it.
     EvalEpsilon,
+    /// Augmentation of sampled minibatch experiences (`augment`, ours): mirror coins and
+    /// shifts; drawn only when augmentation is on.
+    Augment,
 }
 
 impl Stream {
@@ -58,6 +61,7 @@ impl Stream {
             Stream::ExploreMeasure => 8,
             Stream::HerRelabel => 9,
             Stream::EvalEpsilon => 10,
+            Stream::Augment => 11,
         }
     }
 }
