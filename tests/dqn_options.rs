@@ -8,9 +8,9 @@
 //! interrupted and resumed; so is one with a narrower network (`network`), whose policy file
 //! records its architecture.
 
-use rearrange::dqn::TrainConfig;
 use rearrange::dqn::replay::{Experience, n_step_returns};
 use rearrange::dqn::train::Trainer;
+use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::dqn::{td_targets, td_targets_general};
 use rearrange::sim::generate::{GenConfig, train_scene};
 use rearrange::sim::{Action, Outcome};
@@ -301,4 +301,74 @@ fn a_narrower_network_trains_reproducibly_and_its_policy_records_it() {
     assert_eq!(params.len(), arch.layout().unwrap().len);
     assert!(params.len() < 20_000, "{} parameters", params.len());
     assert!(a.config.contains("[network]"), "{}", a.config);
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn trained(config: TrainConfig) -> Trainer {
+    let mut t = Trainer::new(config).unwrap();
+    while !t.finished() {
+        t.run_episode().unwrap();
+    }
+    t
+}
+
+#[test]
+fn the_running_mean_of_the_weights_is_the_soft_update_and_changes_nothing_else() {
+    // `learning.average_tau`: never read by training, so the networks are the bits of the run
+    // without it; with the target's τ it is the target's recurrence, bit for bit; with τ = 1
+    // it is the primary.
+    let off = trained(short_options_config());
+    assert!(off.counters().learning_steps > 0);
+    assert!(off.average_params().is_none());
+    let mut c = short_options_config();
+    c.learning.average_tau = c.learning.target_tau;
+    let same = trained(c);
+    assert_eq!(bits(same.primary_params()), bits(off.primary_params()));
+    assert_eq!(bits(same.target_params()), bits(off.target_params()));
+    assert_eq!(
+        bits(same.average_params().unwrap()),
+        bits(off.target_params())
+    );
+    let mut c = short_options_config();
+    c.learning.average_tau = 1.0;
+    let one = trained(c);
+    assert_eq!(
+        bits(one.average_params().unwrap()),
+        bits(off.primary_params())
+    );
+    // Saved at each evaluation, in the state, and resumed exactly.
+    let mut c = short_options_config();
+    c.learning.average_tau = 0.01;
+    let dir = temp_dir("opt", "average");
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    rearrange::dqn::run::start(
+        c.clone(),
+        &crate::run_common::opts(&dir),
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap();
+    let (arch, avg) = rearrange::nn::load(&dir.join("average-ep000008.safetensors")).unwrap();
+    assert_eq!(arch, c.network.arch());
+    let mid = trained(c.clone());
+    assert_eq!(bits(&avg), bits(mid.average_params().unwrap()));
+    assert_ne!(bits(&avg), bits(mid.target_params()));
+    assert_ne!(bits(&avg), bits(mid.primary_params()));
+    std::fs::remove_dir_all(&dir).unwrap();
+    let a = train_in_pool(c.clone(), &temp_dir("opt", "average-a"), 2);
+    let b = train_in_pool(c.clone(), &temp_dir("opt", "average-b"), 1);
+    assert_same(&a, &b, "average on, 1 and 2 threads");
+    let resumed = interrupted_and_resumed(c, &temp_dir("opt", "average-resumed"), 5);
+    assert_same(&a, &resumed, "average on, resumed");
+    // Out of range, named.
+    let e = TrainConfig::from_toml_str("[learning]\naverage_tau = 1.5")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("learning.average_tau") && e.contains("[0, 1]"),
+        "{e}"
+    );
 }

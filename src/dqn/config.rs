@@ -420,6 +420,17 @@ pub struct LearningConfig {
     /// Ours, standard deep Q (Mnih et al. 2015): copy θᵖ into θᵗ after every this many
     /// minibatch steps instead of the soft update with `target_tau`. 0 (the paper): soft.
     pub target_update_every: u32,
+    /// Ours, beyond the paper (issue 43): the rate τ_avg of a running mean of the primary
+    /// network's weights, θ_avg ← (1 − τ_avg) θ_avg + τ_avg θᵖ after every minibatch step
+    /// (starting from the initial weights), saved as `average-epNNNNNN.safetensors` at each
+    /// evaluation. Training never reads it: the run's every other bit is the same with it on
+    /// or off. Why: the greedy policy of the reinforcement-learning recipes changes much from
+    /// one checkpoint to the next, and the target network (a running mean with τ = 0.001)
+    /// acted better than the primary at 4,000 episodes (docs/experiments/rl.md); a longer
+    /// mean may act better still. In [0, 1]; 0 (the default): none, and the field is left out
+    /// of serialised configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub average_tau: f32,
 }
 
 /// The exploit probability schedule, Eq. 8 (see [`crate::dqn::schedule::ExploitSchedule`]).
@@ -595,6 +606,7 @@ impl Default for LearningConfig {
             n_step: 1,
             timeout_bootstrap: false,
             target_update_every: 0,
+            average_tau: 0.0,
         }
     }
 }
@@ -758,6 +770,12 @@ impl LearningConfig {
             l.target_tau,
             finite_in(l.target_tau, 0.0, 1.0),
             "in (0, 1]",
+        )?;
+        check(
+            "learning.average_tau",
+            l.average_tau,
+            (0.0..=1.0).contains(&l.average_tau),
+            "in [0, 1]",
         )?;
         Ok(())
     }

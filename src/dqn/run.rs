@@ -6,6 +6,7 @@
 //! DIR/eval.csv                one row per evaluation (EvalRow)
 //! DIR/policy-epNNNNNN.safetensors   the primary network at each evaluation
 //! DIR/target-epNNNNNN.safetensors   the target network (θ⁻, the soft-updated copy) then
+//! DIR/average-epNNNNNN.safetensors  the running mean of the primary then (`learning.average_tau`)
 //! DIR/policy.safetensors      the latest primary network (PyTorch-loadable)
 //! DIR/train-state.bin         everything needed to continue: networks, Adam, streams, buffer
 //! DIR/timing.json             wall time and where it went (the one non-reproducible file)
@@ -266,6 +267,11 @@ fn drive(
             // reads it back; the state file holds the networks it resumes from.
             let path = dir.join(format!("target-ep{k:06}.safetensors"));
             crate::nn::save_tagged(&path, trainer.arch(), trainer.target_params(), &tags)?;
+            // Ours, `learning.average_tau`: the running mean of the primary, when on.
+            if let Some(avg) = trainer.average_params() {
+                let path = dir.join(format!("average-ep{k:06}.safetensors"));
+                crate::nn::save_tagged(&path, trainer.arch(), avg, &tags)?;
+            }
         }
 
         let interrupted = stop.load(Ordering::SeqCst);

@@ -35,7 +35,7 @@ use crate::dqn::sampler::ExplorationSampler;
 use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
 use crate::dqn::step::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
 use crate::eval::outcome_name;
-use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax};
+use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax, soft_update};
 use crate::pixels::{BatchObserver, Observer};
 use crate::sim::generate::{self, GenConfig};
 use crate::sim::{Action, Env, EnvConfig, SceneError, SimState};
@@ -161,6 +161,8 @@ pub struct Trainer {
     batch_observer: BatchObserver,
     primary: QNet,
     target: QNet,
+    /// Ours, `learning.average_tau`: the running mean of the primary's weights, when on.
+    average: Option<Vec<f32>>,
     adam: Adam,
     replay: ReplayBuffer,
     sampler: ExplorationSampler,
@@ -266,6 +268,7 @@ impl Trainer {
             observer: Observer::with_size(view, &geometry, w, h).map_err(render_err)?,
             batch_observer: BatchObserver::new(view, &geometry, w, h, rayon::current_num_threads())
                 .map_err(render_err)?,
+            average: (config.learning.average_tau > 0.0).then(|| primary.params().to_vec()),
             primary,
             target,
             adam,
@@ -314,6 +317,11 @@ impl Trainer {
     /// The target network's parameters θᵗ.
     pub fn target_params(&self) -> &[f32] {
         self.target.params()
+    }
+
+    /// The running mean of the primary's weights (`learning.average_tau`), when on.
+    pub fn average_params(&self) -> Option<&[f32]> {
+        self.average.as_deref()
     }
 
     /// The replay buffer.
@@ -803,6 +811,9 @@ impl Trainer {
             &self.step_cfg,
             &mut self.step_bufs,
         );
+        if let Some(avg) = &mut self.average {
+            soft_update(avg, self.primary.params(), self.config.learning.average_tau);
+        }
         (stats.loss, stats.mean_max_q, render, t.elapsed())
     }
 
@@ -926,11 +937,14 @@ impl Trainer {
             w.write_all(STATE_MAGIC)?;
             w.write_all(&(head.len() as u64).to_le_bytes())?;
             w.write_all(&head)?;
+            let average = self.average.as_deref().unwrap_or(&[]);
             for slice in [
                 self.primary.params(),
                 self.target.params(),
                 self.adam.first_moments(),
                 self.adam.second_moments(),
+                // Ours, `learning.average_tau`: only when on (then the config says so).
+                average,
             ] {
                 for v in slice {
                     w.write_all(&v.to_le_bytes())?;
@@ -1006,6 +1020,9 @@ impl Trainer {
         let target = read_vec(&mut r)?;
         let m = read_vec(&mut r)?;
         let v = read_vec(&mut r)?;
+        if trainer.average.is_some() {
+            trainer.average = Some(read_vec(&mut r)?);
+        }
         trainer.primary.params_mut().copy_from_slice(&primary);
         trainer.target.params_mut().copy_from_slice(&target);
         trainer.adam = Adam::from_state(trainer.adam.config, m, v, header.adam_step);
