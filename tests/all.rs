@@ -15,6 +15,11 @@ mod render_common;
 mod run_common;
 mod state_common;
 
+/// The bit patterns of `v`: what the bit-identity tests compare.
+pub fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
 mod checkpoint_bytes;
 mod cli_errors;
 mod cli_train;

@@ -16,6 +16,7 @@ use rearrange::eval::{Distribution, eval_scenes};
 use rearrange::render::image::shift_planes;
 use rearrange::sim::{Action, Env, EnvConfig, Scene};
 
+use crate::bits;
 use crate::run_common::{
     assert_same, interrupted_and_resumed, short_options_config, temp_dir, train_in_pool,
 };
@@ -44,10 +45,7 @@ proptest! {
         let mut out = vec![f32::NAN; src.len()];
         shift_planes(&src, w, h, dx, dy, &mut out);
         let want = shift_naive(&src, w, h, dx, dy);
-        prop_assert_eq!(
-            out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-            want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-        );
+        prop_assert_eq!(bits(&out), bits(&want));
     }
 }
 

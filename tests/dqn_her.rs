@@ -13,7 +13,6 @@ use rearrange::dqn::her::{self, EpisodeTrack, RelabelRule};
 use rearrange::dqn::replay::{Experience, ReplayBuffer, StoringRule, n_step_returns};
 use rearrange::dqn::sampler::ExplorationSampler;
 use rearrange::dqn::seeds::{Stream, stream};
-use rearrange::dqn::train::Trainer;
 use rearrange::dqn::{ConfigFile, TrainConfig};
 use rearrange::sim::generate::{GenConfig, near_scene, train_scene};
 use rearrange::sim::reward::{EndRule, RewardPoints, episode_end, reward};
@@ -21,7 +20,7 @@ use rearrange::sim::{Env, EnvConfig, Outcome, SimState};
 
 use crate::run_common::{
     assert_same, interrupted_and_resumed, short_options_config, temp_dir, tiny_config,
-    train_in_pool,
+    train_in_pool, trained,
 };
 
 /// One pure-exploration episode: its states x_0 … x_T, its one-step experiences, its track and
@@ -445,10 +444,7 @@ fn runs_with_her_off_are_unchanged() {
     );
     // At ratio 0 the strategy changes nothing, and the buffer keeps no tracks.
     c.her.strategy = HerStrategy::FutureMoved;
-    let mut t = Trainer::new(c).unwrap();
-    while !t.finished() {
-        t.run_episode().unwrap();
-    }
+    let t = trained(c);
     assert!(!t.replay().has_her());
     assert_eq!(t.target_stats().relabelled, 0);
     assert_eq!(fnv(&options.policy), {
@@ -481,10 +477,7 @@ fn a_run_with_her_is_reproducible_and_resumes_exactly() {
         train_in_pool(off, &temp_dir("her", "c"), 2).policy,
         a.policy
     );
-    let mut t = Trainer::new(her_on()).unwrap();
-    while !t.finished() {
-        t.run_episode().unwrap();
-    }
+    let t = trained(her_on());
     let s = t.target_stats();
     assert!(s.relabelled > 0 && s.relabelled < s.sampled, "{s:?}");
     assert!(t.replay().has_her() && t.replay().tracks() > 0);

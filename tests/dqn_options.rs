@@ -15,8 +15,9 @@ use rearrange::dqn::{td_targets, td_targets_general};
 use rearrange::sim::generate::{GenConfig, train_scene};
 use rearrange::sim::{Action, Outcome};
 
+use crate::bits;
 use crate::run_common::{
-    assert_same, interrupted_and_resumed, short_options_config, temp_dir, train_in_pool,
+    assert_same, interrupted_and_resumed, short_options_config, temp_dir, train_in_pool, trained,
 };
 
 fn experience(reward: f32, terminal: bool, tool_x: f32) -> Experience {
@@ -301,18 +302,6 @@ fn a_narrower_network_trains_reproducibly_and_its_policy_records_it() {
     assert_eq!(params.len(), arch.layout().unwrap().len);
     assert!(params.len() < 20_000, "{} parameters", params.len());
     assert!(a.config.contains("[network]"), "{}", a.config);
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-fn trained(config: TrainConfig) -> Trainer {
-    let mut t = Trainer::new(config).unwrap();
-    while !t.finished() {
-        t.run_episode().unwrap();
-    }
-    t
 }
 
 #[test]

@@ -10,6 +10,7 @@ use rearrange::nn::{Arch, argmax, init_params};
 use rearrange::pixels::CameraView;
 use rearrange::sim::{Env, EnvConfig, SimState};
 
+use crate::bits;
 use crate::{arch_common, eval_common};
 
 /// A network for 16×16 images with the task's 5 outputs.
@@ -28,10 +29,6 @@ fn a_state(env_cfg: &EnvConfig) -> SimState {
     let mut env = Env::new(env_cfg.clone());
     env.reset_to(&scene).unwrap();
     env.state().clone()
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
 }
 
 #[test]

@@ -15,6 +15,7 @@ use rearrange::render::{Camera, Renderer};
 use rearrange::sim::{Action, Env, EnvConfig, Geometry, NUM_ACTIONS, SimState};
 
 use crate::arch_common;
+use crate::bits;
 
 /// The start state of 4-obstacle test scene `k` (seed 3).
 fn a_state(k: usize) -> SimState {
@@ -27,10 +28,6 @@ fn a_state(k: usize) -> SimState {
 
 fn top_down() -> Camera {
     Camera::top_down(&EnvConfig::default().scenes.geometry)
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
 }
 
 #[test]

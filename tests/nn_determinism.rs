@@ -2,6 +2,7 @@
 //! default network gives identical parameters (primary, target, Adam moments) and losses with 1
 //! and 2 rayon threads and across two runs.
 
+use crate::bits;
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::dqn::{Batch, StepBuffers, StepConfig, train_step};
@@ -71,10 +72,6 @@ fn run() -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
         moments,
         losses,
     )
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
 }
 
 #[test]

@@ -12,6 +12,7 @@
 //! compared with every kernel of the pass (products, transposes, pooling) forced onto each
 //! path ([`force_isa`]).
 
+use crate::bits;
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
@@ -23,10 +24,6 @@ fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
     (0..n)
         .map(|_| lo + (hi - lo) * ((rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32))
         .collect()
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
 }
 
 /// Says which paths run here, and that AVX-512 has none.

@@ -64,25 +64,18 @@ pub fn shift_planes(chw: &[f32], width: usize, height: usize, dx: i32, dy: i32, 
         chw.len(),
         out.len()
     );
-    let clamp = |v: i64, n: usize| v.clamp(0, n as i64 - 1) as usize;
-    // Columns of the output: the source column of each, and the stretch copied as one slice.
-    let x0 = (i64::from(dx).max(0) as usize).min(width);
-    let x1 = (width as i64 + i64::from(dx.min(0))).max(0) as usize;
+    // Output columns before x0 repeat source column 0, those from x1 on the last one, and
+    // x0..x1 read source columns x0 − dx .. x1 − dx (none when |dx| ≥ width).
+    let x0 = (dx.max(0) as usize).min(width);
+    let x1 = width - (dx.min(0).unsigned_abs() as usize).min(width);
     for (src, dst) in chw.chunks_exact(plane).zip(out.chunks_exact_mut(plane)) {
         for (y, row) in dst.chunks_exact_mut(width).enumerate() {
-            let sy = clamp(y as i64 - i64::from(dy), height);
+            let sy = (y as i64 - i64::from(dy)).clamp(0, height as i64 - 1) as usize;
             let s = &src[sy * width..(sy + 1) * width];
-            if x0 >= x1 {
-                // Shifted by the whole width or more: every pixel repeats one edge column.
-                row.fill(if dx > 0 { s[0] } else { s[width - 1] });
-                continue;
+            if x0 < x1 {
+                let lo = (x0 as i64 - i64::from(dx)) as usize;
+                row[x0..x1].copy_from_slice(&s[lo..lo + (x1 - x0)]);
             }
-            // Output columns x0..x1 read source columns x0 − dx .. x1 − dx, all inside.
-            let (lo, hi) = (
-                (x0 as i64 - i64::from(dx)) as usize,
-                (x1 as i64 - i64::from(dx)) as usize,
-            );
-            row[x0..x1].copy_from_slice(&s[lo..hi]);
             row[..x0].fill(s[0]);
             row[x1..].fill(s[width - 1]);
         }

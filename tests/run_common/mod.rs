@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::run::{self, Event, RunError, RunOptions};
+use rearrange::dqn::train::Trainer;
 
 /// A run small enough for a test, that still explores, exploits, stores, learns and evaluates.
 pub fn tiny_config() -> TrainConfig {
@@ -50,6 +51,16 @@ pub fn short_options_config() -> TrainConfig {
     c.eval.scenes = 2;
     c.scenes.near_share = 0.5;
     c
+}
+
+/// A trainer that has played every episode of `config` (in memory, on the calling thread's
+/// pool).
+pub fn trained(config: TrainConfig) -> Trainer {
+    let mut t = Trainer::new(config).unwrap();
+    while !t.finished() {
+        t.run_episode().unwrap();
+    }
+    t
 }
 
 /// An empty run directory path of the temp dir, unique to this process, `tag` and `name`.
