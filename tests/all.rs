@@ -35,6 +35,7 @@ mod dqn_replay;
 mod dqn_sampler;
 mod dqn_schedule;
 mod dqn_train;
+mod eval_breakdown;
 mod eval_ensemble;
 mod eval_epsilon;
 mod eval_stats;

@@ -7,7 +7,8 @@ use clap::Args;
 
 use super::common::check_mirror;
 use rearrange::eval::{
-    Distribution, EvalSet, Summary, TABLE_HEADER, evaluate_set, summarize, table_row,
+    Distribution, EvalSet, Summary, TABLE_HEADER, band_header, band_row, breakdown, evaluate_set,
+    summarize, table_row,
 };
 use rearrange::util::write_atomic;
 
@@ -71,6 +72,15 @@ pub struct EvalArgs {
     /// reproducible and the same on any thread count.
     #[arg(long, value_name = "E", default_value_t = 0.0)]
     pub epsilon: f64,
+    /// Also print each set's success split by the scene's straight object→target path (free
+    /// of obstacles or blocked) and its length (below 15, 15–20, 20–25, 25 cm or more): which
+    /// scenes the policy fails on (ours, beyond the paper).
+    #[arg(long)]
+    pub breakdown: bool,
+    /// Write those bands as JSON (each band one `eval --json` summary with its `band` label,
+    /// `path_free`, `min_cm` and `max_cm`), for `report` tables (a row's `band`).
+    #[arg(long, value_name = "FILE")]
+    pub breakdown_json: Option<PathBuf>,
 }
 
 /// Runs `rearrange eval`.
@@ -104,6 +114,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     }
     let mut summaries: Vec<Summary> = Vec::new();
     let mut lines = String::new();
+    let mut bands = Vec::new();
     println!("{TABLE_HEADER}");
     for &n in &args.obstacles {
         let set = EvalSet {
@@ -187,6 +198,17 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 o.episodes
             );
         }
+        if args.breakdown || args.breakdown_json.is_some() {
+            let gen_cfg = rearrange::sim::EnvConfig::default().scenes;
+            let set_bands = breakdown(n, &scenes, &records, &gen_cfg);
+            if args.breakdown {
+                println!("           {}", band_header());
+                for b in &set_bands {
+                    println!("           {}", band_row(b));
+                }
+            }
+            bands.extend(set_bands);
+        }
         for r in &records {
             lines.push_str(&serde_json::to_string(r)?);
             lines.push('\n');
@@ -195,6 +217,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&summaries)?;
+        write_atomic(path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &args.breakdown_json {
+        let text = serde_json::to_string_pretty(&bands)?;
         write_atomic(path, text.as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }

@@ -1,6 +1,7 @@
 //! Evaluating policies: the greedy policy of a network, episodes on fixed scene sets, success
 //! rates and their confidence intervals (paper Sec. V-E).
 
+pub mod breakdown;
 pub mod episodes;
 pub mod planner;
 pub mod policy;
@@ -8,6 +9,7 @@ pub mod robustness;
 pub mod sets;
 pub mod stats;
 
+pub use breakdown::{Band, band_header, band_label, band_row, breakdown, push_distance};
 pub use episodes::{
     Distribution, EpisodeRecord, Summary, SummaryMismatch, demo_episode, eval_scenes, evaluate,
     evaluate_ensemble, evaluate_policy, outcome_name, pool, run_episode, summarize,

@@ -109,6 +109,10 @@ pub struct FigureSpec {
     /// How it is written (default `rate`).
     #[serde(default)]
     pub form: FigureForm,
+    /// The files are `eval --breakdown-json` files, and the figure is their band of this
+    /// label (as a table row's `band`).
+    #[serde(default)]
+    pub band: Option<String>,
 }
 
 /// One obstacle count or several, as a spec writes them (`2` or `[2, 3, 4]`).
@@ -213,6 +217,10 @@ pub struct RowSpec {
     /// others' cells are `–`.
     #[serde(default)]
     pub obstacles: Option<Vec<usize>>,
+    /// With `files`: they are `eval --breakdown-json` files, and the row is their band of this
+    /// label (e.g. `free, < 15 cm`) for each obstacle count.
+    #[serde(default)]
+    pub band: Option<String>,
     /// The cells of the table's `before` columns.
     #[serde(default)]
     pub before: Vec<String>,
@@ -437,7 +445,7 @@ pub fn results_table(spec: &TableSpec, root: &Path) -> Result<String, ReportErro
         } else {
             let counts = row.obstacles.as_deref().unwrap_or(&spec.obstacles);
             pooled_cells(
-                &eval_sets(&row.files, root, counts)?,
+                &eval_sets(&row.files, root, counts, row.band.as_deref())?,
                 counts,
                 Known::All,
                 spec,
@@ -599,25 +607,42 @@ fn checkpoint_set(path: &Path, iteration: usize) -> Result<Summary, ReportError>
     Err(bad(format!("has no iteration {iteration}")))
 }
 
-/// The sets of `files`' `eval --json` reports, each of which must have every obstacle count.
+/// The sets of `files`' `eval --json` reports, each of which must have every obstacle count;
+/// with `band`, of their `eval --breakdown-json` bands of that label.
 fn eval_sets(
     files: &[PathBuf],
     root: &Path,
     obstacles: &[usize],
+    band: Option<&str>,
 ) -> Result<Vec<Summary>, ReportError> {
     let mut sets: Vec<Summary> = Vec::new();
     for f in files {
         let path = root.join(f);
-        let summaries: Vec<Summary> =
-            serde_json::from_str(&read(&path)?).map_err(|e| ReportError::Report {
+        let text = read(&path)?;
+        let summaries: Vec<Summary> = match band {
+            None => serde_json::from_str(&text).map_err(|e| ReportError::Report {
                 path: path.clone(),
                 message: format!("not an `eval --json` file: {e}"),
-            })?;
+            })?,
+            Some(label) => {
+                let bands: Vec<crate::eval::Band> =
+                    serde_json::from_str(&text).map_err(|e| ReportError::Report {
+                        path: path.clone(),
+                        message: format!("not an `eval --breakdown-json` file: {e}"),
+                    })?;
+                bands
+                    .into_iter()
+                    .filter(|b| b.band == label)
+                    .map(|b| b.summary)
+                    .collect()
+            }
+        };
         for &n in obstacles {
             if !summaries.iter().any(|s| s.obstacles == n) {
+                let what = band.map_or(String::new(), |b| format!(" in band `{b}`"));
                 return Err(ReportError::Report {
                     path: path.clone(),
-                    message: format!("has no set with {n} obstacles"),
+                    message: format!("has no set{what} with {n} obstacles"),
                 });
             }
         }
@@ -763,7 +788,7 @@ fn planner_cells(
 /// The text of `figure`, every path relative to `root`.
 pub fn figure_text(figure: &FigureSpec, root: &Path) -> Result<String, ReportError> {
     let counts = figure.obstacles.as_slice();
-    let sets = eval_sets(&figure.files, root, counts)?;
+    let sets = eval_sets(&figure.files, root, counts, figure.band.as_deref())?;
     let s = pool(sets.iter().filter(|s| counts.contains(&s.obstacles)));
     Ok(match figure.form {
         FigureForm::Rate => percent_interval(&s),

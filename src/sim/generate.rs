@@ -439,6 +439,17 @@ pub fn off_near_path(scene: &Scene, p: Vec2, cfg: &GenConfig) -> bool {
     segment_distance(p, scene.object.pos, scene.target) >= scene.cube_size + cfg.body_clearance
 }
 
+/// `true` if the straight push is free in `scene`: every obstacle keeps [`off_near_path`]'s
+/// clearance from the object→target segment. Near scenes always have it, training scenes
+/// never (their blocker lies on the segment); test scenes may or may not. A measurement of
+/// how hard a scene is (`eval --breakdown`), not a guarantee that the straight push succeeds.
+pub fn straight_path_free(scene: &Scene, cfg: &GenConfig) -> bool {
+    scene
+        .obstacles
+        .iter()
+        .all(|o| off_near_path(scene, o.pos, cfg))
+}
+
 fn sample_near(rng: &mut Pcg64, n: usize, cfg: &GenConfig) -> Option<Scene> {
     let g = cfg.geometry;
     let tool = Vec2::new(0.5 * g.surface.x, g.tool_radius);
