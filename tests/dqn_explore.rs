@@ -2,7 +2,8 @@
 //! exploration counts are a pure function of the seed, whatever the number of threads, and
 //! account for every episode; near scenes are solved by exploration far more often than
 //! training scenes; a run's episode plays its training scene by default and its near scene
-//! when `scenes.near_share` says so, the share falling as `near_hold` / `near_anneal` say.
+//! when `scenes.near_share` says so, the share falling as `near_hold` / `near_anneal` say, and
+//! with `scenes.base = "test"` a test-generator scene (never one of the test set) otherwise.
 
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::config::{ConfigFile, ScenesConfig};
@@ -10,7 +11,7 @@ use rearrange::dqn::explore::{ExploreOutcomes, explore};
 use rearrange::dqn::sampler::ExplorationSampler;
 use rearrange::dqn::seeds;
 use rearrange::dqn::train::Trainer;
-use rearrange::sim::generate::{Distribution, GenConfig, near_scene, train_scene};
+use rearrange::sim::generate::{Distribution, GenConfig, near_scene, test_scene, train_scene};
 
 fn measure(d: Distribution, episodes: u32, threads: usize) -> ExploreOutcomes {
     let config = TrainConfig::default();
@@ -119,8 +120,55 @@ fn the_scenes_section_is_range_checked() {
             "[scenes]\nnear_distance = [0.0, 3.0]\n",
             "scenes.near_distance",
         ),
+        ("[scenes]\nbase = \"near\"\n", "scenes.base"),
     ] {
         let e = TrainConfig::from_toml_str(text).unwrap_err().to_string();
         assert!(e.contains(field), "{text}: {e}");
     }
+}
+
+#[test]
+fn a_test_base_draws_the_other_episodes_from_the_test_generator() {
+    let gen_cfg = GenConfig::default();
+    let seed = 7;
+    let base = |near_share| {
+        trainer(ScenesConfig {
+            near_share,
+            base: Distribution::Test,
+            ..ScenesConfig::default()
+        })
+    };
+    let (test_only, half) = (base(0.0), base(0.5));
+    let paper_half = trainer(ScenesConfig {
+        near_share: 0.5,
+        ..ScenesConfig::default()
+    });
+    let eval_set = rearrange::eval::eval_scenes(0, 300, 2, Distribution::Test, &gen_cfg);
+    let mut near = 0;
+    for k in 1..=60u32 {
+        let s = seeds::train_scene_seed(seed, u64::from(k));
+        let scene = test_only.episode_scene(k);
+        assert_eq!(scene, test_scene(s, 2, &gen_cfg), "episode {k}");
+        assert_ne!(scene, train_scene(s, &gen_cfg), "episode {k}");
+        // Drawn from training seeds: never a scene of the test set.
+        assert!(!eval_set.contains(&scene), "episode {k}");
+        // With a near share, the near episodes are the same ones as with the paper's base,
+        // and the others come from the test generator.
+        let (h, p) = (half.episode_scene(k), paper_half.episode_scene(k));
+        if p == near_scene(s, &gen_cfg) {
+            near += 1;
+            assert_eq!(h, p, "episode {k}");
+        } else {
+            assert_eq!(h, test_scene(s, 2, &gen_cfg), "episode {k}");
+        }
+    }
+    assert!((15..=45).contains(&near), "{near} of 60");
+    // The default is left out of the written config; `test` is written and read back.
+    let default_text = toml::to_string(&TrainConfig::default()).unwrap();
+    assert!(!default_text.contains("base"), "{default_text}");
+    let mut c = TrainConfig::default();
+    c.scenes.base = Distribution::Test;
+    let text = toml::to_string(&c).unwrap();
+    assert!(text.contains("base = \"test\""), "{text}");
+    assert_eq!(TrainConfig::from_toml_str(&text).unwrap().scenes, c.scenes);
 }

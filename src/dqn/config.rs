@@ -10,6 +10,8 @@
 pub use crate::task::{ConfigError, ConfigFile, TaskConfig, check, finite_in, read_config_file};
 use serde::{Deserialize, Serialize};
 
+use crate::sim::generate::Distribution;
+
 /// All parameters of one training run (paper Alg. 1, Sec. IV-C, IV-D, V-C, Table I).
 ///
 /// Missing keys in a TOML file take their defaults, so an empty file is the paper's setup.
@@ -269,6 +271,12 @@ impl HerConfig {
 /// otherwise. p(k) = `near_share` while k ≤ `near_hold`, then falls linearly to 0 over the
 /// next `near_anneal` episodes (0: it stays at `near_share`): a curriculum from easy scenes to
 /// the training distribution. Evaluation scenes stay the training distribution's.
+///
+/// `base = "test"` (ours) makes the episodes that do not play a near scene play a scene of the
+/// test generator ([`crate::sim::generate::test_scene`]: random obstacles, which may or may not
+/// block the straight path) instead of the training one, from the same training scene seeds,
+/// which never equal an evaluation scene's (`task::seeds`): so the test sets stay unseen, but
+/// the policy trains on scenes drawn as they are.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScenesConfig {
@@ -282,6 +290,16 @@ pub struct ScenesConfig {
     /// Episodes over which the share falls linearly to 0 after `near_hold`; 0 keeps it at
     /// `near_share` for the whole run. Ours: 0.
     pub near_anneal: u32,
+    /// The generator of the episodes that are not near scenes: `train` (the paper's) or
+    /// `test` (ours). Left out of the written config when `train`, so earlier runs' files stay
+    /// the same.
+    #[serde(skip_serializing_if = "is_train")]
+    pub base: Distribution,
+}
+
+/// `true` for the training distribution, [`ScenesConfig::base`]'s default.
+fn is_train(d: &Distribution) -> bool {
+    *d == Distribution::Train
 }
 
 impl Default for ScenesConfig {
@@ -291,6 +309,7 @@ impl Default for ScenesConfig {
             near_distance: [3.0, 12.0],
             near_hold: 0,
             near_anneal: 0,
+            base: Distribution::Train,
         }
     }
 }
@@ -976,6 +995,12 @@ impl ScenesConfig {
             format!("[{lo}, {hi}]"),
             finite_in(lo, 0.0, 40.0) && finite_in(hi, 0.0, 40.0) && lo <= hi,
             "[lo, hi] with 0 < lo <= hi <= 40 cm",
+        )?;
+        check(
+            "scenes.base",
+            format!("{:?}", self.base).to_lowercase(),
+            self.base != Distribution::Near,
+            "\"train\" or \"test\" (near scenes come from near_share)",
         )?;
         Ok(())
     }

@@ -669,13 +669,16 @@ impl Trainer {
     }
 
     /// The scene of training episode `k`: the training distribution's scene of its seed, or
-    /// (ours, `scenes.near_share`) the near distribution's. The coin is looked at only when the
-    /// share is positive, so with the default the scene is the paper's.
+    /// (ours, `scenes.near_share`) the near distribution's, or (ours, `scenes.base = "test"`)
+    /// the test generator's instead of the training one. The coin is looked at only when the
+    /// share is positive, so with the defaults the scene is the paper's.
     pub fn episode_scene(&self, k: u32) -> crate::sim::Scene {
         let seed = seeds::train_scene_seed(self.config.seed, u64::from(k));
         let p = self.config.scenes.near_probability(k);
         if p > 0.0 && seeds::scene_mix_coin(self.config.seed, u64::from(k)) < p {
             generate::near_scene(seed, &self.scene_gen)
+        } else if self.config.scenes.base == generate::Distribution::Test {
+            generate::test_scene(seed, self.scene_gen.train_obstacles, &self.scene_gen)
         } else {
             generate::train_scene(seed, &self.scene_gen)
         }
