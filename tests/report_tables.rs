@@ -113,6 +113,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-a-her-eps",
         "rl-a-her-ens",
         "rl-a-her-aug",
+        "rl-breakdown",
         "rl-explore",
         "rl-explore-0",
     ] {
@@ -401,7 +402,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            46,
+            56,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();

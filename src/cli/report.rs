@@ -18,7 +18,8 @@ use rearrange::util::write_atomic;
 #[derive(Debug, Args)]
 pub struct ReportArgs {
     /// The table's spec: TOML `[[rows]]`, each with a `label` and one source: `files` (eval
-    /// --json reports pooled per obstacle count; `obstacles` if they cover only some),
+    /// --json reports pooled per obstacle count; `obstacles` if they cover only some; with `band`,
+    /// eval --breakdown-json files and that band of them),
     /// `explore` and `sampler` (one sampler's line of an explore --json file), `checkpoints`
     /// and `iteration` (one line of an imitate run's checkpoint-evals.csv), `counts`, `run`,
     /// `model` and `scenes` (a CSV of success counts), `quoted` (published figures) or
