@@ -23,7 +23,7 @@ pub const DISTANCE_EDGES: [f64; 3] = [15.0, 20.0, 25.0];
 /// every distance of that path kind). One element of an `eval --breakdown-json` file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Band {
-    /// [`Band::label`], as written in the file (what a report row names).
+    /// The label ([`band_label`]), as written in the file (what a report row names).
     pub band: String,
     /// Whether the straight path is free of obstacles.
     pub path_free: bool,
