@@ -13,6 +13,7 @@ use crate::sim::generate::{GenConfig, straight_path_free};
 use crate::sim::reward::dist;
 
 use super::episodes::{EpisodeRecord, Summary, summarize};
+use super::sets::{TABLE_HEADER, summary_cells};
 
 /// Edges of the object–target distance bands, cm: below 15, 15–20, 20–25, and 25 or more
 /// (test scenes span about 10–33 cm).
@@ -116,35 +117,14 @@ pub fn breakdown(
     bands
 }
 
-/// One printed row of a band: its label, scenes, successes, rate and interval, mean actions of
-/// its successes, collisions and timeouts.
+/// One printed row of a band: its label, then the cells of an evaluation table's row
+/// ([`summary_cells`]).
 pub fn band_row(b: &Band) -> String {
-    let s = &b.summary;
-    format!(
-        "{:>18}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}",
-        b.band,
-        s.scenes,
-        s.successes,
-        100.0 * s.success_rate,
-        100.0 * s.wilson_low,
-        100.0 * s.wilson_high,
-        s.mean_steps_success
-            .map_or("-".into(), |m| format!("{m:.1}")),
-        s.collisions,
-        s.timeouts
-    )
+    format!("{:>18}  {}", b.band, summary_cells(&b.summary))
 }
 
-/// The header of [`band_row`]s, in the same columns.
+/// The header of [`band_row`]s: [`TABLE_HEADER`] with the first column renamed and widened.
 pub fn band_header() -> String {
-    format!(
-        "{:>18}  {:>6}  {:<14}  {:<16}  {:>12}  {:>9}  {:>8}",
-        "straight path",
-        "scenes",
-        "success",
-        "95% interval",
-        "mean actions",
-        "collision",
-        "timeout"
-    )
+    let rest = TABLE_HEADER.trim_start_matches("obstacles");
+    format!("{:>18}{rest}", "straight path")
 }

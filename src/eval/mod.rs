@@ -15,7 +15,7 @@ pub use episodes::{
     evaluate_ensemble, evaluate_policy, outcome_name, pool, run_episode, summarize,
 };
 pub use policy::GreedyPolicy;
-pub use sets::{EvalSet, TABLE_HEADER, evaluate_set, table_row, table_row_labelled};
+pub use sets::{EvalSet, TABLE_HEADER, evaluate_set, summary_cells, table_row, table_row_labelled};
 pub use stats::{Interval, Z95, wilson};
 
 /// Why an evaluation could not run.

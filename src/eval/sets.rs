@@ -79,9 +79,14 @@ pub fn table_row(s: &Summary) -> String {
 /// [`table_row`] with `label` in the obstacles column (e.g. `all` for sets pooled over
 /// obstacle counts).
 pub fn table_row_labelled(label: &str, s: &Summary) -> String {
+    format!("{label:>9}  {}", summary_cells(s))
+}
+
+/// The cells of a [`table_row`] after its first column (under [`TABLE_HEADER`]'s columns from
+/// `scenes` on).
+pub fn summary_cells(s: &Summary) -> String {
     format!(
-        "{:>9}  {:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
-        label,
+        "{:>6}  {:>4} ({:>5.1} %)  [{:>5.1}, {:>5.1}] %  {:>12}  {:>9}  {:>8}  {:>10}  {:>7}",
         s.scenes,
         s.successes,
         100.0 * s.success_rate,
