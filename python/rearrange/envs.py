@@ -28,6 +28,8 @@ OUTCOMES = ("success", "collision", "tool_out_of_bounds", "object_out_of_bounds"
 
 CAMERAS = ("oblique", "top_down")
 OPTION_KEYS = ("scene", "distribution", "obstacles", "test_index")
+# The scene generators a stream may draw from (`rearrange scene --distribution`).
+DISTRIBUTIONS = ("train", "test", "near")
 
 _SEED_LIMIT = 2**64
 
@@ -45,8 +47,8 @@ def _check_config(camera, episode_limit, friction, distribution, obstacles):
         raise ValueError(f"episode_limit={episode_limit}: must be at least 1")
     if friction is not None:
         friction = float(friction)
-    if distribution not in ("train", "test"):
-        raise ValueError(f"distribution={distribution!r}: expected 'train' or 'test'")
+    if distribution not in DISTRIBUTIONS:
+        raise ValueError(f"distribution={distribution!r}: expected 'train', 'test' or 'near'")
     if isinstance(obstacles, bool) or not isinstance(obstacles, (int, np.integer)) or obstacles < 0:
         raise ValueError(f"obstacles={obstacles!r}: expected an int in 0..=4")
     return int(episode_limit), friction, int(obstacles)
@@ -85,8 +87,8 @@ def _parse_options(options) -> dict[str, Any]:
             )
     if options.get("distribution") is not None:
         d = options["distribution"]
-        if d not in ("train", "test"):
-            raise ValueError(f'options["distribution"]={d!r}: expected "train" or "test"')
+        if d not in DISTRIBUTIONS:
+            raise ValueError(f'options["distribution"]={d!r}: expected "train", "test" or "near"')
         out["distribution"] = d
     for key in ("obstacles", "test_index"):
         v = options.get(key)
@@ -134,7 +136,9 @@ class PushEnv(gym.Env):
     ``reset(seed=S)`` starts the training scene of ``rearrange scene --seed S``; each later
     reset without a seed starts the next scene of the stream ``S`` seeds (episode k's scene
     seed is that of episode k of ``rearrange train --seed S``). ``options``: ``scene`` (a dict
-    in the scene-file format), ``distribution`` (``"train"``/``"test"``), ``obstacles``
+    in the scene-file format), ``distribution`` (``"train"``/``"test"``, or ``"near"``: ours,
+    the target 3-12 cm from the object with a free straight path, as ``scenes.near_share``
+    mixes into RL training), ``obstacles``
     (0..=4), ``test_index`` (scene i of ``rearrange eval``'s test set, with ``obstacles``
     obstacles), for that reset only.
 

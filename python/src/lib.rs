@@ -47,8 +47,9 @@ fn distribution_of(name: &str) -> PyResult<Distribution> {
     match name {
         "train" => Ok(Distribution::Train),
         "test" => Ok(Distribution::Test),
+        "near" => Ok(Distribution::Near),
         other => Err(value_error(format!(
-            "distribution = {other:?}: expected \"train\" or \"test\""
+            "distribution = {other:?}: expected \"train\", \"test\" or \"near\""
         ))),
     }
 }
