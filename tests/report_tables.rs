@@ -33,8 +33,8 @@ fn readme_results_table_is_what_its_reports_give() {
     // The rows it covers, so a spec that lost a row cannot pass unseen.
     assert_eq!(spec.rows.len(), 7);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
-    // Reinforcement learning without an expert, the best so far (HER, 2 seeds pooled).
-    assert!(table.contains("| 38.0 % [34.2, 41.9] | 36.5 % [32.7, 40.4] | 29.3 % [25.8, 33.1] |"));
+    // Reinforcement learning without an expert, the best so far (HER + augmentation, 2 seeds pooled).
+    assert!(table.contains("| 52.5 % [48.5, 56.5] | 46.5 % [42.5, 50.5] | 37.5 % [33.7, 41.4] |"));
     // The figures of its prose too.
     assert_eq!(spec.figures.len(), 2);
     assert_eq!(
@@ -402,7 +402,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            59,
+            63,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
