@@ -675,13 +675,14 @@ impl Trainer {
     pub fn episode_scene(&self, k: u32) -> crate::sim::Scene {
         let seed = seeds::train_scene_seed(self.config.seed, u64::from(k));
         let p = self.config.scenes.near_probability(k);
-        if p > 0.0 && seeds::scene_mix_coin(self.config.seed, u64::from(k)) < p {
-            generate::near_scene(seed, &self.scene_gen)
-        } else if self.config.scenes.base == generate::Distribution::Test {
-            generate::test_scene(seed, self.scene_gen.train_obstacles, &self.scene_gen)
+        let distribution = if p > 0.0 && seeds::scene_mix_coin(self.config.seed, u64::from(k)) < p {
+            generate::Distribution::Near
         } else {
-            generate::train_scene(seed, &self.scene_gen)
-        }
+            self.config.scenes.base
+        };
+        let n = self.scene_gen.train_obstacles;
+        generate::try_scene(distribution, seed, n, &self.scene_gen)
+            .unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// The planner's actions onwards from `env` (empty when it finds no plan within the

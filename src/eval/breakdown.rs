@@ -86,15 +86,16 @@ pub fn breakdown(
     }
     ranges.push((lo, None));
     ranges.push((None, None));
+    // Each episode's scene, classified once: (path free, distance).
+    let classes: Vec<(bool, f64)> = records
+        .iter()
+        .map(|r| {
+            let scene = &scenes[r.scene];
+            (straight_path_free(scene, cfg), push_distance(scene))
+        })
+        .collect();
     let mut bands = Vec::new();
     for path_free in [true, false] {
-        let kind: Vec<(f64, &EpisodeRecord)> = records
-            .iter()
-            .filter_map(|r| {
-                let scene = &scenes[r.scene];
-                (straight_path_free(scene, cfg) == path_free).then(|| (push_distance(scene), r))
-            })
-            .collect();
         for &(min_cm, max_cm) in &ranges {
             let mut band = Band {
                 band: band_label(path_free, min_cm, max_cm),
@@ -103,10 +104,11 @@ pub fn breakdown(
                 max_cm,
                 summary: Summary::default(),
             };
-            let inside: Vec<EpisodeRecord> = kind
+            let inside: Vec<EpisodeRecord> = records
                 .iter()
-                .filter(|(d, _)| band.holds_distance(*d))
-                .map(|(_, r)| (*r).clone())
+                .zip(&classes)
+                .filter(|(_, (free, d))| *free == path_free && band.holds_distance(*d))
+                .map(|(r, _)| r.clone())
                 .collect();
             if !inside.is_empty() {
                 band.summary = summarize(obstacles, &inside);
