@@ -1,7 +1,8 @@
 //! Contract: every instruction-set path of every kernel that chooses one at run time gives the
 //! same bits. Those kernels are the network's matrix product ([`Gemm`]: the convolutions'
 //! forward product `W · col`, input gradient `Wᵀ · dy` and weight gradient `dWᵀ += col · dyᵀ`,
-//! and the dense layers' products), the transposes and the even/odd split the products read
+//! and the dense layers' products), conv2–6's input gradient as a direct correlation
+//! (`nn::conv_dx`, which must also equal the product and scatter), the transposes and the even/odd split the products read
 //! (`nn::transpose`), and the pooling (`nn::pool`); their paths are [`Isa::ALL`]: portable
 //! (scalar) and AVX2 (+ FMA for the product). There is no AVX-512 path in the crate: the tests print whether this CPU has
 //! AVX-512F, so a note on a machine that has it can say the path ran nowhere.
@@ -656,4 +657,73 @@ fn gemm_rows_refuses_a_table_past_b() {
         "the third start is not a row of a k = 2 product"
     );
     assert!(!run(vec![0, 10, 99], 3));
+}
+
+/// The input gradient of a same-size stride-1 convolution as a direct correlation
+/// (`nn::conv_dx`, what `conv_backward` runs for conv2–6) against the product and scatter it
+/// replaces (`input_grad_by_blocks`: `Wᵀ · dy` by column blocks, then col2im), bit for bit, on
+/// every path: the production layers, and awkward ones (an odd number of 8-lane vectors per row,
+/// single-vector rows, channel counts that end in a tile of 4 or 2, 5 × 5 and 1 × 1 kernels,
+/// and images of more than one column block, whose rows at the block edge add their taps in
+/// another order). Gradients hold exact zeros (ReLU-masked) and signed zeros. Geometries the
+/// kernel does not take are refused by `applies`.
+#[test]
+fn conv_input_gradient_paths_agree_with_the_product_and_scatter() {
+    use rearrange::nn::conv::{input_grad_by_blocks, scratch_len};
+    use rearrange::nn::conv_dx::{applies, input_grad};
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(48);
+    let mut geoms: Vec<ConvGeom> = production_convs()[1..].to_vec();
+    for (cin, h, w, cout, k, pad) in [
+        (2, 5, 8, 3, 3, 1),
+        (4, 20, 24, 5, 3, 1),
+        (6, 40, 16, 7, 3, 1),
+        (10, 3, 8, 1, 3, 1),
+        (8, 24, 32, 9, 5, 2),
+        (2, 64, 8, 2, 1, 0),
+        (4, 17, 32, 3, 3, 1),
+        (14, 70, 8, 4, 3, 1),
+    ] {
+        geoms.push(ConvGeom::new(cin, h, w, cout, k, 1, pad));
+    }
+    for g in &geoms {
+        assert!(applies(g), "{g:?}");
+        let hw = g.hw_out();
+        let weight = uniform(&mut rng, g.cout * g.kdim(), -1.0, 1.0);
+        let mut dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
+        for (i, v) in dy.iter_mut().enumerate() {
+            match rng.next_u32() % 4 {
+                0 => *v = 0.0,
+                1 if i % 2 == 0 => *v = -0.0,
+                _ => {}
+            }
+        }
+        let mut dcol = vec![
+            0.0;
+            scratch_len(g)
+                .1
+                .max(g.kdim() * col_ld(hw.min(BACKWARD_BLOCK)))
+        ];
+        let mut want = vec![f32::NAN; g.in_len()];
+        input_grad_by_blocks(&weight, g, &dy, &mut dcol, &mut want);
+        for &isa in &paths {
+            let mut by_blocks = vec![f32::NAN; g.in_len()];
+            on_path(isa, || {
+                input_grad_by_blocks(&weight, g, &dy, &mut dcol, &mut by_blocks)
+            });
+            assert!(bits(&by_blocks) == bits(&want), "{isa:?} by blocks {g:?}");
+            let (mut dx, mut dyp) = (vec![f32::NAN; g.in_len()], Vec::new());
+            on_path(isa, || input_grad(&weight, g, &dy, &mut dyp, &mut dx));
+            assert!(bits(&dx) == bits(&want), "{isa:?} direct {g:?}");
+        }
+    }
+    for g in [
+        ConvGeom::new(4, 16, 16, 4, 3, 2, 1),
+        ConvGeom::new(4, 16, 12, 4, 3, 1, 1),
+        ConvGeom::new(3, 16, 16, 4, 3, 1, 1),
+        ConvGeom::new(4, 16, 16, 4, 3, 1, 0),
+        ConvGeom::new(4, 30, 24, 4, 3, 1, 1),
+    ] {
+        assert!(!applies(&g), "{g:?}");
+    }
 }

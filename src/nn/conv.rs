@@ -17,6 +17,7 @@
 //! that run in parallel (so one image uses both cores). The split never depends on the number of
 //! threads, so results are bit-identical with 1 or 2 threads.
 
+use super::conv_dx;
 use super::ftz::FtzGuard;
 use super::gemm::{AView, Gemm, GemmRows, RowStarts};
 use super::transpose::{deinterleave, transpose_into};
@@ -657,8 +658,10 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
 /// convert). Each element is one fma chain from its current value over the pixels `p = 0, 1, …`
 /// in order, so a caller that keeps `dweight_t` over several images (as the network does over
 /// a group's) gets one chain over all their pixels. Also accumulates `dbias += Σ_p dy` and, if
-/// `dx` is given, overwrites it with the input gradient `col2im(Wᵀ · dy)`. `col` and `dcol` are
-/// scratch of at least `K · min(Ho·Wo, BACKWARD_BLOCK)` floats ([`scratch_len`]).
+/// `dx` is given, overwrites it with the input gradient `col2im(Wᵀ · dy)` in the order of
+/// [`input_grad_by_blocks`] (computed by [`conv_dx::input_grad`] where it applies, the same
+/// bits). `col` and `dcol` are scratch of at least `K · min(Ho·Wo, BACKWARD_BLOCK)` floats
+/// ([`scratch_len`]).
 #[allow(clippy::too_many_arguments)]
 pub fn conv_backward(
     x: &[f32],
@@ -682,10 +685,6 @@ pub fn conv_backward(
     }
     // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
     // gradient's chains continue from block to block, so its sums run over the pixels in order.
-    let mut dx = dx;
-    if let Some(dx) = dx.as_deref_mut() {
-        dx[..g.in_len()].fill(0.0);
-    }
     // A strided convolution copies its im2col rows from the input's padded phases (the
     // gather of `im2col` is slow at stride 2); a stride-1 one keeps `im2col`'s row copies.
     let phased = g.stride > 1;
@@ -727,30 +726,58 @@ pub fn conv_backward(
                 accumulate: true,
             }
             .run(&mut dweight_t[..kd * cp]);
-            if let Some(dx) = dx.as_deref_mut() {
-                // dcol = Wᵀ · dy: A(i, l) = W[l, i].
-                Gemm {
-                    m: kd,
-                    n,
-                    k: g.cout,
-                    a: AView {
-                        data: weight,
-                        rs: 1,
-                        cs: kd,
-                    },
-                    b: &dy[p0..],
-                    ldb: hw,
-                    ldc: ld,
-                    init: &[],
-                    relu: false,
-                    accumulate: false,
-                }
-                .run(dcol);
-                col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
-            }
             p0 = p1;
         }
+        if let Some(dx) = dx {
+            if conv_dx::applies(g) {
+                // The same bits as the product and scatter below, without `dcol`.
+                conv_dx::input_grad(weight, g, dy, padded, dx);
+            } else {
+                input_grad_by_blocks(weight, g, dy, dcol, dx);
+            }
+        }
     });
+}
+
+/// The input gradient `dx = col2im(Wᵀ · dy)` (overwrites `dx`), by column blocks of at most
+/// [`BACKWARD_BLOCK`] output pixels: `dcol = Wᵀ · dy` of the block, then scattered into `dx`.
+/// This fixes the order of the sums that [`conv_dx::input_grad`] reproduces where it applies
+/// (the production layers conv2–6); [`conv_backward`] runs it elsewhere. `dcol` is scratch of at
+/// least `K · min(Ho·Wo, BACKWARD_BLOCK)` floats ([`scratch_len`]).
+pub fn input_grad_by_blocks(
+    weight: &[f32],
+    g: &ConvGeom,
+    dy: &[f32],
+    dcol: &mut [f32],
+    dx: &mut [f32],
+) {
+    let (hw, kd) = (g.hw_out(), g.kdim());
+    dx[..g.in_len()].fill(0.0);
+    let mut p0 = 0;
+    while p0 < hw {
+        let p1 = hw.min(p0 + BACKWARD_BLOCK);
+        let (n, ld) = (p1 - p0, col_ld(p1 - p0));
+        // dcol = Wᵀ · dy: A(i, l) = W[l, i].
+        Gemm {
+            m: kd,
+            n,
+            k: g.cout,
+            a: AView {
+                data: weight,
+                rs: 1,
+                cs: kd,
+            },
+            b: &dy[p0..],
+            ldb: hw,
+            ldc: ld,
+            init: &[],
+            relu: false,
+            accumulate: false,
+        }
+        .run(dcol);
+        col2im_add_scratch(&mut dcol[..kd * ld], g, p0, p1, dx);
+        p0 = p1;
+    }
 }
 
 /// Row stride of [`conv_backward`]'s transposed weight gradient (`K × cp`) and of its `dyᵀ`:

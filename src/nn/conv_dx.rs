@@ -1,0 +1,311 @@
+//! The input gradient of a same-size, stride-1 convolution (conv2–conv6 of the paper's network)
+//! as a direct correlation of the zero-padded output gradient with the weights: no `dcol`
+//! block, no col2im.
+//!
+//! The reference is [`conv_backward`](super::conv::conv_backward)'s product-and-scatter path,
+//! `dx = col2im(Wᵀ · dy)` over column blocks of [`BACKWARD_BLOCK`] output pixels. There, each
+//! tap value is one chain
+//!
+//! ```text
+//! dcol[(ci, ky, kx), p] = 0;  for co in 0..Cout { dcol = fma(W[co, ci, ky, kx], dy[co, p], dcol) }
+//! ```
+//!
+//! and `dx[ci, q]` starts from 0 and adds the values of its taps (output `p` at row
+//! `oy = qy + pad − ky`, column `ox = qx + pad − kx`) block by block, in each block in `(ky, kx)`
+//! order. This module computes every tap value by the same chain and adds it in the same order
+//! (taps sorted by the block of their output row, then `ky`, then `kx`), on every path
+//! ([`Isa`]), so `dx` has the same bits. A tap whose output row is outside the image is skipped,
+//! as there; a lane whose output column is outside the row reads the zero padding, so its chain
+//! is +0 and it adds +0 (as [`col2im_add_scratch`](super::conv) does for taps that wrapped round a
+//! row edge; an add of +0 changes nothing but a partial sum of −0, which only a flushed
+//! subnormal can make).
+//!
+//! The work: tiles of `R` input channels × `NV` 8-pixel vectors (6 × 2 = 12 accumulators, 2
+//! loads of `dy` and one broadcast of `W` at a time: the 16 AVX registers), one tap at a time,
+//! the chain over `co` in registers, then added into `dx`.
+
+use super::conv::{BACKWARD_BLOCK, ConvGeom};
+use super::gemm::{Isa, current_isa};
+
+/// Whether [`input_grad`] computes this layer's input gradient: stride 1, output the input's
+/// size, rows a whole number of 8-lane vectors, an even channel count, and column blocks of whole
+/// output rows (or a single block), so that each row of `dx` adds its taps in one order.
+pub fn applies(g: &ConvGeom) -> bool {
+    g.stride == 1
+        && g.ho == g.h
+        && g.wo == g.w
+        && g.w > 0
+        && g.w.is_multiple_of(8)
+        && g.cin.is_multiple_of(2)
+        && g.cout > 0
+        && (g.hw_out() <= BACKWARD_BLOCK || BACKWARD_BLOCK.is_multiple_of(g.w))
+}
+
+/// Length of the zero-padded output gradient [`input_grad`] builds: `Cout × (H + 2·pad) ×
+/// (W + 2·pad)`.
+pub fn padded_dy_len(g: &ConvGeom) -> usize {
+    g.cout * (g.h + 2 * g.pad) * (g.w + 2 * g.pad)
+}
+
+/// Overwrites `dx` (`Cin×H×W`) with the input gradient of `dy` (`Cout×H×W`) through `weight`
+/// (`[Cout, Cin, k, k]`), with the bits of `col2im(Wᵀ · dy)` (module docs). `dyp` is scratch
+/// (grown to [`padded_dy_len`]).
+///
+/// # Panics
+/// If [`applies`] does not hold or a slice is too short.
+pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, dx: &mut [f32]) {
+    assert!(applies(g), "input_grad: unsupported geometry {g:?}");
+    assert!(weight.len() >= g.cout * g.kdim(), "weight too short");
+    assert!(dy.len() >= g.out_len(), "dy too short");
+    assert!(dx.len() >= g.in_len(), "dx too short");
+    let (h, w, pad, k) = (g.h, g.w, g.pad, g.k);
+    let (hp, wp) = (h + 2 * pad, w + 2 * pad);
+    let plane_p = hp * wp;
+    // The zero-padded dy.
+    if dyp.len() < padded_dy_len(g) {
+        dyp.resize(padded_dy_len(g), 0.0);
+    }
+    let dyp = &mut dyp[..padded_dy_len(g)];
+    for (co, plane) in dyp.chunks_exact_mut(plane_p).enumerate() {
+        // The padding rows above and below, then each row with its left and right padding.
+        plane[..pad * wp].fill(0.0);
+        plane[(pad + h) * wp..].fill(0.0);
+        for y in 0..h {
+            let row = &mut plane[(y + pad) * wp..(y + pad + 1) * wp];
+            row[..pad].fill(0.0);
+            row[pad..pad + w].copy_from_slice(&dy[(co * h + y) * w..(co * h + y + 1) * w]);
+            row[pad + w..].fill(0.0);
+        }
+    }
+    // Every pixel's first tap is stored as 0 + value (the first add of col2im into its zeroed
+    // dx), so dx is not zeroed first; each row has a tap (its own, ky = pad).
+    let dx = &mut dx[..g.in_len()];
+    // Each row's taps, in the order col2im adds them: (block of the output row, ky, kx).
+    let taps_of = |qy: usize| -> Vec<Tap> {
+        let mut taps = Vec::with_capacity(k * k);
+        for ky in 0..k {
+            let oy = (qy + pad) as isize - ky as isize;
+            if oy < 0 || oy >= h as isize {
+                continue;
+            }
+            let block = oy as usize * w / BACKWARD_BLOCK;
+            for kx in 0..k {
+                taps.push((
+                    block,
+                    Tap {
+                        t: ky * k + kx,
+                        off: (2 * pad - ky) * wp + (2 * pad - kx),
+                    },
+                ));
+            }
+        }
+        // Stable: within a block the (ky, kx) order they were pushed in.
+        taps.sort_by_key(|&(block, _)| block);
+        taps.into_iter().map(|(_, t)| t).collect()
+    };
+    let orders: Vec<Vec<Tap>> = (0..h).map(taps_of).collect();
+    // Vectors of 8 pixels (row, column), paired when their rows add the taps in one order.
+    let mut groups: Vec<Group> = Vec::new();
+    let mut pending: Option<(usize, usize)> = None;
+    for qy in 0..h {
+        for qx in (0..w).step_by(8) {
+            match pending.take() {
+                Some((py, px)) if orders[py] == orders[qy] => groups.push(Group {
+                    row: py,
+                    vecs: [(py, px), (qy, qx)],
+                    nv: 2,
+                }),
+                Some((py, px)) => {
+                    groups.push(Group {
+                        row: py,
+                        vecs: [(py, px), (py, px)],
+                        nv: 1,
+                    });
+                    pending = Some((qy, qx));
+                }
+                None => pending = Some((qy, qx)),
+            }
+        }
+    }
+    if let Some((py, px)) = pending {
+        groups.push(Group {
+            row: py,
+            vecs: [(py, px), (py, px)],
+            nv: 1,
+        });
+    }
+    let ctx = Ctx {
+        weight,
+        kd: g.kdim(),
+        kk: k * k,
+        cout: g.cout,
+        dyp,
+        plane_p,
+        wp,
+        plane: h * w,
+        w,
+    };
+    let isa = current_isa();
+    let mut ci0 = 0;
+    while ci0 < g.cin {
+        let rem = g.cin - ci0;
+        let r = if rem >= 6 {
+            6
+        } else if rem >= 4 {
+            4
+        } else {
+            2
+        };
+        for grp in &groups {
+            ctx.tile(isa, r, ci0, grp, &orders[grp.row], dx);
+        }
+        ci0 += r;
+    }
+}
+
+/// One tap of a row: its index `ky·k + kx` in the weights, and the offset of its first `dy`
+/// value from the padded position of the pixel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Tap {
+    t: usize,
+    off: usize,
+}
+
+/// One or two 8-pixel vectors `(row, column)` whose rows add the taps of `row` in one order.
+struct Group {
+    row: usize,
+    vecs: [(usize, usize); 2],
+    nv: usize,
+}
+
+/// What every tile reads.
+struct Ctx<'a> {
+    weight: &'a [f32],
+    /// `Cin·k·k`, the stride of `co` in the weights.
+    kd: usize,
+    /// `k·k`, the stride of `ci`.
+    kk: usize,
+    cout: usize,
+    dyp: &'a [f32],
+    /// Floats per padded channel plane, and per padded row.
+    plane_p: usize,
+    wp: usize,
+    /// Floats per channel plane of `dx`, and per row.
+    plane: usize,
+    w: usize,
+}
+
+impl Ctx<'_> {
+    /// Channels `ci0..ci0 + r` of the group's pixels: for each tap, the chain over `co`, then
+    /// added into `dx`.
+    fn tile(&self, isa: Isa, r: usize, ci0: usize, grp: &Group, taps: &[Tap], dx: &mut [f32]) {
+        // Bounds of everything the tile reads and writes, checked once for the unsafe paths.
+        let last_ci = ci0 + r - 1;
+        assert!((self.cout - 1) * self.kd + last_ci * self.kk + self.kk <= self.weight.len());
+        for &(qy, qx) in &grp.vecs[..grp.nv] {
+            assert!(last_ci * self.plane + qy * self.w + qx + 8 <= dx.len());
+            for tap in taps {
+                let base = qy * self.wp + qx + tap.off;
+                assert!((self.cout - 1) * self.plane_p + base + 8 <= self.dyp.len());
+            }
+        }
+        match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 and FMA (`current_isa` admits only available paths); every
+            // access is inside the bounds asserted above.
+            Isa::Avx2Fma => unsafe {
+                match (r, grp.nv) {
+                    (6, 2) => x86::tile::<6, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                    (6, _) => x86::tile::<6, 1>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                    (4, 2) => x86::tile::<4, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                    (4, _) => x86::tile::<4, 1>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                    (_, 2) => x86::tile::<2, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                    _ => x86::tile::<2, 1>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                }
+            },
+            _ => self.tile_portable(r, ci0, grp, taps, dx),
+        }
+    }
+
+    /// Scalar fused multiply-adds in the same order: any CPU.
+    fn tile_portable(&self, r: usize, ci0: usize, grp: &Group, taps: &[Tap], dx: &mut [f32]) {
+        for &(qy, qx) in &grp.vecs[..grp.nv] {
+            for ci in ci0..ci0 + r {
+                for (ti, tap) in taps.iter().enumerate() {
+                    let base = qy * self.wp + qx + tap.off;
+                    let wi = ci * self.kk + tap.t;
+                    let mut acc = [0.0f32; 8];
+                    for co in 0..self.cout {
+                        let wv = self.weight[co * self.kd + wi];
+                        let d = &self.dyp[co * self.plane_p + base..][..8];
+                        for (a, &dv) in acc.iter_mut().zip(d) {
+                            *a = wv.mul_add(dv, *a);
+                        }
+                    }
+                    let o = ci * self.plane + qy * self.w + qx;
+                    for (x, a) in dx[o..o + 8].iter_mut().zip(acc) {
+                        *x = if ti == 0 { 0.0 + a } else { *x + a };
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{Ctx, Group, Tap};
+    use std::arch::x86_64::*;
+
+    /// `R` channels × `NV` vectors: `R·NV` chains per tap, then added into `dx`.
+    ///
+    /// # Safety
+    /// AVX2 and FMA are available; every access is inside the slices (checked by the caller).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn tile<const R: usize, const NV: usize>(
+        c: &Ctx,
+        ci0: usize,
+        grp: &Group,
+        taps: &[Tap],
+        dx: *mut f32,
+    ) {
+        let wpt = c.weight.as_ptr();
+        let dpt = c.dyp.as_ptr();
+        let dxo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.w + grp.vecs[v].1);
+        let dyo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.wp + grp.vecs[v].1);
+        for (ti, tap) in taps.iter().enumerate() {
+            let mut acc = [[_mm256_setzero_ps(); NV]; R];
+            // SAFETY (the whole block): inside the bounds the caller checked.
+            unsafe {
+                let wrow = wpt.add(ci0 * c.kk + tap.t);
+                let drow = dpt.add(tap.off);
+                for co in 0..c.cout {
+                    let d = drow.add(co * c.plane_p);
+                    let mut dv = [_mm256_setzero_ps(); NV];
+                    for (v, x) in dv.iter_mut().enumerate() {
+                        *x = _mm256_loadu_ps(d.add(dyo[v]));
+                    }
+                    let wr = wrow.add(co * c.kd);
+                    for (j, row) in acc.iter_mut().enumerate() {
+                        let b = _mm256_broadcast_ss(&*wr.add(j * c.kk));
+                        for (a, &x) in row.iter_mut().zip(&dv) {
+                            *a = _mm256_fmadd_ps(b, x, *a);
+                        }
+                    }
+                }
+                for (j, row) in acc.iter().enumerate() {
+                    for (v, &a) in row.iter().enumerate() {
+                        let p = dx.add((ci0 + j) * c.plane + dxo[v]);
+                        // The first tap: 0 + value, as added into a zeroed dx.
+                        let before = if ti == 0 {
+                            _mm256_setzero_ps()
+                        } else {
+                            _mm256_loadu_ps(p)
+                        };
+                        _mm256_storeu_ps(p, _mm256_add_ps(before, a));
+                    }
+                }
+            }
+        }
+    }
+}
