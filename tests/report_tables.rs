@@ -31,10 +31,12 @@ fn readme_results_table_is_what_its_reports_give() {
         "README.md's results table is stale: run `rearrange report --spec docs/results.toml --into README.md`"
     );
     // The rows it covers, so a spec that lost a row cannot pass unseen.
-    assert_eq!(spec.rows.len(), 7);
+    assert_eq!(spec.rows.len(), 8);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
-    // Reinforcement learning without an expert, the best so far (HER + augmentation, 2 seeds pooled).
-    assert!(table.contains("| 52.5 % [48.5, 56.5] | 46.5 % [42.5, 50.5] | 37.5 % [33.7, 41.4] |"));
+    // Reinforcement learning without an expert, the best so far (HER + augmentation, its target
+    // network, 2 seeds pooled), on the test set and on 1,500 scenes a seed.
+    assert!(table.contains("| 58.0 % [54.0, 61.9] | 52.7 % [48.7, 56.6] | 44.7 % [40.7, 48.7] |"));
+    assert!(table.contains("| 59.8 % [58.1, 61.6] | 54.0 % [52.2, 55.8] | 46.2 % [44.4, 48.0] |"));
     // The figures of its prose too.
     assert_eq!(spec.figures.len(), 2);
     assert_eq!(
@@ -113,6 +115,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-a-her-eps",
         "rl-a-her-ens",
         "rl-a-her-aug",
+        "rl-aug-final",
         "rl-breakdown",
         "rl-explore",
         "rl-explore-0",
@@ -402,7 +405,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            63,
+            66,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
@@ -901,7 +904,7 @@ fn report_command_checks_and_writes_a_document() {
     std::fs::write(
         &doc,
         "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n\
-         <!-- figure:rl-near -->stale<!-- /figure --> <!-- figure:rl-test --><!-- /figure -->\n",
+         <!-- figure:rl-test -->stale<!-- /figure --> <!-- figure:rl-1500 --><!-- /figure -->\n",
     )
     .unwrap();
     let stale = std::process::Command::new(bin)
@@ -928,6 +931,6 @@ fn report_command_checks_and_writes_a_document() {
     assert!(
         text.starts_with("# t\n<!-- results:results -->\n| policy |") && !text.contains("stale")
     );
-    assert!(text.contains("<!-- figure:rl-near -->") && text.contains(" %"));
+    assert!(text.contains("<!-- figure:rl-1500 -->") && text.contains(" %"));
     let _ = std::fs::remove_dir_all(&d);
 }
