@@ -149,7 +149,9 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
     let mut ci0 = 0;
     while ci0 < g.cin {
         let rem = g.cin - ci0;
-        let r = if rem >= 6 {
+        // Tiles of 6 channels, ending in tiles of 4 rather than one of 2 (2 × 2 chains do not
+        // hide the FMA latency): 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4, 64 = 10 × 6 + 4.
+        let r = if rem >= 10 || rem == 6 {
             6
         } else if rem >= 4 {
             4
