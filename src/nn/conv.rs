@@ -1,6 +1,9 @@
 //! 2-D convolution (PyTorch `nn.Conv2d` semantics) as im2col + GEMM, one image at a time: the
 //! forward product, the input gradient's and the weight gradient's all use
-//! [`gemm`](super::gemm), whose sum order is fixed by the math on every instruction set.
+//! [`gemm`](super::gemm), whose sum order is fixed by the math on every instruction set. The
+//! input gradient of a same-size stride-1 convolution (conv2–6) is computed without its
+//! product, as a direct correlation in the same order ([`conv_dx`]), so with
+//! the same bits as [`input_grad_by_blocks`].
 //!
 //! Tensors are row-major `C×H×W` per image. For one image the convolution is the matrix product
 //! `out[Cout, Ho·Wo] = W[Cout, K] · col[K, Ho·Wo] + b`, with `K = Cin·k·k` and `col` the im2col
@@ -683,8 +686,9 @@ pub fn conv_backward(
         let y = relu_out.map(|y| &y[co * hw..(co + 1) * hw]);
         *db += mask_and_sum(row, y);
     }
-    // Column blocks of at most BACKWARD_BLOCK outputs keep col and dcol in cache; the weight
-    // gradient's chains continue from block to block, so its sums run over the pixels in order.
+    // Column blocks of at most BACKWARD_BLOCK outputs keep col in cache; the weight gradient's
+    // chains continue from block to block, so its sums run over the pixels in order. The input
+    // gradient follows, for the whole image.
     // A strided convolution copies its im2col rows from the input's padded phases (the
     // gather of `im2col` is slow at stride 2); a stride-1 one keeps `im2col`'s row copies.
     let phased = g.stride > 1;
