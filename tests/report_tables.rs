@@ -116,6 +116,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-a-her-ens",
         "rl-a-her-aug",
         "rl-aug-final",
+        "rl-testbase",
         "rl-breakdown",
         "rl-explore",
         "rl-explore-0",
@@ -405,7 +406,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            66,
+            67,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
