@@ -688,7 +688,6 @@ fn conv_input_gradient_paths_agree_with_the_product_and_scatter() {
     }
     for g in &geoms {
         assert!(applies(g), "{g:?}");
-        let hw = g.hw_out();
         let weight = uniform(&mut rng, g.cout * g.kdim(), -1.0, 1.0);
         let mut dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
         for (i, v) in dy.iter_mut().enumerate() {
@@ -698,12 +697,7 @@ fn conv_input_gradient_paths_agree_with_the_product_and_scatter() {
                 _ => {}
             }
         }
-        let mut dcol = vec![
-            0.0;
-            scratch_len(g)
-                .1
-                .max(g.kdim() * col_ld(hw.min(BACKWARD_BLOCK)))
-        ];
+        let mut dcol = vec![0.0; scratch_len(g).1];
         let mut want = vec![f32::NAN; g.in_len()];
         input_grad_by_blocks(&weight, g, &dy, &mut dcol, &mut want);
         for &isa in &paths {

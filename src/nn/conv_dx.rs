@@ -24,7 +24,7 @@
 //! loads of `dy` and one broadcast of `W` at a time: the 16 AVX registers), one tap at a time,
 //! the chain over `co` in registers, then added into `dx`.
 
-use super::conv::{BACKWARD_BLOCK, ConvGeom};
+use super::conv::{BACKWARD_BLOCK, ConvGeom, grow, pad_input, padded_len};
 use super::gemm::{Isa, current_isa};
 
 /// Whether [`input_grad`] computes this layer's input gradient: stride 1, output the input's
@@ -41,15 +41,9 @@ pub fn applies(g: &ConvGeom) -> bool {
         && (g.hw_out() <= BACKWARD_BLOCK || BACKWARD_BLOCK.is_multiple_of(g.w))
 }
 
-/// Length of the zero-padded output gradient [`input_grad`] builds: `Cout × (H + 2·pad) ×
-/// (W + 2·pad)`.
-pub fn padded_dy_len(g: &ConvGeom) -> usize {
-    g.cout * (g.h + 2 * g.pad) * (g.w + 2 * g.pad)
-}
-
 /// Overwrites `dx` (`Cin×H×W`) with the input gradient of `dy` (`Cout×H×W`) through `weight`
-/// (`[Cout, Cin, k, k]`), with the bits of `col2im(Wᵀ · dy)` (module docs). `dyp` is scratch
-/// (grown to [`padded_dy_len`]).
+/// (`[Cout, Cin, k, k]`), with the bits of `col2im(Wᵀ · dy)` (module docs). `dyp` is scratch,
+/// grown to hold `dy` zero-padded ([`pad_input`]).
 ///
 /// # Panics
 /// If [`applies`] does not hold or a slice is too short.
@@ -61,22 +55,11 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
     let (h, w, pad, k) = (g.h, g.w, g.pad, g.k);
     let (hp, wp) = (h + 2 * pad, w + 2 * pad);
     let plane_p = hp * wp;
-    // The zero-padded dy.
-    if dyp.len() < padded_dy_len(g) {
-        dyp.resize(padded_dy_len(g), 0.0);
-    }
-    let dyp = &mut dyp[..padded_dy_len(g)];
-    for (co, plane) in dyp.chunks_exact_mut(plane_p).enumerate() {
-        // The padding rows above and below, then each row with its left and right padding.
-        plane[..pad * wp].fill(0.0);
-        plane[(pad + h) * wp..].fill(0.0);
-        for y in 0..h {
-            let row = &mut plane[(y + pad) * wp..(y + pad + 1) * wp];
-            row[..pad].fill(0.0);
-            row[pad..pad + w].copy_from_slice(&dy[(co * h + y) * w..(co * h + y + 1) * w]);
-            row[pad + w..].fill(0.0);
-        }
-    }
+    // The zero-padded dy: `dy` as the input of a stride-1 layer with Cout channels.
+    let gy = ConvGeom { cin: g.cout, ..*g };
+    grow(dyp, padded_len(&gy));
+    let dyp = &mut dyp[..padded_len(&gy)];
+    pad_input(dy, &gy, dyp);
     // Every pixel's first tap is stored as 0 + value (the first add of col2im into its zeroed
     // dx), so dx is not zeroed first; each row has a tap (its own, ky = pad).
     let dx = &mut dx[..g.in_len()];
@@ -104,36 +87,20 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
         taps.into_iter().map(|(_, t)| t).collect()
     };
     let orders: Vec<Vec<Tap>> = (0..h).map(taps_of).collect();
-    // Vectors of 8 pixels (row, column), paired when their rows add the taps in one order.
-    let mut groups: Vec<Group> = Vec::new();
-    let mut pending: Option<(usize, usize)> = None;
-    for qy in 0..h {
-        for qx in (0..w).step_by(8) {
-            match pending.take() {
-                Some((py, px)) if orders[py] == orders[qy] => groups.push(Group {
-                    row: py,
-                    vecs: [(py, px), (qy, qx)],
-                    nv: 2,
-                }),
-                Some((py, px)) => {
-                    groups.push(Group {
-                        row: py,
-                        vecs: [(py, px), (py, px)],
-                        nv: 1,
-                    });
-                    pending = Some((qy, qx));
-                }
-                None => pending = Some((qy, qx)),
-            }
-        }
-    }
-    if let Some((py, px)) = pending {
-        groups.push(Group {
-            row: py,
-            vecs: [(py, px), (py, px)],
-            nv: 1,
-        });
-    }
+    // Vectors of 8 pixels (row, column) in row order, paired within each run of rows that add
+    // the taps in one order.
+    let vecs: Vec<(usize, usize)> = (0..h)
+        .flat_map(|qy| (0..w).step_by(8).map(move |qx| (qy, qx)))
+        .collect();
+    let groups: Vec<Group> = vecs
+        .chunk_by(|a, b| orders[a.0] == orders[b.0])
+        .flat_map(|run| run.chunks(2))
+        .map(|pair| Group {
+            row: pair[0].0,
+            vecs: [pair[0], pair[pair.len() - 1]],
+            nv: pair.len(),
+        })
+        .collect();
     let ctx = Ctx {
         weight,
         kd: g.kdim(),
@@ -145,6 +112,13 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
         plane: h * w,
         w,
     };
+    // The unsafe tiles' bounds, once for every channel.
+    for grp in &groups {
+        assert!(
+            ctx.fits(grp, &orders[grp.row], g.cin, dx.len()),
+            "tile out of bounds"
+        );
+    }
     let isa = current_isa();
     let mut ci0 = 0;
     while ci0 < g.cin {
@@ -201,20 +175,11 @@ impl Ctx<'_> {
     /// Channels `ci0..ci0 + r` of the group's pixels: for each tap, the chain over `co`, then
     /// added into `dx`.
     fn tile(&self, isa: Isa, r: usize, ci0: usize, grp: &Group, taps: &[Tap], dx: &mut [f32]) {
-        // Bounds of everything the tile reads and writes, checked once for the unsafe paths.
-        let last_ci = ci0 + r - 1;
-        assert!((self.cout - 1) * self.kd + last_ci * self.kk + self.kk <= self.weight.len());
-        for &(qy, qx) in &grp.vecs[..grp.nv] {
-            assert!(last_ci * self.plane + qy * self.w + qx + 8 <= dx.len());
-            for tap in taps {
-                let base = qy * self.wp + qx + tap.off;
-                assert!((self.cout - 1) * self.plane_p + base + 8 <= self.dyp.len());
-            }
-        }
+        debug_assert!(self.fits(grp, taps, ci0 + r, dx.len()));
         match isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the CPU has AVX2 and FMA (`current_isa` admits only available paths); every
-            // access is inside the bounds asserted above.
+            // access is inside the bounds [`input_grad`] checked ([`Ctx::fits`]) for all channels.
             Isa::Avx2Fma => unsafe {
                 match (r, grp.nv) {
                     (6, 2) => x86::tile::<6, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
@@ -227,6 +192,21 @@ impl Ctx<'_> {
             },
             _ => self.tile_portable(r, ci0, grp, taps, dx),
         }
+    }
+
+    /// Whether every `weight`, `dyp` and `dx` element the group's tiles of channels below
+    /// `ci_end` touch is inside its slice (`dx` of `dx_len` floats).
+    fn fits(&self, grp: &Group, taps: &[Tap], ci_end: usize, dx_len: usize) -> bool {
+        let last_ci = ci_end - 1;
+        let weights = (self.cout - 1) * self.kd + last_ci * self.kk + self.kk <= self.weight.len();
+        weights
+            && grp.vecs[..grp.nv].iter().all(|&(qy, qx)| {
+                last_ci * self.plane + qy * self.w + qx + 8 <= dx_len
+                    && taps.iter().all(|tap| {
+                        let base = qy * self.wp + qx + tap.off;
+                        (self.cout - 1) * self.plane_p + base + 8 <= self.dyp.len()
+                    })
+            })
     }
 
     /// Scalar fused multiply-adds in the same order: any CPU.
