@@ -1,6 +1,7 @@
 //! Contract: training is bit-for-bit reproducible: a fixed sequence of 20 learning steps of the
 //! default network gives identical parameters (primary, target, Adam moments) and losses with 1
-//! and 2 rayon threads and across two runs.
+//! and 2 rayon threads and across two runs; forwards of many networks side by side on one pool
+//! give the bits of each alone.
 
 use crate::bits;
 use rand_core::{Rng, SeedableRng};
@@ -102,4 +103,41 @@ fn twenty_steps_identical_on_one_and_two_threads() {
         assert!(bits(a) == bits(b), "{name}: 1 thread vs 2 threads differ");
         assert!(bits(b) == bits(c), "{name}: two runs on 2 threads differ");
     }
+}
+
+/// Forwards of many networks at once on one pool give the bits each gives alone. The dense
+/// layers' products split their rows over a `rayon::join`, and a pool thread that waits in one
+/// may meanwhile run another caller's forward: their scratch must not be shared (a thread-local
+/// borrowed across the join panicked here when tests ran networks side by side).
+#[test]
+fn concurrent_forwards_on_one_pool_match_each_alone() {
+    let arch = Arch::default();
+    let mut rng = Pcg64::seed_from_u64(5);
+    let mut nets: Vec<QNet> = (0..8).map(|s| QNet::new(&arch, s).unwrap()).collect();
+    let len = nets[0].input_len();
+    let inputs: Vec<Vec<f32>> = (0..8).map(|_| uniform(&mut rng, len)).collect();
+    let alone: Vec<Vec<f32>> = nets
+        .iter_mut()
+        .zip(&inputs)
+        .map(|(net, x)| net.forward(x, 1).to_vec())
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    // Four callers outside the pool, two networks each, 100 forwards a network.
+    std::thread::scope(|s| {
+        for (c, (nets, inputs)) in nets.chunks_mut(2).zip(inputs.chunks(2)).enumerate() {
+            let (pool, alone) = (&pool, &alone);
+            s.spawn(move || {
+                for round in 0..100 {
+                    for (j, (net, x)) in nets.iter_mut().zip(inputs).enumerate() {
+                        let q = pool.install(|| net.forward(x, 1).to_vec());
+                        let i = 2 * c + j;
+                        assert!(bits(&q) == bits(&alone[i]), "round {round}, network {i}");
+                    }
+                }
+            });
+        }
+    });
 }

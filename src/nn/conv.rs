@@ -469,15 +469,16 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
     let (h, w, p) = (g.h, g.w, g.pad);
     let (hp, wp) = (h + 2 * p, w + 2 * p);
-    for (ci, plane) in dst[..g.cin * hp * wp].chunks_exact_mut(hp * wp).enumerate() {
+    // One fill of all the planes, then the rows: a row's borders are 1 or 2 floats, and a fill
+    // for each (a `memset` call) cost twice as much as writing the planes once (conv2–5's
+    // copies 16 µs a forward, against 33 µs).
+    let dst = &mut dst[..g.cin * hp * wp];
+    dst.fill(0.0);
+    for (ci, plane) in dst.chunks_exact_mut(hp * wp).enumerate() {
         let src = &x[ci * h * w..(ci + 1) * h * w];
-        plane[..p * wp].fill(0.0);
-        plane[(p + h) * wp..].fill(0.0);
         for (y, row) in src.chunks_exact(w).enumerate() {
-            let d = &mut plane[(p + y) * wp..(p + y + 1) * wp];
-            d[..p].fill(0.0);
-            d[p..p + w].copy_from_slice(row);
-            d[p + w..].fill(0.0);
+            let at = (p + y) * wp + p;
+            plane[at..at + w].copy_from_slice(row);
         }
     }
 }

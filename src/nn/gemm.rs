@@ -28,6 +28,7 @@
 //! 3–12 % faster than faer on unpadded rows (`cargo bench --bench nn`,
 //! `conv*/forward_1thread`, one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %).
 
+use super::ftz::FtzGuard;
 use std::cell::Cell;
 
 /// Rows of `C` per main microkernel tile (broadcasts of `A`).
@@ -358,6 +359,46 @@ impl Gemm<'_> {
             accumulate: self.accumulate,
         };
         (s, Some(self.ldb))
+    }
+}
+
+/// Products of fewer multiply-adds than this run on one thread ([`Gemm::run_halves`]): below
+/// it a `rayon::join` costs about what it saves (fc2's products, 5 × 256 × 32,
+/// run whole).
+const SPLIT_MIN_MACS: usize = 1 << 18;
+
+impl Gemm<'_> {
+    /// [`Gemm::run`] with `C`'s rows split in two halves (at a multiple of the tile's [`MR`]
+    /// rows) that run on the two sides of a `rayon::join`, where the product is large enough
+    /// to pay for it. The same bits as `run`: each element of `C` is its own chain, whichever
+    /// rows run beside it. Without it the dense layers ran on one core while the other waited
+    /// (fc1's forward of one observation, a 256 × 8 × 1,024 product, was 4 % of `forward_b1`).
+    pub fn run_halves(&self, c: &mut [f32]) {
+        let m0 = (self.m / 2).next_multiple_of(MR);
+        if self.m * self.n * self.k < SPLIT_MIN_MACS || m0 >= self.m {
+            return self.run(c);
+        }
+        let (c0, c1) = c.split_at_mut(m0 * self.ldc);
+        let top = Gemm { m: m0, ..*self };
+        let bottom = Gemm {
+            m: self.m - m0,
+            a: AView {
+                data: &self.a.data[m0 * self.a.rs..],
+                ..self.a
+            },
+            init: self.init.get(m0..).unwrap_or(&[]),
+            ..*self
+        };
+        rayon::join(
+            || {
+                let _ftz = FtzGuard::new();
+                top.run(c0)
+            },
+            || {
+                let _ftz = FtzGuard::new();
+                bottom.run(c1)
+            },
+        );
     }
 }
 

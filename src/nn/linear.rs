@@ -26,35 +26,36 @@ pub fn linear_forward(
     relu: bool,
 ) {
     let np = n.div_ceil(8) * 8;
-    SCRATCH.with(|s| {
-        let mut s = s.borrow_mut();
-        let (xt, yt) = &mut *s;
-        grow(xt, fin * np);
-        grow(yt, fout * np);
-        transpose_into(&x[..n * fin], n, fin, fin, xt, np);
-        Gemm {
-            m: fout,
-            n: np,
-            k: fin,
-            a: AView {
-                data: weight,
-                rs: fin,
-                cs: 1,
-            },
-            b: xt,
-            ldb: np,
-            ldc: np,
-            init: &bias[..fout],
-            relu,
-            accumulate: false,
+    // The scratch is taken out of the thread-local for the call, not borrowed across it: the
+    // product's `rayon::join` may run another task on this thread while it waits, and that
+    // task may be another layer's forward (it then finds empty buffers and grows its own).
+    let (mut xt, mut yt) = SCRATCH.take();
+    grow(&mut xt, fin * np);
+    grow(&mut yt, fout * np);
+    transpose_into(&x[..n * fin], n, fin, fin, &mut xt, np);
+    Gemm {
+        m: fout,
+        n: np,
+        k: fin,
+        a: AView {
+            data: weight,
+            rs: fin,
+            cs: 1,
+        },
+        b: &xt,
+        ldb: np,
+        ldc: np,
+        init: &bias[..fout],
+        relu,
+        accumulate: false,
+    }
+    .run_halves(&mut yt[..fout * np]);
+    for (b, row) in y[..n * fout].chunks_exact_mut(fout).enumerate() {
+        for (o, v) in row.iter_mut().enumerate() {
+            *v = yt[o * np + b];
         }
-        .run(&mut yt[..fout * np]);
-        for (b, row) in y[..n * fout].chunks_exact_mut(fout).enumerate() {
-            for (o, v) in row.iter_mut().enumerate() {
-                *v = yt[o * np + b];
-            }
-        }
-    });
+    }
+    SCRATCH.set((xt, yt));
 }
 
 /// Backward. If `relu_out` is given, `dy` is first masked in place by `y > 0`. Accumulates
@@ -104,7 +105,7 @@ pub fn linear_backward(
         relu: false,
         accumulate: true,
     }
-    .run(&mut dweight[..fout * fin]);
+    .run_halves(&mut dweight[..fout * fin]);
     if let Some(dx) = dx {
         // dx = dy · W.
         Gemm {
@@ -123,12 +124,12 @@ pub fn linear_backward(
             relu: false,
             accumulate: false,
         }
-        .run(&mut dx[..n * fin]);
+        .run_halves(&mut dx[..n * fin]);
     }
 }
 
 thread_local! {
     /// [`linear_forward`]'s `xᵀ` and `yᵀ` (reused: no allocation per call).
-    static SCRATCH: std::cell::RefCell<(Vec<f32>, Vec<f32>)> =
-        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+    static SCRATCH: std::cell::Cell<(Vec<f32>, Vec<f32>)> =
+        const { std::cell::Cell::new((Vec::new(), Vec::new())) };
 }

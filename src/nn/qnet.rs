@@ -297,6 +297,9 @@ impl Engine {
 
     /// Forward pass of `n` inputs (`input`: `n × C×H×W`, row-major) with `params`; returns the
     /// outputs `[n, num_outputs]`. Activations are kept for [`Engine::backward`].
+    ///
+    /// The whole pass runs inside one `rayon::scope`, so a caller outside the pool enters it
+    /// once, not once per parallel layer.
     pub fn forward(&mut self, params: &[f32], input: &[f32], n: usize) -> &[f32] {
         assert!(n > 0, "empty batch");
         assert!(
@@ -304,6 +307,12 @@ impl Engine {
             "input shorter than n × input_len"
         );
         self.reserve(n);
+        rayon::scope(|_| self.forward_in_pool(params, input, n));
+        &self.dense_acts[self.dense.len() - 1][..n * self.num_out]
+    }
+
+    /// The body of [`Engine::forward`], on a thread of the pool.
+    fn forward_in_pool(&mut self, params: &[f32], input: &[f32], n: usize) {
         let _ftz = FtzGuard::new();
         let (spatial, in_len, flat_len) = (&self.spatial, self.in_len, self.flat_len);
 
@@ -360,12 +369,12 @@ impl Engine {
                 _ => unreachable!("spatial op after flatten"),
             }
         }
-        &self.dense_acts[self.dense.len() - 1][..n * self.num_out]
     }
 
     /// Backward pass after [`Engine::forward`] on the same `params`, `input` and `n`.
     /// `dout` is the gradient with respect to the outputs (`[n, num_outputs]`); parameter
-    /// gradients are **added** to `grad` (zero it first for a fresh gradient).
+    /// gradients are **added** to `grad` (zero it first for a fresh gradient). Inside one
+    /// `rayon::scope`, as the forward.
     pub fn backward(
         &mut self,
         params: &[f32],
@@ -375,6 +384,18 @@ impl Engine {
         grad: &mut [f32],
     ) {
         assert!(n <= self.cap && dout.len() >= n * self.num_out && grad.len() >= params.len());
+        rayon::scope(|_| self.backward_in_pool(params, input, n, dout, grad));
+    }
+
+    /// The body of [`Engine::backward`], on a thread of the pool.
+    fn backward_in_pool(
+        &mut self,
+        params: &[f32],
+        input: &[f32],
+        n: usize,
+        dout: &[f32],
+        grad: &mut [f32],
+    ) {
         let _ftz = FtzGuard::new();
         let flat_len = self.flat_len;
 
