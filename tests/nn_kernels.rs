@@ -300,9 +300,9 @@ fn default_network_matches_reference() {
     check_network(&Arch::default(), 2, 31);
 }
 
-/// Each image's spatial layers run identically whatever the batch, but the dense layers are one
-/// GEMM over the batch whose blocking depends on `n`, so batch and single-image outputs agree
-/// to rounding only; repeated calls with the same `n` agree bit for bit.
+/// Every output is one chain in an order the math fixes (`nn::gemm`), whatever the batch and
+/// whichever path a batch of one takes (its poolings split over both cores), so a batch's
+/// outputs and each image's alone agree bit for bit.
 #[test]
 fn batch_agrees_with_single_images() {
     let arch = Arch::default();
@@ -314,12 +314,8 @@ fn batch_agrees_with_single_images() {
     let batch = net.forward(&x, n).to_vec();
     for i in 0..n {
         let single = net.forward(&x[i * len..(i + 1) * len], 1).to_vec();
-        assert_close(
-            &format!("image {i}"),
-            &single,
-            &f64s(&batch[i * 5..(i + 1) * 5]),
-            1e-5,
-        );
+        let bits = |v: &[f32]| v.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&single), bits(&batch[i * 5..(i + 1) * 5]), "image {i}");
     }
     assert_eq!(net.forward(&x, n), &batch[..], "same batch twice");
 }

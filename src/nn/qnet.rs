@@ -328,7 +328,7 @@ impl Engine {
                     let (i0, i1) = group_range(gi, n);
                     for (slot, i) in (i0..i1).enumerate() {
                         let x = &input[i * in_len..(i + 1) * in_len];
-                        spatial_forward(spatial, params, x, slot, grp);
+                        spatial_forward(spatial, params, x, slot, grp, n == 1);
                     }
                 });
             let last = spatial.len() - 1;
@@ -494,8 +494,17 @@ impl Engine {
     }
 }
 
-/// Forward through the spatial ops for one image stored in `slot` of `grp`.
-fn spatial_forward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mut Group) {
+/// Forward through the spatial ops for one image stored in `slot` of `grp`. With `alone` (a
+/// batch of one image, so no other group's work for the second core), a fused pooling runs its
+/// channels in two halves over a `rayon::join`, as the convolutions run their columns.
+fn spatial_forward(
+    ops: &[Op],
+    params: &[f32],
+    x: &[f32],
+    slot: usize,
+    grp: &mut Group,
+    alone: bool,
+) {
     let mut l = 0;
     while l < ops.len() {
         let (before, rest) = grp.acts.split_at_mut(l);
@@ -531,7 +540,22 @@ fn spatial_forward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mut
             let len = ops[l + 1].out_len();
             let out = &mut rest[1][slot * len..(slot + 1) * len];
             let idx = &mut grp.argmax[l + 1][slot * len..(slot + 1) * len];
-            maxpool_forward_argmax(&grp.tmp, c, h, w, out, idx);
+            if alone {
+                // Each window lies in one channel: the halves are the same comparisons.
+                let c0 = c / 2;
+                let (x0, x1) = grp.tmp[..c * h * w].split_at(c0 * h * w);
+                let (o0, o1) = out.split_at_mut(c0 * (h / 2) * (w / 2));
+                let (i0, i1) = idx.split_at_mut(c0 * (h / 2) * (w / 2));
+                rayon::join(
+                    || maxpool_forward_argmax(x0, c0, h, w, o0, i0),
+                    || {
+                        let _ftz = FtzGuard::new();
+                        maxpool_forward_argmax(x1, c - c0, h, w, o1, i1)
+                    },
+                );
+            } else {
+                maxpool_forward_argmax(&grp.tmp, c, h, w, out, idx);
+            }
             l += 2;
             continue;
         }
