@@ -33,10 +33,11 @@ fn readme_results_table_is_what_its_reports_give() {
     // The rows it covers, so a spec that lost a row cannot pass unseen.
     assert_eq!(spec.rows.len(), 8);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
-    // Reinforcement learning without an expert, the best so far (HER + augmentation, its target
-    // network, 2 seeds pooled), on the test set and on 1,500 scenes a seed.
-    assert!(table.contains("| 58.0 % [54.0, 61.9] | 52.7 % [48.7, 56.6] | 44.7 % [40.7, 48.7] |"));
-    assert!(table.contains("| 59.8 % [58.1, 61.6] | 54.0 % [52.2, 55.8] | 46.2 % [44.4, 48.0] |"));
+    // Reinforcement learning without an expert, the best so far (HER + augmentation with
+    // test-generator scenes in the mixture, its target network at 3,500 episodes, 2 seeds
+    // pooled), on the test set and on 1,500 scenes a seed.
+    assert!(table.contains("| 64.5 % [60.6, 68.2] | 58.7 % [54.7, 62.5] | 47.0 % [43.0, 51.0] |"));
+    assert!(table.contains("| 62.8 % [61.1, 64.5] | 58.1 % [56.3, 59.9] | 49.8 % [48.0, 51.6] |"));
     // The figures of its prose too.
     assert_eq!(spec.figures.len(), 2);
     assert_eq!(
@@ -406,7 +407,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            67,
+            72,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
