@@ -34,10 +34,10 @@ fn readme_results_table_is_what_its_reports_give() {
     assert_eq!(spec.rows.len(), 8);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
     // Reinforcement learning without an expert, the best so far (HER + augmentation with
-    // test-generator scenes in the mixture, its target network at 3,500 episodes, 2 seeds
+    // test-generator scenes in the mixture, its target network at 4,000 episodes, 2 seeds
     // pooled), on the test set and on 1,500 scenes a seed.
-    assert!(table.contains("| 64.5 % [60.6, 68.2] | 58.7 % [54.7, 62.5] | 47.0 % [43.0, 51.0] |"));
-    assert!(table.contains("| 62.8 % [61.1, 64.5] | 58.1 % [56.3, 59.9] | 49.8 % [48.0, 51.6] |"));
+    assert!(table.contains("| 68.2 % [64.3, 71.8] | 64.3 % [60.4, 68.1] | 51.5 % [47.5, 55.5] |"));
+    assert!(table.contains("| 68.0 % [66.3, 69.7] | 62.9 % [61.2, 64.6] | 54.3 % [52.5, 56.0] |"));
     // The figures of its prose too.
     assert_eq!(spec.figures.len(), 2);
     assert_eq!(
@@ -407,7 +407,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            72,
+            74,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
