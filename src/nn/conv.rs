@@ -21,7 +21,7 @@
 //! threads, so results are bit-identical with 1 or 2 threads.
 
 use super::conv_dx;
-use super::ftz::FtzGuard;
+use super::ftz;
 use super::gemm::{AView, Gemm, GemmRows, RowStarts};
 use super::transpose::{deinterleave, transpose_into};
 
@@ -358,7 +358,7 @@ impl SendPtr {
 ///
 /// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
 /// `cols` is scratch of at least [`scratch_len`]`(g).0` floats each. The two column parts
-/// ([`ConvGeom::part`]) run in parallel with `rayon::join`. Where [`implicit_im2col`] holds,
+/// ([`ConvGeom::part`]) run in parallel ([`ftz::join`]). Where [`implicit_im2col`] holds,
 /// the input is copied once, zero-padded, into `cols[0]` and the products read their im2col rows
 /// from it in place ([`GemmRows`]); else [`conv_forward_im2col`]. Both give the same bits: each
 /// output is `fma` over the same `(ci, ky, kx)` order from the bias.
@@ -382,7 +382,6 @@ pub fn conv_forward(
     let row_step = g.stride * phase_width(g);
     let base = SendPtr(out.as_mut_ptr());
     let run = |j: usize| {
-        let _ftz = FtzGuard::new();
         let (q0, q1) = g.part(j);
         let base = base.get();
         OFFSETS.with(|offs| {
@@ -414,7 +413,7 @@ pub fn conv_forward(
             });
         });
     };
-    rayon::join(|| run(0), || run(1));
+    ftz::join(|| run(0), || run(1));
 }
 
 /// Whether [`conv_forward`] reads the im2col matrix in place from the zero-padded phases of the
@@ -581,7 +580,7 @@ fn im2col_padded(
 ///
 /// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
 /// `cols[j]` is the im2col scratch of part `j` (at least `K · part_len` floats). The parts run
-/// in parallel with `rayon::join`.
+/// in parallel ([`ftz::join`]).
 pub fn conv_forward_im2col(
     x: &[f32],
     weight: &[f32],
@@ -596,7 +595,6 @@ pub fn conv_forward_im2col(
     let base = SendPtr(out.as_mut_ptr());
     let [c0, c1] = cols;
     let run = |j: usize, col: &mut Vec<f32>| {
-        let _ftz = FtzGuard::new();
         let (q0, q1) = g.part(j);
         let base = base.get();
         // Column blocks of at most BLOCK outputs keep the im2col block in cache.
@@ -628,7 +626,7 @@ pub fn conv_forward_im2col(
             p0 = p1;
         }
     };
-    rayon::join(|| run(0, c0), || run(1, c1));
+    ftz::join(|| run(0, c0), || run(1, c1));
 }
 
 /// Scratch sizes for one conv layer: each forward buffer of [`conv_forward`] (and of

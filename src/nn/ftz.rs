@@ -41,6 +41,28 @@ impl Drop for FtzGuard {
     }
 }
 
+/// `rayon::join` with an [`FtzGuard`] on each side: a side may be stolen by a thread that has
+/// not set the mode, and DAZ changes even comparisons of subnormals, so every kernel join of the
+/// crate goes through here.
+pub fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    rayon::join(
+        || {
+            let _ftz = FtzGuard::new();
+            a()
+        },
+        || {
+            let _ftz = FtzGuard::new();
+            b()
+        },
+    )
+}
+
 #[cfg(target_arch = "x86_64")]
 #[inline]
 fn read_mxcsr() -> u32 {

@@ -28,7 +28,7 @@
 //! 3–12 % faster than faer on unpadded rows (`cargo bench --bench nn`,
 //! `conv*/forward_1thread`, one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %).
 
-use super::ftz::FtzGuard;
+use super::ftz;
 use std::cell::Cell;
 
 /// Rows of `C` per main microkernel tile (broadcasts of `A`).
@@ -369,7 +369,7 @@ const SPLIT_MIN_MACS: usize = 1 << 18;
 
 impl Gemm<'_> {
     /// [`Gemm::run`] with `C`'s rows split in two halves (at a multiple of the tile's [`MR`]
-    /// rows) that run on the two sides of a `rayon::join`, where the product is large enough
+    /// rows) that run on the two sides of a join ([`ftz::join`]), where the product is large enough
     /// to pay for it. The same bits as `run`: each element of `C` is its own chain, whichever
     /// rows run beside it. Without it the dense layers ran on one core while the other waited
     /// (fc1's forward of one observation, a 256 × 8 × 1,024 product, was 4 % of `forward_b1`).
@@ -389,16 +389,7 @@ impl Gemm<'_> {
             init: self.init.get(m0..).unwrap_or(&[]),
             ..*self
         };
-        rayon::join(
-            || {
-                let _ftz = FtzGuard::new();
-                top.run(c0)
-            },
-            || {
-                let _ftz = FtzGuard::new();
-                bottom.run(c1)
-            },
-        );
+        ftz::join(|| top.run(c0), || bottom.run(c1));
     }
 }
 

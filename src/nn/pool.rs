@@ -6,6 +6,7 @@
 //! comparisons and selects as the scalar code, so the same bits (`tests/nn_isa.rs` compares
 //! the paths).
 
+use super::ftz;
 use super::gemm::{Isa, current_isa};
 
 /// Forward: `out[c, oy, ox] = max(x[c, 2oy + dy, 2ox + dx])`.
@@ -74,6 +75,27 @@ pub fn maxpool_backward(x: &[f32], c: usize, h: usize, w: usize, dy: &[f32], dx:
             dplane[(h - 1) * w..].fill(0.0);
         }
     }
+}
+
+/// [`maxpool_forward_argmax`] with the channels in two halves on the two sides of a join
+/// ([`ftz::join`]): each window lies in one channel, so the halves make the same comparisons.
+/// For a batch of one image, where no other image has work for the second core.
+pub fn maxpool_forward_argmax_halves(
+    x: &[f32],
+    c: usize,
+    h: usize,
+    w: usize,
+    out: &mut [f32],
+    idx: &mut [u8],
+) {
+    let (c0, per_out) = (c / 2, (h / 2) * (w / 2));
+    let (x0, x1) = x[..c * h * w].split_at(c0 * h * w);
+    let (o0, o1) = out.split_at_mut(c0 * per_out);
+    let (i0, i1) = idx.split_at_mut(c0 * per_out);
+    ftz::join(
+        || maxpool_forward_argmax(x0, c0, h, w, o0, i0),
+        || maxpool_forward_argmax(x1, c - c0, h, w, o1, i1),
+    );
 }
 
 /// Forward that also records, for each window, which of its four entries is the first maximum

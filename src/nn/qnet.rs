@@ -31,6 +31,7 @@ use super::layout::{Arch, ArchError, Layer, ParamLayout};
 use super::linear::{linear_backward, linear_forward};
 use super::pool::{
     maxpool_backward, maxpool_backward_argmax, maxpool_forward, maxpool_forward_argmax,
+    maxpool_forward_argmax_halves,
 };
 
 /// Fixed number of image groups of a batch (the unit of parallel work and of gradient
@@ -496,7 +497,8 @@ impl Engine {
 
 /// Forward through the spatial ops for one image stored in `slot` of `grp`. With `alone` (a
 /// batch of one image, so no other group's work for the second core), a fused pooling runs its
-/// channels in two halves over a `rayon::join`, as the convolutions run their columns.
+/// channels in two halves ([`maxpool_forward_argmax_halves`]), as the convolutions run their
+/// columns.
 fn spatial_forward(
     ops: &[Op],
     params: &[f32],
@@ -541,18 +543,7 @@ fn spatial_forward(
             let out = &mut rest[1][slot * len..(slot + 1) * len];
             let idx = &mut grp.argmax[l + 1][slot * len..(slot + 1) * len];
             if alone {
-                // Each window lies in one channel: the halves are the same comparisons.
-                let c0 = c / 2;
-                let (x0, x1) = grp.tmp[..c * h * w].split_at(c0 * h * w);
-                let (o0, o1) = out.split_at_mut(c0 * (h / 2) * (w / 2));
-                let (i0, i1) = idx.split_at_mut(c0 * (h / 2) * (w / 2));
-                rayon::join(
-                    || maxpool_forward_argmax(x0, c0, h, w, o0, i0),
-                    || {
-                        let _ftz = FtzGuard::new();
-                        maxpool_forward_argmax(x1, c - c0, h, w, o1, i1)
-                    },
-                );
+                maxpool_forward_argmax_halves(&grp.tmp, c, h, w, out, idx);
             } else {
                 maxpool_forward_argmax(&grp.tmp, c, h, w, out, idx);
             }
