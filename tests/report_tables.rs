@@ -34,10 +34,10 @@ fn readme_results_table_is_what_its_reports_give() {
     assert_eq!(spec.rows.len(), 8);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
     // Reinforcement learning without an expert, the best so far (HER + augmentation with
-    // test-generator scenes in the mixture, its target network at 4,000 episodes, 2 seeds
+    // test-generator scenes in the mixture, its target network at 4,000 episodes, 3 seeds
     // pooled), on the test set and on 1,500 scenes a seed.
-    assert!(table.contains("| 68.2 % [64.3, 71.8] | 64.3 % [60.4, 68.1] | 51.5 % [47.5, 55.5] |"));
-    assert!(table.contains("| 68.0 % [66.3, 69.7] | 62.9 % [61.2, 64.6] | 54.3 % [52.5, 56.0] |"));
+    assert!(table.contains("| 69.0 % [65.9, 71.9] | 63.1 % [59.9, 66.2] | 49.9 % [46.6, 53.1] |"));
+    assert!(table.contains("| 68.8 % [67.4, 70.1] | 62.5 % [61.1, 63.9] | 53.3 % [51.9, 54.8] |"));
     // The figures of its prose too.
     assert_eq!(spec.figures.len(), 2);
     assert_eq!(
@@ -118,6 +118,8 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-a-her-aug",
         "rl-aug-final",
         "rl-testbase",
+        "rl-testbase-9",
+        "rl-testbase-final",
         "rl-breakdown",
         "rl-explore",
         "rl-explore-0",
@@ -407,7 +409,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            74,
+            79,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
