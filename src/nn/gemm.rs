@@ -369,10 +369,11 @@ const SPLIT_MIN_MACS: usize = 1 << 18;
 
 impl Gemm<'_> {
     /// [`Gemm::run`] with `C`'s rows split in two halves (at a multiple of the tile's [`MR`]
-    /// rows) that run on the two sides of a join ([`ftz::join`]), where the product is large enough
-    /// to pay for it. The same bits as `run`: each element of `C` is its own chain, whichever
-    /// rows run beside it. Without it the dense layers ran on one core while the other waited
-    /// (fc1's forward of one observation, a 256 × 8 × 1,024 product, was 4 % of `forward_b1`).
+    /// rows) that run on the two sides of a join ([`ftz::join`]), where the product is large
+    /// enough to pay for it. The same bits as `run`: each element of `C` is its own chain,
+    /// whichever rows run beside it. Without it the dense layers ran on one core while the other
+    /// waited (fc1's forward of one observation, a 256 × 8 × 1,024 product, was 4 % of
+    /// `forward_b1`).
     pub fn run_halves(&self, c: &mut [f32]) {
         let m0 = (self.m / 2).next_multiple_of(MR);
         if self.m * self.n * self.k < SPLIT_MIN_MACS || m0 >= self.m {

@@ -27,7 +27,7 @@ pub fn linear_forward(
 ) {
     let np = n.div_ceil(8) * 8;
     // The scratch is taken out of the thread-local for the call, not borrowed across it: the
-    // product's `rayon::join` may run another task on this thread while it waits, and that
+    // product's join (`ftz::join`) may run another task on this thread while it waits, and that
     // task may be another layer's forward (it then finds empty buffers and grows its own).
     let (mut xt, mut yt) = SCRATCH.take();
     grow(&mut xt, fin * np);
