@@ -119,6 +119,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-aug-final",
         "rl-testbase",
         "rl-testbase-9",
+        "rl-testbase-anneal",
         "rl-testbase-final",
         "rl-breakdown",
         "rl-explore",
@@ -409,7 +410,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            79,
+            84,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
