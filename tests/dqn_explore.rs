@@ -3,7 +3,8 @@
 //! account for every episode; near scenes are solved by exploration far more often than
 //! training scenes; a run's episode plays its training scene by default and its near scene
 //! when `scenes.near_share` says so, the share falling as `near_hold` / `near_anneal` say, and
-//! with `scenes.base = "test"` a test-generator scene (never one of the test set) otherwise.
+//! with `scenes.base = "test"` a test-generator scene (never one of the test set) otherwise,
+//! or, for the share `scenes.train_share` of those, the training generator's again.
 
 use rearrange::dqn::TrainConfig;
 use rearrange::dqn::config::{ConfigFile, ScenesConfig};
@@ -121,6 +122,11 @@ fn the_scenes_section_is_range_checked() {
             "scenes.near_distance",
         ),
         ("[scenes]\nbase = \"near\"\n", "scenes.base"),
+        ("[scenes]\ntrain_share = 0.5\n", "scenes.train_share"),
+        (
+            "[scenes]\nbase = \"test\"\ntrain_share = -0.1\n",
+            "scenes.train_share",
+        ),
     ] {
         let e = TrainConfig::from_toml_str(text).unwrap_err().to_string();
         assert!(e.contains(field), "{text}: {e}");
@@ -171,4 +177,130 @@ fn a_test_base_draws_the_other_episodes_from_the_test_generator() {
     let text = toml::to_string(&c).unwrap();
     assert!(text.contains("base = \"test\""), "{text}");
     assert_eq!(TrainConfig::from_toml_str(&text).unwrap().scenes, c.scenes);
+}
+
+#[test]
+fn a_train_share_moves_some_base_episodes_to_the_training_generator() {
+    let gen_cfg = GenConfig::default();
+    let seed = 7;
+    let mixed = |train_share| {
+        trainer(ScenesConfig {
+            near_share: 0.5,
+            base: Distribution::Test,
+            train_share,
+            ..ScenesConfig::default()
+        })
+    };
+    let (none, third) = (mixed(0.0), mixed(1.0 / 3.0));
+    let (mut near, mut train, mut test) = (0, 0, 0);
+    for k in 1..=300u32 {
+        let s = seeds::train_scene_seed(seed, u64::from(k));
+        let (a, b) = (none.episode_scene(k), third.episode_scene(k));
+        if a == near_scene(s, &gen_cfg) {
+            // The near episodes are the same ones, whatever the train share.
+            near += 1;
+            assert_eq!(b, a, "episode {k}");
+        } else if b == train_scene(s, &gen_cfg) {
+            train += 1;
+        } else {
+            test += 1;
+            assert_eq!(b, a, "episode {k}");
+            assert_eq!(b, test_scene(s, 2, &gen_cfg), "episode {k}");
+        }
+    }
+    assert!((120..=180).contains(&near), "{near} of 300 near");
+    // A third of the other episodes, within a few standard deviations (sd ~ 5.8 of 150).
+    assert!((30..=70).contains(&train), "{train} training, {test} test");
+    // 0 is left out of the written config; a share is written and read back.
+    let default_text = toml::to_string(&TrainConfig::default()).unwrap();
+    assert!(!default_text.contains("train_share"), "{default_text}");
+    let mut c = TrainConfig::default();
+    c.scenes.base = Distribution::Test;
+    c.scenes.train_share = 0.25;
+    let text = toml::to_string(&c).unwrap();
+    assert!(text.contains("train_share = 0.25"), "{text}");
+    assert_eq!(TrainConfig::from_toml_str(&text).unwrap().scenes, c.scenes);
+}
+
+/// `train --fork` (`run::fork`): a run saved at episode 4 and forked with a `[scenes]` section
+/// whose training-generator share acts only after episode 4 is, bit for bit, that section's
+/// run from nothing; a fork that would change a scene already played, or any field outside
+/// `[scenes]`, is refused without writing anything, and the source run is only read.
+#[test]
+fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
+    use crate::run_common::{
+        assert_same, opts, read_run, short_options_config, temp_dir, train_in_pool,
+    };
+    use rearrange::dqn::run::{self, Event};
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let base = || {
+        let mut c = short_options_config();
+        c.scenes.base = Distribution::Test;
+        // Seed 5's first 4 episodes are near scenes at its share of 0.5; a quarter leaves
+        // some of them to the base generators.
+        c.scenes.near_share = 0.25;
+        c
+    };
+    let variant = |after| {
+        let mut c = base();
+        c.scenes.train_share = 0.5;
+        c.scenes.train_after = after;
+        c
+    };
+    // The variant plays other scenes than the base after episode 4 (else this proves nothing).
+    let (b, v) = (
+        Trainer::new(base()).unwrap(),
+        Trainer::new(variant(4)).unwrap(),
+    );
+    assert!((1..=4).all(|k| b.episode_scene(k) == v.episode_scene(k)));
+    assert!((5..=8).any(|k| b.episode_scene(k) != v.episode_scene(k)));
+    let want = train_in_pool(variant(4), &temp_dir("fork", "want"), 2);
+
+    let src = temp_dir("fork", "src");
+    let stop = AtomicBool::new(false);
+    run::start(base(), &opts(&src), &stop, &mut |e| {
+        if let Event::Episode(row, _) = e
+            && row.episode == 4
+        {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap_err();
+    let before = read_run(&src);
+    let no_stop = AtomicBool::new(false);
+
+    // Refused: a share of 1 from the first episode, which changes a scene already played; a
+    // field outside [scenes]. Neither writes the new directory.
+    let early = || {
+        let mut c = variant(0);
+        c.scenes.train_share = 1.0;
+        c
+    };
+    let changed = (1..=4u32)
+        .find(|&k| Trainer::new(early()).unwrap().episode_scene(k) != b.episode_scene(k))
+        .expect("a non-near episode among the first 4");
+    let refused = temp_dir("fork", "refused");
+    let e = run::fork(&src, early(), &opts(&refused), &no_stop, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!("episode {changed}, already played")),
+        "{e}"
+    );
+    let mut other = variant(4);
+    other.learning.gamma = 0.9;
+    let e = run::fork(&src, other, &opts(&refused), &no_stop, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gamma"), "{e}");
+    assert!(!refused.exists());
+
+    let out = temp_dir("fork", "out");
+    run::fork(&src, variant(4), &opts(&out), &no_stop, &mut |_| {}).unwrap();
+    assert_same(&want, &read_run(&out), "forked at 4");
+    assert!(out.join("policy-ep000004.safetensors").exists());
+    assert_eq!(read_run(&src), before, "the source run changed");
+    std::fs::remove_dir_all(&src).unwrap();
+    std::fs::remove_dir_all(&out).unwrap();
 }

@@ -91,6 +91,13 @@ pub struct TrainArgs {
     /// --episodes may change, to extend it).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share", "pretrain_episodes", "pretrain_steps"])]
     pub resume: Option<PathBuf>,
+    /// (dqn) Ours: start the run in --out from the last training state of the run in SRC,
+    /// going on with --config, which may differ from SRC's config in its [scenes] section and
+    /// episode budget only (the seed is SRC's unless --seed says it). Refused unless every
+    /// episode SRC has played has the same scene under the new config, so the result is, bit
+    /// for bit, the new config's run from nothing; SRC is only read.
+    #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]
+    pub fork: Option<PathBuf>,
     /// (dqn) Save the full training state every N episodes (also at the end and on Ctrl-C; default
     /// 500).
     #[arg(long, value_name = "N")]
@@ -131,6 +138,7 @@ impl TrainArgs {
             (self.pretrain_episodes.is_some(), "--pretrain-episodes"),
             (self.pretrain_steps.is_some(), "--pretrain-steps"),
             (self.resume.is_some(), "--resume"),
+            (self.fork.is_some(), "--fork"),
             (self.checkpoint_every.is_some(), "--checkpoint-every"),
         ];
         let dagger_only = [
@@ -363,6 +371,28 @@ fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
         };
         eprintln!("resuming {}", dir.display());
         run::resume(args.episodes, &opts, &stop, &mut |e| progress.on(e))
+    } else if let Some(src) = &args.fork {
+        let mut config = resolve_config(&args)?;
+        if args.seed.is_none() {
+            config.seed = run::run_config(src)?.seed;
+        }
+        let dir = args.out.clone().expect("clap requires --out with --fork");
+        eprintln!(
+            "forking {} into {} with the [scenes] of {}, to {} episodes ({})",
+            src.display(),
+            dir.display(),
+            args.config
+                .as_deref()
+                .expect("clap requires --config")
+                .display(),
+            config.episodes,
+            threads_in_words()
+        );
+        let opts = RunOptions {
+            dir,
+            checkpoint_every,
+        };
+        run::fork(src, config, &opts, &stop, &mut |e| progress.on(e))
     } else {
         let config = resolve_config(&args)?;
         let dir = args

@@ -277,6 +277,12 @@ impl HerConfig {
 /// block the straight path) instead of the training one, from the same training scene seeds,
 /// which never equal an evaluation scene's (`task::seeds`): so the test sets stay unseen, but
 /// the policy trains on scenes drawn as they are.
+///
+/// `train_share = q` (ours, with `base = "test"`) makes a share q of those other episodes play
+/// the training generator's scene of their seed instead (an obstacle directly between object
+/// and target, so the straight path is blocked), decided by a second coin
+/// ([`crate::task::seeds::scene_base_coin`]), in the episodes after `train_after`: a mixture
+/// with more scenes that need a detour than the test generator's one in six.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScenesConfig {
@@ -295,6 +301,25 @@ pub struct ScenesConfig {
     /// the same.
     #[serde(skip_serializing_if = "is_train")]
     pub base: Distribution,
+    /// Share, in [0, 1], of the episodes that are not near scenes that play the training
+    /// generator's scene instead of `base`'s; needs `base = "test"`. Ours: 0. Left out of the
+    /// written config when 0, so earlier runs' files stay the same.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub train_share: f64,
+    /// `train_share` acts on the episodes after this one only (0: from the first). Ours: 0.
+    /// Left out of the written config when 0.
+    #[serde(skip_serializing_if = "is_zero_u32")]
+    pub train_after: u32,
+}
+
+/// `true` for 0, [`ScenesConfig::train_after`]'s default.
+fn is_zero_u32(x: &u32) -> bool {
+    *x == 0
+}
+
+/// `true` for 0, [`ScenesConfig::train_share`]'s default.
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// `true` for the training distribution, [`ScenesConfig::base`]'s default.
@@ -310,6 +335,8 @@ impl Default for ScenesConfig {
             near_hold: 0,
             near_anneal: 0,
             base: Distribution::Train,
+            train_share: 0.0,
+            train_after: 0,
         }
     }
 }
@@ -1001,6 +1028,13 @@ impl ScenesConfig {
             format!("{:?}", self.base).to_lowercase(),
             self.base != Distribution::Near,
             "\"train\" or \"test\" (near scenes come from near_share)",
+        )?;
+        check(
+            "scenes.train_share",
+            self.train_share,
+            (0.0..=1.0).contains(&self.train_share)
+                && (self.train_share == 0.0 || self.base == Distribution::Test),
+            "in [0, 1], and above 0 only with base = \"test\"",
         )?;
         Ok(())
     }

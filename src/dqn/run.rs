@@ -13,6 +13,9 @@
 //! DIR/final-eval.json         the final policy's test evaluation, if made (`eval --json`)
 //! ```
 //!
+//! A run can also start from another run's state with another `[scenes]` section
+//! ([`fork`]), when that changes no scene already played.
+//!
 //! Every file but the two logs is written atomically; the logs are append-only and are cut
 //! back to the rows the training state covers when a run resumes, so a crash or Ctrl-C at any
 //! moment leaves a directory that `--resume` continues bit for bit.
@@ -133,6 +136,104 @@ pub fn start(
     let evals = CsvLog::create(&dir.join(EVAL_FILE))?;
     let trainer = Trainer::new(config)?;
     drive(trainer, metrics, evals, opts, stop, on_event)
+}
+
+/// Ours: starts a new run in `opts.dir` (which must not exist or be empty) from the last
+/// training state of the run in `src`, going on with `config`, which may differ from `src`'s
+/// config only in its `[scenes]` section and its episode budget. Allowed only when every
+/// episode `src` has played has the same scene under `config`
+/// ([`Trainer::fork_scenes`]), so the new run is, bit for bit, the run `config` makes from
+/// nothing (its `timing.json` aside), for a fraction of the time: a variant of a curriculum
+/// that acts from episode N on can branch off a run saved at N. The new directory gets the
+/// logs cut back to that state and the evaluation checkpoints up to it; `src` is only read.
+pub fn fork(
+    src: &Path,
+    config: TrainConfig,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    on_event: &mut dyn FnMut(Event<'_>),
+) -> Result<RunReport, RunError> {
+    config.validate()?;
+    let dir = &opts.dir;
+    let src_config = run_config(src)?;
+    let mut same = src_config.clone();
+    same.scenes = config.scenes.clone();
+    same.episodes = config.episodes;
+    if same != config {
+        let (a, b) = (same.to_toml_string(), config.to_toml_string());
+        let line = b
+            .lines()
+            .zip(a.lines())
+            .find(|(x, y)| x != y)
+            .map_or_else(|| "a line left out".to_string(), |(x, _)| x.to_string());
+        return Err(RunError::RunDir {
+            path: src.to_path_buf(),
+            reason: format!(
+                "the new config differs from this run's config.toml in more than [scenes] and \
+                 episodes (first difference: `{line}`), so it cannot go on from this run"
+            ),
+        });
+    }
+    let state = src.join(STATE_FILE);
+    if !state.exists() {
+        return Err(RunError::RunDir {
+            path: src.to_path_buf(),
+            reason: format!("has no {STATE_FILE} to fork from"),
+        });
+    }
+    if crate::util::is_nonempty_dir(dir).map_err(io_err(dir))? {
+        return Err(RunError::RunDir {
+            path: dir.clone(),
+            reason: "exists and is not empty: choose another --out".into(),
+        });
+    }
+    let mut trainer = Trainer::load_state(&state, &src_config)?;
+    let c = trainer.counters();
+    if config.episodes < c.episodes {
+        return Err(RunError::RunDir {
+            path: src.to_path_buf(),
+            reason: format!(
+                "already has {} episodes, more than the new config's {}",
+                c.episodes, config.episodes
+            ),
+        });
+    }
+    trainer.fork_scenes(config.scenes.clone())?;
+    trainer.set_episodes(config.episodes);
+    if let Some(t) = read_timing(src) {
+        trainer.set_timing(t);
+    }
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let cfg_path = dir.join(CONFIG_FILE);
+    write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
+    // The evaluation checkpoints the state covers, then the logs, cut back to it.
+    let done = c.episodes;
+    for entry in std::fs::read_dir(src).map_err(io_err(src))? {
+        let path = entry.map_err(io_err(src))?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        let episode = ["policy-ep", "target-ep", "average-ep"]
+            .iter()
+            .find_map(|p| name.strip_prefix(p))
+            .and_then(|rest| rest.strip_suffix(".safetensors"))
+            .and_then(|n| n.parse::<u32>().ok());
+        if episode.is_some_and(|e| e <= done) {
+            copy_atomic(&path, &dir.join(name))?;
+        }
+    }
+    for name in [METRICS_FILE, EVAL_FILE] {
+        copy_atomic(&src.join(name), &dir.join(name))?;
+    }
+    let metrics = CsvLog::resume(&dir.join(METRICS_FILE), u64::from(done))?;
+    let evals = CsvLog::resume(&dir.join(EVAL_FILE), u64::from(c.evaluations))?;
+    // Its own state and latest policy from the start, so it can be resumed at once.
+    checkpoint(&trainer, dir)?;
+    drive(trainer, metrics, evals, opts, stop, on_event)
+}
+
+/// Copies `from` to `to` atomically (a reader sees the whole file or none).
+fn copy_atomic(from: &Path, to: &Path) -> Result<(), RunError> {
+    let bytes = std::fs::read(from).map_err(io_err(from))?;
+    write_atomic(to, &bytes).map_err(io_err(to))
 }
 
 /// The config of the run in `dir`.

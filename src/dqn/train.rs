@@ -27,7 +27,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::dqn::augment::Augmentation;
-use crate::dqn::config::{ExploitNetwork, TrainConfig};
+use crate::dqn::config::{ConfigFile, ExploitNetwork, ScenesConfig, TrainConfig};
 use crate::dqn::her::{self, EpisodeTrack, RelabelRule, Relabelled, TargetStats};
 use crate::dqn::metrics::EpisodeRow;
 use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule, n_step_returns};
@@ -58,12 +58,48 @@ pub enum TrainError {
         path: String,
         source: std::io::Error,
     },
+    /// `Trainer::fork_scenes` refused the new `[scenes]` section.
+    #[error("fork: {0}")]
+    Fork(String),
 }
 
 /// The simulator's settings for a training config: Table I's episode limit, step length and
 /// reward weights; the rest (ε_suc = 2 cm, ε_fail = 0.5 cm, physics) are the simulator's defaults.
 pub fn env_config(config: &TrainConfig) -> EnvConfig {
     config.task.env_config()
+}
+
+/// The scene generator's settings of a run: the task's, with the near distribution's range
+/// from `scenes.near_distance`.
+fn scene_generator(config: &TrainConfig) -> GenConfig {
+    GenConfig {
+        near_distance: config.scenes.near_distance,
+        ..env_config(config).scenes
+    }
+}
+
+/// The scene of training episode `k` (1-based) of a run with `config`: the training
+/// distribution's scene of its seed, or (ours, `scenes.near_share`) the near distribution's,
+/// or (ours, `scenes.base = "test"`) the test generator's instead of the training one, of
+/// which (ours, `scenes.train_share`, after episode `train_after`) a share plays the training
+/// one again. Each coin is looked at only when its share is positive, so with the defaults
+/// the scene is the paper's. A pure function of the config and `k`.
+pub fn episode_scene(config: &TrainConfig, scene_gen: &GenConfig, k: u32) -> crate::sim::Scene {
+    let seed = seeds::train_scene_seed(config.seed, u64::from(k));
+    let scenes = &config.scenes;
+    let p = scenes.near_probability(k);
+    let distribution = if p > 0.0 && seeds::scene_mix_coin(config.seed, u64::from(k)) < p {
+        generate::Distribution::Near
+    } else if scenes.train_share > 0.0
+        && k > scenes.train_after
+        && seeds::scene_base_coin(config.seed, u64::from(k)) < scenes.train_share
+    {
+        generate::Distribution::Train
+    } else {
+        scenes.base
+    };
+    generate::try_scene(distribution, seed, scene_gen.train_obstacles, scene_gen)
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The random streams of a run, one per consumer (see [`seeds`]).
@@ -234,10 +270,7 @@ impl Trainer {
         let batch = l.batch_size as usize;
         let frame = 3 * h * w;
         let env_cfg = env_config(&config);
-        let scene_gen = GenConfig {
-            near_distance: config.scenes.near_distance,
-            ..env_cfg.scenes.clone()
-        };
+        let scene_gen = scene_generator(&config);
         Ok(Trainer {
             sampler: ExplorationSampler::from_config(&config),
             schedule: ExploitSchedule::from_config(&config),
@@ -668,21 +701,35 @@ impl Trainer {
         }
     }
 
-    /// The scene of training episode `k`: the training distribution's scene of its seed, or
-    /// (ours, `scenes.near_share`) the near distribution's, or (ours, `scenes.base = "test"`)
-    /// the test generator's instead of the training one. The coin is looked at only when the
-    /// share is positive, so with the defaults the scene is the paper's.
+    /// The scene of training episode `k` (see [`episode_scene`]).
     pub fn episode_scene(&self, k: u32) -> crate::sim::Scene {
-        let seed = seeds::train_scene_seed(self.config.seed, u64::from(k));
-        let p = self.config.scenes.near_probability(k);
-        let distribution = if p > 0.0 && seeds::scene_mix_coin(self.config.seed, u64::from(k)) < p {
-            generate::Distribution::Near
-        } else {
-            self.config.scenes.base
-        };
-        let n = self.scene_gen.train_obstacles;
-        generate::try_scene(distribution, seed, n, &self.scene_gen)
-            .unwrap_or_else(|e| panic!("{e}"))
+        episode_scene(&self.config, &self.scene_gen, k)
+    }
+
+    /// Ours: makes the run go on with another `[scenes]` section, for `train --fork`. Allowed
+    /// only when every episode played so far has the same scene under both, so that the run
+    /// is then, bit for bit, the one the new section would have made from the start (nothing
+    /// else in a run reads `[scenes]`). On an error nothing changes; the error names the first
+    /// episode whose scene differs.
+    pub fn fork_scenes(&mut self, scenes: ScenesConfig) -> Result<(), TrainError> {
+        let mut config = self.config.clone();
+        config.scenes = scenes;
+        config
+            .validate()
+            .map_err(|e| TrainError::Fork(e.to_string()))?;
+        let scene_gen = scene_generator(&config);
+        for k in 1..=self.counters.episodes {
+            if episode_scene(&config, &scene_gen, k) != self.episode_scene(k) {
+                return Err(TrainError::Fork(format!(
+                    "episode {k}, already played, would have another scene under the new \
+                     [scenes] section, so the run could not be that section's run: \
+                     fork at an earlier state, or start it again"
+                )));
+            }
+        }
+        self.config = config;
+        self.scene_gen = scene_gen;
+        Ok(())
     }
 
     /// The planner's actions onwards from `env` (empty when it finds no plan within the

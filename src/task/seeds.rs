@@ -118,6 +118,16 @@ pub fn scene_mix_coin(seed: u64, episode: u64) -> f64 {
     (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// The base-generator coin of training episode `episode` of run seed `seed`: a uniform number
+/// in `[0, 1)` that decides, for an episode that does not play a near scene, whether it plays
+/// the training generator's scene instead of `scenes.base`'s (`scenes.train_share`, ours). A
+/// pure function of `(seed, episode)` like [`scene_mix_coin`], with its own salt.
+pub fn scene_base_coin(seed: u64, episode: u64) -> f64 {
+    const SALT: u64 = 0x5343_454e_455f_4241; // "SCENE_BA"
+    let bits = splitmix64(seed ^ SALT ^ splitmix64(episode.wrapping_add(SALT)));
+    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
 /// The full state of a PCG-64 stream, for checkpoints: restoring it continues the stream exactly.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RngState {
@@ -221,6 +231,15 @@ mod tests {
         assert!((below - 0.25).abs() < 0.015, "{below}");
         assert_eq!(scene_mix_coin(7, 3), coins[2]);
         assert_ne!(scene_mix_coin(8, 3), coins[2]);
+        // The base coin is another uniform number, not the mix coin again.
+        let base: Vec<f64> = (1..=n).map(|k| scene_base_coin(7, k)).collect();
+        let below = base.iter().filter(|&&c| c < 0.25).count() as f64 / n as f64;
+        assert!((below - 0.25).abs() < 0.015, "{below}");
+        let both = (0..n as usize)
+            .filter(|&i| coins[i] < 0.5 && base[i] < 0.5)
+            .count() as f64
+            / n as f64;
+        assert!((both - 0.25).abs() < 0.015, "{both}");
     }
 
     #[test]
