@@ -134,6 +134,57 @@ fn train_eval_act_end_to_end() {
         metrics
     );
 
+    // --fork: a config that changes scenes already played is refused and writes nothing; one
+    // that changes no scene played goes on in its own directory (the seed is the source's),
+    // leaving the source as it was.
+    let forked = dir.join("forked");
+    let test_base = dir.join("test-base.toml");
+    std::fs::write(
+        &test_base,
+        format!("{TINY}[scenes]\nbase = \"test\"\n").replace("episodes = 4", "episodes = 8"),
+    )
+    .unwrap();
+    let o = dqn(&[
+        "--fork",
+        p(&out),
+        "--config",
+        p(&test_base),
+        "--out",
+        p(&forked),
+    ]);
+    assert_clean_failure(&o, "already played");
+    assert!(!forked.exists(), "a refused fork left a directory");
+    let o = dqn(&["--fork", p(&out), "--config", p(&test_base)]);
+    assert_clean_failure(&o, "--out");
+    let wider = dir.join("wider.toml");
+    std::fs::write(
+        &wider,
+        format!("{TINY}[scenes]\nnear_distance = [3.0, 20.0]\n")
+            .replace("episodes = 4", "episodes = 8"),
+    )
+    .unwrap();
+    let o = dqn(&[
+        "--fork",
+        p(&out),
+        "--config",
+        p(&wider),
+        "--out",
+        p(&forked),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fork_metrics = std::fs::read_to_string(forked.join("metrics.csv")).unwrap();
+    assert_eq!(fork_metrics.lines().count(), 9, "{fork_metrics}");
+    assert!(fork_metrics.starts_with(&metrics), "{fork_metrics}");
+    let fork_config = std::fs::read_to_string(forked.join("config.toml")).unwrap();
+    assert!(
+        fork_config.contains("seed = 3") && fork_config.contains("20.0"),
+        "{fork_config}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        metrics
+    );
+
     // eval: a table, JSON summaries and JSONL episodes.
     let model = out.join("policy.safetensors");
     let json = dir.join("eval.json");

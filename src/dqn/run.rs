@@ -122,13 +122,10 @@ pub fn start(
 ) -> Result<RunReport, RunError> {
     config.validate()?;
     let dir = &opts.dir;
-    if crate::util::is_nonempty_dir(dir).map_err(io_err(dir))? {
-        return Err(RunError::RunDir {
-            path: dir.clone(),
-            reason: "exists and is not empty: continue it with --resume, or choose another --out"
-                .into(),
-        });
-    }
+    require_empty(
+        dir,
+        "exists and is not empty: continue it with --resume, or choose another --out",
+    )?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let cfg_path = dir.join(CONFIG_FILE);
     write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
@@ -181,12 +178,7 @@ pub fn fork(
             reason: format!("has no {STATE_FILE} to fork from"),
         });
     }
-    if crate::util::is_nonempty_dir(dir).map_err(io_err(dir))? {
-        return Err(RunError::RunDir {
-            path: dir.clone(),
-            reason: "exists and is not empty: choose another --out".into(),
-        });
-    }
+    require_empty(dir, "exists and is not empty: choose another --out")?;
     let mut trainer = Trainer::load_state(&state, &src_config)?;
     let c = trainer.counters();
     if config.episodes < c.episodes {
@@ -228,6 +220,17 @@ pub fn fork(
     // Its own state and latest policy from the start, so it can be resumed at once.
     checkpoint(&trainer, dir)?;
     drive(trainer, metrics, evals, opts, stop, on_event)
+}
+
+/// An error saying `reason` unless `dir` is missing or empty (a run never overwrites one).
+fn require_empty(dir: &Path, reason: &str) -> Result<(), RunError> {
+    if crate::util::is_nonempty_dir(dir).map_err(io_err(dir))? {
+        return Err(RunError::RunDir {
+            path: dir.to_path_buf(),
+            reason: reason.into(),
+        });
+    }
+    Ok(())
 }
 
 /// Copies `from` to `to` atomically (a reader sees the whole file or none).
