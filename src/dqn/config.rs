@@ -304,22 +304,12 @@ pub struct ScenesConfig {
     /// Share, in [0, 1], of the episodes that are not near scenes that play the training
     /// generator's scene instead of `base`'s; needs `base = "test"`. Ours: 0. Left out of the
     /// written config when 0, so earlier runs' files stay the same.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub train_share: f64,
     /// `train_share` acts on the episodes after this one only (0: from the first). Ours: 0.
     /// Left out of the written config when 0.
-    #[serde(skip_serializing_if = "is_zero_u32")]
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub train_after: u32,
-}
-
-/// `true` for 0, [`ScenesConfig::train_after`]'s default.
-fn is_zero_u32(x: &u32) -> bool {
-    *x == 0
-}
-
-/// `true` for 0, [`ScenesConfig::train_share`]'s default.
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 /// `true` for the training distribution, [`ScenesConfig::base`]'s default.

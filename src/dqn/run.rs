@@ -200,16 +200,13 @@ pub fn fork(
     write_atomic(&cfg_path, config.to_toml_string().as_bytes()).map_err(io_err(&cfg_path))?;
     // The evaluation checkpoints the state covers, then the logs, cut back to it.
     let done = c.episodes;
-    for entry in std::fs::read_dir(src).map_err(io_err(src))? {
-        let path = entry.map_err(io_err(src))?.path();
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        let episode = ["policy-ep", "target-ep", "average-ep"]
-            .iter()
-            .find_map(|p| name.strip_prefix(p))
-            .and_then(|rest| rest.strip_suffix(".safetensors"))
-            .and_then(|n| n.parse::<u32>().ok());
-        if episode.is_some_and(|e| e <= done) {
-            copy_atomic(&path, &dir.join(name))?;
+    let every = config.eval.every;
+    for k in (1..=done).filter(|k| every > 0 && k % every == 0) {
+        for network in EVAL_NETWORKS {
+            let name = eval_checkpoint(network, k);
+            if src.join(&name).exists() {
+                copy_atomic(&src.join(&name), &dir.join(&name))?;
+            }
         }
     }
     for name in [METRICS_FILE, EVAL_FILE] {
@@ -220,6 +217,16 @@ pub fn fork(
     // Its own state and latest policy from the start, so it can be resumed at once.
     checkpoint(&trainer, dir)?;
     drive(trainer, metrics, evals, opts, stop, on_event)
+}
+
+/// The networks saved at each evaluation (see the module docs), as [`eval_checkpoint`] names
+/// them: the primary, the target network and (when on) the running mean.
+const EVAL_NETWORKS: [&str; 3] = ["policy", "target", "average"];
+
+/// `NETWORK-epNNNNNN.safetensors`: the file of `network` saved at the evaluation after episode
+/// `k`.
+fn eval_checkpoint(network: &str, k: u32) -> String {
+    format!("{network}-ep{k:06}.safetensors")
 }
 
 /// An error saying `reason` unless `dir` is missing or empty (a run never overwrites one).
@@ -364,16 +371,16 @@ fn drive(
             last_eval = Some(s.success_rate);
             on_event(Event::Eval(&eval_row));
             let tags = trainer.config().task.camera.tags();
-            let path = dir.join(format!("policy-ep{k:06}.safetensors"));
+            let path = dir.join(eval_checkpoint("policy", k));
             crate::nn::save_tagged(&path, trainer.arch(), trainer.primary_params(), &tags)?;
             // The target network too: a running mean of the primary, which may act better
             // (docs/experiments/rl.md, "Which scenes each checkpoint solves"). Training never
             // reads it back; the state file holds the networks it resumes from.
-            let path = dir.join(format!("target-ep{k:06}.safetensors"));
+            let path = dir.join(eval_checkpoint("target", k));
             crate::nn::save_tagged(&path, trainer.arch(), trainer.target_params(), &tags)?;
             // Ours, `learning.average_tau`: the running mean of the primary, when on.
             if let Some(avg) = trainer.average_params() {
-                let path = dir.join(format!("average-ep{k:06}.safetensors"));
+                let path = dir.join(eval_checkpoint("average", k));
                 crate::nn::save_tagged(&path, trainer.arch(), avg, &tags)?;
             }
         }

@@ -80,9 +80,10 @@ pub struct RewardWeights {
     pub step: f32,
 }
 
-/// `true` for 0, whose field is left out of the serialised form (so it is unchanged).
-pub(crate) fn is_zero(v: &f32) -> bool {
-    *v == 0.0
+/// `true` for 0 (the type's default), whose field is left out of the serialised form, so
+/// files written before the field existed stay the same (`skip_serializing_if`).
+pub(crate) fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 impl Default for RewardWeights {

@@ -113,9 +113,7 @@ pub fn eval_scene_seed(eval_seed: u64, index: u64) -> u64 {
 /// [`train_scene_seed`], so it holds no state to checkpoint; it is independent of the scene
 /// seed (another salt) and of every [`Stream`].
 pub fn scene_mix_coin(seed: u64, episode: u64) -> f64 {
-    const SALT: u64 = 0x5343_454e_455f_4d49; // "SCENE_MI"
-    let bits = splitmix64(seed ^ SALT ^ splitmix64(episode.wrapping_add(SALT)));
-    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    salted_coin(seed, episode, 0x5343_454e_455f_4d49) // "SCENE_MI"
 }
 
 /// The base-generator coin of training episode `episode` of run seed `seed`: a uniform number
@@ -123,8 +121,13 @@ pub fn scene_mix_coin(seed: u64, episode: u64) -> f64 {
 /// the training generator's scene instead of `scenes.base`'s (`scenes.train_share`, ours). A
 /// pure function of `(seed, episode)` like [`scene_mix_coin`], with its own salt.
 pub fn scene_base_coin(seed: u64, episode: u64) -> f64 {
-    const SALT: u64 = 0x5343_454e_455f_4241; // "SCENE_BA"
-    let bits = splitmix64(seed ^ SALT ^ splitmix64(episode.wrapping_add(SALT)));
+    salted_coin(seed, episode, 0x5343_454e_455f_4241) // "SCENE_BA"
+}
+
+/// A uniform number in `[0, 1)` (53 bits) from `(seed, episode)`, one sequence per `salt`: the
+/// scene coins above.
+fn salted_coin(seed: u64, episode: u64, salt: u64) -> f64 {
+    let bits = splitmix64(seed ^ salt ^ splitmix64(episode.wrapping_add(salt)));
     (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
