@@ -223,9 +223,10 @@ fn a_train_share_moves_some_base_episodes_to_the_training_generator() {
 }
 
 /// `train --fork` (`run::fork`): a run saved at episode 4 and forked with a `[scenes]` section
-/// whose training-generator share acts only after episode 4 is, bit for bit, that section's
-/// run from nothing; a fork that would change a scene already played, or any field outside
-/// `[scenes]`, is refused without writing anything, and the source run is only read.
+/// whose training-generator share and a learning-rate decay act only after episode 4 is, bit
+/// for bit, that config's run from nothing; a fork that would change a scene or a learning
+/// rate of an episode already played, or any field outside `[scenes]`, `episodes` and the
+/// decay, is refused without writing anything, and the source run is only read.
 #[test]
 fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     use crate::run_common::{
@@ -246,6 +247,10 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         let mut c = base();
         c.scenes.train_share = 0.5;
         c.scenes.train_after = after;
+        // The learning-rate decay may change too, from the same episode on.
+        c.learning.lr_decay = 4;
+        c.learning.lr_decay_after = after;
+        c.learning.final_learning_rate = 1e-5;
         c
     };
     // The variant plays other scenes than the base after episode 4 (else this proves nothing).
@@ -275,6 +280,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     let early = || {
         let mut c = variant(0);
         c.scenes.train_share = 1.0;
+        c.learning.lr_decay = 0;
         c
     };
     let changed = (1..=4u32)
@@ -286,6 +292,15 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         .to_string();
     assert!(
         e.contains(&format!("episode {changed}, already played")),
+        "{e}"
+    );
+    let mut decayed_early = variant(4);
+    decayed_early.learning.lr_decay_after = 2;
+    let e = run::fork(&src, decayed_early, &opts(&refused), &no_stop, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("episode 3, already played") && e.contains("rate"),
         "{e}"
     );
     let mut other = variant(4);

@@ -264,6 +264,9 @@ fn everything_on() -> TrainConfig {
     c.schedule.epsilon_floor = 0.2;
     c.learning.double_dqn = true;
     c.learning.target_update_every = 5;
+    c.learning.lr_decay = 4;
+    c.learning.lr_decay_after = 2;
+    c.learning.final_learning_rate = 2e-5;
     c
 }
 
@@ -279,6 +282,92 @@ fn a_run_with_every_option_is_reproducible_and_resumes_exactly() {
     assert_same(&a, &b, "1 and 2 threads");
     let resumed = interrupted_and_resumed(everything_on(), &temp_dir("opt", "resumed"), 5);
     assert_same(&a, &resumed, "resumed");
+}
+
+#[test]
+fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
+    // Hand-computed rates: 1e-4 to episode 2, then a quarter of the way to 2e-5 per episode,
+    // 2e-5 from episode 6 on.
+    let mut l = short_options_config().learning;
+    assert_eq!(
+        l.learning_rate_at(1),
+        1e-4,
+        "no decay: the config's decimal value"
+    );
+    assert_eq!(l.learning_rate_at(10_000), 1e-4);
+    l.lr_decay = 4;
+    l.lr_decay_after = 2;
+    l.final_learning_rate = 2e-5;
+    for (k, want) in [
+        (1, 1e-4),
+        (2, 1e-4),
+        (3, 8e-5),
+        (4, 6e-5),
+        (5, 4e-5),
+        (6, 2e-5),
+        (7, 2e-5),
+        (1_000_000, 2e-5),
+    ] {
+        let got = l.learning_rate_at(k);
+        assert!(
+            (got - want).abs() < 1e-18,
+            "episode {k}: {got} against {want}"
+        );
+    }
+    // A decay that starts after the run's last episode changes no bit; one that starts after
+    // episode 4 of 8 changes what is learned.
+    let off = trained(short_options_config());
+    assert!(off.counters().learning_steps > 0);
+    let with = |after| {
+        let mut c = short_options_config();
+        c.learning.lr_decay = 2;
+        c.learning.lr_decay_after = after;
+        c.learning.final_learning_rate = 1e-6;
+        trained(c)
+    };
+    let late = with(8);
+    assert_eq!(bits(late.primary_params()), bits(off.primary_params()));
+    assert_eq!(bits(late.target_params()), bits(off.target_params()));
+    let early = with(4);
+    assert_ne!(bits(early.primary_params()), bits(off.primary_params()));
+    // Left out of written configs when off; written and read back when on; range-checked.
+    let text = toml::to_string(&TrainConfig::default()).unwrap();
+    assert!(!text.contains("lr_decay") && !text.contains("final_learning_rate"));
+    let mut c = TrainConfig::default();
+    c.learning.lr_decay = 2500;
+    c.learning.lr_decay_after = 1500;
+    c.learning.final_learning_rate = 1e-5;
+    let text = toml::to_string(&c).unwrap();
+    assert!(text.contains("lr_decay = 2500"), "{text}");
+    assert_eq!(
+        TrainConfig::from_toml_str(&text).unwrap().learning,
+        c.learning
+    );
+    for (bad, field, range) in [
+        (
+            "[learning]\nfinal_learning_rate = 2.0",
+            "learning.final_learning_rate",
+            "[0, 1]",
+        ),
+        (
+            "[learning]\nfinal_learning_rate = -1e-5",
+            "learning.final_learning_rate",
+            "[0, 1]",
+        ),
+        (
+            "[learning]\nlr_decay = 20000000",
+            "learning.lr_decay",
+            "0..=10000000",
+        ),
+        (
+            "[learning]\nlr_decay_after = 20000000",
+            "learning.lr_decay_after",
+            "0..=10000000",
+        ),
+    ] {
+        let e = TrainConfig::from_toml_str(bad).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains(range), "{bad}: {e}");
+    }
 }
 
 #[test]

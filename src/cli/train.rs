@@ -92,10 +92,11 @@ pub struct TrainArgs {
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share", "pretrain_episodes", "pretrain_steps"])]
     pub resume: Option<PathBuf>,
     /// (dqn) Ours: start the run in --out from the last training state of the run in SRC,
-    /// going on with --config, which may differ from SRC's config in its [scenes] section and
-    /// episode budget only (the seed is SRC's unless --seed says it). Refused unless every
-    /// episode SRC has played has the same scene under the new config, so the result is, bit
-    /// for bit, the new config's run from nothing; SRC is only read.
+    /// going on with --config, which may differ from SRC's config in its [scenes] section, its
+    /// episode budget and its learning-rate decay (learning.lr_decay, lr_decay_after,
+    /// final_learning_rate) only (the seed is SRC's unless --seed says it). Refused unless
+    /// every episode SRC has played has the same scene and learning rate under the new config,
+    /// so the result is, bit for bit, the new config's run from nothing; SRC is only read.
     #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]
     pub fork: Option<PathBuf>,
     /// (dqn) Save the full training state every N episodes (also at the end and on Ctrl-C; default
@@ -378,7 +379,7 @@ fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
         }
         let dir = args.out.clone().expect("clap requires --out with --fork");
         eprintln!(
-            "forking {} into {} with the [scenes] of {}, to {} episodes ({})",
+            "forking {} into {} with the config {}, to {} episodes ({})",
             src.display(),
             dir.display(),
             args.config

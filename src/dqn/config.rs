@@ -467,6 +467,39 @@ pub struct LearningConfig {
     /// of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub average_tau: f32,
+    /// Ours, beyond the paper (issue 43): episodes over which the learning rate falls
+    /// linearly from `learning_rate` to `final_learning_rate`, after episode `lr_decay_after`
+    /// (see [`LearningConfig::learning_rate_at`]). Why: the greedy policies of the
+    /// reinforcement-learning recipes change much from one checkpoint to the next, and a run
+    /// continued past 4,000 episodes at the full rate fell back (docs/experiments/rl.md); a
+    /// falling rate is the standard remedy for that noise. In 0..=10000000; 0 (the default,
+    /// the paper): the rate stays `learning_rate`, and the three fields are left out of
+    /// serialised configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub lr_decay: u32,
+    /// The episode after which the decay starts (the rate is `learning_rate` up to it). Ours: 0.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub lr_decay_after: u32,
+    /// The rate reached `lr_decay` episodes after `lr_decay_after` and kept from then on, in
+    /// [0, 1]. Ours: 0 (read only when `lr_decay` > 0).
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub final_learning_rate: f32,
+}
+
+impl LearningConfig {
+    /// The Adam learning rate of every minibatch step of episode `k` (1-based):
+    /// `learning_rate` while `k ≤ lr_decay_after` or when `lr_decay` is 0, then
+    /// `η + (η_final − η) · min((k − lr_decay_after) / lr_decay, 1)`, in f64 from the configs'
+    /// decimal values (so a run without the decay has exactly the rate it always had).
+    pub fn learning_rate_at(&self, k: u32) -> f64 {
+        let lr = crate::task::decimal_f64(self.learning_rate);
+        if self.lr_decay == 0 || k <= self.lr_decay_after {
+            return lr;
+        }
+        let fin = crate::task::decimal_f64(self.final_learning_rate);
+        let frac = (f64::from(k - self.lr_decay_after) / f64::from(self.lr_decay)).min(1.0);
+        lr + (fin - lr) * frac
+    }
 }
 
 /// The exploit probability schedule, Eq. 8 (see [`crate::dqn::schedule::ExploitSchedule`]).
@@ -643,6 +676,9 @@ impl Default for LearningConfig {
             timeout_bootstrap: false,
             target_update_every: 0,
             average_tau: 0.0,
+            lr_decay: 0,
+            lr_decay_after: 0,
+            final_learning_rate: 0.0,
         }
     }
 }
@@ -811,6 +847,24 @@ impl LearningConfig {
             "learning.average_tau",
             l.average_tau,
             (0.0..=1.0).contains(&l.average_tau),
+            "in [0, 1]",
+        )?;
+        check(
+            "learning.lr_decay",
+            l.lr_decay,
+            l.lr_decay <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        check(
+            "learning.lr_decay_after",
+            l.lr_decay_after,
+            l.lr_decay_after <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        check(
+            "learning.final_learning_rate",
+            l.final_learning_rate,
+            (0.0..=1.0).contains(&l.final_learning_rate),
             "in [0, 1]",
         )?;
         Ok(())

@@ -137,9 +137,10 @@ pub fn start(
 
 /// Ours: starts a new run in `opts.dir` (which must not exist or be empty) from the last
 /// training state of the run in `src`, going on with `config`, which may differ from `src`'s
-/// config only in its `[scenes]` section and its episode budget. Allowed only when every
-/// episode `src` has played has the same scene under `config`
-/// ([`Trainer::fork_scenes`]), so the new run is, bit for bit, the run `config` makes from
+/// config only in its `[scenes]` section, its episode budget and its learning-rate decay
+/// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`). Allowed only when every
+/// episode `src` has played has the same scene and learning rate under `config`
+/// ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes from
 /// nothing (its `timing.json` aside), for a fraction of the time: a variant of a curriculum
 /// that acts from episode N on can branch off a run saved at N. The new directory gets the
 /// logs cut back to that state and the evaluation checkpoints up to it; `src` is only read.
@@ -156,6 +157,9 @@ pub fn fork(
     let mut same = src_config.clone();
     same.scenes = config.scenes.clone();
     same.episodes = config.episodes;
+    same.learning.lr_decay = config.learning.lr_decay;
+    same.learning.lr_decay_after = config.learning.lr_decay_after;
+    same.learning.final_learning_rate = config.learning.final_learning_rate;
     if same != config {
         let (a, b) = (same.to_toml_string(), config.to_toml_string());
         let line = b
@@ -166,8 +170,8 @@ pub fn fork(
         return Err(RunError::RunDir {
             path: src.to_path_buf(),
             reason: format!(
-                "the new config differs from this run's config.toml in more than [scenes] and \
-                 episodes (first difference: `{line}`), so it cannot go on from this run"
+                "the new config differs from this run's config.toml in more than [scenes], \
+                 episodes and the learning-rate decay (first difference: `{line}`), so it cannot go on from this run"
             ),
         });
     }
@@ -190,8 +194,7 @@ pub fn fork(
             ),
         });
     }
-    trainer.fork_scenes(config.scenes.clone())?;
-    trainer.set_episodes(config.episodes);
+    trainer.fork_into(config.clone())?;
     if let Some(t) = read_timing(src) {
         trainer.set_timing(t);
     }

@@ -27,7 +27,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::dqn::augment::Augmentation;
-use crate::dqn::config::{ConfigFile, ExploitNetwork, ScenesConfig, TrainConfig};
+use crate::dqn::config::{ConfigFile, ExploitNetwork, TrainConfig};
 use crate::dqn::her::{self, EpisodeTrack, RelabelRule, Relabelled, TargetStats};
 use crate::dqn::metrics::EpisodeRow;
 use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule, n_step_returns};
@@ -58,7 +58,7 @@ pub enum TrainError {
         path: String,
         source: std::io::Error,
     },
-    /// `Trainer::fork_scenes` refused the new `[scenes]` section.
+    /// `Trainer::fork_into` refused the new config.
     #[error("fork: {0}")]
     Fork(String),
 }
@@ -405,6 +405,7 @@ impl Trainer {
     /// - DQfD's pre-training phase (`demonstrations.pretrain_*`): `pretraining`, and in
     ///   `storing_rule_of` and `learning_steps`;
     /// - the training-scene mixture (`scenes`): [`Self::episode_scene`];
+    /// - the learning-rate decay (`learning.lr_decay`): the rate set at the episode's start;
     /// - the deep-Q options: `exploit_probability` (ε floor), [`Self::is_terminal`]
     ///   (timeouts as truncation), n-step returns after the episode, `learning_steps`
     ///   (`update.steps_per_action`), `learn` (hard target updates), `learn_step` (Double DQN
@@ -412,6 +413,8 @@ impl Trainer {
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
         let p_exploit = self.exploit_probability(k);
+        // Ours: the learning rate of this episode's minibatch steps (`learning.lr_decay`).
+        self.adam.config.lr = self.config.learning.learning_rate_at(k);
         let mut clock = EpisodeClock::default();
 
         // Line 3: a fresh training scene, reproducible from (seed, k).
@@ -706,14 +709,14 @@ impl Trainer {
         episode_scene(&self.config, &self.scene_gen, k)
     }
 
-    /// Ours: makes the run go on with another `[scenes]` section, for `train --fork`. Allowed
-    /// only when every episode played so far has the same scene under both, so that the run
-    /// is then, bit for bit, the one the new section would have made from the start (nothing
-    /// else in a run reads `[scenes]`). On an error nothing changes; the error names the first
-    /// episode whose scene differs.
-    pub fn fork_scenes(&mut self, scenes: ScenesConfig) -> Result<(), TrainError> {
-        let mut config = self.config.clone();
-        config.scenes = scenes;
+    /// Ours: makes the run go on with `config`, for `train --fork`, which may differ from the
+    /// run's config only in `[scenes]`, `episodes` and the learning-rate decay
+    /// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`; the caller checks the
+    /// rest). Allowed only when every episode played so far has the same scene and the same
+    /// learning rate under both, so that the run is then, bit for bit, the one `config` would
+    /// have made from the start (nothing else in a run reads those fields). On an error
+    /// nothing changes; the error names the first episode that differs.
+    pub fn fork_into(&mut self, config: TrainConfig) -> Result<(), TrainError> {
         config
             .validate()
             .map_err(|e| TrainError::Fork(e.to_string()))?;
@@ -724,6 +727,18 @@ impl Trainer {
                     "episode {k}, already played, would have another scene under the new \
                      [scenes] section, so the run could not be that section's run: \
                      fork at an earlier state, or start it again"
+                )));
+            }
+            let (old, new) = (
+                self.config.learning.learning_rate_at(k),
+                config.learning.learning_rate_at(k),
+            );
+            if old != new {
+                return Err(TrainError::Fork(format!(
+                    "episode {k}, already played, would have learned at the rate {new} instead \
+                     of {old} under the new learning-rate decay, so the run could not be that \
+                     config's run: start the decay after episode {}, or start the run again",
+                    self.counters.episodes
                 )));
             }
         }
