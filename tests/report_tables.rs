@@ -121,6 +121,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-testbase-9",
         "rl-testbase-anneal",
         "rl-testbase-final",
+        "rl-forks",
         "rl-breakdown",
         "rl-explore",
         "rl-explore-0",
@@ -410,7 +411,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            95,
+            99,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
