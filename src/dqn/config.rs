@@ -303,7 +303,9 @@ pub struct ScenesConfig {
     pub base: Distribution,
     /// Share, in [0, 1], of the episodes that are not near scenes that play the training
     /// generator's scene instead of `base`'s; needs `base = "test"`. Ours: 0. Left out of the
-    /// written config when 0, so earlier runs' files stay the same.
+    /// written config when 0, so earlier runs' files stay the same. Measured (seed 7, 0.25
+    /// after episode 1,500, docs/experiments/rl.md): worse, 63 % against 71 % with 2
+    /// obstacles, and no more blocked scenes solved, so no recipe uses it.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub train_share: f64,
     /// `train_share` acts on the episodes after this one only (0: from the first). Ours: 0.
@@ -472,7 +474,9 @@ pub struct LearningConfig {
     /// (see [`LearningConfig::learning_rate_at`]). Why: the greedy policies of the
     /// reinforcement-learning recipes change much from one checkpoint to the next, and a run
     /// continued past 4,000 episodes at the full rate fell back (docs/experiments/rl.md); a
-    /// falling rate is the standard remedy for that noise. In 0..=10000000; 0 (the default,
+    /// falling rate is the standard remedy for that noise. Measured (seed 7, 1e-4 to 1e-5 over
+    /// episodes 1,501–4,000): worse, 59 % against 71 % with 2 obstacles, so no recipe uses it.
+    /// In 0..=10000000; 0 (the default,
     /// the paper): the rate stays `learning_rate`, and the three fields are left out of
     /// serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
