@@ -172,16 +172,13 @@ fn the_augment_config_is_validated() {
     let c = TrainConfig::from_toml_str("[augment]\nmirror = 0.5\nshift = 4\n").unwrap();
     assert_eq!((c.augment.mirror, c.augment.shift), (0.5, 4));
     assert!(!TrainConfig::default().augment.enabled());
-    for (bad, field, range) in [
+    crate::run_common::assert_configs_rejected(&[
         ("[augment]\nmirror = 1.5", "augment.mirror", "[0, 1]"),
         ("[augment]\nmirror = -0.1", "augment.mirror", "[0, 1]"),
         ("[augment]\nmirror = nan", "augment.mirror", "[0, 1]"),
         ("[augment]\nshift = 17", "augment.shift", "0..=16"),
         ("[augment]\nflip = true", "flip", ""),
-    ] {
-        let e = TrainConfig::from_toml_str(bad).unwrap_err().to_string();
-        assert!(e.contains(field) && e.contains(range), "{bad}: {e}");
-    }
+    ]);
 }
 
 /// A short run with HER and both augmentations on.

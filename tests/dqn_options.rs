@@ -343,7 +343,7 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
         TrainConfig::from_toml_str(&text).unwrap().learning,
         c.learning
     );
-    for (bad, field, range) in [
+    crate::run_common::assert_configs_rejected(&[
         (
             "[learning]\nfinal_learning_rate = 2.0",
             "learning.final_learning_rate",
@@ -364,10 +364,7 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
             "learning.lr_decay_after",
             "0..=10000000",
         ),
-    ] {
-        let e = TrainConfig::from_toml_str(bad).unwrap_err().to_string();
-        assert!(e.contains(field) && e.contains(range), "{bad}: {e}");
-    }
+    ]);
 }
 
 #[test]

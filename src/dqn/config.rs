@@ -476,9 +476,8 @@ pub struct LearningConfig {
     /// continued past 4,000 episodes at the full rate fell back (docs/experiments/rl.md); a
     /// falling rate is the standard remedy for that noise. Measured (seed 7, 1e-4 to 1e-5 over
     /// episodes 1,501–4,000): worse, 59 % against 71 % with 2 obstacles, so no recipe uses it.
-    /// In 0..=10000000; 0 (the default,
-    /// the paper): the rate stays `learning_rate`, and the three fields are left out of
-    /// serialised configs.
+    /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
+    /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub lr_decay: u32,
     /// The episode after which the decay starts (the rate is `learning_rate` up to it). Ours: 0.

@@ -171,7 +171,8 @@ pub fn fork(
             path: src.to_path_buf(),
             reason: format!(
                 "the new config differs from this run's config.toml in more than [scenes], \
-                 episodes and the learning-rate decay (first difference: `{line}`), so it cannot go on from this run"
+                 episodes and the learning-rate decay (first difference: `{line}`), so it \
+                 cannot go on from this run"
             ),
         });
     }

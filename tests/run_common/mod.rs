@@ -53,6 +53,16 @@ pub fn short_options_config() -> TrainConfig {
     c
 }
 
+/// Each `(toml, field, range)`: the config text is refused with an error that names the field
+/// and its allowed range.
+pub fn assert_configs_rejected(cases: &[(&str, &str, &str)]) {
+    use rearrange::dqn::ConfigFile;
+    for (bad, field, range) in cases {
+        let e = TrainConfig::from_toml_str(bad).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains(range), "{bad}: {e}");
+    }
+}
+
 /// A trainer that has played every episode of `config` (in memory, on the calling thread's
 /// pool).
 pub fn trained(config: TrainConfig) -> Trainer {
