@@ -223,10 +223,11 @@ fn a_train_share_moves_some_base_episodes_to_the_training_generator() {
 }
 
 /// `train --fork` (`run::fork`): a run saved at episode 4 and forked with a `[scenes]` section
-/// whose training-generator share and a learning-rate decay act only after episode 4 is, bit
-/// for bit, that config's run from nothing; a fork that would change a scene or a learning
-/// rate of an episode already played, or any field outside `[scenes]`, `episodes` and the
-/// decay, is refused without writing anything, and the source run is only read.
+/// whose training-generator share, a learning-rate decay and late minibatch steps an action
+/// act only after episode 4 is, bit for bit, that config's run from nothing; a fork that would
+/// change a scene, a learning rate or the steps an action of an episode already played, or any
+/// field outside `[scenes]`, `episodes`, the decay and the late steps, is refused without
+/// writing anything, and the source run is only read.
 #[test]
 fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     use crate::run_common::{
@@ -251,6 +252,9 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         c.learning.lr_decay = 4;
         c.learning.lr_decay_after = after;
         c.learning.final_learning_rate = 1e-5;
+        // And the minibatch steps an action.
+        c.update.late_steps_per_action = 0.5;
+        c.update.late_steps_after = after;
         c
     };
     // The variant plays other scenes than the base after episode 4 (else this proves nothing).
@@ -281,6 +285,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         let mut c = variant(0);
         c.scenes.train_share = 1.0;
         c.learning.lr_decay = 0;
+        c.update.late_steps_per_action = 0.0;
         c
     };
     let changed = (1..=4u32)
@@ -301,6 +306,15 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         .to_string();
     assert!(
         e.contains("episode 3, already played") && e.contains("rate"),
+        "{e}"
+    );
+    let mut stepped_early = variant(4);
+    stepped_early.update.late_steps_after = 3;
+    let e = run::fork(&src, stepped_early, &opts(&refused), &no_stop, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("episode 4, already played") && e.contains("late_steps_after to 4"),
         "{e}"
     );
     let mut other = variant(4);

@@ -267,6 +267,8 @@ fn everything_on() -> TrainConfig {
     c.learning.lr_decay = 4;
     c.learning.lr_decay_after = 2;
     c.learning.final_learning_rate = 2e-5;
+    c.update.late_steps_per_action = 0.5;
+    c.update.late_steps_after = 3;
     c
 }
 
@@ -362,6 +364,79 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
         (
             "[learning]\nlr_decay_after = 20000000",
             "learning.lr_decay_after",
+            "0..=10000000",
+        ),
+    ]);
+}
+
+#[test]
+fn late_steps_per_action_pace_only_the_episodes_after_their_start() {
+    let mut u = short_options_config().update;
+    assert_eq!(u.steps_per_action_at(1), 0.25);
+    assert_eq!(
+        u.steps_per_action_at(10_000),
+        0.25,
+        "off: the config's rate"
+    );
+    u.late_steps_per_action = 1.5;
+    u.late_steps_after = 4;
+    for (k, want) in [(1, 0.25), (4, 0.25), (5, 1.5), (1_000_000, 1.5)] {
+        assert_eq!(u.steps_per_action_at(k), want, "episode {k}");
+    }
+    // Each episode's steps are ⌊A₁·s⌋ − ⌊A₀·s⌋ with its own rate s, once the buffer holds
+    // `min_buffer` experiences (all are stored in this config: no buffer control).
+    let with = |after| {
+        let mut c = short_options_config();
+        c.update.late_steps_per_action = 1.5;
+        c.update.late_steps_after = after;
+        c
+    };
+    let mut t = Trainer::new(with(4)).unwrap();
+    let (mut actions, mut stored) = (0u64, 0u32);
+    while !t.finished() {
+        let row = t.run_episode().unwrap();
+        let s = if row.episode > 4 { 1.5 } else { 0.25 };
+        stored += row.stored;
+        let want = if stored < 16 {
+            0
+        } else {
+            ((actions + u64::from(row.steps)) as f64 * s).floor() as u32
+                - (actions as f64 * s).floor() as u32
+        };
+        assert_eq!(row.learning_steps, want, "episode {}", row.episode);
+        actions += u64::from(row.steps);
+    }
+    assert!(t.counters().learning_steps > 0);
+    // Starting after the run's last episode changes no bit; after episode 4 of 8, it does.
+    let off = trained(short_options_config());
+    let late = trained(with(8));
+    assert_eq!(bits(late.primary_params()), bits(off.primary_params()));
+    assert_eq!(bits(late.target_params()), bits(off.target_params()));
+    assert_ne!(bits(t.primary_params()), bits(off.primary_params()));
+    // Left out of written configs when off; written and read back when on; range-checked.
+    let text = toml::to_string(&TrainConfig::default()).unwrap();
+    assert!(!text.contains("late_steps"), "{text}");
+    let mut c = TrainConfig::default();
+    c.update.steps_per_action = 0.25;
+    c.update.late_steps_per_action = 0.5;
+    c.update.late_steps_after = 1500;
+    let text = toml::to_string(&c).unwrap();
+    assert!(text.contains("late_steps_after = 1500"), "{text}");
+    assert_eq!(TrainConfig::from_toml_str(&text).unwrap().update, c.update);
+    crate::run_common::assert_configs_rejected(&[
+        (
+            "[update]\nlate_steps_per_action = 65.0",
+            "update.late_steps_per_action",
+            "[0, 64]",
+        ),
+        (
+            "[update]\nlate_steps_per_action = -0.5",
+            "update.late_steps_per_action",
+            "[0, 64]",
+        ),
+        (
+            "[update]\nlate_steps_after = 20000000",
+            "update.late_steps_after",
             "0..=10000000",
         ),
     ]);

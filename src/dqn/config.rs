@@ -563,6 +563,32 @@ pub struct UpdateConfig {
     /// episode, so over a run exactly `s` steps an action (Mnih et al.: 0.25, one per 4). 0
     /// (the paper): the update rule above.
     pub steps_per_action: f64,
+    /// Ours, beyond the paper (issue 43): from episode `late_steps_after + 1` on, the
+    /// episodes run `late_steps_per_action` minibatch steps an action instead (the same
+    /// count, `⌊A₁·s⌋ − ⌊A₀·s⌋`, with s this rate; see [`UpdateConfig::steps_per_action_at`]).
+    /// Why: a learning rate falling from episode 1,500 on made a run worse, with a target
+    /// network behind at every checkpoint, as if the runs learn too little by 4,000 episodes
+    /// (docs/experiments/rl.md); more steps an action from an episode on is that question's
+    /// other half, and a run saved at that episode can fork into it (`train --fork`). In
+    /// [0, 64]; 0 (the default): off, and both fields are left out of serialised configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub late_steps_per_action: f64,
+    /// The last episode paced by `steps_per_action` (or the update rule) when
+    /// `late_steps_per_action` is on. Ours: 0.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub late_steps_after: u32,
+}
+
+impl UpdateConfig {
+    /// The minibatch steps an action of episode `k` (1-based): `late_steps_per_action` when it
+    /// is on and `k > late_steps_after`, else `steps_per_action` (0: the paper's update rule).
+    pub fn steps_per_action_at(&self, k: u32) -> f64 {
+        if self.late_steps_per_action > 0.0 && k > self.late_steps_after {
+            self.late_steps_per_action
+        } else {
+            self.steps_per_action
+        }
+    }
 }
 
 /// The replay buffer and its storing policy (Sec. IV-D.1; see [`crate::dqn::replay`]).
@@ -706,6 +732,8 @@ impl Default for UpdateConfig {
             several_rounds: 3,
             min_buffer: 1000,
             steps_per_action: 0.0,
+            late_steps_per_action: 0.0,
+            late_steps_after: 0,
         }
     }
 }
@@ -897,6 +925,18 @@ impl UpdateConfig {
             u.steps_per_action,
             (0.0..=64.0).contains(&u.steps_per_action),
             "in [0, 64]",
+        )?;
+        check(
+            "update.late_steps_per_action",
+            u.late_steps_per_action,
+            (0.0..=64.0).contains(&u.late_steps_per_action),
+            "in [0, 64]",
+        )?;
+        check(
+            "update.late_steps_after",
+            u.late_steps_after,
+            u.late_steps_after <= 10_000_000,
+            "in 0..=10000000",
         )?;
         check(
             "update.epsilon1",

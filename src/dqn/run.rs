@@ -137,9 +137,11 @@ pub fn start(
 
 /// Ours: starts a new run in `opts.dir` (which must not exist or be empty) from the last
 /// training state of the run in `src`, going on with `config`, which may differ from `src`'s
-/// config only in its `[scenes]` section, its episode budget and its learning-rate decay
-/// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`). Allowed only when every
-/// episode `src` has played has the same scene and learning rate under `config`
+/// config only in its `[scenes]` section, its episode budget, its learning-rate decay
+/// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`) and its late minibatch steps
+/// an action (`update.late_steps_per_action`, `late_steps_after`). Allowed only when every
+/// episode `src` has played has the same scene, learning rate and steps an action under
+/// `config`
 /// ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes from
 /// nothing (its `timing.json` aside), for a fraction of the time: a variant of a curriculum
 /// that acts from episode N on can branch off a run saved at N. The new directory gets the
@@ -160,6 +162,8 @@ pub fn fork(
     same.learning.lr_decay = config.learning.lr_decay;
     same.learning.lr_decay_after = config.learning.lr_decay_after;
     same.learning.final_learning_rate = config.learning.final_learning_rate;
+    same.update.late_steps_per_action = config.update.late_steps_per_action;
+    same.update.late_steps_after = config.update.late_steps_after;
     if same != config {
         let (a, b) = (same.to_toml_string(), config.to_toml_string());
         let line = b
@@ -171,8 +175,8 @@ pub fn fork(
             path: src.to_path_buf(),
             reason: format!(
                 "the new config differs from this run's config.toml in more than [scenes], \
-                 episodes and the learning-rate decay (first difference: `{line}`), so it \
-                 cannot go on from this run"
+                 episodes, the learning-rate decay and the late minibatch steps an action \
+                 (first difference: `{line}`), so it cannot go on from this run"
             ),
         });
     }

@@ -584,10 +584,10 @@ impl Trainer {
 
     /// Rounds and minibatch steps after episode `k` (Sec. IV-D.2's update policy, or DQfD's
     /// pre-training, ours: no learning until its last episode, which runs all its steps).
-    /// With `update.steps_per_action` (ours), the run's actions decide instead: see
-    /// `UpdateConfig::steps_per_action`.
+    /// With `update.steps_per_action` (ours; `late_steps_per_action` from its episode on), the
+    /// run's actions decide instead: see `UpdateConfig::steps_per_action`.
     fn learning_steps(&mut self, k: u32, steps: u32, pretraining: bool) -> (u32, u32) {
-        let per_action = self.config.update.steps_per_action;
+        let per_action = self.config.update.steps_per_action_at(k);
         if pretraining {
             let d = &self.config.demonstrations;
             let steps = if k == d.pretrain_episodes && !self.replay.is_empty() {
@@ -710,10 +710,11 @@ impl Trainer {
     }
 
     /// Ours: makes the run go on with `config`, for `train --fork`, which may differ from the
-    /// run's config only in `[scenes]`, `episodes` and the learning-rate decay
-    /// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`; the caller checks the
-    /// rest). Allowed only when every episode played so far has the same scene and the same
-    /// learning rate under both, so that the run is then, bit for bit, the one `config` would
+    /// run's config only in `[scenes]`, `episodes`, the learning-rate decay
+    /// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`) and the late minibatch
+    /// steps an action (`update.late_steps_per_action`, `late_steps_after`; the caller checks
+    /// the rest). Allowed only when every episode played so far has the same scene, learning
+    /// rate and steps an action under both, so that the run is then, bit for bit, the one `config` would
     /// have made from the start (nothing else in a run reads those fields). On an error
     /// nothing changes; the error names the first episode that differs.
     pub fn fork_into(&mut self, config: TrainConfig) -> Result<(), TrainError> {
@@ -738,6 +739,19 @@ impl Trainer {
                     "episode {k}, already played, would have learned at the rate {new} instead \
                      of {old} under the new learning-rate decay, so the run could not be that \
                      config's run: start the decay after episode {}, or start the run again",
+                    self.counters.episodes
+                )));
+            }
+            let (old, new) = (
+                self.config.update.steps_per_action_at(k),
+                config.update.steps_per_action_at(k),
+            );
+            if old != new {
+                return Err(TrainError::Fork(format!(
+                    "episode {k}, already played, would have run {new} minibatch steps an \
+                     action instead of {old} under the new update.late_steps_per_action, so \
+                     the run could not be that config's run: set update.late_steps_after to \
+                     {} or more, or start the run again",
                     self.counters.episodes
                 )));
             }
