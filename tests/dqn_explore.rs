@@ -333,3 +333,37 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     std::fs::remove_dir_all(&src).unwrap();
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// A resumed run saves its training state at the same episodes as an uninterrupted one (the
+/// multiples of `checkpoint_every`, 3 here), not every `checkpoint_every` episodes from the
+/// resume, so a run interrupted between two multiples still has a state to fork from at the
+/// next one.
+#[test]
+fn a_resumed_run_saves_its_state_at_the_multiples_of_checkpoint_every() {
+    use crate::run_common::{opts, short_options_config, temp_dir};
+    use rearrange::dqn::run::{self, Event};
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let dir = temp_dir("ckpt", "aligned");
+    let saved = |e: &Event<'_>, last: &mut u32, at: &mut Vec<u32>| match e {
+        Event::Episode(row, _) => *last = row.episode,
+        Event::Checkpoint(_) => at.push(*last),
+        _ => {}
+    };
+    let (stop, mut last, mut at) = (AtomicBool::new(false), 0, Vec::new());
+    run::start(short_options_config(), &opts(&dir), &stop, &mut |e| {
+        saved(&e, &mut last, &mut at);
+        if last == 4 {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap_err();
+    assert_eq!(at, [3, 4], "a multiple of 3, then the interrupt");
+    let (stop, mut at) = (AtomicBool::new(false), Vec::new());
+    run::resume(None, &opts(&dir), &stop, &mut |e| {
+        saved(&e, &mut last, &mut at)
+    })
+    .unwrap();
+    assert_eq!(at, [6, 8], "episode 6, a multiple of 3, then the end (8)");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

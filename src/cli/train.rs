@@ -101,8 +101,8 @@ pub struct TrainArgs {
     /// so the result is, bit for bit, the new config's run from nothing; SRC is only read.
     #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]
     pub fork: Option<PathBuf>,
-    /// (dqn) Save the full training state every N episodes (also at the end and on Ctrl-C; default
-    /// 500).
+    /// (dqn) Save the full training state after every episode whose number is a multiple of N
+    /// (also at the end and on Ctrl-C; default 500).
     #[arg(long, value_name = "N")]
     pub checkpoint_every: Option<u32>,
     /// Worker threads (default: all cores). Results do not depend on it.

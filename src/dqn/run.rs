@@ -78,7 +78,8 @@ pub enum RunError {
 pub struct RunOptions {
     /// The run directory.
     pub dir: PathBuf,
-    /// Save the training state every this many episodes (and at the end, and on Ctrl-C).
+    /// Save the training state after every episode whose number is a multiple of this (and at
+    /// the end, and on Ctrl-C).
     pub checkpoint_every: u32,
 }
 
@@ -338,13 +339,11 @@ fn drive(
         total: cfg.episodes,
     });
     let mut last_eval = None;
-    let mut since_checkpoint = 0;
     while !trainer.finished() {
         let row = trainer.run_episode()?;
         metrics.append(&row)?;
         on_event(Event::Episode(&row, &trainer));
         let k = row.episode;
-        since_checkpoint += 1;
 
         // Evaluation on the fixed scenes (Sec. V-E.2), with the primary network.
         if cfg.eval.every > 0 && k % cfg.eval.every == 0 {
@@ -394,10 +393,12 @@ fn drive(
         }
 
         let interrupted = stop.load(Ordering::SeqCst);
-        if interrupted || trainer.finished() || since_checkpoint >= opts.checkpoint_every {
+        // At multiples of `checkpoint_every` of the episode number, not of the episodes since
+        // a resume, so that a resumed run's states are saved at the same episodes as the
+        // uninterrupted run's (a run saved at episode N can fork at N).
+        if interrupted || trainer.finished() || k % opts.checkpoint_every.max(1) == 0 {
             checkpoint(&trainer, dir)?;
             on_event(Event::Checkpoint(dir));
-            since_checkpoint = 0;
         }
         if interrupted && !trainer.finished() {
             return Err(RunError::Interrupted {
