@@ -292,36 +292,33 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         .find(|&k| Trainer::new(early()).unwrap().episode_scene(k) != b.episode_scene(k))
         .expect("a non-near episode among the first 4");
     let refused = temp_dir("fork", "refused");
-    let e = run::fork(&src, early(), &opts(&refused), &no_stop, &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let refuse = |c: TrainConfig| {
+        run::fork(&src, c, &opts(&refused), &no_stop, &mut |_| {})
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refuse(early());
     assert!(
         e.contains(&format!("episode {changed}, already played")),
         "{e}"
     );
     let mut decayed_early = variant(4);
     decayed_early.learning.lr_decay_after = 2;
-    let e = run::fork(&src, decayed_early, &opts(&refused), &no_stop, &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = refuse(decayed_early);
     assert!(
         e.contains("episode 3, already played") && e.contains("rate"),
         "{e}"
     );
     let mut stepped_early = variant(4);
     stepped_early.update.late_steps_after = 3;
-    let e = run::fork(&src, stepped_early, &opts(&refused), &no_stop, &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = refuse(stepped_early);
     assert!(
         e.contains("episode 4, already played") && e.contains("late_steps_after to 4"),
         "{e}"
     );
     let mut other = variant(4);
     other.learning.gamma = 0.9;
-    let e = run::fork(&src, other, &opts(&refused), &no_stop, &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = refuse(other);
     assert!(e.contains("gamma"), "{e}");
     assert!(!refused.exists());
 
