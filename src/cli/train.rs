@@ -97,8 +97,8 @@ pub struct TrainArgs {
     /// final_learning_rate) and its late steps an action (update.late_steps_per_action,
     /// late_steps_after) only (the seed is SRC's unless --seed says it). Refused unless every
     /// episode SRC has played has the same scene, learning rate and steps an action under the
-    /// new config,
-    /// so the result is, bit for bit, the new config's run from nothing; SRC is only read.
+    /// new config, so the result is, bit for bit, the new config's run from nothing; SRC is
+    /// only read.
     #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]
     pub fork: Option<PathBuf>,
     /// (dqn) Save the full training state after every episode whose number is a multiple of N

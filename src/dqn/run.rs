@@ -142,11 +142,11 @@ pub fn start(
 /// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`) and its late minibatch steps
 /// an action (`update.late_steps_per_action`, `late_steps_after`). Allowed only when every
 /// episode `src` has played has the same scene, learning rate and steps an action under
-/// `config`
-/// ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes from
-/// nothing (its `timing.json` aside), for a fraction of the time: a variant of a curriculum
-/// that acts from episode N on can branch off a run saved at N. The new directory gets the
-/// logs cut back to that state and the evaluation checkpoints up to it; `src` is only read.
+/// `config` ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes
+/// from nothing (its `timing.json` aside), for a fraction of the time: a variant of a
+/// curriculum that acts from episode N on can branch off a run saved at N. The new directory
+/// gets the logs cut back to that state and the evaluation checkpoints up to it; `src` is only
+/// read.
 pub fn fork(
     src: &Path,
     config: TrainConfig,

@@ -714,9 +714,9 @@ impl Trainer {
     /// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`) and the late minibatch
     /// steps an action (`update.late_steps_per_action`, `late_steps_after`; the caller checks
     /// the rest). Allowed only when every episode played so far has the same scene, learning
-    /// rate and steps an action under both, so that the run is then, bit for bit, the one `config` would
-    /// have made from the start (nothing else in a run reads those fields). On an error
-    /// nothing changes; the error names the first episode that differs.
+    /// rate and steps an action under both, so that the run is then, bit for bit, the one
+    /// `config` would have made from the start (nothing else in a run reads those fields). On
+    /// an error nothing changes; the error names the first episode that differs.
     pub fn fork_into(&mut self, config: TrainConfig) -> Result<(), TrainError> {
         config
             .validate()
