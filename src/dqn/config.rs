@@ -477,8 +477,9 @@ pub struct LearningConfig {
     /// falling rate is the standard remedy for that noise. Measured (seed 7, 1e-4 to 1e-5 over
     /// episodes 1,501–4,000): worse, 59 % against 71 % with 2 obstacles, so no recipe uses it.
     /// A `final_learning_rate` above `learning_rate` makes the rate rise instead, and
-    /// `lr_decay = 1` makes the change a step. Measured (seed 7, a step to 2e-4 after episode
-    /// 1,500): better, 77 % against 71 %; its second seed is not finished.
+    /// `lr_decay = 1` makes the change a step. Measured (a step to 2e-4 after episode 1,500,
+    /// experiments/rl/recipe-a-her-aug-testbase-lrrise/): better, seed 7 77 % against 71 %,
+    /// seed 9 72 % against 70 %, the two pooled 74 % against 71 %.
     /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
     /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
