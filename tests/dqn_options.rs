@@ -392,12 +392,13 @@ fn late_steps_per_action_pace_only_the_episodes_after_their_start() {
         c
     };
     let mut t = Trainer::new(with(4)).unwrap();
+    let min_buffer = t.config().update.min_buffer;
     let (mut actions, mut stored) = (0u64, 0u32);
     while !t.finished() {
         let row = t.run_episode().unwrap();
         let s = if row.episode > 4 { 1.5 } else { 0.25 };
         stored += row.stored;
-        let want = if stored < 16 {
+        let want = if stored < min_buffer {
             0
         } else {
             ((actions + u64::from(row.steps)) as f64 * s).floor() as u32

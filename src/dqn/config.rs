@@ -692,6 +692,26 @@ impl Default for TrainConfig {
     }
 }
 
+impl TrainConfig {
+    /// `self` with the fields `train --fork` may change taken from `new`: `[scenes]`,
+    /// `episodes`, the learning-rate decay (`learning.lr_decay`, `lr_decay_after`,
+    /// `final_learning_rate`) and the late minibatch steps an action
+    /// (`update.late_steps_per_action`, `late_steps_after`). A fork of a run with config `self`
+    /// into `new` is allowed only when this equals `new` (and no episode already played changes
+    /// under `new`: [`crate::dqn::train::Trainer::fork_into`]).
+    pub fn with_fork_fields_of(&self, new: &TrainConfig) -> TrainConfig {
+        let mut c = self.clone();
+        c.scenes = new.scenes.clone();
+        c.episodes = new.episodes;
+        c.learning.lr_decay = new.learning.lr_decay;
+        c.learning.lr_decay_after = new.learning.lr_decay_after;
+        c.learning.final_learning_rate = new.learning.final_learning_rate;
+        c.update.late_steps_per_action = new.update.late_steps_per_action;
+        c.update.late_steps_after = new.update.late_steps_after;
+        c
+    }
+}
+
 impl Default for LearningConfig {
     fn default() -> Self {
         LearningConfig {

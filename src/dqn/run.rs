@@ -138,12 +138,11 @@ pub fn start(
 
 /// Ours: starts a new run in `opts.dir` (which must not exist or be empty) from the last
 /// training state of the run in `src`, going on with `config`, which may differ from `src`'s
-/// config only in its `[scenes]` section, its episode budget, its learning-rate decay
-/// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`) and its late minibatch steps
-/// an action (`update.late_steps_per_action`, `late_steps_after`). Allowed only when every
-/// episode `src` has played has the same scene, learning rate and steps an action under
-/// `config` ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes
-/// from nothing (its `timing.json` aside), for a fraction of the time: a variant of a
+/// config only in the fields [`TrainConfig::with_fork_fields_of`] names (`[scenes]`, the
+/// episode budget, the learning-rate decay, the late minibatch steps an action). Allowed only
+/// when every episode `src` has played has the same scene, learning rate and steps an action
+/// under `config` ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config`
+/// makes from nothing (its `timing.json` aside), for a fraction of the time: a variant of a
 /// curriculum that acts from episode N on can branch off a run saved at N. The new directory
 /// gets the logs cut back to that state and the evaluation checkpoints up to it; `src` is only
 /// read.
@@ -157,14 +156,7 @@ pub fn fork(
     config.validate()?;
     let dir = &opts.dir;
     let src_config = run_config(src)?;
-    let mut same = src_config.clone();
-    same.scenes = config.scenes.clone();
-    same.episodes = config.episodes;
-    same.learning.lr_decay = config.learning.lr_decay;
-    same.learning.lr_decay_after = config.learning.lr_decay_after;
-    same.learning.final_learning_rate = config.learning.final_learning_rate;
-    same.update.late_steps_per_action = config.update.late_steps_per_action;
-    same.update.late_steps_after = config.update.late_steps_after;
+    let same = src_config.with_fork_fields_of(&config);
     if same != config {
         let (a, b) = (same.to_toml_string(), config.to_toml_string());
         let line = b

@@ -710,10 +710,8 @@ impl Trainer {
     }
 
     /// Ours: makes the run go on with `config`, for `train --fork`, which may differ from the
-    /// run's config only in `[scenes]`, `episodes`, the learning-rate decay
-    /// (`learning.lr_decay`, `lr_decay_after`, `final_learning_rate`) and the late minibatch
-    /// steps an action (`update.late_steps_per_action`, `late_steps_after`; the caller checks
-    /// the rest). Allowed only when every episode played so far has the same scene, learning
+    /// run's config only in the fields [`TrainConfig::with_fork_fields_of`] names (the caller
+    /// checks that). Allowed only when every episode played so far has the same scene, learning
     /// rate and steps an action under both, so that the run is then, bit for bit, the one
     /// `config` would have made from the start (nothing else in a run reads those fields). On
     /// an error nothing changes; the error names the first episode that differs.
