@@ -480,8 +480,8 @@ pub struct LearningConfig {
     /// `lr_decay = 1` makes the change a step. Measured (a step to 2e-4 after episode 1,500,
     /// experiments/rl/recipe-a-her-aug-testbase-lrrise/): better, seed 7 77 % against 71 %,
     /// seed 9 72 % against 70 %, the two pooled 74 % against 71 %; a step to 4e-4
-    /// (recipe-a-her-aug-testbase-lrrise4/): seed 7 80 % against 2e-4's 77 % (seed 9 not
-    /// finished).
+    /// (recipe-a-her-aug-testbase-lrrise4/): faster, not higher, seed 7 80 % and seed 9 66 %
+    /// against 2e-4's 77 and 72 %, pooled 73 % against 74 %.
     /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
     /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
