@@ -38,8 +38,8 @@ fn readme_results_table_is_what_its_reports_give() {
     // pooled), on the test set and on 1,500 scenes a seed.
     assert!(table.contains("| 69.0 % [65.9, 71.9] | 63.1 % [59.9, 66.2] | 49.9 % [46.6, 53.1] |"));
     assert!(table.contains("| 68.8 % [67.4, 70.1] | 62.5 % [61.1, 63.9] | 53.3 % [51.9, 54.8] |"));
-    // The figures of its prose too.
-    assert_eq!(spec.figures.len(), 2);
+    // The figures of its prose too (the third: the eightfold learning rate, 2 seeds).
+    assert_eq!(spec.figures.len(), 3);
     assert_eq!(
         splice_figures(&readme, "README.md", &spec, &root()).unwrap(),
         readme,
@@ -411,7 +411,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            135,
+            141,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();

@@ -481,7 +481,9 @@ pub struct LearningConfig {
     /// experiments/rl/recipe-a-her-aug-testbase-lrrise/): better, seed 7 77 % against 71 %,
     /// seed 9 72 % against 70 %, the two pooled 74 % against 71 %; a step to 4e-4
     /// (recipe-a-her-aug-testbase-lrrise4/): faster, not higher, seed 7 80 % and seed 9 66 %
-    /// against 2e-4's 77 and 72 %, pooled 73 % against 74 %.
+    /// against 2e-4's 77 and 72 %, pooled 73 % against 74 %; a step to 8e-4
+    /// (recipe-a-her-aug-testbase-lrrise8/): better on both seeds, 80 and 75 %, pooled 77 %
+    /// against 2e-4's 74 %, the best recipe on 2 seeds.
     /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
     /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
