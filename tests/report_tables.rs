@@ -910,7 +910,8 @@ fn report_command_checks_and_writes_a_document() {
     std::fs::write(
         &doc,
         "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n\
-         <!-- figure:rl-test -->stale<!-- /figure --> <!-- figure:rl-1500 --><!-- /figure -->\n",
+         <!-- figure:rl-test -->stale<!-- /figure --> <!-- figure:rl-1500 --><!-- /figure -->\n\
+         <!-- figure:rl-best-1500 --><!-- /figure -->\n",
     )
     .unwrap();
     let stale = std::process::Command::new(bin)
