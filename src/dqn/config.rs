@@ -477,13 +477,10 @@ pub struct LearningConfig {
     /// falling rate is the standard remedy for that noise. Measured (seed 7, 1e-4 to 1e-5 over
     /// episodes 1,501–4,000): worse, 59 % against 71 % with 2 obstacles, so no recipe uses it.
     /// A `final_learning_rate` above `learning_rate` makes the rate rise instead, and
-    /// `lr_decay = 1` makes the change a step. Measured (a step to 2e-4 after episode 1,500,
-    /// experiments/rl/recipe-a-her-aug-testbase-lrrise/): better, seed 7 77 % against 71 %,
-    /// seed 9 72 % against 70 %, the two pooled 74 % against 71 %; a step to 4e-4
-    /// (recipe-a-her-aug-testbase-lrrise4/): faster, not higher, seed 7 80 % and seed 9 66 %
-    /// against 2e-4's 77 and 72 %, pooled 73 % against 74 %; a step to 8e-4
-    /// (recipe-a-her-aug-testbase-lrrise8/): better on both seeds, 80 and 75 %, pooled 77 %
-    /// against 2e-4's 74 %, the best recipe on 2 seeds.
+    /// `lr_decay = 1` makes the change a step. Measured (steps after episode 1,500, seeds 7
+    /// and 9 pooled, experiments/rl/recipe-a-her-aug-testbase-lrrise*/): 71 % at the constant
+    /// 1e-4, 74 % with 2e-4, 73 % with 4e-4, 77 % with 8e-4 (better than 2e-4 on both seeds);
+    /// per seed in docs/experiments/rl.md.
     /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
     /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
