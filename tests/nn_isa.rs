@@ -17,7 +17,7 @@ use crate::bits;
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
-use rearrange::nn::gemm::{AView, Gemm, GemmRows, Isa, RowStarts, force_isa};
+use rearrange::nn::gemm::{AView, Gemm, GemmARows, GemmRows, Isa, RowStarts, force_isa};
 use rearrange::nn::transpose::{transpose_into, transpose_naive};
 use rearrange::nn::{Arch, Layer, QNet};
 
@@ -83,6 +83,18 @@ impl Product for GemmRows<'_> {
     }
     fn run_isa(&self, isa: Isa, c: &mut [f32]) {
         GemmRows::run_isa(self, isa, c)
+    }
+}
+
+impl Product for GemmARows<'_> {
+    fn dims(&self) -> (usize, usize, usize) {
+        (self.m, self.n, self.ldc)
+    }
+    fn naive(&self, c: &mut [f32]) {
+        GemmARows::naive(self, c)
+    }
+    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+        GemmARows::run_isa(self, isa, c)
     }
 }
 
@@ -397,6 +409,95 @@ fn gemm_rows_paths_agree() {
                     (m - 1) * ldc + n,
                     &paths,
                 );
+            }
+        }
+    }
+}
+
+/// [`GemmARows`] (`A` by a table of row starts): conv1's weight-gradient segments as the
+/// network runs them (`dWᵀ += col · dyᵀ`, `A`'s rows read from the padded input phases, one
+/// output row of 64 pixels, accumulating into a nonzero `dWᵀ`), and awkward shapes (heights
+/// that end in tiles of 4, 2 or a repeated row; widths with 8-wide strips and a scalar edge)
+/// with scattered, repeated and descending row starts, starting from `init`, zero or `C`.
+#[test]
+fn gemm_a_rows_paths_agree() {
+    use rearrange::nn::conv::{dw_ld, implicit_offsets, padded_len, phase_width};
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(47);
+    let g = production_convs()[0];
+    let (kd, cp) = (g.kdim(), dw_ld(g.cout));
+    let padded = uniform(&mut rng, padded_len(&g), 0.0, 1.0);
+    let mut offs = Vec::new();
+    implicit_offsets(&g, &mut offs);
+    let offs = RowStarts::new(offs);
+    let row_step = g.stride * phase_width(&g);
+    let dyt = uniform(&mut rng, g.wo * cp, -1.0, 1.0);
+    let c0 = uniform(&mut rng, kd * cp, -1.0, 1.0);
+    for oy in [0, g.ho / 2, g.ho - 1] {
+        let product = GemmARows {
+            m: kd,
+            n: cp,
+            k: g.wo,
+            a: &padded[oy * row_step..],
+            a_offs: &offs,
+            b: &dyt,
+            ldb: cp,
+            ldc: cp,
+            init: &[],
+            relu: false,
+            accumulate: true,
+        };
+        check_paths_from(
+            &format!("conv1 weight gradient, row {oy}"),
+            &product,
+            &c0,
+            &paths,
+        );
+    }
+    for m in [1, 2, 5, 6, 7, 8, 13, 16, 33] {
+        for n in [1, 7, 8, 9, 16, 17, 32] {
+            for k in [0, 1, 3, 9, 50] {
+                let alen = 300 + k;
+                let a = uniform(&mut rng, alen, -1.0, 1.0);
+                let a_offs: Vec<usize> = (0..m)
+                    .map(|i| (i * 41 + (i % 3) * 7) % (alen - k + 1))
+                    .collect();
+                let a_offs = RowStarts::new(a_offs);
+                let ldb = n + (m % 3);
+                let b = uniform(&mut rng, (k.max(1) - 1) * ldb + n, -1.0, 1.0);
+                let ldc = n + (k % 4);
+                let clen = (m - 1) * ldc + n;
+                for (start, accumulate) in [("init", false), ("zero", false), ("C", true)] {
+                    let init = if start == "init" {
+                        uniform(&mut rng, m, -1.0, 1.0)
+                    } else {
+                        Vec::new()
+                    };
+                    let product = GemmARows {
+                        m,
+                        n,
+                        k,
+                        a: &a,
+                        a_offs: &a_offs,
+                        b: &b,
+                        ldb,
+                        ldc,
+                        init: &init,
+                        relu: (m + k) % 2 == 0,
+                        accumulate,
+                    };
+                    let c0 = if accumulate {
+                        uniform(&mut rng, clen, -1.0, 1.0)
+                    } else {
+                        vec![f32::NAN; clen]
+                    };
+                    check_paths_from(
+                        &format!("a rows m {m} n {n} k {k} from {start}"),
+                        &product,
+                        &c0,
+                        &paths,
+                    );
+                }
             }
         }
     }

@@ -22,7 +22,7 @@
 
 use super::conv_dx;
 use super::ftz;
-use super::gemm::{AView, Gemm, GemmRows, RowStarts};
+use super::gemm::{AView, Gemm, GemmARows, GemmRows, RowStarts};
 use super::transpose::{deinterleave, transpose_into};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
@@ -552,28 +552,6 @@ fn pad_input_stride2(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
 }
 
-/// im2col for output columns `[p0, p1)` of a convolution from [`pad_input`]'s output and
-/// [`implicit_offsets`]: every row segment is one contiguous copy (the same values as
-/// [`im2col`]'s).
-fn im2col_padded(
-    padded: &[f32],
-    g: &ConvGeom,
-    offs: &[usize],
-    p0: usize,
-    p1: usize,
-    col: &mut [f32],
-) {
-    let ld = col_ld(p1 - p0);
-    let row_step = g.stride * phase_width(g);
-    for (r, &o) in offs.iter().enumerate() {
-        let row = &mut col[r * ld..];
-        for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
-            let src = &padded[o + oy * row_step + ox0..o + oy * row_step + ox1];
-            row[off..off + (ox1 - ox0)].copy_from_slice(src);
-        });
-    }
-}
-
 /// [`conv_forward`] through an explicit im2col block per column block, for every geometry: the
 /// path of the convolutions [`implicit_im2col`] excludes, and the reference the implicit path
 /// is tested against bit for bit (`out = W · im2col(x) + b`, then `max(·, 0)` if `relu`).
@@ -688,8 +666,9 @@ pub fn conv_backward(
     // Column blocks of at most BACKWARD_BLOCK outputs keep col in cache; the weight gradient's
     // chains continue from block to block, so its sums run over the pixels in order. The input
     // gradient follows, for the whole image.
-    // A strided convolution copies its im2col rows from the input's padded phases (the
-    // gather of `im2col` is slow at stride 2); a stride-1 one keeps `im2col`'s row copies.
+    // A strided convolution reads its im2col rows in place from the input's padded phases (the
+    // gather of `im2col` is slow at stride 2), one product per output-row segment; a stride-1
+    // one keeps `im2col`'s row copies (its rows of 8–32 pixels would make short products).
     let phased = g.stride > 1;
     BACKWARD_SCRATCH.with(|scratch| {
         let (dyt, padded, offs) = &mut *scratch.borrow_mut();
@@ -697,38 +676,54 @@ pub fn conv_backward(
         if phased {
             grow(padded, padded_len(g));
             pad_input(x, g, padded);
-            implicit_offsets(g, offs);
+            offs.refill(|v| implicit_offsets(g, v));
         }
+        let row_step = g.stride * phase_width(g);
         let mut p0 = 0;
         while p0 < hw {
             let p1 = hw.min(p0 + BACKWARD_BLOCK);
             let n = p1 - p0;
-            if phased {
-                im2col_padded(padded, g, offs, p0, p1, col);
-            } else {
-                im2col(x, g, p0, p1, col);
-            }
-            let ld = col_ld(n);
             // dyᵀ of the block (n × cp): the B of the weight-gradient product.
             transpose_into(&dy[p0..], g.cout, n, hw, dyt, cp);
             // dWᵀ += col · dyᵀ: each element's fma chain runs over the pixels in order.
-            Gemm {
-                m: kd,
-                n: cp,
-                k: n,
-                a: AView {
-                    data: col,
-                    rs: ld,
-                    cs: 1,
-                },
-                b: dyt,
-                ldb: cp,
-                ldc: cp,
-                init: &[],
-                relu: false,
-                accumulate: true,
+            if phased {
+                let padded = &padded[..];
+                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
+                    GemmARows {
+                        m: kd,
+                        n: cp,
+                        k: ox1 - ox0,
+                        a: &padded[oy * row_step + ox0..],
+                        a_offs: offs,
+                        b: &dyt[off * cp..],
+                        ldb: cp,
+                        ldc: cp,
+                        init: &[],
+                        relu: false,
+                        accumulate: true,
+                    }
+                    .run(&mut dweight_t[..kd * cp]);
+                });
+            } else {
+                im2col(x, g, p0, p1, col);
+                Gemm {
+                    m: kd,
+                    n: cp,
+                    k: n,
+                    a: AView {
+                        data: col,
+                        rs: col_ld(n),
+                        cs: 1,
+                    },
+                    b: dyt,
+                    ldb: cp,
+                    ldc: cp,
+                    init: &[],
+                    relu: false,
+                    accumulate: true,
+                }
+                .run(&mut dweight_t[..kd * cp]);
             }
-            .run(&mut dweight_t[..kd * cp]);
             p0 = p1;
         }
         if let Some(dx) = dx {
@@ -831,12 +826,12 @@ pub(crate) fn grow(v: &mut Vec<f32>, len: usize) {
 }
 
 /// [`conv_backward`]'s scratch: `dyᵀ`, the padded input phases and their im2col row starts.
-type BackwardScratch = (Vec<f32>, Vec<f32>, Vec<usize>);
+type BackwardScratch = (Vec<f32>, Vec<f32>, RowStarts);
 
 thread_local! {
     /// [`conv_backward`]'s scratch (reused: no allocation per call).
     static BACKWARD_SCRATCH: std::cell::RefCell<BackwardScratch> =
-        const { std::cell::RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
+        std::cell::RefCell::new((Vec::new(), Vec::new(), RowStarts::default()));
 }
 
 /// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).

@@ -101,6 +101,34 @@ pub struct GemmRows<'a> {
     pub accumulate: bool,
 }
 
+/// [`Gemm`] with `A` given by a table of row starts instead of a row stride: element `(i, l)` of
+/// `A` is `a[a_offs[i] + l]`. conv1's weight gradient (`dWᵀ += col · dyᵀ`, `A` = the im2col
+/// matrix) reads the rows of an output-row segment this way straight from the zero-padded input
+/// phases, one product per segment (`accumulate`, so each element's chain runs over the pixels
+/// in order, as with the im2col block). Every element is summed in the same order as by
+/// [`Gemm`], on every path.
+#[derive(Clone, Copy, Debug)]
+pub struct GemmARows<'a> {
+    /// Rows of `A` and `C`.
+    pub m: usize,
+    /// Columns of `B` and `C`.
+    pub n: usize,
+    /// Columns of `A`, rows of `B` (the reduction).
+    pub k: usize,
+    pub a: &'a [f32],
+    /// Start of each row of `A` in `a` (at least `m` entries).
+    pub a_offs: &'a RowStarts,
+    /// Row-major `k × n`, row stride `ldb`.
+    pub b: &'a [f32],
+    pub ldb: usize,
+    /// Row stride of `C`.
+    pub ldc: usize,
+    pub init: &'a [f32],
+    pub relu: bool,
+    /// As [`Gemm::accumulate`].
+    pub accumulate: bool,
+}
+
 /// The row starts of a [`GemmRows`] with their largest value, found once when the table is
 /// made: a convolution makes one table per image and runs one product per output row with it,
 /// and the bounds check of each product then costs nothing per row of `B` (a pass over the
@@ -182,6 +210,8 @@ struct Spec<'a, R> {
     n: usize,
     k: usize,
     a: AView<'a>,
+    /// Row starts of `A` (then `a.rs` is unused), else rows `a.rs` apart.
+    arows: Option<&'a RowStarts>,
     b: &'a [f32],
     rows: R,
     ldc: usize,
@@ -210,11 +240,24 @@ impl<R: Rows> Spec<'_, R> {
             "row stride shorter than a row"
         );
         if k > 0 {
-            let a_last = (m - 1) * self.a.rs + (k - 1) * self.a.cs;
+            let a_first_last = match self.arows {
+                Some(t) => Table(t).last(m),
+                None => (m - 1) * self.a.rs,
+            };
+            let a_last = a_first_last + (k - 1) * self.a.cs;
             assert!(a_last < self.a.data.len(), "A view out of bounds");
             assert!(self.rows.last(k) + n <= self.b.len(), "B out of bounds");
         }
         assert!((m - 1) * self.ldc + n <= c_len, "C out of bounds");
+    }
+
+    /// Where row `i < m` of `A` starts in `a.data` (checked by [`Spec::check`]).
+    #[inline(always)]
+    fn arow(&self, i: usize) -> usize {
+        match self.arows {
+            Some(t) => Table(t).at(i),
+            None => i * self.a.rs,
+        }
     }
 
     /// The initial value of row `i`.
@@ -259,7 +302,7 @@ impl<R: Rows> Spec<'_, R> {
                     self.start(i)
                 };
                 for l in 0..self.k {
-                    s = a.data[i * a.rs + l * a.cs].mul_add(self.b[self.rows.at(l) + j], s);
+                    s = a.data[self.arow(i) + l * a.cs].mul_add(self.b[self.rows.at(l) + j], s);
                 }
                 c[i * self.ldc + j] = if self.relu { s.max(0.0) } else { s };
             }
@@ -279,7 +322,7 @@ impl<R: Rows> Spec<'_, R> {
                 row.fill(self.start(i));
             }
             for l in 0..self.k {
-                let av = a.data[i * a.rs + l * a.cs];
+                let av = a.data[self.arow(i) + l * a.cs];
                 let b0 = self.rows.at(l);
                 for (cv, &bv) in row.iter_mut().zip(&self.b[b0..b0 + n]) {
                     *cv = av.mul_add(bv, *cv);
@@ -351,6 +394,7 @@ impl Gemm<'_> {
             n: self.n,
             k: self.k,
             a: self.a,
+            arows: None,
             b: self.b,
             rows: Strided(self.ldb),
             ldc: self.ldc,
@@ -401,6 +445,7 @@ impl GemmRows<'_> {
             n: self.n,
             k: self.k,
             a: self.a,
+            arows: None,
             b: self.b,
             rows: Table(self.offs),
             ldc: self.ldc,
@@ -412,8 +457,32 @@ impl GemmRows<'_> {
     }
 }
 
+impl GemmARows<'_> {
+    fn spec(&self) -> (Spec<'_, Strided>, Option<usize>) {
+        let s = Spec {
+            m: self.m,
+            n: self.n,
+            k: self.k,
+            a: AView {
+                data: self.a,
+                rs: 0,
+                cs: 1,
+            },
+            arows: Some(self.a_offs),
+            b: self.b,
+            rows: Strided(self.ldb),
+            ldc: self.ldc,
+            init: self.init,
+            relu: self.relu,
+            accumulate: self.accumulate,
+        };
+        (s, Some(self.ldb))
+    }
+}
+
 entry_points!(Gemm);
 entry_points!(GemmRows);
+entry_points!(GemmARows);
 
 /// An instruction-set path of [`Gemm`]. Every path computes every element in the order of the
 /// module docs, so they agree bit for bit. There is no AVX-512 path.
@@ -512,9 +581,11 @@ mod x86 {
                 n - j
             }
         };
+        // Heights end in tiles of 4 rather than one of 2 where they can (2 × 2 chains do not
+        // hide the FMA latency): 32 = 4 × 6 + 2 × 4, 13 = 6 + 4 + 4 (the last with 3 rows).
         let height = |i: usize| {
             let rem = m - i;
-            let h = if rem >= 5 {
+            let h = if rem >= 9 || rem == 5 || rem == 6 {
                 MR
             } else if rem >= 3 {
                 4
@@ -584,7 +655,7 @@ mod x86 {
             ..
         } = *g;
         // Rows past m repeat the last row (loaded, never stored).
-        let rows: [usize; MR] = std::array::from_fn(|r| (i + r.min(mr - 1)) * a.rs);
+        let rows: [usize; MR] = std::array::from_fn(|r| g.arow(i + r.min(mr - 1)));
         let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
         let t = Tile {
             k,
