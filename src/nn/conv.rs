@@ -14,7 +14,8 @@
 //! im2col matrix: the product reads each row from a zero-padded copy of the input, split into
 //! `stride` column phases ([`pad_input`]), where an output-row segment's row is contiguous
 //! ([`GemmRows`]), in the same sum order, so with the same bits as [`conv_forward_im2col`].
-//! The backward pass of a strided convolution copies its im2col rows from the same phases.
+//! The backward pass of a strided convolution (conv1) reads its weight gradient's im2col rows from
+//! the same phases in place too ([`GemmARows`], one product per output-row segment).
 //!
 //! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
 //! that run in parallel (so one image uses both cores). The split never depends on the number of
