@@ -1,6 +1,7 @@
 //! ε-greedy evaluation (`GreedyPolicy::epsilon_greedy`, `eval --epsilon`): ε = 0 is the greedy
 //! policy bit for bit, ε = 1 plays uniformly random actions, an ε-greedy evaluation is the same
-//! on 1 and 2 threads and depends on its seed, and out-of-range values are refused. Small
+//! on 1 and 2 threads and depends on its seed, and out-of-range values are refused. Also the
+//! other acting option of `eval`, `--avoid-repeats` (`GreedyPolicy::avoiding_repeats`). Small
 //! networks on 16×16 images.
 
 use rearrange::eval::{
@@ -8,7 +9,7 @@ use rearrange::eval::{
 };
 use rearrange::nn::{Arch, init_params};
 use rearrange::pixels::CameraView;
-use rearrange::sim::{EnvConfig, NUM_ACTIONS};
+use rearrange::sim::{Env, EnvConfig, NUM_ACTIONS};
 
 use crate::{arch_common, eval_common};
 
@@ -104,4 +105,50 @@ fn epsilon_outside_zero_to_one_is_refused() {
         stderr.contains("--epsilon 2") && stderr.contains("[0, 1]"),
         "{stderr}"
     );
+}
+
+/// On an image it has seen, the policy takes the best action not yet taken from it: on one
+/// unchanged state, six calls walk down the network's ranking of the five actions and then
+/// start over from the greedy one; a new episode forgets, and the option off is the greedy
+/// policy on every call.
+#[test]
+fn avoiding_repeats_walks_down_the_ranking_on_an_unchanged_image() {
+    let arch = small_arch();
+    let env_cfg = EnvConfig::default();
+    let geometry = env_cfg.scenes.geometry;
+    let scenes = eval_scenes(0, 3, 2, Distribution::Test, &env_cfg.scenes);
+    let mut env = Env::new(env_cfg);
+    let mut checked = 0;
+    for init in 1..4 {
+        let params = init_params(&arch.layout().unwrap(), init);
+        let plain = GreedyPolicy::new(&arch, params.clone(), CameraView::Oblique, &geometry);
+        let mut plain = plain.unwrap();
+        let mut avoid = GreedyPolicy::new(&arch, params, CameraView::Oblique, &geometry)
+            .unwrap()
+            .avoiding_repeats(true);
+        for scene in &scenes {
+            env.reset_to(scene).unwrap();
+            let state = env.state().clone();
+            let q = plain.q_values(&state).to_vec();
+            // The ranking: highest value first, ties to the lowest index.
+            let mut ranking: Vec<usize> = (0..NUM_ACTIONS).collect();
+            ranking.sort_by(|&a, &b| q[b].total_cmp(&q[a]).then(a.cmp(&b)));
+            avoid.begin_episode(0);
+            let walk: Vec<usize> = (0..6).map(|_| avoid.act(&state).index()).collect();
+            let mut want = ranking.clone();
+            want.push(ranking[0]);
+            assert_eq!(walk, want, "q {q:?}");
+            avoid.begin_episode(1);
+            assert_eq!(
+                avoid.act(&state).index(),
+                ranking[0],
+                "a new episode forgets"
+            );
+            for _ in 0..3 {
+                assert_eq!(plain.act(&state).index(), ranking[0], "off: always greedy");
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 9);
 }

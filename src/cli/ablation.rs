@@ -163,6 +163,7 @@ fn final_eval(dir: &Path, scenes: usize) -> anyhow::Result<Vec<Summary>> {
                 camera,
                 mirror: false,
                 epsilon: 0.0,
+                avoid_repeats: false,
             };
             let (_, records) = evaluate_set(&arch, &[&params], &set, false)?;
             Ok(summarize(obstacles, &records))

@@ -102,6 +102,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             camera,
             mirror: args.mirror,
             epsilon: 0.0,
+            avoid_repeats: false,
         };
         let (scenes, records) = evaluate_set(&arch, &[&params], &set, false)?;
         println!("{}", table_row(&summarize(n, &records)));

@@ -72,6 +72,12 @@ pub struct EvalArgs {
     /// reproducible and the same on any thread count.
     #[arg(long, value_name = "E", default_value_t = 0.0)]
     pub epsilon: f64,
+    /// On an image seen before in the episode, take the action of highest value not yet taken
+    /// from it (after all five, start over from the greedy one): breaks the cycles a greedy
+    /// policy falls into in this deterministic simulator with the network's own ranking (ours,
+    /// beyond the paper; off: the paper's greedy policy).
+    #[arg(long)]
+    pub avoid_repeats: bool,
     /// Also print each set's success split by the scene's straight object→target path (free
     /// of obstacles or blocked) and its length (below 15, 15–20, 20–25, 25 cm or more): which
     /// scenes the policy fails on (ours, beyond the paper).
@@ -125,6 +131,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             camera,
             mirror: args.mirror,
             epsilon: args.epsilon,
+            avoid_repeats: args.avoid_repeats,
         };
         let (scenes, records) = evaluate_set(&arch, &members, &set, args.episodes_jsonl.is_some())?;
         let s = summarize(n, &records);

@@ -34,6 +34,14 @@ use super::EvalError;
 /// evaluation protocol of Mnih et al. (Nature 2015, ε = 0.05). The coins and random actions of
 /// an episode come from a stream of its own ([`GreedyPolicy::begin_episode`]), so an episode is
 /// still a pure function of its scene, the parameters and the seed.
+///
+/// With [`GreedyPolicy::avoiding_repeats`] (ours, beyond the paper), the policy remembers, for
+/// each observation it has seen in the episode, the actions it took there: on an image seen
+/// before it takes the action of highest value not yet taken from that image (after all five,
+/// it starts over from the greedy one). A greedy policy in a deterministic simulator repeats
+/// itself forever once it revisits an image, as in the two-action cycle of issue 43's RL
+/// recipes; this breaks such a cycle with the network's own ranking instead of a random action.
+/// Its memory is the episode's ([`GreedyPolicy::begin_episode`] clears it).
 pub struct GreedyPolicy {
     /// The network, with the first member's parameters.
     net: QNet,
@@ -54,6 +62,9 @@ pub struct GreedyPolicy {
     epsilon_seed: u64,
     /// The current episode's stream of ε-greedy acting (`None` when greedy).
     rng: Option<Pcg64>,
+    /// With [`GreedyPolicy::avoiding_repeats`]: the actions taken from each image seen in this
+    /// episode (a bit per action, by the image's hash); `None` without.
+    taken: Option<std::collections::HashMap<u64, u8>>,
 }
 
 impl GreedyPolicy {
@@ -118,6 +129,7 @@ impl GreedyPolicy {
             epsilon: 0.0,
             epsilon_seed: 0,
             rng: None,
+            taken: None,
         })
     }
 
@@ -133,9 +145,20 @@ impl GreedyPolicy {
         Ok(self)
     }
 
+    /// The same policy, avoiding the actions it has already taken from an image it sees again
+    /// (`on = true`; see the type's docs), or not (`false`, the default).
+    pub fn avoiding_repeats(mut self, on: bool) -> Self {
+        self.taken = on.then(std::collections::HashMap::new);
+        self
+    }
+
     /// Starts episode `episode` (e.g. the scene's index in its set): ε-greedy acting draws
-    /// from that episode's own stream from here on. Nothing for the greedy policy.
+    /// from that episode's own stream from here on, and [`GreedyPolicy::avoiding_repeats`]
+    /// forgets the images of the last episode. Nothing for the plain greedy policy.
     pub fn begin_episode(&mut self, episode: u64) {
+        if let Some(taken) = self.taken.as_mut() {
+            taken.clear();
+        }
         if self.epsilon > 0.0 {
             self.rng = Some(episode_stream(
                 self.epsilon_seed,
@@ -256,7 +279,54 @@ impl GreedyPolicy {
             let a = rng.random_range(0..NUM_ACTIONS);
             return Action::from_index(a).expect("an index below NUM_ACTIONS");
         }
-        let q = self.q_values(state);
-        Action::from_index(argmax(q)).expect("the network has NUM_ACTIONS outputs")
+        if self.taken.is_none() {
+            let q = self.q_values(state);
+            return Action::from_index(argmax(q)).expect("the network has NUM_ACTIONS outputs");
+        }
+        let q: [f32; NUM_ACTIONS] = self
+            .q_values(state)
+            .try_into()
+            .expect("the network has NUM_ACTIONS outputs");
+        let image = if self.is_mirrored() {
+            &self.mirror_obs
+        } else {
+            &self.obs
+        };
+        let key = image_hash(image);
+        let taken = self
+            .taken
+            .as_mut()
+            .expect("checked above")
+            .entry(key)
+            .or_insert(0);
+        if *taken == (1 << NUM_ACTIONS) - 1 {
+            *taken = 0;
+        }
+        let a = best_untaken(&q, *taken);
+        *taken |= 1 << a;
+        Action::from_index(a).expect("an index below NUM_ACTIONS")
     }
+}
+
+/// The action of highest value whose bit in `taken` is clear (ties to the lowest index, as
+/// [`argmax`]); `taken` must leave one clear.
+fn best_untaken(q: &[f32; NUM_ACTIONS], taken: u8) -> usize {
+    let mut best: Option<usize> = None;
+    for (a, &v) in q.iter().enumerate() {
+        if taken & (1 << a) == 0 && best.is_none_or(|b| v > q[b]) {
+            best = Some(a);
+        }
+    }
+    best.expect("an action not yet taken")
+}
+
+/// A 64-bit hash of an image's exact bits (FNV-1a over the `f32` words): equal images, equal
+/// keys; two different images of one episode share a key with probability about 2⁻⁶⁴ per pair.
+fn image_hash(image: &[f32]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in image {
+        h ^= u64::from(v.to_bits());
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }

@@ -25,6 +25,9 @@ pub struct EvalSet {
     /// ε of ε-greedy acting (`eval --epsilon`, ours; 0: the paper's greedy policy). Episode
     /// `i` draws from its own stream of the set's eval seed and obstacle count.
     pub epsilon: f64,
+    /// Whether the policy avoids the actions it already took from an image it sees again
+    /// (`eval --avoid-repeats`, ours; [`GreedyPolicy::avoiding_repeats`]).
+    pub avoid_repeats: bool,
 }
 
 impl EvalSet {
@@ -34,7 +37,11 @@ impl EvalSet {
     pub fn policy(&self, arch: &Arch, members: &[&[f32]]) -> Result<GreedyPolicy, EvalError> {
         let geometry = EnvConfig::default().scenes.geometry;
         let members = members.iter().map(|p| p.to_vec()).collect();
-        Ok(GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?.mirrored(self.mirror))
+        Ok(
+            GreedyPolicy::ensemble(arch, members, self.camera, &geometry)?
+                .mirrored(self.mirror)
+                .avoiding_repeats(self.avoid_repeats),
+        )
     }
 }
 
