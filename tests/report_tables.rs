@@ -411,7 +411,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            144,
+            147,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
