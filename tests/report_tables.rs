@@ -34,11 +34,13 @@ fn readme_results_table_is_what_its_reports_give() {
     assert_eq!(spec.rows.len(), 8);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
     // Reinforcement learning without an expert, the best so far (HER + augmentation with
-    // test-generator scenes in the mixture, its target network at 4,000 episodes, 3 seeds
-    // pooled), on the test set and on 1,500 scenes a seed.
-    assert!(table.contains("| 69.0 % [65.9, 71.9] | 63.1 % [59.9, 66.2] | 49.9 % [46.6, 53.1] |"));
-    assert!(table.contains("| 68.8 % [67.4, 70.1] | 62.5 % [61.1, 63.9] | 53.3 % [51.9, 54.8] |"));
-    // The figures of its prose too (the third: the eightfold learning rate, 2 seeds).
+    // test-generator scenes in the mixture and the learning rate raised eightfold from episode
+    // 1,500, its target network at 4,000 episodes, 3 seeds pooled), on the test set and on
+    // 1,500 scenes a seed.
+    assert!(table.contains("| 73.1 % [70.1, 75.9] | 68.2 % [65.1, 71.2] | 53.6 % [50.3, 56.8] |"));
+    assert!(table.contains("| 75.3 % [74.1, 76.6] | 67.3 % [65.9, 68.6] | 56.7 % [55.2, 58.1] |"));
+    // The figures of its prose too (the third: the same networks acting with
+    // `eval --avoid-repeats`).
     assert_eq!(spec.figures.len(), 3);
     assert_eq!(
         splice_figures(&readme, "README.md", &spec, &root()).unwrap(),
@@ -338,7 +340,7 @@ fn every_model_table_is_what_its_reports_give() {
         "docs/experiments/models.toml",
         &["docs/experiments/README.md"],
     );
-    assert_eq!(spec.rows.len(), 36);
+    assert_eq!(spec.rows.len(), 37);
     assert!(table.starts_with(
         "| model | how it was made | 2 obstacles | 3 obstacles | 4 obstacles | archive |\n"
     ));
@@ -411,7 +413,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            147,
+            155,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();

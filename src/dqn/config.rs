@@ -479,8 +479,8 @@ pub struct LearningConfig {
     /// A `final_learning_rate` above `learning_rate` makes the rate rise instead, and
     /// `lr_decay = 1` makes the change a step. Measured (steps after episode 1,500, seeds 7
     /// and 9 pooled, experiments/rl/recipe-a-her-aug-testbase-lrrise*/): 71 % at the constant
-    /// 1e-4, 74 % with 2e-4, 73 % with 4e-4, 77 % with 8e-4 (better than 2e-4 on both seeds);
-    /// per seed in docs/experiments/rl.md.
+    /// 1e-4, 74 % with 2e-4, 73 % with 4e-4, 77 % with 8e-4 (better than 2e-4 on both seeds;
+    /// with seed 8, 75 % against the constant rate's 69 %); per seed in docs/experiments/rl.md.
     /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
     /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
