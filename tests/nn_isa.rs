@@ -55,48 +55,31 @@ fn on_path<T>(isa: Isa, f: impl FnOnce() -> T) -> T {
     out
 }
 
-/// The two kinds of product, for [`check_paths`].
+/// The three kinds of product, for [`check_paths`].
 trait Product {
     fn dims(&self) -> (usize, usize, usize);
     fn naive(&self, c: &mut [f32]);
     fn run_isa(&self, isa: Isa, c: &mut [f32]);
 }
 
-impl Product for Gemm<'_> {
-    fn dims(&self) -> (usize, usize, usize) {
-        (self.m, self.n, self.ldc)
-    }
-    fn naive(&self, c: &mut [f32]) {
-        Gemm::naive(self, c)
-    }
-    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
-        Gemm::run_isa(self, isa, c)
-    }
+/// [`Product`] for each kind (the same three methods, the type's own).
+macro_rules! product {
+    ($($t:ident),*) => {$(
+        impl Product for $t<'_> {
+            fn dims(&self) -> (usize, usize, usize) {
+                (self.m, self.n, self.ldc)
+            }
+            fn naive(&self, c: &mut [f32]) {
+                $t::naive(self, c)
+            }
+            fn run_isa(&self, isa: Isa, c: &mut [f32]) {
+                $t::run_isa(self, isa, c)
+            }
+        }
+    )*};
 }
 
-impl Product for GemmRows<'_> {
-    fn dims(&self) -> (usize, usize, usize) {
-        (self.m, self.n, self.ldc)
-    }
-    fn naive(&self, c: &mut [f32]) {
-        GemmRows::naive(self, c)
-    }
-    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
-        GemmRows::run_isa(self, isa, c)
-    }
-}
-
-impl Product for GemmARows<'_> {
-    fn dims(&self) -> (usize, usize, usize) {
-        (self.m, self.n, self.ldc)
-    }
-    fn naive(&self, c: &mut [f32]) {
-        GemmARows::naive(self, c)
-    }
-    fn run_isa(&self, isa: Isa, c: &mut [f32]) {
-        GemmARows::run_isa(self, isa, c)
-    }
-}
+product!(Gemm, GemmRows, GemmARows);
 
 /// Runs `product` on every available path and naively; all must agree bit for bit (`C`
 /// starts as NaN, so an element no path writes is seen too).
