@@ -486,6 +486,28 @@ fn gemm_a_rows_paths_agree() {
     }
 }
 
+/// A row table shorter than `m` is refused, with `k = 0` too (the tiles read every row's start).
+#[test]
+#[should_panic(expected = "fewer A row offsets than m")]
+fn gemm_a_rows_refuses_a_short_row_table() {
+    let a_offs = RowStarts::new(vec![0, 1]);
+    let mut c = vec![0.0f32; 3 * 8];
+    GemmARows {
+        m: 3,
+        n: 8,
+        k: 0,
+        a: &[0.0; 4],
+        a_offs: &a_offs,
+        b: &[],
+        ldb: 8,
+        ldc: 8,
+        init: &[],
+        relu: false,
+        accumulate: false,
+    }
+    .run(&mut c);
+}
+
 /// Forward (Q-values) and backward (gradient) of `n` random inputs, every `Gemm` on `isa`, on
 /// a 2-thread pool whose threads all have the path forced.
 fn pass_on(arch: &Arch, n: usize, isa: Isa) -> (Vec<u32>, Vec<u32>) {

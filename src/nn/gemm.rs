@@ -239,6 +239,10 @@ impl<R: Rows> Spec<'_, R> {
             n <= ldb.unwrap_or(n) && n <= self.ldc,
             "row stride shorter than a row"
         );
+        // Every tile reads its rows' starts, even with k = 0 (`Table::at` does not check).
+        if let Some(t) = self.arows {
+            assert!(t.offs.len() >= m, "fewer A row offsets than m");
+        }
         if k > 0 {
             let a_first_last = match self.arows {
                 Some(t) => Table(t).last(m),
