@@ -25,7 +25,7 @@
 //! the chain over `co` in registers, then added into `dx`.
 
 use super::conv::{BACKWARD_BLOCK, ConvGeom, grow, pad_input, padded_len};
-use super::gemm::{Isa, current_isa};
+use super::gemm::{Isa, current_isa, tile_height};
 
 /// Whether [`input_grad`] computes this layer's input gradient: stride 1, output the input's
 /// size, rows a whole number of 8-lane vectors, an even channel count, and column blocks of whole
@@ -122,16 +122,9 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
     let isa = current_isa();
     let mut ci0 = 0;
     while ci0 < g.cin {
-        let rem = g.cin - ci0;
-        // Tiles of 6 channels, ending in tiles of 4 rather than one of 2 (2 × 2 chains do not
-        // hide the FMA latency): 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4, 64 = 10 × 6 + 4.
-        let r = if rem >= 10 || rem == 6 {
-            6
-        } else if rem >= 4 {
-            4
-        } else {
-            2
-        };
+        // The product's row-tile heights (the channel count is even, so every tile is whole):
+        // 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4, 64 = 10 × 6 + 4.
+        let r = tile_height(g.cin - ci0);
         for grp in &groups {
             ctx.tile(isa, r, ci0, grp, &orders[grp.row], dx);
         }

@@ -159,15 +159,17 @@ fn largest(offs: &[usize]) -> usize {
     offs.iter().copied().max().unwrap_or(0)
 }
 
-/// Where row `l` of `B` starts in its slice.
+/// Where row `l` of `B` (or row `i` of `A`) starts in its slice.
 trait Rows: Copy {
     /// The start of row `l < k` (checked by [`Spec::check`]).
     fn at(self, l: usize) -> usize;
     /// The largest start of rows `0..k` (for the bounds check).
     fn last(self, k: usize) -> usize;
+    /// The number of rows a table holds (`None`: any number, rows a stride apart).
+    fn table_len(self) -> Option<usize>;
 }
 
-/// Rows `ldb` apart ([`Gemm`]).
+/// Rows a stride apart (`B` of [`Gemm`] at `ldb`, `A` of [`Gemm`] and [`GemmRows`] at `rs`).
 #[derive(Clone, Copy)]
 struct Strided(usize);
 
@@ -179,9 +181,12 @@ impl Rows for Strided {
     fn last(self, k: usize) -> usize {
         (k - 1) * self.0
     }
+    fn table_len(self) -> Option<usize> {
+        None
+    }
 }
 
-/// Rows from a table ([`GemmRows`]).
+/// Rows from a table (`B` of [`GemmRows`], `A` of [`GemmARows`]).
 #[derive(Clone, Copy)]
 struct Table<'a>(&'a RowStarts);
 
@@ -189,7 +194,8 @@ impl Rows for Table<'_> {
     #[inline(always)]
     fn at(self, l: usize) -> usize {
         debug_assert!(l < self.0.offs.len());
-        // SAFETY: `Spec::check` asserted `k ≤ offs.len()`, and callers pass `l < k`.
+        // SAFETY: `Spec::check` asserted that the table covers the rows read (`k` of `B`'s,
+        // `m` of `A`'s), and callers pass a row below that.
         unsafe { *self.0.offs.get_unchecked(l) }
     }
     fn last(self, k: usize) -> usize {
@@ -201,26 +207,30 @@ impl Rows for Table<'_> {
             largest(&offs[..k])
         }
     }
+    fn table_len(self) -> Option<usize> {
+        Some(self.0.offs.len())
+    }
 }
 
-/// A product of either kind, as every path computes it.
+/// A product of any kind, as every path computes it: `A(i, l)` at `a[arows.at(i) + l·acs]`,
+/// `B(l, j)` at `b[rows.at(l) + j]`.
 #[derive(Clone, Copy)]
-struct Spec<'a, R> {
+struct Spec<'a, RA, RB> {
     m: usize,
     n: usize,
     k: usize,
-    a: AView<'a>,
-    /// Row starts of `A` (then `a.rs` is unused), else rows `a.rs` apart.
-    arows: Option<&'a RowStarts>,
+    a: &'a [f32],
+    arows: RA,
+    acs: usize,
     b: &'a [f32],
-    rows: R,
+    rows: RB,
     ldc: usize,
     init: &'a [f32],
     relu: bool,
     accumulate: bool,
 }
 
-impl<R: Rows> Spec<'_, R> {
+impl<RA: Rows, RB: Rows> Spec<'_, RA, RB> {
     /// Checks that every element the product touches is inside its slice (`C` of `c_len`).
     fn check(&self, c_len: usize, ldb: Option<usize>) {
         let (m, n, k) = (self.m, self.n, self.k);
@@ -240,28 +250,15 @@ impl<R: Rows> Spec<'_, R> {
             "row stride shorter than a row"
         );
         // Every tile reads its rows' starts, even with k = 0 (`Table::at` does not check).
-        if let Some(t) = self.arows {
-            assert!(t.offs.len() >= m, "fewer A row offsets than m");
+        if let Some(len) = self.arows.table_len() {
+            assert!(len >= m, "fewer A row offsets than m");
         }
         if k > 0 {
-            let a_first_last = match self.arows {
-                Some(t) => Table(t).last(m),
-                None => (m - 1) * self.a.rs,
-            };
-            let a_last = a_first_last + (k - 1) * self.a.cs;
-            assert!(a_last < self.a.data.len(), "A view out of bounds");
+            let a_last = self.arows.last(m) + (k - 1) * self.acs;
+            assert!(a_last < self.a.len(), "A view out of bounds");
             assert!(self.rows.last(k) + n <= self.b.len(), "B out of bounds");
         }
         assert!((m - 1) * self.ldc + n <= c_len, "C out of bounds");
-    }
-
-    /// Where row `i < m` of `A` starts in `a.data` (checked by [`Spec::check`]).
-    #[inline(always)]
-    fn arow(&self, i: usize) -> usize {
-        match self.arows {
-            Some(t) => Table(t).at(i),
-            None => i * self.a.rs,
-        }
     }
 
     /// The initial value of row `i`.
@@ -297,7 +294,6 @@ impl<R: Rows> Spec<'_, R> {
 
     /// The naive reference: the module's formula, one element at a time.
     fn naive(&self, c: &mut [f32]) {
-        let a = &self.a;
         for i in 0..self.m {
             for j in 0..self.n {
                 let mut s = if self.accumulate {
@@ -306,7 +302,8 @@ impl<R: Rows> Spec<'_, R> {
                     self.start(i)
                 };
                 for l in 0..self.k {
-                    s = a.data[self.arow(i) + l * a.cs].mul_add(self.b[self.rows.at(l) + j], s);
+                    let av = self.a[self.arows.at(i) + l * self.acs];
+                    s = av.mul_add(self.b[self.rows.at(l) + j], s);
                 }
                 c[i * self.ldc + j] = if self.relu { s.max(0.0) } else { s };
             }
@@ -318,7 +315,7 @@ impl<R: Rows> Spec<'_, R> {
     /// # Safety
     /// As [`Gemm::run_raw`].
     unsafe fn portable(&self, c: *mut f32) {
-        let (a, n) = (&self.a, self.n);
+        let n = self.n;
         for i in 0..self.m {
             // SAFETY: row i of C, n elements (caller's contract).
             let row = unsafe { std::slice::from_raw_parts_mut(c.add(i * self.ldc), n) };
@@ -326,7 +323,7 @@ impl<R: Rows> Spec<'_, R> {
                 row.fill(self.start(i));
             }
             for l in 0..self.k {
-                let av = a.data[self.arow(i) + l * a.cs];
+                let av = self.a[self.arows.at(i) + l * self.acs];
                 let b0 = self.rows.at(l);
                 for (cv, &bv) in row.iter_mut().zip(&self.b[b0..b0 + n]) {
                     *cv = av.mul_add(bv, *cv);
@@ -392,13 +389,14 @@ macro_rules! entry_points {
 }
 
 impl Gemm<'_> {
-    fn spec(&self) -> (Spec<'_, Strided>, Option<usize>) {
+    fn spec(&self) -> (Spec<'_, Strided, Strided>, Option<usize>) {
         let s = Spec {
             m: self.m,
             n: self.n,
             k: self.k,
-            a: self.a,
-            arows: None,
+            a: self.a.data,
+            arows: Strided(self.a.rs),
+            acs: self.a.cs,
             b: self.b,
             rows: Strided(self.ldb),
             ldc: self.ldc,
@@ -443,13 +441,14 @@ impl Gemm<'_> {
 }
 
 impl GemmRows<'_> {
-    fn spec(&self) -> (Spec<'_, Table<'_>>, Option<usize>) {
+    fn spec(&self) -> (Spec<'_, Strided, Table<'_>>, Option<usize>) {
         let s = Spec {
             m: self.m,
             n: self.n,
             k: self.k,
-            a: self.a,
-            arows: None,
+            a: self.a.data,
+            arows: Strided(self.a.rs),
+            acs: self.a.cs,
             b: self.b,
             rows: Table(self.offs),
             ldc: self.ldc,
@@ -462,17 +461,14 @@ impl GemmRows<'_> {
 }
 
 impl GemmARows<'_> {
-    fn spec(&self) -> (Spec<'_, Strided>, Option<usize>) {
+    fn spec(&self) -> (Spec<'_, Table<'_>, Strided>, Option<usize>) {
         let s = Spec {
             m: self.m,
             n: self.n,
             k: self.k,
-            a: AView {
-                data: self.a,
-                rs: 0,
-                cs: 1,
-            },
-            arows: Some(self.a_offs),
+            a: self.a,
+            arows: Table(self.a_offs),
+            acs: 1,
             b: self.b,
             rows: Strided(self.ldb),
             ldc: self.ldc,
@@ -487,6 +483,21 @@ impl GemmARows<'_> {
 entry_points!(Gemm);
 entry_points!(GemmRows);
 entry_points!(GemmARows);
+
+/// The height of the next row tile when `rem` rows are left: [`MR`], else 4 or 2 (a tile of 4
+/// holding 3 rows, or of 2 holding 1, repeats its last row). The heights end in tiles of 4
+/// rather than one of 2 where they can, since 2 rows × 2 vectors are 4 chains, too few to hide
+/// the FMA latency: 32 = 4 × 6 + 2 × 4, 13 = 6 + 4 + 4 (the last with 3 rows). No sum depends
+/// on it. [`conv_dx`](super::conv_dx)'s channel tiles take the same heights.
+pub(crate) fn tile_height(rem: usize) -> usize {
+    if rem >= 9 || rem == 5 || rem == 6 {
+        MR
+    } else if rem >= 3 {
+        4
+    } else {
+        2
+    }
+}
 
 /// An instruction-set path of [`Gemm`]. Every path computes every element in the order of the
 /// module docs, so they agree bit for bit. There is no AVX-512 path.
@@ -564,13 +575,13 @@ pub fn avx2_fma() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{AView, MR, NR, ROW_MAJOR_ORDER_MAX_N, Rows, Spec};
+    use super::{MR, NR, ROW_MAJOR_ORDER_MAX_N, Rows, Spec, tile_height};
     use std::arch::x86_64::*;
 
     /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns, in one of two orders
     /// (the order changes no element's sum, only what stays in cache).
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn gemm<R: Rows>(g: &Spec<R>, c: *mut f32) {
+    pub(super) unsafe fn gemm<RA: Rows, R: Rows>(g: &Spec<RA, R>, c: *mut f32) {
         let Spec {
             m, n, accumulate, ..
         } = *g;
@@ -585,18 +596,9 @@ mod x86 {
                 n - j
             }
         };
-        // Heights end in tiles of 4 rather than one of 2 where they can (2 × 2 chains do not
-        // hide the FMA latency): 32 = 4 × 6 + 2 × 4, 13 = 6 + 4 + 4 (the last with 3 rows).
         let height = |i: usize| {
-            let rem = m - i;
-            let h = if rem >= 9 || rem == 5 || rem == 6 {
-                MR
-            } else if rem >= 3 {
-                4
-            } else {
-                2
-            };
-            (h, h.min(rem))
+            let h = tile_height(m - i);
+            (h, h.min(m - i))
         };
         if accumulate || (n <= ROW_MAJOR_ORDER_MAX_N && m > n) {
             // Tall and narrow (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout), or
@@ -639,8 +641,8 @@ mod x86 {
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn run_tile<R: Rows>(
-        g: &Spec<R>,
+    unsafe fn run_tile<RA: Rows, R: Rows>(
+        g: &Spec<RA, R>,
         c: *mut f32,
         i: usize,
         h: usize,
@@ -651,6 +653,8 @@ mod x86 {
         let Spec {
             k,
             a,
+            arows,
+            acs,
             b,
             rows: brows,
             ldc,
@@ -659,11 +663,12 @@ mod x86 {
             ..
         } = *g;
         // Rows past m repeat the last row (loaded, never stored).
-        let rows: [usize; MR] = std::array::from_fn(|r| g.arow(i + r.min(mr - 1)));
+        let rows: [usize; MR] = std::array::from_fn(|r| arows.at(i + r.min(mr - 1)));
         let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
         let t = Tile {
             k,
             a,
+            acs,
             rows,
             // SAFETY (both): column j of B and row i, column j of C are in bounds.
             b: unsafe { b.as_ptr().add(j) },
@@ -696,7 +701,9 @@ mod x86 {
     #[derive(Clone, Copy)]
     struct Tile<'a, R> {
         k: usize,
-        a: AView<'a>,
+        a: &'a [f32],
+        /// `A`'s column stride.
+        acs: usize,
         rows: [usize; MR],
         b: *const f32,
         brows: R,
@@ -718,6 +725,7 @@ mod x86 {
         let Tile {
             k,
             a,
+            acs,
             rows,
             b,
             brows,
@@ -728,7 +736,7 @@ mod x86 {
             relu,
             accumulate,
         } = *t;
-        let ap = a.data.as_ptr();
+        let ap = a.as_ptr();
         let mut acc = [[_mm256_setzero_ps(); NV]; R];
         for (r, (row, &s)) in acc.iter_mut().zip(&start).enumerate() {
             if accumulate {
@@ -750,7 +758,7 @@ mod x86 {
                 for (v, x) in bv.iter_mut().enumerate() {
                     *x = _mm256_loadu_ps(brow.add(8 * v));
                 }
-                let off = l * a.cs;
+                let off = l * acs;
                 for r in 0..R {
                     let av = _mm256_broadcast_ss(&*rows[r].add(off));
                     for v in 0..NV {
@@ -784,7 +792,7 @@ mod x86 {
                 for l in 0..t.k {
                     // SAFETY: as in `tile`.
                     let bv = unsafe { *t.b.add(t.brows.at(l) + jj) };
-                    s = t.a.data[t.rows[r] + l * t.a.cs].mul_add(bv, s);
+                    s = t.a[t.rows[r] + l * t.acs].mul_add(bv, s);
                 }
                 // SAFETY: C row r, column jj of the tile.
                 unsafe { *t.c.add(r * t.ldc + jj) = if t.relu { s.max(0.0) } else { s } };
