@@ -102,9 +102,17 @@ fn train_eval_act_end_to_end() {
             primary, target,
             "episode {k}: the target is not the primary"
         );
+        let tags =
+            rearrange::nn::load_tags(&out.join(format!("policy-ep{k}.safetensors"))).unwrap();
         assert_eq!(
             rearrange::nn::load_tags(&out.join(format!("target-ep{k}.safetensors"))).unwrap(),
-            rearrange::nn::load_tags(&out.join(format!("policy-ep{k}.safetensors"))).unwrap(),
+            tags
+        );
+        // The method that trained it, which `demo` reports.
+        assert_eq!(
+            tags.get(rearrange::nn::METHOD_TAG).map(String::as_str),
+            Some("dqn"),
+            "{tags:?}"
         );
     }
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();

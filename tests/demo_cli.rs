@@ -155,3 +155,30 @@ fn demo_draws_the_first_success_of_the_set_with_most_obstacles() {
     assert_eq!((set_index, scene), (0, 0));
     assert!(why.contains("no episode succeeded"), "{why}");
 }
+
+/// `demo` says which method made the model it shows, from its checkpoint's `method` tag: the
+/// built-in model is DAgger's, `fixtures/model-rl/` deep Q-learning's, and a checkpoint
+/// without the tag is said to have none.
+#[test]
+fn demo_names_the_method_that_made_the_model() {
+    let d = temp_dir("method");
+    let method_line = |args: &[&str]| -> String {
+        let o = demo(&d, &[&["--scenes", "1", "--out", "figs"], args].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{args:?} failed: {err}");
+        let out = String::from_utf8(o.stdout).unwrap();
+        out.lines()
+            .find(|l| l.starts_with("method: "))
+            .unwrap_or_else(|| panic!("{args:?}: no method line in\n{out}"))
+            .to_string()
+    };
+    assert!(method_line(&[]).starts_with("method: dagger, "));
+    let rl = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/model-rl/policy.safetensors");
+    let line = method_line(&["--model", rl.to_str().unwrap()]);
+    assert!(line.starts_with("method: dqn, "), "{line}");
+    let (arch, params) = rearrange::nn::load(&rl).unwrap();
+    rearrange::nn::save(&d.join("untagged.safetensors"), &arch, &params).unwrap();
+    let line = method_line(&["--model", "untagged.safetensors"]);
+    assert!(line.starts_with("method: not recorded"), "{line}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -418,18 +418,28 @@ fn fnv(bytes: &[u8]) -> u64 {
     })
 }
 
+/// FNV-1a of a safetensors file's tensor data: every byte after the header, so every parameter
+/// bit and none of the tags (such as the method that wrote the file).
+fn fnv_tensors(file: &[u8]) -> u64 {
+    let n = u64::from_le_bytes(file[..8].try_into().unwrap()) as usize;
+    fnv(&file[8 + n..])
+}
+
 #[test]
 fn runs_with_her_off_are_unchanged() {
-    // FNV-1a of policy.safetensors written by `train --method dqn --config tiny.toml` (these
-    // configs' fields) at 1 and 2 threads: the paper's path and the n-step / truncation /
-    // Double DQN path. The binary built from main before `her` existed gave the same files
-    // (0xc94b_bff0_8f88_9d0f and 0xf03b_dd5a_628b_bb91) with the engine of its day; the
-    // values here are those of the engine whose every product is its own fixed-order kernel
-    // (issue 44), which changed the last bits of the weight gradients and dense layers.
+    // FNV-1a of the tensor data of policy.safetensors written by `train --method dqn --config
+    // tiny.toml` (these configs' fields) at 1 and 2 threads: the paper's path and the n-step /
+    // truncation / Double DQN path. The binary built from main before `her` existed gave the
+    // same files (whole-file FNV-1a 0xc94b_bff0_8f88_9d0f and 0xf03b_dd5a_628b_bb91) with the
+    // engine of its day; the engine whose every product is its own fixed-order kernel (issue
+    // 44) changed the last bits of the weight gradients and dense layers, to whole files of
+    // 0x409a_ec3a_fca8_6d0e and 0x0409_d5ab_c421_5360 (at f7c0876, whose tensor data gave the
+    // values asserted here). The tensor data alone is hashed since checkpoints carry the
+    // `method` tag in their header.
     let plain = train_in_pool(tiny_config(), &temp_dir("her", "off1"), 1);
     assert_eq!(
-        fnv(&plain.policy),
-        0x409a_ec3a_fca8_6d0e,
+        fnv_tensors(&plain.policy),
+        0xc874_69a7_5375_67de,
         "HER off, 1 thread"
     );
     let mut c = tiny_config();
@@ -438,8 +448,8 @@ fn runs_with_her_off_are_unchanged() {
     c.learning.double_dqn = true;
     let options = train_in_pool(c.clone(), &temp_dir("her", "off2"), 2);
     assert_eq!(
-        fnv(&options.policy),
-        0x0409_d5ab_c421_5360,
+        fnv_tensors(&options.policy),
+        0x7f33_e3fe_6e81_c470,
         "HER off with n-step returns, 2 threads"
     );
     // At ratio 0 the strategy changes nothing, and the buffer keeps no tracks.
@@ -447,12 +457,12 @@ fn runs_with_her_off_are_unchanged() {
     let t = trained(c);
     assert!(!t.replay().has_her());
     assert_eq!(t.target_stats().relabelled, 0);
-    assert_eq!(fnv(&options.policy), {
+    assert_eq!(fnv_tensors(&options.policy), {
         let dir = temp_dir("her", "off3");
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("p.safetensors");
         rearrange::nn::save_tagged(&p, t.arch(), t.primary_params(), &Default::default()).unwrap();
-        let f = fnv(&std::fs::read(&p).unwrap());
+        let f = fnv_tensors(&std::fs::read(&p).unwrap());
         std::fs::remove_dir_all(&dir).unwrap();
         f
     });

@@ -134,9 +134,10 @@ fn runs_are_bit_identical_across_runs_and_thread_counts() {
 }
 
 /// A run's checkpoints record the camera its network was trained through (`task.camera`), so
-/// `eval` and `rollout` see through the same one; the default oblique camera adds no tag.
+/// `eval` and `rollout` see through the same one (the default oblique camera adds no tag), and
+/// the method that trained it (`nn::METHOD_TAG` = `dagger`), which `demo` reports.
 #[test]
-fn checkpoints_record_the_camera() {
+fn checkpoints_record_the_camera_and_the_method() {
     let mut config = tiny();
     config.iterations = 0;
     config.task.camera = rearrange::pixels::CameraView::TopDown;
@@ -150,6 +151,11 @@ fn checkpoints_record_the_camera() {
             Ok(rearrange::pixels::CameraView::TopDown),
             "{name}: {tags:?}"
         );
+        assert_eq!(
+            tags.get(rearrange::nn::METHOD_TAG).map(String::as_str),
+            Some("dagger"),
+            "{name}: {tags:?}"
+        );
     }
     std::fs::remove_dir_all(&dir).unwrap();
     let mut config = tiny();
@@ -157,7 +163,10 @@ fn checkpoints_record_the_camera() {
     let dir = temp_dir("camera-default");
     imitate::run(config, None, &dir, &stop, &|_| {}).unwrap();
     let tags = rearrange::nn::load_tags(&dir.join(imitate::MODEL_FILE)).unwrap();
-    assert!(tags.is_empty(), "{tags:?}");
+    assert_eq!(
+        tags,
+        rearrange::nn::Tags::from([("method".to_string(), "dagger".to_string())])
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -83,6 +83,25 @@ fn shipped_model_tables_are_what_their_reports_give() {
     assert!(table.contains("| 96.3 % [95.6, 96.9] | 91.4 % [90.4, 92.3] | 87.8 % [86.6, 88.9] |"));
 }
 
+/// The reinforcement-learning model's SOURCE.md holds its generated tables (greedy over the
+/// test set and the fresh sets; with `--avoid-repeats`, 2 obstacles).
+#[test]
+fn shipped_rl_model_tables_are_what_their_reports_give() {
+    let (spec, table) = checked_table(
+        "docs/experiments/shipped-model-rl.toml",
+        &["fixtures/model-rl/SOURCE.md"],
+    );
+    assert_eq!(spec.rows.len(), 2);
+    assert!(table.contains("| 79.9 % [77.8, 81.9] | 73.3 % [71.0, 75.4] | 61.1 % [58.6, 63.5] |"));
+    let (spec, table) = checked_table(
+        "docs/experiments/shipped-model-rl-avoid.toml",
+        &["fixtures/model-rl/SOURCE.md"],
+    );
+    assert_eq!(spec.obstacles, [2]);
+    assert_eq!(spec.rows.len(), 1);
+    assert!(table.contains("| 80.6 % [78.5, 82.5] |"));
+}
+
 /// The reinforcement-learning page's comparison of its recipes (seeds pooled, one obstacle
 /// count) is generated too.
 #[test]

@@ -17,7 +17,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use rearrange::eval::{Distribution, EpisodeRecord, demo_episode, outcome_name, summarize};
-use rearrange::nn::{Arch, Tags};
+use rearrange::nn::{Arch, METHOD_TAG, Tags};
 use rearrange::sim::Scene;
 
 use super::common::{Figures, show_episode};
@@ -81,6 +81,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     // Fail on a bad --out before spending time on the evaluation.
     create_out_dir(&args.out)?;
     println!("model:  {name} ({} parameters)", params.len());
+    println!("method: {}", method_line(&tags));
     println!(
         "scenes: {} per obstacle count, test distribution, eval seed {}",
         args.scenes, args.seed
@@ -141,6 +142,21 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     println!();
     println!("wrote {} and {}", gif.display(), filmstrip.display());
     Ok(())
+}
+
+/// What the demo says of the learner that trained a model, from its checkpoint's
+/// [`METHOD_TAG`].
+fn method_line(tags: &Tags) -> String {
+    match tags.get(METHOD_TAG).map(String::as_str) {
+        Some(rearrange::dqn::METHOD) => {
+            "dqn, deep Q-learning from the camera image and rewards (`train --method dqn`)".into()
+        }
+        Some(rearrange::imitate::METHOD) => "dagger, imitation of the full-state planner \
+             (`train --method dagger`), not reinforcement learning"
+            .into(),
+        Some(other) => format!("{other} (as the checkpoint names it)"),
+        None => "not recorded (the checkpoint has no `method` tag)".into(),
+    }
 }
 
 /// A checkpoint's architecture, parameters and tags (`nn::load_tagged`).

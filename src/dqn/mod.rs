@@ -21,6 +21,9 @@
 //!     minibatch = buffer.sample_indices(batch, sample_rng) → re-render → Adam step → soft update
 //! ```
 
+/// The [`crate::nn::METHOD_TAG`] of the checkpoints this learner writes (`train --method dqn`).
+pub const METHOD: &str = "dqn";
+
 pub mod augment;
 pub mod config;
 pub mod explore;

@@ -369,7 +369,7 @@ fn drive(
             evals.append(&eval_row)?;
             last_eval = Some(s.success_rate);
             on_event(Event::Eval(&eval_row));
-            let tags = trainer.config().task.camera.tags();
+            let tags = checkpoint_tags(&trainer);
             let path = dir.join(eval_checkpoint("policy", k));
             crate::nn::save_tagged(&path, trainer.arch(), trainer.primary_params(), &tags)?;
             // The target network too: a running mean of the primary, which may act better
@@ -414,13 +414,18 @@ pub fn read_timing(dir: &Path) -> Option<Timing> {
     serde_json::from_str(&text).ok()
 }
 
+/// The tags of the run's checkpoints: the camera its policy sees and [`super::METHOD`].
+fn checkpoint_tags(trainer: &Trainer) -> crate::nn::Tags {
+    crate::nn::with_method(trainer.config().task.camera.tags(), super::METHOD)
+}
+
 /// The latest policy, then the full state (last, so a state on disk always has its policy).
 fn checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), RunError> {
     crate::nn::save_tagged(
         &dir.join(POLICY_FILE),
         trainer.arch(),
         trainer.primary_params(),
-        &trainer.config().task.camera.tags(),
+        &checkpoint_tags(trainer),
     )?;
     trainer.save_state(&dir.join(STATE_FILE))?;
     let timing = dir.join(TIMING_FILE);

@@ -42,6 +42,10 @@
 //! and the current weights, and the results are gathered in scene order, so a run is the same bit
 //! for bit whatever the number of threads.
 
+/// The [`crate::nn::METHOD_TAG`] of the checkpoints this learner writes (`train --method
+/// dagger`, `imitate`).
+pub const METHOD: &str = "dagger";
+
 pub mod chain;
 mod config;
 mod dagger;

@@ -87,7 +87,7 @@ pub fn run_from(
         let csv_path = dir.join(ITERATIONS_FILE);
         write_atomic(&csv_path, &bytes).map_err(io(&csv_path))?;
         let it = rows.last().map_or(0, |r| r.iteration);
-        let tags = me.config.task.camera.tags();
+        let tags = crate::nn::with_method(me.config.task.camera.tags(), super::METHOD);
         for name in [format!("policy-it{it}.safetensors"), MODEL_FILE.to_string()] {
             crate::nn::save_tagged(&dir.join(name), me.arch(), me.params(), &tags)?;
         }

@@ -63,6 +63,17 @@ pub fn save(path: &Path, arch: &Arch, params: &[f32]) -> Result<(), CheckpointEr
 /// the network was trained (e.g. `camera`). Sorted, so files stay byte-identical.
 pub type Tags = BTreeMap<String, String>;
 
+/// The tag naming the learner that trained a network, as `train --method` names it: `dqn`
+/// (`crate::dqn::METHOD`) or `dagger` (`crate::imitate::METHOD`). Checkpoints written before
+/// the tag existed have none.
+pub const METHOD_TAG: &str = "method";
+
+/// `tags` with [`METHOD_TAG`] = `method` added.
+pub fn with_method(mut tags: Tags, method: &str) -> Tags {
+    tags.insert(METHOD_TAG.to_string(), method.to_string());
+    tags
+}
+
 /// Like [`save`], with `tags` as extra metadata keys (not `format` or `arch`). With no tags
 /// the file is exactly [`save`]'s.
 pub fn save_tagged(

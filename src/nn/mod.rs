@@ -54,8 +54,8 @@ pub mod transpose;
 
 pub use adam::{Adam, AdamConfig, soft_update};
 pub use checkpoint::{
-    CheckpointError, Tags, average_params, load, load_all, load_average, load_bytes,
-    load_expecting, load_tagged, load_tagged_bytes, load_tags, save, save_tagged,
+    CheckpointError, METHOD_TAG, Tags, average_params, load, load_all, load_average, load_bytes,
+    load_expecting, load_tagged, load_tagged_bytes, load_tags, save, save_tagged, with_method,
 };
 pub use layout::{Arch, ArchError, Layer, PAPER_CHANNELS, PAPER_HIDDEN, ParamEntry, ParamLayout};
 pub use qnet::{Engine, QNet, init_params};
