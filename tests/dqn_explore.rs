@@ -223,11 +223,12 @@ fn a_train_share_moves_some_base_episodes_to_the_training_generator() {
 }
 
 /// `train --fork` (`run::fork`): a run saved at episode 4 and forked with a `[scenes]` section
-/// whose training-generator share, a learning-rate decay and late minibatch steps an action
-/// act only after episode 4 is, bit for bit, that config's run from nothing; a fork that would
-/// change a scene, a learning rate or the steps an action of an episode already played, or any
-/// field outside `[scenes]`, `episodes`, the decay and the late steps, is refused without
-/// writing anything, and the source run is only read.
+/// whose training-generator share, a learning-rate decay, repeat-avoiding greedy steps and late
+/// minibatch steps an action act only after episode 4 is, bit for bit, that config's run from
+/// nothing; a fork that would change a scene, a learning rate, the greedy rule or the steps an
+/// action of an episode already played, or any field outside `[scenes]`, `episodes`, the decay,
+/// the greedy rule and the late steps, is refused without writing anything, and the source run
+/// is only read.
 #[test]
 fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     use crate::run_common::{
@@ -255,6 +256,9 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         // And the minibatch steps an action.
         c.update.late_steps_per_action = 0.5;
         c.update.late_steps_after = after;
+        // And the greedy rule.
+        c.learning.exploit_avoid_repeats = true;
+        c.learning.exploit_avoid_repeats_after = after;
         c
     };
     // The variant plays other scenes than the base after episode 4 (else this proves nothing).
@@ -286,6 +290,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         c.scenes.train_share = 1.0;
         c.learning.lr_decay = 0;
         c.update.late_steps_per_action = 0.0;
+        c.learning.exploit_avoid_repeats = false;
         c
     };
     let changed = (1..=4u32)
@@ -314,6 +319,13 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     let e = refuse(stepped_early);
     assert!(
         e.contains("episode 4, already played") && e.contains("late_steps_after to 4"),
+        "{e}"
+    );
+    let mut avoiding_early = variant(4);
+    avoiding_early.learning.exploit_avoid_repeats_after = 1;
+    let e = refuse(avoiding_early);
+    assert!(
+        e.contains("episode 2, already played") && e.contains("exploit_avoid_repeats_after to 4"),
         "{e}"
     );
     let mut other = variant(4);

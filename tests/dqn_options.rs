@@ -262,6 +262,8 @@ fn steps_per_action_runs_the_floor_difference() {
 fn everything_on() -> TrainConfig {
     let mut c = short_options_config();
     c.schedule.epsilon_floor = 0.2;
+    c.learning.exploit_avoid_repeats = true;
+    c.learning.exploit_avoid_repeats_after = 2;
     c.learning.double_dqn = true;
     c.learning.target_update_every = 5;
     c.learning.lr_decay = 4;
@@ -364,6 +366,11 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
         (
             "[learning]\nlr_decay_after = 20000000",
             "learning.lr_decay_after",
+            "0..=10000000",
+        ),
+        (
+            "[learning]\nexploit_avoid_repeats_after = 20000000",
+            "learning.exploit_avoid_repeats_after",
             "0..=10000000",
         ),
     ]);
@@ -522,4 +529,78 @@ fn the_running_mean_of_the_weights_is_the_soft_update_and_changes_nothing_else()
         e.contains("learning.average_tau") && e.contains("[0, 1]"),
         "{e}"
     );
+}
+
+/// `learning.exploit_avoid_repeats` (ours): with every step greedy (P_exploit = 1 from the first
+/// episode, every experience stored), no episode takes one action twice from one image before
+/// it has taken all five from it. Steps of 0.01 cm (a fiftieth of a pixel) leave the image
+/// unchanged for several steps, so a run with the option off does repeat (a greedy policy that
+/// sees an image again takes the same action there) and the check is not vacuous; the check
+/// runs on seeds where it does.
+#[test]
+fn avoiding_repeats_in_training_takes_no_action_twice_from_one_image() {
+    use std::collections::HashMap;
+    let repeats = |avoid: bool, seed: u64| -> usize {
+        let mut c = short_options_config();
+        c.seed = seed;
+        c.episodes = 6;
+        c.task.max_steps = 40;
+        c.task.step_cm = 0.01;
+        c.network.channels = [4, 8, 8, 12, 12, 8];
+        c.network.hidden = 16;
+        c.buffer_control = false;
+        c.schedule.k1 = 0;
+        c.schedule.k2 = 1;
+        c.learning.exploit_avoid_repeats = avoid;
+        let mut t = Trainer::new(c.clone()).unwrap();
+        let geometry = rearrange::dqn::train::env_config(&c).scenes.geometry;
+        let [_, h, w] = t.arch().input;
+        let mut observer =
+            rearrange::pixels::Observer::with_size(c.task.camera, &geometry, w, h).unwrap();
+        let mut image = vec![0.0f32; 3 * h * w];
+        let mut repeats = 0;
+        while !t.finished() {
+            let before = t.replay().len();
+            let row = t.run_episode().unwrap();
+            assert_eq!(row.exploit_actions, row.steps, "every step greedy");
+            assert_eq!(t.replay().len(), before + row.steps as usize);
+            let mut taken: HashMap<Vec<u32>, u8> = HashMap::new();
+            for i in before..t.replay().len() {
+                let e = t.replay().get(i);
+                observer.chw(&e.state.to_state(geometry), &mut image);
+                let bits = taken
+                    .entry(image.iter().map(|v| v.to_bits()).collect())
+                    .or_insert(0);
+                if *bits == 0b11111 {
+                    *bits = 0;
+                }
+                let a = 1 << e.action.index();
+                if *bits & a != 0 {
+                    repeats += 1;
+                }
+                *bits |= a;
+            }
+        }
+        repeats
+    };
+    let mut checked = Vec::new();
+    for seed in 1..=10 {
+        let off = repeats(false, seed);
+        if off > 0 {
+            assert_eq!(
+                repeats(true, seed),
+                0,
+                "seed {seed}, option on (off: {off} repeats)"
+            );
+            checked.push(seed);
+            if checked.len() == 2 {
+                break;
+            }
+        }
+    }
+    assert!(
+        !checked.is_empty(),
+        "no run with the option off repeated: no test"
+    );
+    println!("checked on seeds {checked:?}");
 }

@@ -441,6 +441,22 @@ pub struct LearningConfig {
     pub target_tau: f32,
     /// Network used for the greedy action during training. Alg. 1 line 6: the target network.
     pub exploit_network: ExploitNetwork,
+    /// Ours, beyond the paper (issue 43): the greedy action of training avoids repeats as
+    /// `eval --avoid-repeats` does ([`crate::eval::RepeatMemory`]): on an image its greedy
+    /// steps have already acted from in the episode, the action of highest value not yet
+    /// taken from it. Why: the greedy policies of the reinforcement-learning recipes stall in
+    /// a two-action cycle (the tool back and forth), and avoiding repeats at evaluation ends
+    /// the stall (docs/experiments/rl.md); acting so in training keeps the stall's repeated
+    /// experiences out of the buffer and stores the alternatives' outcomes instead. Only the
+    /// greedy steps are remembered (not the exploration samples). `false` (the default, the
+    /// paper): plain argmax, and the field is left out of serialised configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub exploit_avoid_repeats: bool,
+    /// The episode after which `exploit_avoid_repeats` acts (0: from the first), so that a
+    /// run can fork (`train --fork`) from a run without it saved at that episode. In
+    /// 0..=10000000; left out of serialised configs at 0.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub exploit_avoid_repeats_after: u32,
     /// Per-sample TD loss: `squared` (Eq. 2, the paper) or `huber` (δ = 1).
     pub loss: crate::dqn::TdLoss,
     /// Ours, standard deep Q (van Hasselt et al., AAAI 2016): Double DQN targets, the next
@@ -495,6 +511,12 @@ pub struct LearningConfig {
 }
 
 impl LearningConfig {
+    /// Whether the greedy steps of episode `k` (1-based) avoid repeats
+    /// (`exploit_avoid_repeats`, after episode `exploit_avoid_repeats_after`).
+    pub fn avoids_repeats_at(&self, k: u32) -> bool {
+        self.exploit_avoid_repeats && k > self.exploit_avoid_repeats_after
+    }
+
     /// The Adam learning rate of every minibatch step of episode `k` (1-based):
     /// `learning_rate` while `k ≤ lr_decay_after` or when `lr_decay` is 0, then
     /// `η + (η_final − η) · min((k − lr_decay_after) / lr_decay, 1)`, in f64 from the configs'
@@ -696,7 +718,9 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// `self` with the fields `train --fork` may change taken from `new`: `[scenes]`,
     /// `episodes`, the learning-rate decay (`learning.lr_decay`, `lr_decay_after`,
-    /// `final_learning_rate`) and the late minibatch steps an action
+    /// `final_learning_rate`), the repeat-avoiding greedy steps
+    /// (`learning.exploit_avoid_repeats`, `exploit_avoid_repeats_after`) and the late minibatch
+    /// steps an action
     /// (`update.late_steps_per_action`, `late_steps_after`). A fork of a run with config `self`
     /// into `new` is allowed only when this equals `new` (and no episode already played changes
     /// under `new`: [`crate::dqn::train::Trainer::fork_into`]).
@@ -707,6 +731,8 @@ impl TrainConfig {
         c.learning.lr_decay = new.learning.lr_decay;
         c.learning.lr_decay_after = new.learning.lr_decay_after;
         c.learning.final_learning_rate = new.learning.final_learning_rate;
+        c.learning.exploit_avoid_repeats = new.learning.exploit_avoid_repeats;
+        c.learning.exploit_avoid_repeats_after = new.learning.exploit_avoid_repeats_after;
         c.update.late_steps_per_action = new.update.late_steps_per_action;
         c.update.late_steps_after = new.update.late_steps_after;
         c
@@ -724,6 +750,8 @@ impl Default for LearningConfig {
             batch_size: 32,
             target_tau: 0.001,
             exploit_network: ExploitNetwork::Target,
+            exploit_avoid_repeats: false,
+            exploit_avoid_repeats_after: 0,
             loss: crate::dqn::TdLoss::Squared,
             double_dqn: false,
             n_step: 1,
@@ -909,6 +937,12 @@ impl LearningConfig {
             "learning.lr_decay",
             l.lr_decay,
             l.lr_decay <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        check(
+            "learning.exploit_avoid_repeats_after",
+            l.exploit_avoid_repeats_after,
+            l.exploit_avoid_repeats_after <= 10_000_000,
             "in 0..=10000000",
         )?;
         check(

@@ -34,11 +34,11 @@ use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule, n_s
 use crate::dqn::sampler::ExplorationSampler;
 use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
 use crate::dqn::step::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
-use crate::eval::outcome_name;
+use crate::eval::{RepeatMemory, outcome_name};
 use crate::nn::{Adam, AdamConfig, Arch, QNet, argmax, soft_update};
 use crate::pixels::{BatchObserver, Observer};
 use crate::sim::generate::{self, GenConfig};
-use crate::sim::{Action, Env, EnvConfig, SceneError, SimState};
+use crate::sim::{Action, Env, EnvConfig, NUM_ACTIONS, SceneError, SimState};
 use crate::task::decimal_f64;
 use crate::task::seeds::{self, RngState, Stream};
 
@@ -209,6 +209,9 @@ pub struct Trainer {
     rng: Streams,
     counters: Counters,
     time: TimeSplit,
+    /// Ours, `learning.exploit_avoid_repeats`: the images the greedy steps acted from in this
+    /// episode, and their actions; `None` in an episode that does not avoid repeats.
+    repeats: Option<RepeatMemory>,
     // Reused buffers.
     obs: Vec<f32>,
     batch_obs: Vec<f32>,
@@ -308,6 +311,7 @@ impl Trainer {
             replay,
             counters: Counters::default(),
             time: TimeSplit::default(),
+            repeats: None,
             obs: vec![0.0; frame],
             batch_obs: vec![0.0; batch * frame],
             batch_next: vec![0.0; batch * frame],
@@ -409,7 +413,8 @@ impl Trainer {
     /// - the deep-Q options: `exploit_probability` (ε floor), [`Self::is_terminal`]
     ///   (timeouts as truncation), n-step returns after the episode, `learning_steps`
     ///   (`update.steps_per_action`), `learn` (hard target updates), `learn_step` (Double DQN
-    ///   and the n-step discounts).
+    ///   and the n-step discounts);
+    /// - the repeat-avoiding greedy steps (`learning.exploit_avoid_repeats`): `exploit_action`.
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
         let p_exploit = self.exploit_probability(k);
@@ -433,6 +438,15 @@ impl Trainer {
         self.episode.clear();
         let her_on = self.config.her.enabled();
         self.track.clear();
+        // Ours, `learning.exploit_avoid_repeats`: a fresh memory for each episode that uses it.
+        match (
+            self.config.learning.avoids_repeats_at(k),
+            self.repeats.as_mut(),
+        ) {
+            (true, Some(repeats)) => repeats.clear(),
+            (true, None) => self.repeats = Some(RepeatMemory::default()),
+            (false, _) => self.repeats = None,
+        }
         let mut exploit_actions = 0;
         let mut episode_return = 0.0f32;
         let outcome = loop {
@@ -452,7 +466,7 @@ impl Trainer {
                 DemoStep::None if exploit => {
                     exploit_actions += 1;
                     (
-                        self.greedy(&state, &mut clock.render, &mut clock.act),
+                        self.exploit_action(&state, &mut clock.render, &mut clock.act),
                         false,
                     )
                 }
@@ -712,7 +726,7 @@ impl Trainer {
     /// Ours: makes the run go on with `config`, for `train --fork`, which may differ from the
     /// run's config only in the fields [`TrainConfig::with_fork_fields_of`] names (the caller
     /// checks that). Allowed only when every episode played so far has the same scene, learning
-    /// rate and steps an action under both, so that the run is then, bit for bit, the one
+    /// rate, greedy rule (`learning.exploit_avoid_repeats`) and steps an action under both, so that the run is then, bit for bit, the one
     /// `config` would have made from the start (nothing else in a run reads those fields). On
     /// an error nothing changes; the error names the first episode that differs.
     pub fn fork_into(&mut self, config: TrainConfig) -> Result<(), TrainError> {
@@ -737,6 +751,15 @@ impl Trainer {
                     "episode {k}, already played, would have learned at the rate {new} instead \
                      of {old} under the new learning-rate decay, so the run could not be that \
                      config's run: start the decay after episode {}, or start the run again",
+                    self.counters.episodes
+                )));
+            }
+            if self.config.learning.avoids_repeats_at(k) != config.learning.avoids_repeats_at(k) {
+                return Err(TrainError::Fork(format!(
+                    "episode {k}, already played, would have acted otherwise under the new \
+                     learning.exploit_avoid_repeats, so the run could not be that config's run: \
+                     set learning.exploit_avoid_repeats_after to {} or more, or start the run \
+                     again",
                     self.counters.episodes
                 )));
             }
@@ -781,6 +804,17 @@ impl Trainer {
     /// Alg. 1 line 6: the greedy action argmax_a Q(x, a) of the target network θᵗ
     /// (`exploit_network` can pick θᵖ), adding the time spent to the two counters.
     fn greedy(&mut self, state: &SimState, render: &mut Duration, act: &mut Duration) -> Action {
+        let q = self.exploit_q(state, render, act);
+        Action::from_index(argmax(&q)).expect("5 Q-values")
+    }
+
+    /// The Q-values of the `exploit_network` on the image of `state` (left in `self.obs`).
+    fn exploit_q(
+        &mut self,
+        state: &SimState,
+        render: &mut Duration,
+        act: &mut Duration,
+    ) -> [f32; NUM_ACTIONS] {
         let t = Instant::now();
         self.observer.chw(state, &mut self.obs);
         *render += t.elapsed();
@@ -789,9 +823,26 @@ impl Trainer {
             ExploitNetwork::Target => self.target.forward(&self.obs, 1),
             ExploitNetwork::Primary => self.primary.forward(&self.obs, 1),
         };
-        let a = Action::from_index(argmax(q)).expect("5 Q-values");
+        let q = q.try_into().expect("5 Q-values");
         *act += t.elapsed();
-        a
+        q
+    }
+
+    /// The action of an exploitation step (Alg. 1 line 6): the greedy one, or with
+    /// `learning.exploit_avoid_repeats` (ours) the best one not yet taken from this image in
+    /// the episode ([`RepeatMemory`]).
+    fn exploit_action(
+        &mut self,
+        state: &SimState,
+        render: &mut Duration,
+        act: &mut Duration,
+    ) -> Action {
+        let q = self.exploit_q(state, render, act);
+        let a = match self.repeats.as_mut() {
+            Some(repeats) => repeats.act(&self.obs, &q),
+            None => argmax(&q),
+        };
+        Action::from_index(a).expect("5 Q-values")
     }
 
     /// One minibatch step: sample uniformly from D, re-render x and x', Eq. 2 loss, Adam, soft

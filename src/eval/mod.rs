@@ -14,7 +14,7 @@ pub use episodes::{
     Distribution, EpisodeRecord, Summary, SummaryMismatch, demo_episode, eval_scenes, evaluate,
     evaluate_ensemble, evaluate_policy, outcome_name, pool, run_episode, summarize,
 };
-pub use policy::GreedyPolicy;
+pub use policy::{GreedyPolicy, RepeatMemory};
 pub use sets::{EvalSet, TABLE_HEADER, evaluate_set, summary_cells, table_row, table_row_labelled};
 pub use stats::{Interval, Z95, wilson};
 

@@ -63,8 +63,8 @@ pub struct GreedyPolicy {
     /// The current episode's stream of ε-greedy acting (`None` when greedy).
     rng: Option<Pcg64>,
     /// With [`GreedyPolicy::avoiding_repeats`]: the actions taken from each image seen in this
-    /// episode (a bit per action, by the image's hash); `None` without.
-    taken: Option<std::collections::HashMap<u64, u8>>,
+    /// episode; `None` without.
+    taken: Option<RepeatMemory>,
 }
 
 impl GreedyPolicy {
@@ -148,7 +148,7 @@ impl GreedyPolicy {
     /// The same policy, avoiding the actions it has already taken from an image it sees again
     /// (`on = true`; see the type's docs), or not (`false`, the default).
     pub fn avoiding_repeats(mut self, on: bool) -> Self {
-        self.taken = on.then(std::collections::HashMap::new);
+        self.taken = on.then(RepeatMemory::default);
         self
     }
 
@@ -292,19 +292,38 @@ impl GreedyPolicy {
         } else {
             &self.obs
         };
-        let key = image_hash(image);
-        let taken = self
-            .taken
-            .as_mut()
-            .expect("checked above")
-            .entry(key)
-            .or_insert(0);
+        let a = self.taken.as_mut().expect("checked above").act(image, &q);
+        Action::from_index(a).expect("an index below NUM_ACTIONS")
+    }
+}
+
+/// The memory of a policy that avoids repeats (ours, beyond the paper; see
+/// [`GreedyPolicy::avoiding_repeats`], and `learning.exploit_avoid_repeats` for training): for
+/// each image seen in an episode, by its hash, the actions taken from it. Clear it at each
+/// episode's start.
+#[derive(Clone, Debug, Default)]
+pub struct RepeatMemory {
+    /// A bit per action, by the image's hash.
+    taken: std::collections::HashMap<u64, u8>,
+}
+
+impl RepeatMemory {
+    /// Forgets every image (a new episode).
+    pub fn clear(&mut self) {
+        self.taken.clear();
+    }
+
+    /// The action index to take from `image`, whose values are `q`: the one of highest value
+    /// not yet taken from that image (ties to the lowest index; on a new image, the greedy
+    /// one), recorded as taken. After all five, it starts over from the greedy one.
+    pub fn act(&mut self, image: &[f32], q: &[f32; NUM_ACTIONS]) -> usize {
+        let taken = self.taken.entry(image_hash(image)).or_insert(0);
         if *taken == (1 << NUM_ACTIONS) - 1 {
             *taken = 0;
         }
-        let a = best_untaken(&q, *taken);
+        let a = best_untaken(q, *taken);
         *taken |= 1 << a;
-        Action::from_index(a).expect("an index below NUM_ACTIONS")
+        a
     }
 }
 
