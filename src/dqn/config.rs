@@ -496,7 +496,8 @@ pub struct LearningConfig {
     /// `lr_decay = 1` makes the change a step. Measured (steps after episode 1,500, seeds 7
     /// and 9 pooled, experiments/rl/recipe-a-her-aug-testbase-lrrise*/): 71 % at the constant
     /// 1e-4, 74 % with 2e-4, 73 % with 4e-4, 77 % with 8e-4 (better than 2e-4 on both seeds;
-    /// with seed 8, 75 % against the constant rate's 69 %); per seed in docs/experiments/rl.md.
+    /// with seed 8, 75 % against the constant rate's 69 %), 74 % with 1.6e-3 (worse on seed 7,
+    /// level on seed 9); per seed in docs/experiments/rl.md.
     /// In 0..=10000000; 0 (the default, the paper): the rate stays `learning_rate`, and the
     /// three fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]

@@ -141,9 +141,10 @@ pub fn start(
 /// config only in the fields [`TrainConfig::with_fork_fields_of`] names (`[scenes]`, the
 /// episode budget, the learning-rate decay, the repeat-avoiding greedy steps, the late
 /// minibatch steps an action). Allowed only when every episode `src` has played has the same
-/// scene, learning rate, greedy rule and steps an action under `config` ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config`
-/// makes from nothing (its `timing.json` aside), for a fraction of the time: a variant of a
-/// curriculum that acts from episode N on can branch off a run saved at N. The new directory
+/// scene, learning rate, greedy rule and steps an action under `config`
+/// ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes from
+/// nothing (its `timing.json` aside), for a fraction of the time: a variant of a curriculum
+/// that acts from episode N on can branch off a run saved at N. The new directory
 /// gets the logs cut back to that state and the evaluation checkpoints up to it; `src` is only
 /// read.
 pub fn fork(
