@@ -78,13 +78,14 @@ fn a_chain_is_its_links_run_one_by_one_then_averaged() {
     imitate::run(chain.links[0].clone(), None, &a, &stop, &|_| {}).unwrap();
     let init = rearrange::nn::load(&a.join(imitate::MODEL_FILE)).unwrap();
     imitate::run(chain.links[1].clone(), Some(init), &b, &stop, &|_| {}).unwrap();
-    let (arch, mean, _) = rearrange::nn::load_average(&[
+    // With the links' tags (their method, `dagger`), as the chain writes its model.
+    let (arch, mean, tags) = rearrange::nn::load_average(&[
         b.join("policy-it1.safetensors"),
         b.join("policy-it2.safetensors"),
     ])
     .unwrap();
     let mean_path = by_hand.join("mean.safetensors");
-    rearrange::nn::save(&mean_path, &arch, &mean).unwrap();
+    rearrange::nn::save_tagged(&mean_path, &arch, &mean, &tags).unwrap();
 
     for (link, hand) in [("link-1", &a), ("link-2", &b)] {
         for f in [
@@ -365,9 +366,9 @@ fn train_method_dagger_runs_a_chain() {
         text.contains("link 2:") && text.contains("model: "),
         "{text}"
     );
-    let (arch, mean, _) = rearrange::nn::load_average(&tiny_chain().averaged(&out)).unwrap();
+    let (arch, mean, tags) = rearrange::nn::load_average(&tiny_chain().averaged(&out)).unwrap();
     let mean_path = dir.join("mean.safetensors");
-    rearrange::nn::save(&mean_path, &arch, &mean).unwrap();
+    rearrange::nn::save_tagged(&mean_path, &arch, &mean, &tags).unwrap();
     assert!(bytes(&out.join(imitate::MODEL_FILE)) == bytes(&mean_path));
 
     for (args, needle) in [
