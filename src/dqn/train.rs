@@ -439,14 +439,11 @@ impl Trainer {
         let her_on = self.config.her.enabled();
         self.track.clear();
         // Ours, `learning.exploit_avoid_repeats`: a fresh memory for each episode that uses it.
-        match (
-            self.config.learning.avoids_repeats_at(k),
-            self.repeats.as_mut(),
-        ) {
-            (true, Some(repeats)) => repeats.clear(),
-            (true, None) => self.repeats = Some(RepeatMemory::default()),
-            (false, _) => self.repeats = None,
-        }
+        self.repeats = self
+            .config
+            .learning
+            .avoids_repeats_at(k)
+            .then(RepeatMemory::default);
         let mut exploit_actions = 0;
         let mut episode_return = 0.0f32;
         let outcome = loop {

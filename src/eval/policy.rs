@@ -279,20 +279,16 @@ impl GreedyPolicy {
             let a = rng.random_range(0..NUM_ACTIONS);
             return Action::from_index(a).expect("an index below NUM_ACTIONS");
         }
-        if self.taken.is_none() {
-            let q = self.q_values(state);
-            return Action::from_index(argmax(q)).expect("the network has NUM_ACTIONS outputs");
-        }
         let q: [f32; NUM_ACTIONS] = self
             .q_values(state)
             .try_into()
             .expect("the network has NUM_ACTIONS outputs");
-        let image = if self.is_mirrored() {
-            &self.mirror_obs
-        } else {
-            &self.obs
+        let a = match self.taken.as_mut() {
+            None => argmax(&q),
+            // The image of this step: `obs`, or with mirroring `mirror_obs` as `q_values` left it.
+            Some(taken) if self.mirror_out.is_empty() => taken.act(&self.obs, &q),
+            Some(taken) => taken.act(&self.mirror_obs, &q),
         };
-        let a = self.taken.as_mut().expect("checked above").act(image, &q);
         Action::from_index(a).expect("an index below NUM_ACTIONS")
     }
 }
