@@ -387,7 +387,7 @@ pub fn conv_forward(
         let base = base.get();
         OFFSETS.with(|offs| {
             let mut offs = offs.borrow_mut();
-            offs.refill(|v| implicit_offsets(g, v));
+            let offs = offs.of(g);
             // One product per output-row segment: its im2col rows are contiguous in `padded`.
             for_each_segment(g.wo, q0, q1, |_, oy, ox0, ox1| {
                 let product = GemmRows {
@@ -400,7 +400,7 @@ pub fn conv_forward(
                         cs: 1,
                     },
                     b: &padded[oy * row_step + ox0..],
-                    offs: &offs,
+                    offs,
                     ldc: hw,
                     init: &bias[..g.cout],
                     relu,
@@ -451,9 +451,39 @@ pub fn implicit_offsets(g: &ConvGeom, offs: &mut Vec<usize>) {
     }
 }
 
+/// The im2col row starts ([`implicit_offsets`]) of the geometries asked for lately, computed
+/// once per geometry rather than once per call: the network's layers take turns on each thread,
+/// so it keeps up to [`GeomOffsets::KEEP`] of them (the oldest goes first).
+#[derive(Default)]
+pub struct GeomOffsets {
+    tables: Vec<(ConvGeom, RowStarts)>,
+}
+
+impl GeomOffsets {
+    /// Geometries kept (the paper's network has six convolutions).
+    pub const KEEP: usize = 8;
+
+    /// [`implicit_offsets`]`(g)`, as a row-start table.
+    pub fn of(&mut self, g: &ConvGeom) -> &RowStarts {
+        let i = match self.tables.iter().position(|(h, _)| h == g) {
+            Some(i) => i,
+            None => {
+                if self.tables.len() == Self::KEEP {
+                    self.tables.remove(0);
+                }
+                let mut starts = RowStarts::default();
+                starts.refill(|v| implicit_offsets(g, v));
+                self.tables.push((*g, starts));
+                self.tables.len() - 1
+            }
+        };
+        &self.tables[i].1
+    }
+}
+
 thread_local! {
     /// The im2col row starts of [`conv_forward`]'s implicit path (reused: no allocation per call).
-    static OFFSETS: std::cell::RefCell<RowStarts> = std::cell::RefCell::new(RowStarts::default());
+    static OFFSETS: std::cell::RefCell<GeomOffsets> = std::cell::RefCell::new(GeomOffsets::default());
 }
 
 /// Copies `x` (`Cin×H×W`) into `dst` ([`padded_len`] floats) as the input with a border of `p`
@@ -677,7 +707,6 @@ pub fn conv_backward(
         if phased {
             grow(padded, padded_len(g));
             pad_input(x, g, padded);
-            offs.refill(|v| implicit_offsets(g, v));
         }
         let row_step = g.stride * phase_width(g);
         let mut p0 = 0;
@@ -689,6 +718,7 @@ pub fn conv_backward(
             // dWᵀ += col · dyᵀ: each element's fma chain runs over the pixels in order.
             if phased {
                 let padded = &padded[..];
+                let offs = offs.of(g);
                 for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
                     GemmARows {
                         m: kd,
@@ -827,12 +857,12 @@ pub(crate) fn grow(v: &mut Vec<f32>, len: usize) {
 }
 
 /// [`conv_backward`]'s scratch: `dyᵀ`, the padded input phases and their im2col row starts.
-type BackwardScratch = (Vec<f32>, Vec<f32>, RowStarts);
+type BackwardScratch = (Vec<f32>, Vec<f32>, GeomOffsets);
 
 thread_local! {
     /// [`conv_backward`]'s scratch (reused: no allocation per call).
     static BACKWARD_SCRATCH: std::cell::RefCell<BackwardScratch> =
-        std::cell::RefCell::new((Vec::new(), Vec::new(), RowStarts::default()));
+        std::cell::RefCell::new((Vec::new(), Vec::new(), GeomOffsets::default()));
 }
 
 /// Number of interleaved partial sums of [`mask_and_sum`] (breaks the add latency chain).
@@ -878,4 +908,26 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
         s += v;
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn geom_offsets_give_each_geometry_its_own_row_starts_however_many_take_turns() {
+        // More geometries than are kept, asked for in turns, so that some are computed again.
+        let geoms: Vec<ConvGeom> = (1..=GeomOffsets::KEEP + 3)
+            .map(|c| ConvGeom::new(c, 9 + c % 4, 11, 4, 3, 1 + c % 2, 1))
+            .collect();
+        let mut cache = GeomOffsets::default();
+        for _round in 0..3 {
+            for g in geoms.iter().chain(geoms.iter().rev()) {
+                let mut want = Vec::new();
+                implicit_offsets(g, &mut want);
+                assert_eq!(cache.of(g).as_slice(), &want[..], "{g:?}");
+            }
+        }
+        assert_eq!(cache.tables.len(), GeomOffsets::KEEP);
+    }
 }

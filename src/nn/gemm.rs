@@ -146,6 +146,11 @@ impl RowStarts {
         RowStarts { offs, max }
     }
 
+    /// The row starts.
+    pub fn as_slice(&self) -> &[usize] {
+        &self.offs
+    }
+
     /// Refills the table in place with what `fill` leaves in its (cleared) buffer.
     pub fn refill(&mut self, fill: impl FnOnce(&mut Vec<usize>)) {
         self.offs.clear();
