@@ -454,6 +454,62 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     assert!(err.contains("no metrics.csv"), "{err}");
 }
 
+/// The RL recipe's learning curves (docs/experiments/figures.md): `plot --evals --final` on the
+/// committed eightfold-rate runs reads each run's test-scene reports of its target networks,
+/// every 500 episodes, and draws the committed figures byte for byte; bad patterns and a
+/// missing report are refused, naming them.
+#[test]
+fn plot_of_the_rl_recipe_draws_its_committed_figures_from_its_reports() {
+    let archive = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("experiments/rl/recipe-a-her-aug-testbase-lrrise8");
+    let runs: Vec<String> = [7, 8, 9]
+        .iter()
+        .map(|seed| s(&archive.join(format!("seed-{seed}"))).to_owned())
+        .collect();
+    let figs = temp_dir("plot-rl");
+    let mut args = vec!["plot", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    let pattern = "eval-test-target-ep{episode}.json";
+    args.extend([
+        "--out",
+        s(&figs),
+        "--evals",
+        pattern,
+        "--final",
+        "eval-all-target-ep004000.json",
+    ]);
+    let out = ok(&rearrange(&args));
+    for run in &runs {
+        let line = format!(
+            "{run}: 8 evaluations ({pattern}), episodes 500, 1000, 1500, 2000, 2500, 3000, 3500, 4000"
+        );
+        assert!(out.contains(&line), "{out}");
+    }
+    for name in ["fig5a", "fig5b", "fig5c", "fig5d"] {
+        let file = format!("{name}.png");
+        assert!(
+            std::fs::read(figs.join(&file)).unwrap()
+                == std::fs::read(archive.join("figures").join(&file)).unwrap(),
+            "{file} differs from the committed one"
+        );
+    }
+    let refused_with = |extra: [&str; 2]| {
+        let mut a = vec!["plot", "--runs", runs[0].as_str(), "--out", s(&figs)];
+        a.extend(extra);
+        refused(&rearrange(&a))
+    };
+    let err = refused_with(["--evals", "eval-test-target.json"]);
+    assert!(err.contains("holding {episode} once"), "{err}");
+    let err = refused_with(["--evals", "eval-none-ep{episode}.json"]);
+    assert!(
+        err.contains("no file matches") && err.contains(&runs[0]),
+        "{err}"
+    );
+    let err = refused_with(["--final", "eval-none.json"]);
+    assert!(err.contains("eval-none.json: cannot read"), "{err}");
+    std::fs::remove_dir_all(&figs).unwrap();
+}
+
 /// The committed runs of `experiments/ablation-resumed/`, in the shell's `*-seed-?` order.
 fn resumed_ablation_runs() -> Vec<String> {
     committed_runs("ablation-resumed")

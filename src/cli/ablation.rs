@@ -254,6 +254,8 @@ pub fn run(args: AblationArgs) -> anyhow::Result<()> {
         out: &args.out.join("figures"),
         human: None,
         planner: None,
+        evals: None,
+        final_eval: None,
         width: 720,
         height: 440,
     })?;

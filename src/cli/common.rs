@@ -11,7 +11,7 @@ use anyhow::{Context, bail};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use rearrange::eval::robustness::{Scenario, Trace, run_traced};
@@ -20,7 +20,9 @@ use rearrange::imitate::{self, Event, ImitateConfig};
 use rearrange::nn::Arch;
 use rearrange::report::figures::{encode_gif, episode_filmstrip, episode_frames};
 use rearrange::report::plots::{Group, fig5};
-use rearrange::report::runs::{human_mean_steps, load_run, planner_mean_length, tell_apart};
+use rearrange::report::runs::{
+    human_mean_steps, load_run, planner_mean_length, read_eval_json, read_eval_series, tell_apart,
+};
 use rearrange::sim::generate::{self, Distribution, GenConfig};
 use rearrange::sim::{Env, EnvConfig, Scene};
 use rearrange::util::write_atomic;
@@ -303,6 +305,11 @@ pub struct Fig5<'a> {
     pub human: Option<&'a Path>,
     /// Planner results (`plan --json`): a line in (c) at the mean plan length.
     pub planner: Option<&'a Path>,
+    /// (b) and (c) from each run's `eval --json` reports named by this pattern
+    /// ([`read_eval_series`]) instead of its `eval.csv`.
+    pub evals: Option<&'a str>,
+    /// (d) from this `eval --json` report of each run instead of its `final-eval.json`.
+    pub final_eval: Option<&'a str>,
     /// Width of each figure, pixels.
     pub width: usize,
     /// Height of each figure, pixels.
@@ -319,11 +326,28 @@ pub fn write_fig5(args: &Fig5) -> anyhow::Result<()> {
             args.height
         );
     }
-    let mut runs = args
-        .runs
-        .iter()
-        .map(|dir| load_run(dir))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut runs = Vec::with_capacity(args.runs.len());
+    for dir in args.runs {
+        let mut run = load_run(dir)?;
+        if let Some(pattern) = args.evals {
+            run.eval = read_eval_series(dir, pattern)?;
+            let episodes: BTreeSet<u32> = run.eval.iter().map(|r| r.episode).collect();
+            println!(
+                "{}: {} evaluations ({pattern}), episodes {}",
+                dir.display(),
+                episodes.len(),
+                episodes
+                    .iter()
+                    .map(u32::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        if let Some(name) = args.final_eval {
+            run.final_eval = Some(read_eval_json(&dir.join(name))?);
+        }
+        runs.push(run);
+    }
     tell_apart(&mut runs);
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     let mut order: Vec<String> = Vec::new();

@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! rearrange plot --runs runs/seed-7 runs/seed-8 runs/ablation/* --out figures \
-//!     [--human human.jsonl] [--planner plans.json]
+//!     [--human human.jsonl] [--planner plans.json] \
+//!     [--evals 'eval-test-target-ep{episode}.json'] [--final eval-all-target-ep004000.json]
 //! ```
 //!
 //! Runs whose config.toml agree on everything but the seed form one configuration, drawn as the
@@ -31,6 +32,16 @@ pub struct PlotArgs {
     /// length of the solved scenes.
     #[arg(long, value_name = "FILE")]
     pub planner: Option<PathBuf>,
+    /// Draw (b) and (c) from each run's `eval --json` reports named by this pattern, with
+    /// `{episode}` for the checkpoint's episodes (e.g. `eval-test-target-ep{episode}.json`,
+    /// as `eval --json` wrote them beside the checkpoints), instead of the run's `eval.csv`
+    /// (its evaluations during training). Each run must hold at least one such file.
+    #[arg(long, value_name = "PATTERN")]
+    pub evals: Option<String>,
+    /// Draw (d) from this `eval --json` report in each run (e.g. `eval-all-target-ep004000.json`)
+    /// instead of its `final-eval.json` or last `eval.csv` rows.
+    #[arg(long = "final", value_name = "FILE")]
+    pub final_eval: Option<String>,
     /// Width of each figure, pixels.
     #[arg(long, default_value_t = 720, value_name = "PX")]
     pub width: usize,
@@ -46,6 +57,8 @@ pub fn run(args: PlotArgs) -> anyhow::Result<()> {
         out: &args.out,
         human: args.human.as_deref(),
         planner: args.planner.as_deref(),
+        evals: args.evals.as_deref(),
+        final_eval: args.final_eval.as_deref(),
         width: args.width,
         height: args.height,
     })

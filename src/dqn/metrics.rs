@@ -85,6 +85,29 @@ pub struct EvalRow {
     pub wall_time_s: f64,
 }
 
+impl EvalRow {
+    /// The row of an evaluation summary `s` (of one obstacle count) after `episode` training
+    /// episodes, `wall_time_s` into the run.
+    pub fn of_summary(episode: u32, s: &crate::eval::Summary, wall_time_s: f64) -> Self {
+        EvalRow {
+            episode,
+            obstacles: s.obstacles as u32,
+            scenes: s.scenes as u32,
+            successes: s.successes as u32,
+            success_rate: s.success_rate,
+            wilson_low: s.wilson_low,
+            wilson_high: s.wilson_high,
+            mean_steps_success: s.mean_steps_success,
+            collisions: s.collisions as u32,
+            tool_out_of_bounds: s.tool_out_of_bounds as u32,
+            object_out_of_bounds: s.object_out_of_bounds as u32,
+            timeouts: s.timeouts as u32,
+            mean_return: s.mean_return,
+            wall_time_s,
+        }
+    }
+}
+
 /// What a run's `metrics.csv` says about the paper's Fig. 5a claim (Sec. V-D): when, if ever,
 /// the replay buffer's success share reached one half.
 #[derive(Clone, Debug, Default, PartialEq)]

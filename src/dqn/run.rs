@@ -351,22 +351,7 @@ fn drive(
             )?;
             let s = summarize(EVAL_OBSTACLES, &records);
             trainer.record_evaluation(t.elapsed().as_secs_f64());
-            let eval_row = EvalRow {
-                episode: k,
-                obstacles: EVAL_OBSTACLES as u32,
-                scenes: s.scenes as u32,
-                successes: s.successes as u32,
-                success_rate: s.success_rate,
-                wilson_low: s.wilson_low,
-                wilson_high: s.wilson_high,
-                mean_steps_success: s.mean_steps_success,
-                collisions: s.collisions as u32,
-                tool_out_of_bounds: s.tool_out_of_bounds as u32,
-                object_out_of_bounds: s.object_out_of_bounds as u32,
-                timeouts: s.timeouts as u32,
-                mean_return: s.mean_return,
-                wall_time_s: trainer.timing().wall_time_s,
-            };
+            let eval_row = EvalRow::of_summary(k, &s, trainer.timing().wall_time_s);
             evals.append(&eval_row)?;
             last_eval = Some(s.success_rate);
             on_event(Event::Eval(&eval_row));

@@ -329,6 +329,73 @@ fn read_text(path: &Path) -> Result<String, RunLogError> {
     std::fs::read_to_string(path).map_err(|e| RunLogError::file(path, "cannot read", e))
 }
 
+/// The placeholder of a training episode in [`read_eval_series`]'s file-name pattern.
+pub const EPISODE_PLACEHOLDER: &str = "{episode}";
+
+/// The evaluations a run directory holds as one `eval --json` report per checkpoint, named by
+/// `pattern` with [`EPISODE_PLACEHOLDER`] standing for the checkpoint's training episodes (e.g.
+/// `eval-test-target-ep{episode}.json` matches `eval-test-target-ep004000.json`): one row per
+/// summary, in episode order, as `eval.csv` holds the evaluations made during training (its
+/// wall time, which the reports do not record, is NaN). Errors name the run and the pattern: a
+/// pattern without the placeholder once, or one no file of the run matches.
+pub fn read_eval_series(dir: &Path, pattern: &str) -> Result<Vec<EvalRow>, RunLogError> {
+    let bad = |what: String| RunLogError::File {
+        path: dir.to_path_buf(),
+        what,
+        source: None,
+    };
+    let (prefix, suffix) = match pattern.split_once(EPISODE_PLACEHOLDER) {
+        Some((p, s))
+            if !s.contains(EPISODE_PLACEHOLDER) && !p.contains('/') && !s.contains('/') =>
+        {
+            (p, s)
+        }
+        _ => {
+            return Err(bad(format!(
+                "evaluation file pattern {pattern:?}: must be a file name holding \
+                 {EPISODE_PLACEHOLDER} once (e.g. \"eval-test-target-ep{EPISODE_PLACEHOLDER}.json\")"
+            )));
+        }
+    };
+    let entries = std::fs::read_dir(dir).map_err(|e| RunLogError::file(dir, "cannot list", e))?;
+    let mut found: Vec<(u32, PathBuf)> = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| RunLogError::file(dir, "cannot list", e))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let middle = name
+            .strip_prefix(prefix)
+            .and_then(|rest| rest.strip_suffix(suffix));
+        if let Some(digits) =
+            middle.filter(|m| !m.is_empty() && m.bytes().all(|b| b.is_ascii_digit()))
+        {
+            let episode = digits
+                .parse()
+                .map_err(|_| bad(format!("{name}: episode {digits} out of range")))?;
+            found.push((episode, entry.path()));
+        }
+    }
+    if found.is_empty() {
+        return Err(bad(format!("no file matches {pattern:?}")));
+    }
+    found.sort();
+    if let Some(w) = found.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(bad(format!(
+            "{} and {} both hold episode {}",
+            w[0].1.display(),
+            w[1].1.display(),
+            w[0].0
+        )));
+    }
+    let mut rows = Vec::new();
+    for (episode, path) in found {
+        for s in read_eval_json(&path)? {
+            rows.push(EvalRow::of_summary(episode, &s, f64::NAN));
+        }
+    }
+    Ok(rows)
+}
+
 /// The summaries of an `eval --json` file (e.g. a run's `final-eval.json`).
 pub fn read_eval_json(path: &Path) -> Result<Vec<Summary>, RunLogError> {
     serde_json::from_str(&read_text(path)?)
@@ -349,6 +416,82 @@ mod tests {
             eval: Vec::new(),
             final_eval: None,
         }
+    }
+
+    /// An `eval --json` report of one summary per obstacle count in `counts`, success rate
+    /// `rate` and mean actions `steps`.
+    fn report(counts: &[usize], rate: f64, steps: f64) -> String {
+        let summaries: Vec<Summary> = counts
+            .iter()
+            .map(|&obstacles| Summary {
+                obstacles,
+                scenes: 300,
+                success_rate: rate,
+                mean_steps_success: Some(steps),
+                ..Summary::default()
+            })
+            .collect();
+        serde_json::to_string(&summaries).unwrap()
+    }
+
+    #[test]
+    fn eval_series_reads_the_reports_a_pattern_names_in_episode_order() {
+        let dir =
+            std::env::temp_dir().join(format!("rearrange-eval-series-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, text: String| std::fs::write(dir.join(name), text).unwrap();
+        write("eval-test-target-ep001000.json", report(&[2], 0.5, 30.0));
+        write(
+            "eval-test-target-ep000500.json",
+            report(&[2, 3], 0.25, 40.0),
+        );
+        // Not of the pattern: another prefix, more after the number, no number.
+        write("eval-test-ep000700.json", report(&[2], 0.9, 10.0));
+        write(
+            "eval-test-target-ep001500-seed3.json",
+            report(&[2], 0.9, 10.0),
+        );
+        write("eval-test-target-ep.json", report(&[2], 0.9, 10.0));
+        let rows = read_eval_series(&dir, "eval-test-target-ep{episode}.json").unwrap();
+        let got: Vec<(u32, u32, f64, Option<f64>)> = rows
+            .iter()
+            .map(|r| (r.episode, r.obstacles, r.success_rate, r.mean_steps_success))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (500, 2, 0.25, Some(40.0)),
+                (500, 3, 0.25, Some(40.0)),
+                (1000, 2, 0.5, Some(30.0))
+            ]
+        );
+        assert!(
+            rows.iter()
+                .all(|r| r.scenes == 300 && r.wall_time_s.is_nan())
+        );
+
+        let err = |pattern: &str| read_eval_series(&dir, pattern).unwrap_err().to_string();
+        for pattern in [
+            "eval.json",
+            "a{episode}b{episode}.json",
+            "sub/ep{episode}.json",
+        ] {
+            assert!(
+                err(pattern).contains("holding {episode} once"),
+                "{pattern}: {}",
+                err(pattern)
+            );
+        }
+        let none = err("eval-near-ep{episode}.json");
+        assert!(
+            none.contains("no file matches") && none.contains("rearrange-eval-series"),
+            "{none}"
+        );
+        // Two files of one episode (written with and without the zeros).
+        write("eval-test-target-ep500.json", report(&[2], 0.9, 10.0));
+        let twice = err("eval-test-target-ep{episode}.json");
+        assert!(twice.contains("both hold episode 500"), "{twice}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
