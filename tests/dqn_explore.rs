@@ -253,6 +253,9 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         c.learning.lr_decay = 4;
         c.learning.lr_decay_after = after;
         c.learning.final_learning_rate = 1e-5;
+        c.learning.lr_fall = 2;
+        c.learning.lr_fall_after = after + 2;
+        c.learning.lr_fall_to = 1e-6;
         // And the minibatch steps an action.
         c.update.late_steps_per_action = 0.5;
         c.update.late_steps_after = after;
@@ -289,6 +292,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         let mut c = variant(0);
         c.scenes.train_share = 1.0;
         c.learning.lr_decay = 0;
+        c.learning.lr_fall = 0;
         c.update.late_steps_per_action = 0.0;
         c.learning.exploit_avoid_repeats = false;
         c
@@ -310,6 +314,13 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     let mut decayed_early = variant(4);
     decayed_early.learning.lr_decay_after = 2;
     let e = refuse(decayed_early);
+    assert!(
+        e.contains("episode 3, already played") && e.contains("rate"),
+        "{e}"
+    );
+    let mut fell_early = variant(4);
+    fell_early.learning.lr_fall_after = 2;
+    let e = refuse(fell_early);
     assert!(
         e.contains("episode 3, already played") && e.contains("rate"),
         "{e}"

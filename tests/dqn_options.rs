@@ -269,6 +269,9 @@ fn everything_on() -> TrainConfig {
     c.learning.lr_decay = 4;
     c.learning.lr_decay_after = 2;
     c.learning.final_learning_rate = 2e-5;
+    c.learning.lr_fall = 2;
+    c.learning.lr_fall_after = 4;
+    c.learning.lr_fall_to = 1e-5;
     c.update.late_steps_per_action = 0.5;
     c.update.late_steps_after = 3;
     c
@@ -318,6 +321,38 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
             "episode {k}: {got} against {want}"
         );
     }
+    // A second change (lr_fall): from the rate the first gives at episode 4 (6e-5) to 1e-5
+    // over 2 episodes; the first change stops there. Then a rise followed by a fall, as the
+    // recipes use them (1e-4 to 8e-4 after 1,500, down to 1e-4 over 3,001-4,000).
+    l.lr_fall = 2;
+    l.lr_fall_after = 4;
+    l.lr_fall_to = 1e-5;
+    let mut rise = l.clone();
+    rise.lr_decay = 1;
+    rise.lr_decay_after = 1500;
+    rise.final_learning_rate = 8e-4;
+    rise.lr_fall = 1000;
+    rise.lr_fall_after = 3000;
+    rise.lr_fall_to = 1e-4;
+    for (l, k, want) in [
+        (&l, 4, 6e-5),
+        (&l, 5, 3.5e-5),
+        (&l, 6, 1e-5),
+        (&l, 9, 1e-5),
+        (&rise, 1500, 1e-4),
+        (&rise, 1501, 8e-4),
+        (&rise, 3000, 8e-4),
+        (&rise, 3001, 8e-4 - 7e-4 / 1000.0),
+        (&rise, 3500, 4.5e-4),
+        (&rise, 4000, 1e-4),
+        (&rise, 6000, 1e-4),
+    ] {
+        let got = l.learning_rate_at(k);
+        assert!(
+            (got - want).abs() < 1e-18,
+            "episode {k}: {got} against {want}"
+        );
+    }
     // A decay that starts after the run's last episode changes no bit; one that starts after
     // episode 4 of 8 changes what is learned.
     let off = trained(short_options_config());
@@ -331,18 +366,33 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
     };
     let late = with(8);
     assert_eq!(bits(late.primary_params()), bits(off.primary_params()));
+    // The same for the second change, alone (the first change off).
+    let fall = |after| {
+        let mut c = short_options_config();
+        c.learning.lr_fall = 2;
+        c.learning.lr_fall_after = after;
+        c.learning.lr_fall_to = 1e-6;
+        trained(c)
+    };
+    assert_eq!(bits(fall(8).primary_params()), bits(off.primary_params()));
+    assert_ne!(bits(fall(4).primary_params()), bits(off.primary_params()));
     assert_eq!(bits(late.target_params()), bits(off.target_params()));
     let early = with(4);
     assert_ne!(bits(early.primary_params()), bits(off.primary_params()));
     // Left out of written configs when off; written and read back when on; range-checked.
     let text = toml::to_string(&TrainConfig::default()).unwrap();
     assert!(!text.contains("lr_decay") && !text.contains("final_learning_rate"));
+    assert!(!text.contains("lr_fall"));
     let mut c = TrainConfig::default();
     c.learning.lr_decay = 2500;
     c.learning.lr_decay_after = 1500;
     c.learning.final_learning_rate = 1e-5;
+    c.learning.lr_fall = 1000;
+    c.learning.lr_fall_after = 3000;
+    c.learning.lr_fall_to = 1e-6;
     let text = toml::to_string(&c).unwrap();
     assert!(text.contains("lr_decay = 2500"), "{text}");
+    assert!(text.contains("lr_fall_after = 3000"), "{text}");
     assert_eq!(
         TrainConfig::from_toml_str(&text).unwrap().learning,
         c.learning
@@ -367,6 +417,21 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
             "[learning]\nlr_decay_after = 20000000",
             "learning.lr_decay_after",
             "0..=10000000",
+        ),
+        (
+            "[learning]\nlr_fall = 20000000",
+            "learning.lr_fall",
+            "0..=10000000",
+        ),
+        (
+            "[learning]\nlr_fall_after = 20000000",
+            "learning.lr_fall_after",
+            "0..=10000000",
+        ),
+        (
+            "[learning]\nlr_fall_to = 1.5",
+            "learning.lr_fall_to",
+            "[0, 1]",
         ),
         (
             "[learning]\nexploit_avoid_repeats_after = 20000000",

@@ -93,10 +93,12 @@ pub struct TrainArgs {
     pub resume: Option<PathBuf>,
     /// (dqn) Ours: start the run in --out from the last training state of the run in SRC,
     /// going on with --config, which may differ from SRC's config in its [scenes] section, its
-    /// episode budget, its learning-rate decay (learning.lr_decay, lr_decay_after,
-    /// final_learning_rate) and its late steps an action (update.late_steps_per_action,
-    /// late_steps_after) only (the seed is SRC's unless --seed says it). Refused unless every
-    /// episode SRC has played has the same scene, learning rate and steps an action under the
+    /// episode budget, its learning-rate changes (learning.lr_decay, lr_decay_after,
+    /// final_learning_rate; lr_fall, lr_fall_after, lr_fall_to), its repeat-avoiding greedy
+    /// steps (learning.exploit_avoid_repeats, exploit_avoid_repeats_after) and its late steps an
+    /// action (update.late_steps_per_action, late_steps_after) only (the seed is SRC's unless
+    /// --seed says it). Refused unless every episode SRC has played has the same scene, learning
+    /// rate, greedy rule and steps an action under the
     /// new config, so the result is, bit for bit, the new config's run from nothing; SRC is
     /// only read.
     #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]

@@ -509,6 +509,25 @@ pub struct LearningConfig {
     /// [0, 1]. Ours: 0 (read only when `lr_decay` > 0).
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub final_learning_rate: f32,
+    /// Ours, beyond the paper (issue 43): a second linear change of the learning rate, over
+    /// `lr_fall` episodes after episode `lr_fall_after`, from the rate the first change
+    /// (`lr_decay`) gives at episode `lr_fall_after` to `lr_fall_to`, which is kept from then
+    /// on (see [`LearningConfig::learning_rate_at`]); the first change stops there. Why: the
+    /// eightfold rate from episode 1,501 on is the recipe's best, but its greedy policies
+    /// change much from one checkpoint to the next once its success levels off (about 2,500
+    /// episodes on), and a running mean of its weights acts far worse than the target network
+    /// (docs/experiments/rl.md): a rate that falls once the success has levelled off is the
+    /// standard remedy for that noise. In 0..=10000000; 0 (the default, the paper): no second
+    /// change, and the three fields are left out of serialised configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub lr_fall: u32,
+    /// The episode after which the second change starts. Ours: 0.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub lr_fall_after: u32,
+    /// The rate reached `lr_fall` episodes after `lr_fall_after`, in [0, 1]. Ours: 0 (read
+    /// only when `lr_fall` > 0).
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub lr_fall_to: f32,
 }
 
 impl LearningConfig {
@@ -521,8 +540,22 @@ impl LearningConfig {
     /// The Adam learning rate of every minibatch step of episode `k` (1-based):
     /// `learning_rate` while `k ≤ lr_decay_after` or when `lr_decay` is 0, then
     /// `η + (η_final − η) · min((k − lr_decay_after) / lr_decay, 1)`, in f64 from the configs'
-    /// decimal values (so a run without the decay has exactly the rate it always had).
+    /// decimal values (so a run without the decay has exactly the rate it always had). With
+    /// `lr_fall` > 0, from episode `lr_fall_after + 1` on instead
+    /// `η₀ + (lr_fall_to − η₀) · min((k − lr_fall_after) / lr_fall, 1)`, where `η₀` is this
+    /// function at episode `lr_fall_after`.
     pub fn learning_rate_at(&self, k: u32) -> f64 {
+        if self.lr_fall > 0 && k > self.lr_fall_after {
+            let from = self.first_learning_rate_at(self.lr_fall_after);
+            let to = crate::task::decimal_f64(self.lr_fall_to);
+            let frac = (f64::from(k - self.lr_fall_after) / f64::from(self.lr_fall)).min(1.0);
+            return from + (to - from) * frac;
+        }
+        self.first_learning_rate_at(k)
+    }
+
+    /// [`LearningConfig::learning_rate_at`] without the second change (`lr_fall`).
+    fn first_learning_rate_at(&self, k: u32) -> f64 {
         let lr = crate::task::decimal_f64(self.learning_rate);
         if self.lr_decay == 0 || k <= self.lr_decay_after {
             return lr;
@@ -719,7 +752,8 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// `self` with the fields `train --fork` may change taken from `new`: `[scenes]`,
     /// `episodes`, the learning-rate decay (`learning.lr_decay`, `lr_decay_after`,
-    /// `final_learning_rate`), the repeat-avoiding greedy steps
+    /// `final_learning_rate`) and its second change (`lr_fall`, `lr_fall_after`, `lr_fall_to`),
+    /// the repeat-avoiding greedy steps
     /// (`learning.exploit_avoid_repeats`, `exploit_avoid_repeats_after`) and the late minibatch
     /// steps an action
     /// (`update.late_steps_per_action`, `late_steps_after`). A fork of a run with config `self`
@@ -732,6 +766,9 @@ impl TrainConfig {
         c.learning.lr_decay = new.learning.lr_decay;
         c.learning.lr_decay_after = new.learning.lr_decay_after;
         c.learning.final_learning_rate = new.learning.final_learning_rate;
+        c.learning.lr_fall = new.learning.lr_fall;
+        c.learning.lr_fall_after = new.learning.lr_fall_after;
+        c.learning.lr_fall_to = new.learning.lr_fall_to;
         c.learning.exploit_avoid_repeats = new.learning.exploit_avoid_repeats;
         c.learning.exploit_avoid_repeats_after = new.learning.exploit_avoid_repeats_after;
         c.update.late_steps_per_action = new.update.late_steps_per_action;
@@ -762,6 +799,9 @@ impl Default for LearningConfig {
             lr_decay: 0,
             lr_decay_after: 0,
             final_learning_rate: 0.0,
+            lr_fall: 0,
+            lr_fall_after: 0,
+            lr_fall_to: 0.0,
         }
     }
 }
@@ -956,6 +996,24 @@ impl LearningConfig {
             "learning.final_learning_rate",
             l.final_learning_rate,
             (0.0..=1.0).contains(&l.final_learning_rate),
+            "in [0, 1]",
+        )?;
+        check(
+            "learning.lr_fall",
+            l.lr_fall,
+            l.lr_fall <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        check(
+            "learning.lr_fall_after",
+            l.lr_fall_after,
+            l.lr_fall_after <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        check(
+            "learning.lr_fall_to",
+            l.lr_fall_to,
+            (0.0..=1.0).contains(&l.lr_fall_to),
             "in [0, 1]",
         )?;
         Ok(())

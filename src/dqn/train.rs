@@ -409,7 +409,8 @@ impl Trainer {
     /// - DQfD's pre-training phase (`demonstrations.pretrain_*`): `pretraining`, and in
     ///   `storing_rule_of` and `learning_steps`;
     /// - the training-scene mixture (`scenes`): [`Self::episode_scene`];
-    /// - the learning-rate decay (`learning.lr_decay`): the rate set at the episode's start;
+    /// - the learning-rate changes (`learning.lr_decay`, `lr_fall`): the rate set at the
+    ///   episode's start;
     /// - the deep-Q options: `exploit_probability` (ε floor), [`Self::is_terminal`]
     ///   (timeouts as truncation), n-step returns after the episode, `learning_steps`
     ///   (`update.steps_per_action`), `learn` (hard target updates), `learn_step` (Double DQN
@@ -418,7 +419,8 @@ impl Trainer {
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
         let p_exploit = self.exploit_probability(k);
-        // Ours: the learning rate of this episode's minibatch steps (`learning.lr_decay`).
+        // Ours: the learning rate of this episode's minibatch steps (`learning.lr_decay`,
+        // `lr_fall`).
         self.adam.config.lr = self.config.learning.learning_rate_at(k);
         let mut clock = EpisodeClock::default();
 
