@@ -357,27 +357,27 @@ fn the_learning_rate_decay_is_linear_and_acts_only_after_its_start() {
     // episode 4 of 8 changes what is learned.
     let off = trained(short_options_config());
     assert!(off.counters().learning_steps > 0);
-    let with = |after| {
+    // The same for the second change alone (`fall`: the first change off).
+    let with = |fall: bool, after| {
         let mut c = short_options_config();
-        c.learning.lr_decay = 2;
-        c.learning.lr_decay_after = after;
-        c.learning.final_learning_rate = 1e-6;
+        let l = &mut c.learning;
+        if fall {
+            (l.lr_fall, l.lr_fall_after, l.lr_fall_to) = (2, after, 1e-6);
+        } else {
+            (l.lr_decay, l.lr_decay_after, l.final_learning_rate) = (2, after, 1e-6);
+        }
         trained(c)
     };
-    let late = with(8);
+    let late = with(false, 8);
     assert_eq!(bits(late.primary_params()), bits(off.primary_params()));
-    // The same for the second change, alone (the first change off).
-    let fall = |after| {
-        let mut c = short_options_config();
-        c.learning.lr_fall = 2;
-        c.learning.lr_fall_after = after;
-        c.learning.lr_fall_to = 1e-6;
-        trained(c)
-    };
-    assert_eq!(bits(fall(8).primary_params()), bits(off.primary_params()));
-    assert_ne!(bits(fall(4).primary_params()), bits(off.primary_params()));
     assert_eq!(bits(late.target_params()), bits(off.target_params()));
-    let early = with(4);
+    let late_fall = with(true, 8);
+    assert_eq!(bits(late_fall.primary_params()), bits(off.primary_params()));
+    assert_ne!(
+        bits(with(true, 4).primary_params()),
+        bits(off.primary_params())
+    );
+    let early = with(false, 4);
     assert_ne!(bits(early.primary_params()), bits(off.primary_params()));
     // Left out of written configs when off; written and read back when on; range-checked.
     let text = toml::to_string(&TrainConfig::default()).unwrap();
