@@ -397,8 +397,30 @@ fn mask_and_sum_matches_naive() {
             (s as f64 - want).abs() <= bound,
             "masked sum n={n}: {s} vs {want}"
         );
+        // Bit for bit the documented order: 8 lanes over the whole chunks, combined pairwise
+        // ((l0 + l4) + (l2 + l6)) + ((l1 + l5) + (l3 + l7)), then the tail in order.
+        let ordered = |v: &[f32]| {
+            let split = v.len() / 8 * 8;
+            let mut l = [0.0f32; 8];
+            for c in v[..split].chunks_exact(8) {
+                for j in 0..8 {
+                    l[j] += c[j];
+                }
+            }
+            let mut t = ((l[0] + l[4]) + (l[2] + l[6])) + ((l[1] + l[5]) + (l[3] + l[7]));
+            for x in &v[split..] {
+                t += x;
+            }
+            t
+        };
+        assert_eq!(
+            s.to_bits(),
+            ordered(&got).to_bits(),
+            "masked sum order n={n}"
+        );
         let mut plain = dy.clone();
         let s = mask_and_sum(&mut plain, None);
+        assert_eq!(s.to_bits(), ordered(&dy).to_bits(), "sum order n={n}");
         assert_eq!(plain, dy, "no mask: dy unchanged");
         let want: f64 = dy.iter().map(|&v| v as f64).sum();
         assert!((s as f64 - want).abs() <= bound, "sum n={n}: {s} vs {want}");

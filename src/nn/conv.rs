@@ -874,6 +874,7 @@ pub const SUM_LANES: usize = 8;
 pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
     let mut acc = [0.0f32; SUM_LANES];
     let split = dy.len() / SUM_LANES * SUM_LANES;
+    // One pass: each chunk is masked and added while it is in registers.
     if let Some(y) = y {
         let y = &y[..dy.len()];
         for (d, y) in dy
@@ -883,6 +884,7 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
             for j in 0..SUM_LANES {
                 // A select, not a conditional store, so the loop vectorises.
                 d[j] = if y[j] > 0.0 { d[j] } else { 0.0 };
+                acc[j] += d[j];
             }
         }
         for (d, &y) in dy[split..].iter_mut().zip(&y[split..]) {
@@ -890,10 +892,11 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
                 *d = 0.0;
             }
         }
-    }
-    for d in dy.chunks_exact(SUM_LANES) {
-        for j in 0..SUM_LANES {
-            acc[j] += d[j];
+    } else {
+        for d in dy.chunks_exact(SUM_LANES) {
+            for j in 0..SUM_LANES {
+                acc[j] += d[j];
+            }
         }
     }
     let mut half = SUM_LANES / 2;
