@@ -262,6 +262,9 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         // And the greedy rule.
         c.learning.exploit_avoid_repeats = true;
         c.learning.exploit_avoid_repeats_after = after;
+        // And the minibatches' share of terminal failures.
+        c.replay.failure_share = 0.25;
+        c.replay.failure_share_after = after;
         c
     };
     // The variant plays other scenes than the base after episode 4 (else this proves nothing).
@@ -295,6 +298,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         c.learning.lr_fall = 0;
         c.update.late_steps_per_action = 0.0;
         c.learning.exploit_avoid_repeats = false;
+        c.replay.failure_share = 0.0;
         c
     };
     let changed = (1..=4u32)
@@ -330,6 +334,13 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     let e = refuse(stepped_early);
     assert!(
         e.contains("episode 4, already played") && e.contains("late_steps_after to 4"),
+        "{e}"
+    );
+    let mut sampled_early = variant(4);
+    sampled_early.replay.failure_share_after = 2;
+    let e = refuse(sampled_early);
+    assert!(
+        e.contains("episode 3, already played") && e.contains("failure_share_after to 4"),
         "{e}"
     );
     let mut avoiding_early = variant(4);

@@ -274,7 +274,60 @@ fn everything_on() -> TrainConfig {
     c.learning.lr_fall_to = 1e-5;
     c.update.late_steps_per_action = 0.5;
     c.update.late_steps_after = 3;
+    c.replay.failure_share = 0.25;
+    c.replay.failure_share_after = 2;
     c
+}
+
+/// Ours, `replay.failure_share`: from its start on, minibatches draw their share from the stored
+/// terminal failures (so what is learned changes); a start after the run's last episode changes
+/// no bit; the fields are left out of written configs when off and range-checked.
+#[test]
+fn the_failure_share_changes_the_minibatches_only_after_its_start() {
+    // Its 20-step episodes rarely collide: with timeouts terminal, they are failures too.
+    let base = || {
+        let mut c = short_options_config();
+        c.learning.timeout_bootstrap = false;
+        c
+    };
+    let off = trained(base());
+    assert!(
+        off.replay().terminal_failures() > 0,
+        "the short run stores no terminal failure: the test would prove nothing"
+    );
+    let with = |after| {
+        let mut c = base();
+        c.replay.failure_share = 0.5;
+        c.replay.failure_share_after = after;
+        trained(c)
+    };
+    assert_eq!(bits(with(8).primary_params()), bits(off.primary_params()));
+    assert_ne!(bits(with(0).primary_params()), bits(off.primary_params()));
+    let c = short_options_config();
+    assert_eq!(c.replay.failures_per_batch(1, 32), 0);
+    let mut on = c.clone();
+    on.replay.failure_share = 0.25;
+    on.replay.failure_share_after = 3;
+    assert_eq!(on.replay.failures_per_batch(3, 32), 0);
+    assert_eq!(on.replay.failures_per_batch(4, 32), 8);
+    assert_eq!(on.replay.failures_per_batch(4, 30), 8, "7.5 rounds to 8");
+    let text = toml::to_string(&TrainConfig::default()).unwrap();
+    assert!(!text.contains("failure_share"), "{text}");
+    let text = toml::to_string(&on).unwrap();
+    assert!(text.contains("failure_share = 0.25"), "{text}");
+    assert_eq!(TrainConfig::from_toml_str(&text).unwrap().replay, on.replay);
+    crate::run_common::assert_configs_rejected(&[
+        (
+            "[replay]\nfailure_share = 1.5",
+            "replay.failure_share",
+            "[0, 1]",
+        ),
+        (
+            "[replay]\nfailure_share_after = 20000000",
+            "replay.failure_share_after",
+            "0..=10000000",
+        ),
+    ]);
 }
 
 #[test]

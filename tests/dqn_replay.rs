@@ -254,6 +254,90 @@ fn partially_stored_episodes_exist() {
     assert!(counts.iter().any(|&c| c > 0 && c < 20), "{counts:?}");
 }
 
+/// Ours, `replay.failure_share`: the buffer's terminal failures (terminal and not success) are
+/// counted exactly through wrap-around; a minibatch's last `failures` draws come from them
+/// only, uniformly; with none asked for it is `sample_indices` draw for draw; a buffer read
+/// back from its binary form draws the same minibatches.
+#[test]
+fn minibatches_draw_their_failure_share_from_the_terminal_failures() {
+    use rand_core::Rng;
+    let mut buffer = ReplayBuffer::new(50).unwrap();
+    let mut rng = stream(3, Stream::ReplayStore);
+    let mut tag = 0.0;
+    for round in 0..40u32 {
+        let len = 1 + (rng.next_u32() % 9) as usize;
+        let success = rng.next_u32() % 3 == 0;
+        let mut episode: Vec<Experience> = (0..len).map(|i| tagged(tag + i as f32)).collect();
+        // The episode's end is terminal (a collision or a success); every fifth also ends an
+        // earlier experience (as n-step returns mark the last n).
+        episode[len - 1].terminal = true;
+        if round % 5 == 0 {
+            episode[0].terminal = true;
+        }
+        tag += len as f32;
+        buffer
+            .store_episode(&episode, Geometry::default(), success, &STORE_ALL, &mut rng)
+            .unwrap();
+        let want: Vec<usize> = (0..buffer.len())
+            .filter(|&i| buffer.get(i).terminal && !buffer.get(i).success)
+            .collect();
+        assert_eq!(buffer.terminal_failures(), want.len(), "round {round}");
+    }
+    let failures: Vec<usize> = (0..buffer.len())
+        .filter(|&i| buffer.get(i).is_terminal_failure())
+        .collect();
+    assert!(failures.len() >= 3, "{failures:?}");
+    let mut counts = vec![0u32; buffer.len()];
+    let (mut idx, mut plain) = (Vec::new(), Vec::new());
+    for k in 0..3000u64 {
+        buffer
+            .sample_indices_with_failures(8, 3, &mut stream(k, Stream::ReplaySample), &mut idx)
+            .unwrap();
+        assert_eq!(idx.len(), 8);
+        for &i in &idx[5..] {
+            assert!(failures.contains(&i), "slot {i} is not a terminal failure");
+            counts[i] += 1;
+        }
+        // Nothing asked for: the uniform draws, bit for bit.
+        buffer
+            .sample_indices_with_failures(8, 0, &mut stream(k, Stream::ReplaySample), &mut idx)
+            .unwrap();
+        buffer
+            .sample_indices(8, &mut stream(k, Stream::ReplaySample), &mut plain)
+            .unwrap();
+        assert_eq!(idx, plain);
+    }
+    let (n, p) = (9000.0, 1.0 / failures.len() as f64);
+    for &i in &failures {
+        let c = f64::from(counts[i]);
+        assert!(
+            (c / n - p).abs() < 5.0 * (p * (1.0 - p) / n).sqrt(),
+            "{counts:?}"
+        );
+    }
+    let mut bytes = Vec::new();
+    buffer.write_to(&mut bytes).unwrap();
+    let back = ReplayBuffer::read_from(&mut bytes.as_slice()).unwrap();
+    assert_eq!(back.terminal_failures(), failures.len());
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for k in 0..50u64 {
+        buffer
+            .sample_indices_with_failures(32, 8, &mut stream(k, Stream::ReplaySample), &mut a)
+            .unwrap();
+        back.sample_indices_with_failures(32, 8, &mut stream(k, Stream::ReplaySample), &mut b)
+            .unwrap();
+        assert_eq!(a, b);
+    }
+    // A buffer without terminal failures draws them uniformly instead.
+    let mut none = ReplayBuffer::new(10).unwrap();
+    let episode: Vec<Experience> = (0..4).map(|i| tagged(i as f32)).collect();
+    none.store_episode(&episode, Geometry::default(), false, &STORE_ALL, &mut rng)
+        .unwrap();
+    none.sample_indices_with_failures(6, 6, &mut stream(1, Stream::ReplaySample), &mut a)
+        .unwrap();
+    assert!(a.len() == 6 && a.iter().all(|&i| i < 4), "{a:?}");
+}
+
 #[test]
 fn minibatches_come_only_from_written_slots_and_are_uniform() {
     let mut buffer = ReplayBuffer::new(1000).unwrap();

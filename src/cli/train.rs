@@ -95,10 +95,11 @@ pub struct TrainArgs {
     /// going on with --config, which may differ from SRC's config in its [scenes] section, its
     /// episode budget, its learning-rate changes (learning.lr_decay, lr_decay_after,
     /// final_learning_rate; lr_fall, lr_fall_after, lr_fall_to), its repeat-avoiding greedy
-    /// steps (learning.exploit_avoid_repeats, exploit_avoid_repeats_after) and its late steps an
-    /// action (update.late_steps_per_action, late_steps_after) only (the seed is SRC's unless
+    /// steps (learning.exploit_avoid_repeats, exploit_avoid_repeats_after), its minibatches'
+    /// share of terminal failures (replay.failure_share, failure_share_after) and its late steps
+    /// an action (update.late_steps_per_action, late_steps_after) only (the seed is SRC's unless
     /// --seed says it). Refused unless every episode SRC has played has the same scene, learning
-    /// rate, greedy rule and steps an action under the
+    /// rate, greedy rule, minibatch draws and steps an action under the
     /// new config, so the result is, bit for bit, the new config's run from nothing; SRC is
     /// only read.
     #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]

@@ -678,6 +678,36 @@ pub struct ReplayConfig {
     /// that allows. (Once inside the band everything is kept again, so the ratio is held at the
     /// edge: 29.4 % measured in `tests/dqn_replay.rs`, against 10.4 % storing everything.)
     pub minority_keep: f64,
+    /// Ours, beyond the paper (issue 43): the share of each minibatch drawn from the stored
+    /// terminal failures (the experiences that end an episode in a collision or with the tool
+    /// or object off the table, and, with n-step returns, the n before; timeouts too where
+    /// they are terminal), the rest uniformly as before; `round(share · batch_size)` of the
+    /// batch, from episode `failure_share_after + 1` on (while the buffer holds none, those
+    /// draws are uniform too). Why: the greedy policies of the reinforcement-learning recipes
+    /// value the action that collides as they value the safe ones beside it (+2.7 against its
+    /// reward of −0.9), and collisions end only 0.2 % of the stored experiences, so a
+    /// minibatch of 32 holds one about every 10–15 steps (docs/experiments/rl.md). In [0, 1];
+    /// 0 (the default, the paper: uniform minibatches): the fields are left out of serialised
+    /// configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub failure_share: f64,
+    /// The episode after which `failure_share` acts (0: from the first), so that a run can
+    /// fork (`train --fork`) from a run without it saved at that episode. In 0..=10000000.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub failure_share_after: u32,
+}
+
+impl ReplayConfig {
+    /// The experiences of each minibatch of `batch` drawn from the terminal failures in
+    /// episode `k` (1-based): `round(failure_share · batch)` after episode
+    /// `failure_share_after`, else 0.
+    pub fn failures_per_batch(&self, k: u32, batch: u32) -> usize {
+        if self.failure_share > 0.0 && k > self.failure_share_after {
+            (self.failure_share * f64::from(batch)).round() as usize
+        } else {
+            0
+        }
+    }
 }
 
 /// The informed action sampler (Sec. IV-C; see [`crate::dqn::sampler`]).
@@ -757,8 +787,9 @@ impl TrainConfig {
     /// `episodes`, the learning-rate decay (`learning.lr_decay`, `lr_decay_after`,
     /// `final_learning_rate`) and its second change (`lr_fall`, `lr_fall_after`, `lr_fall_to`),
     /// the repeat-avoiding greedy steps
-    /// (`learning.exploit_avoid_repeats`, `exploit_avoid_repeats_after`) and the late minibatch
-    /// steps an action
+    /// (`learning.exploit_avoid_repeats`, `exploit_avoid_repeats_after`), the minibatches'
+    /// share of terminal failures (`replay.failure_share`, `failure_share_after`) and the late
+    /// minibatch steps an action
     /// (`update.late_steps_per_action`, `late_steps_after`). A fork of a run with config `self`
     /// into `new` is allowed only when this equals `new` (and no episode already played changes
     /// under `new`: [`crate::dqn::train::Trainer::fork_into`]).
@@ -776,6 +807,8 @@ impl TrainConfig {
         c.learning.exploit_avoid_repeats_after = new.learning.exploit_avoid_repeats_after;
         c.update.late_steps_per_action = new.update.late_steps_per_action;
         c.update.late_steps_after = new.update.late_steps_after;
+        c.replay.failure_share = new.replay.failure_share;
+        c.replay.failure_share_after = new.replay.failure_share_after;
         c
     }
 }
@@ -842,6 +875,8 @@ impl Default for ReplayConfig {
             low_ratio: 0.3,
             high_ratio: 0.7,
             minority_keep: 0.25,
+            failure_share: 0.0,
+            failure_share_after: 0,
         }
     }
 }
@@ -1126,6 +1161,18 @@ impl ReplayConfig {
             r.minority_keep,
             r.minority_keep > 0.0 && r.minority_keep <= 1.0,
             "in (0, 1]",
+        )?;
+        check(
+            "replay.failure_share",
+            r.failure_share,
+            (0.0..=1.0).contains(&r.failure_share),
+            "in [0, 1]",
+        )?;
+        check(
+            "replay.failure_share_after",
+            r.failure_share_after,
+            r.failure_share_after <= 10_000_000,
+            "in 0..=10000000",
         )?;
         Ok(())
     }

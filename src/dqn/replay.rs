@@ -209,6 +209,13 @@ pub struct Experience {
 }
 
 impl Experience {
+    /// The experience ends its episode in a failure (`terminal` and not `success`: a collision,
+    /// the tool or object off the table, or a timeout where timeouts are terminal; with n-step
+    /// returns, each of the last n experiences of such an episode).
+    pub fn is_terminal_failure(&self) -> bool {
+        self.terminal && !self.success
+    }
+
     /// Packs one step. `success` starts `false`; [`ReplayBuffer::store_episode`] sets it.
     pub fn new(
         state: &SimState,
@@ -373,6 +380,10 @@ pub struct ReplayBuffer {
     stored_total: u64,
     /// Hindsight tracks (ours, `her`); `None` for a buffer without them.
     her: Option<HerStore>,
+    /// The slots holding a terminal failure ([`Experience::is_terminal_failure`]), in
+    /// ascending order (ours, `replay.failure_share`): a pure function of `slots`, so a
+    /// loaded buffer samples them as the saved one did.
+    failures: Vec<usize>,
 }
 
 /// Magic bytes and version of the binary form.
@@ -395,6 +406,7 @@ impl ReplayBuffer {
             geometry: None,
             stored_total: 0,
             her: None,
+            failures: Vec::new(),
         })
     }
 
@@ -481,17 +493,28 @@ impl ReplayBuffer {
     /// Adds one experience, displacing the oldest when full; `place` is its place in its
     /// episode (kept only by a buffer with tracks).
     fn push(&mut self, e: Experience, place: TrackRef) {
+        let slot = self.next;
         if self.slots.len() < self.capacity {
             self.slots.push(e);
             if let Some(h) = &mut self.her {
                 h.refs.push(place);
             }
         } else {
-            let old = std::mem::replace(&mut self.slots[self.next], e);
+            let old = std::mem::replace(&mut self.slots[slot], e);
             self.successes -= usize::from(old.success);
-            if let Some(h) = &mut self.her {
-                h.refs[self.next] = place;
+            if old.is_terminal_failure()
+                && let Ok(at) = self.failures.binary_search(&slot)
+            {
+                self.failures.remove(at);
             }
+            if let Some(h) = &mut self.her {
+                h.refs[slot] = place;
+            }
+        }
+        if e.is_terminal_failure()
+            && let Err(at) = self.failures.binary_search(&slot)
+        {
+            self.failures.insert(at, slot);
         }
         self.successes += usize::from(e.success);
         self.next = (self.next + 1) % self.capacity;
@@ -621,6 +644,34 @@ impl ReplayBuffer {
         }
         out.clear();
         out.extend((0..n).map(|_| rng.random_range(0..self.slots.len())));
+        Ok(())
+    }
+
+    /// Terminal failures stored ([`Experience::is_terminal_failure`]).
+    pub fn terminal_failures(&self) -> usize {
+        self.failures.len()
+    }
+
+    /// Fills `out` with `n` slot indices: the first `n − failures` drawn as
+    /// [`ReplayBuffer::sample_indices`] does, then `failures` (at most `n`) drawn uniformly with
+    /// replacement from the slots holding a terminal failure (from all slots while there is
+    /// none). With `failures = 0` it is `sample_indices`, draw for draw.
+    pub fn sample_indices_with_failures<R: Rng + ?Sized>(
+        &self,
+        n: usize,
+        failures: usize,
+        rng: &mut R,
+        out: &mut Vec<usize>,
+    ) -> Result<(), ReplayError> {
+        let failures = failures.min(n);
+        self.sample_indices(n - failures, rng, out)?;
+        for _ in 0..failures {
+            out.push(if self.failures.is_empty() {
+                rng.random_range(0..self.slots.len())
+            } else {
+                self.failures[rng.random_range(0..self.failures.len())]
+            });
+        }
         Ok(())
     }
 
@@ -757,6 +808,9 @@ impl ReplayBuffer {
             ));
         }
         buffer.successes = buffer.slots.iter().filter(|e| e.success).count();
+        buffer.failures = (0..buffer.slots.len())
+            .filter(|&i| buffer.slots[i].is_terminal_failure())
+            .collect();
         if buffer.successes as u64 != successes {
             return Err(ReplayError::Corrupt(format!(
                 "header counts {successes} successes, records hold {}",

@@ -212,6 +212,9 @@ pub struct Trainer {
     /// Ours, `learning.exploit_avoid_repeats`: the images the greedy steps acted from in this
     /// episode, and their actions; `None` in an episode that does not avoid repeats.
     repeats: Option<RepeatMemory>,
+    /// Ours, `replay.failure_share`: the experiences of each minibatch of this episode drawn
+    /// from the terminal failures.
+    batch_failures: usize,
     // Reused buffers.
     obs: Vec<f32>,
     batch_obs: Vec<f32>,
@@ -312,6 +315,7 @@ impl Trainer {
             counters: Counters::default(),
             time: TimeSplit::default(),
             repeats: None,
+            batch_failures: 0,
             obs: vec![0.0; frame],
             batch_obs: vec![0.0; batch * frame],
             batch_next: vec![0.0; batch * frame],
@@ -415,13 +419,19 @@ impl Trainer {
     ///   (timeouts as truncation), n-step returns after the episode, `learning_steps`
     ///   (`update.steps_per_action`), `learn` (hard target updates), `learn_step` (Double DQN
     ///   and the n-step discounts);
-    /// - the repeat-avoiding greedy steps (`learning.exploit_avoid_repeats`): `exploit_action`.
+    /// - the repeat-avoiding greedy steps (`learning.exploit_avoid_repeats`): `exploit_action`;
+    /// - the minibatches' share of terminal failures (`replay.failure_share`): `learn_step`.
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
         let p_exploit = self.exploit_probability(k);
         // Ours: the learning rate of this episode's minibatch steps (`learning.lr_decay`,
         // `lr_fall`).
         self.adam.config.lr = self.config.learning.learning_rate_at(k);
+        // Ours: the minibatches' share of terminal failures (`replay.failure_share`).
+        self.batch_failures = self
+            .config
+            .replay
+            .failures_per_batch(k, self.config.learning.batch_size);
         let mut clock = EpisodeClock::default();
 
         // Line 3: a fresh training scene, reproducible from (seed, k).
@@ -725,7 +735,7 @@ impl Trainer {
     /// Ours: makes the run go on with `config`, for `train --fork`, which may differ from the
     /// run's config only in the fields [`TrainConfig::with_fork_fields_of`] names (the caller
     /// checks that). Allowed only when every episode played so far has the same scene, learning
-    /// rate, greedy rule (`learning.exploit_avoid_repeats`) and steps an action under both, so
+    /// rate, greedy rule (`learning.exploit_avoid_repeats`), minibatch draws (`replay.failure_share`) and steps an action under both, so
     /// that the run is then, bit for bit, the one `config` would have made from the start
     /// (nothing else in a run reads those fields). On an error nothing changes; the error names
     /// the first episode that differs.
@@ -760,6 +770,17 @@ impl Trainer {
                      learning.exploit_avoid_repeats, so the run could not be that config's run: \
                      set learning.exploit_avoid_repeats_after to {} or more, or start the run \
                      again",
+                    self.counters.episodes
+                )));
+            }
+            let batch = self.config.learning.batch_size;
+            let (old, new) = (
+                self.config.replay.failures_per_batch(k, batch),
+                config.replay.failures_per_batch(k, batch),
+            );
+            if old != new {
+                return Err(TrainError::Fork(format!(
+                    "episode {k}, already played, would have drawn {new} terminal failures a                      minibatch instead of {old} under the new replay.failure_share, so the run                      could not be that config's run: set replay.failure_share_after to {} or                      more, or start the run again",
                     self.counters.episodes
                 )));
             }
@@ -850,7 +871,12 @@ impl Trainer {
     fn learn_step(&mut self, sync_target: bool) -> (f32, f32, Duration, Duration) {
         let n = self.config.learning.batch_size as usize;
         self.replay
-            .sample_indices(n, &mut self.rng.sample, &mut self.batch_idx)
+            .sample_indices_with_failures(
+                n,
+                self.batch_failures,
+                &mut self.rng.sample,
+                &mut self.batch_idx,
+            )
             .expect("learning starts only with a non-empty buffer");
         // Store states, not pixels: x_t and x_{t+1} are rendered again from their states.
         self.relabel_batch();
