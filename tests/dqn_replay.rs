@@ -266,12 +266,12 @@ fn minibatches_draw_their_failure_share_from_the_terminal_failures() {
     let mut tag = 0.0;
     for round in 0..40u32 {
         let len = 1 + (rng.next_u32() % 9) as usize;
-        let success = rng.next_u32() % 3 == 0;
+        let success = rng.next_u32().is_multiple_of(3);
         let mut episode: Vec<Experience> = (0..len).map(|i| tagged(tag + i as f32)).collect();
         // The episode's end is terminal (a collision or a success); every fifth also ends an
         // earlier experience (as n-step returns mark the last n).
         episode[len - 1].terminal = true;
-        if round % 5 == 0 {
+        if round.is_multiple_of(5) {
             episode[0].terminal = true;
         }
         tag += len as f32;
