@@ -315,45 +315,41 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
         e.contains(&format!("episode {changed}, already played")),
         "{e}"
     );
-    let mut decayed_early = variant(4);
-    decayed_early.learning.lr_decay_after = 2;
-    let e = refuse(decayed_early);
-    assert!(
-        e.contains("episode 3, already played") && e.contains("rate"),
-        "{e}"
-    );
-    let mut fell_early = variant(4);
-    fell_early.learning.lr_fall_after = 2;
-    let e = refuse(fell_early);
-    assert!(
-        e.contains("episode 3, already played") && e.contains("rate"),
-        "{e}"
-    );
-    let mut stepped_early = variant(4);
-    stepped_early.update.late_steps_after = 3;
-    let e = refuse(stepped_early);
-    assert!(
-        e.contains("episode 4, already played") && e.contains("late_steps_after to 4"),
-        "{e}"
-    );
-    let mut sampled_early = variant(4);
-    sampled_early.replay.failure_share_after = 2;
-    let e = refuse(sampled_early);
-    assert!(
-        e.contains("episode 3, already played") && e.contains("failure_share_after to 4"),
-        "{e}"
-    );
-    let mut avoiding_early = variant(4);
-    avoiding_early.learning.exploit_avoid_repeats_after = 1;
-    let e = refuse(avoiding_early);
-    assert!(
-        e.contains("episode 2, already played") && e.contains("exploit_avoid_repeats_after to 4"),
-        "{e}"
-    );
-    let mut other = variant(4);
-    other.learning.gamma = 0.9;
-    let e = refuse(other);
-    assert!(e.contains("gamma"), "{e}");
+    // Each later field started too early, and a field outside those a fork may change: the
+    // error names the first episode played that would change, and what to set.
+    type Change = fn(&mut TrainConfig);
+    let cases: [(Change, &[&str]); 6] = [
+        (
+            |c| c.learning.lr_decay_after = 2,
+            &["episode 3, already played", "rate"],
+        ),
+        (
+            |c| c.learning.lr_fall_after = 2,
+            &["episode 3, already played", "rate"],
+        ),
+        (
+            |c| c.update.late_steps_after = 3,
+            &["episode 4, already played", "late_steps_after to 4"],
+        ),
+        (
+            |c| c.replay.failure_share_after = 2,
+            &["episode 3, already played", "failure_share_after to 4"],
+        ),
+        (
+            |c| c.learning.exploit_avoid_repeats_after = 1,
+            &[
+                "episode 2, already played",
+                "exploit_avoid_repeats_after to 4",
+            ],
+        ),
+        (|c| c.learning.gamma = 0.9, &["gamma"]),
+    ];
+    for (i, (change, want)) in cases.iter().enumerate() {
+        let mut c = variant(4);
+        change(&mut c);
+        let e = refuse(c);
+        assert!(want.iter().all(|w| e.contains(w)), "case {i}: {e}");
+    }
     assert!(!refused.exists());
 
     let out = temp_dir("fork", "out");
