@@ -449,9 +449,9 @@ pub struct LearningConfig {
     /// the stall (docs/experiments/rl.md); acting so in training keeps the stall's repeated
     /// experiences out of the buffer and stores the alternatives' outcomes instead. Only the
     /// greedy steps are remembered (not the exploration samples). Measured (the eightfold-rate
-    /// recipe with it from episode 1,501, seed 7): worse, 71 % against 80 % of 1,500 scenes with
-    /// 2 obstacles, and its greedy policy stalls more (the stall no longer reaches the buffer,
-    /// so it is never learned away), so no recipe uses it. `false` (the default, the paper):
+    /// recipe with it from episode 1,501, 1,500 scenes with 2 obstacles): worse on seed 7 (71
+    /// against 80 %; its greedy policy stalls more, as the stall no longer reaches the buffer to
+    /// be learned away), level on seed 9 (75 against 75 %), so no recipe uses it. `false` (the default, the paper):
     /// plain argmax, and the field is left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub exploit_avoid_repeats: bool,
