@@ -735,8 +735,9 @@ impl Trainer {
     /// Ours: makes the run go on with `config`, for `train --fork`, which may differ from the
     /// run's config only in the fields [`TrainConfig::with_fork_fields_of`] names (the caller
     /// checks that). Allowed only when every episode played so far has the same scene, learning
-    /// rate, greedy rule (`learning.exploit_avoid_repeats`), minibatch draws (`replay.failure_share`) and steps an action under both, so
-    /// that the run is then, bit for bit, the one `config` would have made from the start
+    /// rate, greedy rule (`learning.exploit_avoid_repeats`), minibatch draws
+    /// (`replay.failure_share`) and steps an action under both, so that the run is then, bit
+    /// for bit, the one `config` would have made from the start
     /// (nothing else in a run reads those fields). On an error nothing changes; the error names
     /// the first episode that differs.
     pub fn fork_into(&mut self, config: TrainConfig) -> Result<(), TrainError> {
