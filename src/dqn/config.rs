@@ -451,8 +451,8 @@ pub struct LearningConfig {
     /// greedy steps are remembered (not the exploration samples). Measured (the eightfold-rate
     /// recipe with it from episode 1,501, 1,500 scenes with 2 obstacles): worse on seed 7 (71
     /// against 80 %; its greedy policy stalls more, as the stall no longer reaches the buffer to
-    /// be learned away), level on seed 9 (75 against 75 %), so no recipe uses it. `false` (the default, the paper):
-    /// plain argmax, and the field is left out of serialised configs.
+    /// be learned away), level on seed 9 (75 against 75 %), so no recipe uses it. `false` (the
+    /// default, the paper): plain argmax, and the field is left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub exploit_avoid_repeats: bool,
     /// The episode after which `exploit_avoid_repeats` acts (0: from the first), so that a

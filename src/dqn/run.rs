@@ -139,9 +139,10 @@ pub fn start(
 /// Ours: starts a new run in `opts.dir` (which must not exist or be empty) from the last
 /// training state of the run in `src`, going on with `config`, which may differ from `src`'s
 /// config only in the fields [`TrainConfig::with_fork_fields_of`] names (`[scenes]`, the
-/// episode budget, the learning-rate decay, the repeat-avoiding greedy steps, the late
-/// minibatch steps an action). Allowed only when every episode `src` has played has the same
-/// scene, learning rate, greedy rule and steps an action under `config`
+/// episode budget, the learning-rate changes, the repeat-avoiding greedy steps, the
+/// minibatches' share of terminal failures, the late minibatch steps an action). Allowed only
+/// when every episode `src` has played has the same scene, learning rate, greedy rule,
+/// minibatch draws and steps an action under `config`
 /// ([`Trainer::fork_into`]), so the new run is, bit for bit, the run `config` makes from
 /// nothing (its `timing.json` aside), for a fraction of the time: a variant of a curriculum
 /// that acts from episode N on can branch off a run saved at N. The new directory

@@ -243,6 +243,48 @@ pub struct Trainer {
     wall_at_start: f64,
 }
 
+/// A per-episode setting `train --fork` may change only after the episodes already played
+/// ([`Trainer::fork_into`]): what it decides, the config field that changes it and the one
+/// that sets where it starts, and its value in episode `k` under a config.
+struct ForkSchedule {
+    what: &'static str,
+    field: &'static str,
+    after: &'static str,
+    at: fn(&TrainConfig, u32) -> String,
+}
+
+/// The settings of [`ForkSchedule`], checked in this order.
+const FORK_SCHEDULES: [ForkSchedule; 4] = [
+    ForkSchedule {
+        what: "learned at the rate",
+        field: "learning-rate changes (learning.lr_decay, lr_fall)",
+        after: "learning.lr_decay_after (and lr_fall_after)",
+        at: |c, k| c.learning.learning_rate_at(k).to_string(),
+    },
+    ForkSchedule {
+        what: "avoided repeats in its greedy steps:",
+        field: "learning.exploit_avoid_repeats",
+        after: "learning.exploit_avoid_repeats_after",
+        at: |c, k| c.learning.avoids_repeats_at(k).to_string(),
+    },
+    ForkSchedule {
+        what: "drawn terminal failures a minibatch:",
+        field: "replay.failure_share",
+        after: "replay.failure_share_after",
+        at: |c, k| {
+            c.replay
+                .failures_per_batch(k, c.learning.batch_size)
+                .to_string()
+        },
+    },
+    ForkSchedule {
+        what: "run minibatch steps an action:",
+        field: "update.late_steps_per_action",
+        after: "update.late_steps_after",
+        at: |c, k| c.update.steps_per_action_at(k).to_string(),
+    },
+];
+
 impl Trainer {
     /// Algorithm 1, lines 1–2: networks θᵖ = θᵗ from the run seed, an empty buffer.
     pub fn new(config: TrainConfig) -> Result<Trainer, TrainError> {
@@ -753,50 +795,16 @@ impl Trainer {
                      fork at an earlier state, or start it again"
                 )));
             }
-            let (old, new) = (
-                self.config.learning.learning_rate_at(k),
-                config.learning.learning_rate_at(k),
-            );
-            if old != new {
-                return Err(TrainError::Fork(format!(
-                    "episode {k}, already played, would have learned at the rate {new} instead \
-                     of {old} under the new learning-rate decay, so the run could not be that \
-                     config's run: start the decay after episode {}, or start the run again",
-                    self.counters.episodes
-                )));
-            }
-            if self.config.learning.avoids_repeats_at(k) != config.learning.avoids_repeats_at(k) {
-                return Err(TrainError::Fork(format!(
-                    "episode {k}, already played, would have acted otherwise under the new \
-                     learning.exploit_avoid_repeats, so the run could not be that config's run: \
-                     set learning.exploit_avoid_repeats_after to {} or more, or start the run \
-                     again",
-                    self.counters.episodes
-                )));
-            }
-            let batch = self.config.learning.batch_size;
-            let (old, new) = (
-                self.config.replay.failures_per_batch(k, batch),
-                config.replay.failures_per_batch(k, batch),
-            );
-            if old != new {
-                return Err(TrainError::Fork(format!(
-                    "episode {k}, already played, would have drawn {new} terminal failures a                      minibatch instead of {old} under the new replay.failure_share, so the run                      could not be that config's run: set replay.failure_share_after to {} or                      more, or start the run again",
-                    self.counters.episodes
-                )));
-            }
-            let (old, new) = (
-                self.config.update.steps_per_action_at(k),
-                config.update.steps_per_action_at(k),
-            );
-            if old != new {
-                return Err(TrainError::Fork(format!(
-                    "episode {k}, already played, would have run {new} minibatch steps an \
-                     action instead of {old} under the new update.late_steps_per_action, so \
-                     the run could not be that config's run: set update.late_steps_after to \
-                     {} or more, or start the run again",
-                    self.counters.episodes
-                )));
+            for check in &FORK_SCHEDULES {
+                let (old, new) = ((check.at)(&self.config, k), (check.at)(&config, k));
+                if old != new {
+                    return Err(TrainError::Fork(format!(
+                        "episode {k}, already played, would have {} {new} instead of {old} under \
+                         the new {}, so the run could not be that config's run: set {} to {} or \
+                         more, or start the run again",
+                        check.what, check.field, check.after, self.counters.episodes
+                    )));
+                }
             }
         }
         self.config = config;
