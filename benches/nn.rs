@@ -11,7 +11,8 @@
 //! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread, and
 //!   `fc{1,2}/{forward,backward}_b32_1thread` on a batch of 32 (criterion reports elements/s =
 //!   FLOP/s, nominal: `2·Cout·Ho·Wo·Cin·k·k` per convolution, `2·n·out·in` per linear product);
-//! - `fma_peak/1thread`: one core's f32 FMA peak at the kernels' vector width (AVX2, 8 lanes),
+//! - `fma_peak/1thread`: one core's f32 FMA peak at the kernels' widest vector on this CPU
+//!   (AVX-512, 16 lanes, where present, else AVX2, 8 lanes),
 //!   and `fma_peak/2threads`: the same loop on both threads of a 2-thread pool at once (the
 //!   2-core peak the step is measured against).
 //!
@@ -162,6 +163,19 @@ fn narrow(c: &mut Criterion) {
 /// (conv2–6), once for conv1's (weight gradient only, as in the network). Then fc1 and fc2 on a
 /// batch of 32: 2·n·in·out per forward, twice per backward (weight and input gradient; the
 /// network computes fc1's input gradient too, to pass it to conv6).
+/// The time of `iters` calls of `f` on the thread of `pool`, entered once (the network's layers
+/// run inside its pool: handing each call to the pool's thread and back cost up to half of a
+/// layer's time on a machine that wakes threads slowly, AMD EPYC family 26).
+fn in_pool(pool: &rayon::ThreadPool, iters: u64, mut f: impl FnMut() + Send) -> Duration {
+    pool.install(|| {
+        let t = std::time::Instant::now();
+        for _ in 0..iters {
+            f();
+        }
+        t.elapsed()
+    })
+}
+
 fn layers(c: &mut Criterion) {
     let shapes = [
         (3, 128, 128, 16, 5, 2, 2),
@@ -191,7 +205,12 @@ fn layers(c: &mut Criterion) {
         let mut group = c.benchmark_group(format!("conv{}", i + 1));
         group.throughput(Throughput::Elements(fwd_flops));
         group.bench_function("forward_1thread", |b| {
-            b.iter(|| pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true)))
+            // Inside the pool, as the network's calls: one `install` per batch of iterations.
+            b.iter_custom(|iters| {
+                in_pool(&pool, iters, || {
+                    conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true)
+                })
+            })
         });
         let (mut col, mut dcol) = (vec![0.0; block], vec![0.0; block]);
         // The weight gradient in the transposed form the network accumulates over a group's
@@ -226,38 +245,49 @@ fn layers(c: &mut Criterion) {
         let flops = (2 * n * fin * fout) as u64;
         let mut group = c.benchmark_group(name);
         group.throughput(Throughput::Elements(flops));
+        // In the 1-thread pool, as the convolutions' forward (the products' `run_halves` would
+        // otherwise take both threads of the global pool).
         group.bench_function("forward_b32_1thread", |b| {
-            b.iter(|| linear_forward(&x, &wt, &bias, n, fin, fout, &mut y, relu))
+            b.iter_custom(|iters| {
+                in_pool(&pool, iters, || {
+                    linear_forward(&x, &wt, &bias, n, fin, fout, &mut y, relu)
+                })
+            })
         });
         let (mut dw, mut db, mut dx) = (vec![0.0; wt.len()], vec![0.0; fout], vec![0.0; n * fin]);
         let mut dy = uniform(&mut rng, n * fout);
         group.throughput(Throughput::Elements(2 * flops));
         group.bench_function("backward_b32_1thread", |b| {
-            b.iter(|| {
-                linear_backward(
-                    &x,
-                    &wt,
-                    n,
-                    fin,
-                    fout,
-                    None,
-                    &mut dy,
-                    &mut dw,
-                    &mut db,
-                    Some(&mut dx),
-                )
+            b.iter_custom(|iters| {
+                in_pool(&pool, iters, || {
+                    linear_backward(
+                        &x,
+                        &wt,
+                        n,
+                        fin,
+                        fout,
+                        None,
+                        &mut dy,
+                        &mut dw,
+                        &mut db,
+                        Some(&mut dx),
+                    )
+                })
             })
         });
         group.finish();
     }
 }
 
-/// The machine's f32 FMA peak, the yardstick for the GFLOP/s above: 12 independent 8-lane
-/// (AVX2, 256-bit: the widest vector the kernels use; no AVX-512 kernel exists) FMA chains,
-/// enough to hide the FMA latency, 2·8·12 FLOP per iteration.
+/// The machine's f32 FMA peak, the yardstick for the GFLOP/s above, at the widest vector the
+/// kernels use on this CPU: 24 independent 16-lane FMA chains (AVX-512, 512-bit) where the CPU
+/// has AVX-512F, else 12 of 8 lanes (AVX2, 256-bit); enough to hide the FMA latency,
+/// 2 · lanes · chains FLOP per iteration.
 /// - `fma_peak/1thread`: on the calling thread (one core);
 /// - `fma_peak/2threads`: one copy on each thread of a 2-thread pool at the same time
-///   (`broadcast`), both counted: the 2-core peak that `train_step_*` is read against.
+///   (`broadcast`), both counted: the 2-core peak that `train_step_*` is read against;
+/// - `fma_peak_avx2/1thread`, where the CPU has AVX-512F: the AVX2 loop, for the ratio of the
+///   two widths on this CPU.
 ///
 /// The same 2-core figure from two processes:
 /// `cargo bench --bench nn --no-run`, then run the printed `target/release/deps/nn-*` binary
@@ -285,27 +315,63 @@ fn fma_peak(c: &mut Criterion) {
         unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
         out[0]
     }
+    #[target_feature(enable = "avx512f")]
+    unsafe fn chains512(x: f32) -> f32 {
+        let mut acc = [_mm512_set1_ps(x); 24];
+        let (b, d) = (_mm512_set1_ps(0.999_999), _mm512_set1_ps(1e-7));
+        for _ in 0..ITERS {
+            for a in &mut acc {
+                *a = _mm512_fmadd_ps(*a, b, d);
+            }
+        }
+        let mut s = _mm512_setzero_ps();
+        for a in acc {
+            s = _mm512_add_ps(s, a);
+        }
+        _mm512_reduce_add_ps(s)
+    }
+    let wide = rearrange::nn::gemm::avx512();
     if !rearrange::nn::gemm::avx2_fma() {
         return;
     }
+    // FLOP per call, and the loop, at the widest width.
+    let flop = if wide {
+        ITERS * 24 * 32
+    } else {
+        ITERS * 12 * 16
+    };
+    let run = move || {
+        // SAFETY: AVX-512F where `wide`, else AVX2 and FMA (checked above).
+        unsafe {
+            if wide {
+                chains512(std::hint::black_box(1.0))
+            } else {
+                chains(std::hint::black_box(1.0))
+            }
+        }
+    };
     let mut group = c.benchmark_group("fma_peak");
-    group.throughput(Throughput::Elements(ITERS * 12 * 16));
-    group.bench_function("1thread", |b| {
-        // SAFETY: AVX2 and FMA are present (checked above).
-        b.iter(|| unsafe { chains(std::hint::black_box(1.0)) })
-    });
+    group.throughput(Throughput::Elements(flop));
+    group.bench_function("1thread", |b| b.iter(run));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    group.throughput(Throughput::Elements(2 * ITERS * 12 * 16));
+    group.throughput(Throughput::Elements(2 * flop));
     group.bench_function("2threads", |b| {
-        b.iter(|| {
-            // SAFETY: as above. `broadcast` runs the closure once on each of the 2 threads.
-            pool.broadcast(|_| unsafe { chains(std::hint::black_box(1.0)) })
-        })
+        // `broadcast` runs the closure once on each of the 2 threads.
+        b.iter(|| pool.broadcast(|_| run()))
     });
     group.finish();
+    if wide {
+        let mut group = c.benchmark_group("fma_peak_avx2");
+        group.throughput(Throughput::Elements(ITERS * 12 * 16));
+        group.bench_function("1thread", |b| {
+            // SAFETY: AVX2 and FMA are present (checked above).
+            b.iter(|| unsafe { chains(std::hint::black_box(1.0)) })
+        });
+        group.finish();
+    }
 }
 
 #[cfg(not(target_arch = "x86_64"))]

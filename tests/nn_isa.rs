@@ -4,8 +4,9 @@
 //! and the dense layers' products), conv2–6's input gradient as a direct correlation
 //! (`nn::conv_dx`, which must also equal the product and scatter), the transposes and the even/odd split the products read
 //! (`nn::transpose`), and the pooling (`nn::pool`); their paths are [`Isa::ALL`]: portable
-//! (scalar) and AVX2 (+ FMA for the product). There is no AVX-512 path in the crate: the tests print whether this CPU has
-//! AVX-512F, so a note on a machine that has it can say the path ran nowhere.
+//! (scalar), AVX2 (+ FMA for the product) and AVX-512 (the product and `conv_dx` with 16-lane
+//! vectors; the rest runs the AVX2 code there). The tests compare the paths this CPU has and
+//! print which those are, so a note on a machine without AVX-512F can say that path ran nowhere.
 //!
 //! Each path is compared with [`Gemm::naive`] on the production shapes (each convolution's
 //! forward blocks and input-gradient blocks, with the strides the network uses) and on awkward
@@ -17,7 +18,7 @@ use crate::bits;
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{BACKWARD_BLOCK, BLOCK, ConvGeom, col_ld, dw_ld};
-use rearrange::nn::gemm::{AView, Gemm, GemmARows, GemmRows, Isa, RowStarts, force_isa};
+use rearrange::nn::gemm::{AView, Gemm, GemmARows, GemmRows, Isa, RowStarts, Seg, force_isa};
 use rearrange::nn::transpose::{transpose_into, transpose_naive};
 use rearrange::nn::{Arch, Layer, QNet};
 
@@ -27,22 +28,17 @@ fn uniform(rng: &mut Pcg64, n: usize, lo: f32, hi: f32) -> Vec<f32> {
         .collect()
 }
 
-/// Says which paths run here, and that AVX-512 has none.
+/// Says which paths run here and which this CPU cannot run (compared nowhere in this run).
 fn note_paths() -> Vec<Isa> {
     let available = Isa::available();
-    #[cfg(target_arch = "x86_64")]
-    let avx512 = std::is_x86_feature_detected!("avx512f");
-    #[cfg(not(target_arch = "x86_64"))]
-    let avx512 = false;
     eprintln!(
-        "gemm paths compared: {available:?} (detected: {:?}); skipped: {:?}. AVX-512: the crate \
-         has no AVX-512 path; this CPU {} AVX-512F.",
+        "gemm paths compared: {available:?} (detected: {:?}); not on this CPU, so not compared: \
+         {:?}",
         Isa::detected(),
         Isa::ALL
             .iter()
             .filter(|i| !available.contains(i))
             .collect::<Vec<_>>(),
-        if avx512 { "has" } else { "does not have" }
     );
     available
 }
@@ -230,8 +226,10 @@ fn gemm_paths_agree_on_production_shapes() {
 fn gemm_paths_agree_on_awkward_shapes() {
     let paths = note_paths();
     let mut rng = Pcg64::seed_from_u64(45);
-    for m in [1, 2, 3, 4, 5, 6, 7, 11, 13, 64, 65] {
-        for n in [1, 5, 8, 9, 16, 17, 23, 31, 40, 129] {
+    // n: the AVX2 strips (16, 8, the scalar edge) and the AVX-512 ones (tall up to 32, wide up
+    // to 64, the last vector masked); m: both paths' tile heights (up to 6, and up to 12).
+    for m in [1, 2, 3, 4, 5, 6, 7, 11, 13, 25, 64, 65] {
+        for n in [1, 5, 8, 9, 16, 17, 23, 31, 32, 33, 40, 64, 65, 129] {
             for k in [0, 1, 2, 3, 27, 75, 577] {
                 let transposed = (m + n + k) % 2 == 1;
                 let relu = (m + 2 * n + k) % 3 != 0;
@@ -333,6 +331,7 @@ fn gemm_rows_paths_agree() {
                 },
                 b: &padded[oy * row_step..],
                 offs: &offs,
+                cols: Seg::WHOLE,
                 ldc: g.hw_out(),
                 init: &bias,
                 relu: true,
@@ -381,6 +380,7 @@ fn gemm_rows_paths_agree() {
                     },
                     b: &b,
                     offs: &offs,
+                    cols: Seg::WHOLE,
                     ldc,
                     init: &init,
                     relu: (m + k) % 2 == 0,
@@ -423,6 +423,7 @@ fn gemm_a_rows_paths_agree() {
             k: g.wo,
             a: &padded[oy * row_step..],
             a_offs: &offs,
+            a_cols: Seg::WHOLE,
             b: &dyt,
             ldb: cp,
             ldc: cp,
@@ -462,6 +463,7 @@ fn gemm_a_rows_paths_agree() {
                         k,
                         a: &a,
                         a_offs: &a_offs,
+                        a_cols: Seg::WHOLE,
                         b: &b,
                         ldb,
                         ldc,
@@ -498,6 +500,7 @@ fn gemm_a_rows_refuses_a_short_row_table() {
         k: 0,
         a: &[0.0; 4],
         a_offs: &a_offs,
+        a_cols: Seg::WHOLE,
         b: &[],
         ldb: 8,
         ldc: 8,
@@ -744,6 +747,7 @@ fn gemm_rows_refuses_a_table_past_b() {
             },
             b: &b,
             offs: &offs,
+            cols: Seg::WHOLE,
             ldc: 8,
             init: &[],
             relu: false,
@@ -789,6 +793,11 @@ fn conv_input_gradient_paths_agree_with_the_product_and_scatter() {
         (2, 64, 8, 2, 1, 0),
         (4, 17, 32, 3, 3, 1),
         (14, 70, 8, 4, 3, 1),
+        // 16-pixel vectors (AVX-512): three to a row, and 10, 22 and 26 channels (tiles of 12,
+        // 8, 6, 4 and 2).
+        (10, 6, 48, 3, 3, 1),
+        (26, 9, 16, 5, 3, 1),
+        (22, 4, 64, 2, 5, 2),
     ] {
         geoms.push(ConvGeom::new(cin, h, w, cout, k, 1, pad));
     }

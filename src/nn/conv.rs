@@ -23,7 +23,7 @@
 
 use super::conv_dx;
 use super::ftz;
-use super::gemm::{AView, Gemm, GemmARows, GemmRows, RowStarts};
+use super::gemm::{AView, Gemm, GemmARows, GemmRows, RowStarts, Seg};
 use super::transpose::{deinterleave, transpose_into};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
@@ -388,29 +388,39 @@ pub fn conv_forward(
         OFFSETS.with(|offs| {
             let mut offs = offs.borrow_mut();
             let offs = offs.of(g);
+            let product = |b0: usize, cols: Seg, n: usize| GemmRows {
+                m: g.cout,
+                n,
+                k: kd,
+                a: AView {
+                    data: weight,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &padded[b0..],
+                offs,
+                cols,
+                ldc: hw,
+                init: &bias[..g.cout],
+                relu,
+                accumulate: false,
+            };
+            if q0.is_multiple_of(g.wo) && q1.is_multiple_of(g.wo) && g.wo.is_multiple_of(16) {
+                // The part's whole output rows as one product: B's columns in segments of `wo`
+                // pixels, a padded row apart, so its tiles span output rows.
+                let p = product((q0 / g.wo) * row_step, Seg::new(g.wo, row_step), q1 - q0);
+                // SAFETY: this product only writes columns [q0, q1) of each of the Cout rows of
+                // `out` (row stride hw, at least Cout·hw long: asserted above); the parts'
+                // column ranges are disjoint, and `out` is exclusively borrowed during the join.
+                unsafe { p.run_raw(base.add(q0)) };
+                return;
+            }
             // One product per output-row segment: its im2col rows are contiguous in `padded`.
             for_each_segment(g.wo, q0, q1, |_, oy, ox0, ox1| {
-                let product = GemmRows {
-                    m: g.cout,
-                    n: ox1 - ox0,
-                    k: kd,
-                    a: AView {
-                        data: weight,
-                        rs: kd,
-                        cs: 1,
-                    },
-                    b: &padded[oy * row_step + ox0..],
-                    offs,
-                    ldc: hw,
-                    init: &bias[..g.cout],
-                    relu,
-                    accumulate: false,
-                };
+                let p = product(oy * row_step + ox0, Seg::WHOLE, ox1 - ox0);
                 // SAFETY: this segment only writes columns [oy·wo + ox0, oy·wo + ox1) of each
-                // of the Cout rows of `out` (row stride hw, at least Cout·hw long: asserted
-                // above); the parts' column ranges are disjoint, and `out` is exclusively
-                // borrowed during the join.
-                unsafe { product.run_raw(base.add(oy * g.wo + ox0)) };
+                // of the Cout rows of `out` (as above).
+                unsafe { p.run_raw(base.add(oy * g.wo + ox0)) };
             });
         });
     };
@@ -697,17 +707,15 @@ pub fn conv_backward(
     // Column blocks of at most BACKWARD_BLOCK outputs keep col in cache; the weight gradient's
     // chains continue from block to block, so its sums run over the pixels in order. The input
     // gradient follows, for the whole image.
-    // A strided convolution reads its im2col rows in place from the input's padded phases (the
-    // gather of `im2col` is slow at stride 2), one product per output-row segment; a stride-1
-    // one keeps `im2col`'s row copies (its rows of 8–32 pixels would make short products).
-    let phased = g.stride > 1;
+    // The weight-gradient product reads its im2col rows in place from the input's zero-padded
+    // phases ([`GemmARows`]): a block that starts at an output row's start as one product whose
+    // `A` columns run over its whole output rows ([`Seg`]: `wo` pixels, a padded row apart);
+    // else one product per output-row segment (strided layers) or `im2col`'s row copies.
     BACKWARD_SCRATCH.with(|scratch| {
         let (dyt, padded, offs) = &mut *scratch.borrow_mut();
         grow(dyt, BACKWARD_BLOCK.min(hw) * cp);
-        if phased {
-            grow(padded, padded_len(g));
-            pad_input(x, g, padded);
-        }
+        grow(padded, padded_len(g));
+        pad_input(x, g, padded);
         let row_step = g.stride * phase_width(g);
         let mut p0 = 0;
         while p0 < hw {
@@ -716,24 +724,29 @@ pub fn conv_backward(
             // dyᵀ of the block (n × cp): the B of the weight-gradient product.
             transpose_into(&dy[p0..], g.cout, n, hw, dyt, cp);
             // dWᵀ += col · dyᵀ: each element's fma chain runs over the pixels in order.
-            if phased {
-                let padded = &padded[..];
-                let offs = offs.of(g);
-                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
-                    GemmARows {
-                        m: kd,
-                        n: cp,
-                        k: ox1 - ox0,
-                        a: &padded[oy * row_step + ox0..],
-                        a_offs: offs,
-                        b: &dyt[off * cp..],
-                        ldb: cp,
-                        ldc: cp,
-                        init: &[],
-                        relu: false,
-                        accumulate: true,
-                    }
+            let padded = &padded[..];
+            let offs = offs.of(g);
+            let product = |a0: usize, a_cols: Seg, off: usize, k: usize| GemmARows {
+                m: kd,
+                n: cp,
+                k,
+                a: &padded[a0..],
+                a_offs: offs,
+                a_cols,
+                b: &dyt[off * cp..],
+                ldb: cp,
+                ldc: cp,
+                init: &[],
+                relu: false,
+                accumulate: true,
+            };
+            if p0.is_multiple_of(g.wo) {
+                product((p0 / g.wo) * row_step, Seg::new(g.wo, row_step), 0, n)
                     .run(&mut dweight_t[..kd * cp]);
+            } else if g.stride > 1 {
+                for_each_segment(g.wo, p0, p1, |off, oy, ox0, ox1| {
+                    product(oy * row_step + ox0, Seg::WHOLE, off, ox1 - ox0)
+                        .run(&mut dweight_t[..kd * cp]);
                 });
             } else {
                 im2col(x, g, p0, p1, col);

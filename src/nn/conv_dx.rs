@@ -22,7 +22,9 @@
 //!
 //! The work: tiles of `R` input channels × `NV` 8-pixel vectors (6 × 2 = 12 accumulators, 2
 //! loads of `dy` and one broadcast of `W` at a time: the 16 AVX registers), one tap at a time,
-//! the chain over `co` in registers, then added into `dx`.
+//! the chain over `co` in registers, then added into `dx`. On the AVX-512 path, where rows are
+//! whole 16-pixel vectors (conv2–5), the tiles hold up to 12 channels × 2 such vectors (24 of
+//! the 32 registers); conv6's rows of 8 take the AVX2 tiles there.
 
 use super::conv::{BACKWARD_BLOCK, ConvGeom, grow, pad_input, padded_len};
 use super::gemm::{Isa, current_isa, tile_height};
@@ -87,10 +89,17 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
         taps.into_iter().map(|(_, t)| t).collect()
     };
     let orders: Vec<Vec<Tap>> = (0..h).map(taps_of).collect();
-    // Vectors of 8 pixels (row, column) in row order, paired within each run of rows that add
-    // the taps in one order.
+    let isa = current_isa();
+    // Vectors of 16 pixels on the AVX-512 path where rows hold whole ones (conv2–5), else of 8.
+    let lanes = if isa == Isa::Avx512 && w.is_multiple_of(16) {
+        16
+    } else {
+        8
+    };
+    // The vectors (row, column) in row order, paired within each run of rows that add the taps
+    // in one order.
     let vecs: Vec<(usize, usize)> = (0..h)
-        .flat_map(|qy| (0..w).step_by(8).map(move |qx| (qy, qx)))
+        .flat_map(|qy| (0..w).step_by(lanes).map(move |qx| (qy, qx)))
         .collect();
     let groups: Vec<Group> = vecs
         .chunk_by(|a, b| orders[a.0] == orders[b.0])
@@ -111,6 +120,7 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
         wp,
         plane: h * w,
         w,
+        lanes,
     };
     // The unsafe tiles' bounds, once for every channel.
     for grp in &groups {
@@ -119,16 +129,30 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
             "tile out of bounds"
         );
     }
-    let isa = current_isa();
     let mut ci0 = 0;
     while ci0 < g.cin {
-        // The product's row-tile heights (the channel count is even, so every tile is whole):
-        // 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4, 64 = 10 × 6 + 4.
-        let r = tile_height(g.cin - ci0);
+        // The channel-tile heights (the channel count is even, so every tile is whole): the
+        // product's on the AVX2 path, 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4, 64 = 10 × 6 + 4; up to
+        // 12 with 16-pixel vectors, 16 = 12 + 4, 32 = 12 + 12 + 8, 64 = 5 × 12 + 4.
+        let r = if lanes == 16 {
+            tall_height(g.cin - ci0)
+        } else {
+            tile_height(g.cin - ci0)
+        };
         for grp in &groups {
             ctx.tile(isa, r, ci0, grp, &orders[grp.row], dx);
         }
         ci0 += r;
+    }
+}
+
+/// The channel-tile height of the 16-pixel tiles when `rem` (even) channels are left: 12, 8, 6,
+/// 4 or 2. No sum depends on it.
+fn tall_height(rem: usize) -> usize {
+    match rem {
+        12.. => 12,
+        10 => 6,
+        r => r,
     }
 }
 
@@ -140,7 +164,8 @@ struct Tap {
     off: usize,
 }
 
-/// One or two 8-pixel vectors `(row, column)` whose rows add the taps of `row` in one order.
+/// One or two vectors of [`Ctx::lanes`] pixels `(row, column)` whose rows add the taps of `row`
+/// in one order.
 struct Group {
     row: usize,
     vecs: [(usize, usize); 2],
@@ -162,6 +187,8 @@ struct Ctx<'a> {
     /// Floats per channel plane of `dx`, and per row.
     plane: usize,
     w: usize,
+    /// Pixels per vector: 16 (the AVX-512 tiles) or 8.
+    lanes: usize,
 }
 
 impl Ctx<'_> {
@@ -169,18 +196,37 @@ impl Ctx<'_> {
     /// added into `dx`.
     fn tile(&self, isa: Isa, r: usize, ci0: usize, grp: &Group, taps: &[Tap], dx: &mut [f32]) {
         debug_assert!(self.fits(grp, taps, ci0 + r, dx.len()));
+        let dxp = dx.as_mut_ptr();
         match isa {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU has AVX2 and FMA (`current_isa` admits only available paths); every
+            // SAFETY: the CPU has AVX-512F (`current_isa` admits only available paths); every
             // access is inside the bounds [`input_grad`] checked ([`Ctx::fits`]) for all channels.
-            Isa::Avx2Fma => unsafe {
+            Isa::Avx512 if self.lanes == 16 => unsafe {
                 match (r, grp.nv) {
-                    (6, 2) => x86::tile::<6, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
-                    (6, _) => x86::tile::<6, 1>(self, ci0, grp, taps, dx.as_mut_ptr()),
-                    (4, 2) => x86::tile::<4, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
-                    (4, _) => x86::tile::<4, 1>(self, ci0, grp, taps, dx.as_mut_ptr()),
-                    (_, 2) => x86::tile::<2, 2>(self, ci0, grp, taps, dx.as_mut_ptr()),
-                    _ => x86::tile::<2, 1>(self, ci0, grp, taps, dx.as_mut_ptr()),
+                    (12, 2) => x512::tile::<12, 2>(self, ci0, grp, taps, dxp),
+                    (12, _) => x512::tile::<12, 1>(self, ci0, grp, taps, dxp),
+                    (8, 2) => x512::tile::<8, 2>(self, ci0, grp, taps, dxp),
+                    (8, _) => x512::tile::<8, 1>(self, ci0, grp, taps, dxp),
+                    (6, 2) => x512::tile::<6, 2>(self, ci0, grp, taps, dxp),
+                    (6, _) => x512::tile::<6, 1>(self, ci0, grp, taps, dxp),
+                    (4, 2) => x512::tile::<4, 2>(self, ci0, grp, taps, dxp),
+                    (4, _) => x512::tile::<4, 1>(self, ci0, grp, taps, dxp),
+                    (_, 2) => x512::tile::<2, 2>(self, ci0, grp, taps, dxp),
+                    _ => x512::tile::<2, 1>(self, ci0, grp, taps, dxp),
+                }
+            },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 and FMA (`current_isa` admits only available paths, and
+            // the AVX-512 path has both); every access is inside the bounds [`input_grad`]
+            // checked ([`Ctx::fits`]) for all channels.
+            Isa::Avx2Fma | Isa::Avx512 => unsafe {
+                match (r, grp.nv) {
+                    (6, 2) => x86::tile::<6, 2>(self, ci0, grp, taps, dxp),
+                    (6, _) => x86::tile::<6, 1>(self, ci0, grp, taps, dxp),
+                    (4, 2) => x86::tile::<4, 2>(self, ci0, grp, taps, dxp),
+                    (4, _) => x86::tile::<4, 1>(self, ci0, grp, taps, dxp),
+                    (_, 2) => x86::tile::<2, 2>(self, ci0, grp, taps, dxp),
+                    _ => x86::tile::<2, 1>(self, ci0, grp, taps, dxp),
                 }
             },
             _ => self.tile_portable(r, ci0, grp, taps, dx),
@@ -194,10 +240,10 @@ impl Ctx<'_> {
         let weights = (self.cout - 1) * self.kd + last_ci * self.kk + self.kk <= self.weight.len();
         weights
             && grp.vecs[..grp.nv].iter().all(|&(qy, qx)| {
-                last_ci * self.plane + qy * self.w + qx + 8 <= dx_len
+                last_ci * self.plane + qy * self.w + qx + self.lanes <= dx_len
                     && taps.iter().all(|tap| {
                         let base = qy * self.wp + qx + tap.off;
-                        (self.cout - 1) * self.plane_p + base + 8 <= self.dyp.len()
+                        (self.cout - 1) * self.plane_p + base + self.lanes <= self.dyp.len()
                     })
             })
     }
@@ -209,16 +255,17 @@ impl Ctx<'_> {
                 for (ti, tap) in taps.iter().enumerate() {
                     let base = qy * self.wp + qx + tap.off;
                     let wi = ci * self.kk + tap.t;
-                    let mut acc = [0.0f32; 8];
+                    let mut acc = [0.0f32; 16];
+                    let acc = &mut acc[..self.lanes];
                     for co in 0..self.cout {
                         let wv = self.weight[co * self.kd + wi];
-                        let d = &self.dyp[co * self.plane_p + base..][..8];
+                        let d = &self.dyp[co * self.plane_p + base..][..self.lanes];
                         for (a, &dv) in acc.iter_mut().zip(d) {
                             *a = wv.mul_add(dv, *a);
                         }
                     }
                     let o = ci * self.plane + qy * self.w + qx;
-                    for (x, a) in dx[o..o + 8].iter_mut().zip(acc) {
+                    for (x, &a) in dx[o..o + self.lanes].iter_mut().zip(&*acc) {
                         *x = if ti == 0 { 0.0 + a } else { *x + a };
                     }
                 }
@@ -278,6 +325,66 @@ mod x86 {
                             _mm256_loadu_ps(p)
                         };
                         _mm256_storeu_ps(p, _mm256_add_ps(before, a));
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x512 {
+    use super::{Ctx, Group, Tap};
+    use std::arch::x86_64::*;
+
+    /// `R` channels × `NV` vectors of 16 pixels: `R·NV` chains per tap (at most 24 of the 32
+    /// registers), then added into `dx`; the AVX2 tile's order.
+    ///
+    /// # Safety
+    /// AVX-512F is available; every access is inside the slices (checked by the caller for
+    /// 16-pixel vectors).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) unsafe fn tile<const R: usize, const NV: usize>(
+        c: &Ctx,
+        ci0: usize,
+        grp: &Group,
+        taps: &[Tap],
+        dx: *mut f32,
+    ) {
+        let wpt = c.weight.as_ptr();
+        let dpt = c.dyp.as_ptr();
+        let dxo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.w + grp.vecs[v].1);
+        let dyo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.wp + grp.vecs[v].1);
+        for (ti, tap) in taps.iter().enumerate() {
+            let mut acc = [[_mm512_setzero_ps(); NV]; R];
+            // SAFETY (the whole block): inside the bounds the caller checked.
+            unsafe {
+                let wrow = wpt.add(ci0 * c.kk + tap.t);
+                let drow = dpt.add(tap.off);
+                for co in 0..c.cout {
+                    let d = drow.add(co * c.plane_p);
+                    let mut dv = [_mm512_setzero_ps(); NV];
+                    for (v, x) in dv.iter_mut().enumerate() {
+                        *x = _mm512_loadu_ps(d.add(dyo[v]));
+                    }
+                    let wr = wrow.add(co * c.kd);
+                    for (j, row) in acc.iter_mut().enumerate() {
+                        let b = _mm512_set1_ps(*wr.add(j * c.kk));
+                        for (a, &x) in row.iter_mut().zip(&dv) {
+                            *a = _mm512_fmadd_ps(b, x, *a);
+                        }
+                    }
+                }
+                for (j, row) in acc.iter().enumerate() {
+                    for (v, &a) in row.iter().enumerate() {
+                        let p = dx.add((ci0 + j) * c.plane + dxo[v]);
+                        // The first tap: 0 + value, as added into a zeroed dx.
+                        let before = if ti == 0 {
+                            _mm512_setzero_ps()
+                        } else {
+                            _mm512_loadu_ps(p)
+                        };
+                        _mm512_storeu_ps(p, _mm512_add_ps(before, a));
                     }
                 }
             }

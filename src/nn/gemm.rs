@@ -12,7 +12,8 @@
 //! successive products into one `C` form one chain per element, whatever their split)
 //!
 //! in exactly that order, by every code path (the AVX2 tiles of 6, 4 or 2 rows by 16 or 8
-//! columns, the scalar edge, the portable fallback and [`Gemm::naive`]), so the result is
+//! columns and their scalar edge, the AVX-512 tiles of up to 12 rows by up to 64 columns, the
+//! portable fallback and [`Gemm::naive`]), so the result is
 //! bit-identical whichever path or blocking computes an element ([`Isa`] names the paths;
 //! `tests/nn_isa.rs` compares them). Every product of the network is one: the convolutions'
 //! forward (`W · col`), input gradient (`Wᵀ · dy`) and weight gradient (`dWᵀ += col · dyᵀ`,
@@ -93,6 +94,11 @@ pub struct GemmRows<'a> {
     pub b: &'a [f32],
     /// Start of each row of `B` in `b` (at least `k` entries).
     pub offs: &'a RowStarts,
+    /// Where column `j` of a row of `B` lies from the row's start: a convolution reads whole
+    /// output rows of its padded input at once this way ([`Seg::WHOLE`]: at `j`). A segment
+    /// length other than [`Seg::WHOLE`]'s must be a multiple of 16 (the vectors of a tile then
+    /// never straddle two segments).
+    pub cols: Seg,
     /// Row stride of `C`.
     pub ldc: usize,
     pub init: &'a [f32],
@@ -118,6 +124,10 @@ pub struct GemmARows<'a> {
     pub a: &'a [f32],
     /// Start of each row of `A` in `a` (at least `m` entries).
     pub a_offs: &'a RowStarts,
+    /// Where column `l` of a row of `A` lies from the row's start ([`Seg::WHOLE`]: at `l`): a
+    /// convolution's weight gradient reads the im2col rows of whole output rows at once this
+    /// way, straight from the padded input.
+    pub a_cols: Seg,
     /// Row-major `k × n`, row stride `ldb`.
     pub b: &'a [f32],
     pub ldb: usize,
@@ -162,6 +172,38 @@ impl RowStarts {
 /// The largest of `offs` (0 for none): the bound [`RowStarts`] keeps and [`Table`] checks.
 fn largest(offs: &[usize]) -> usize {
     offs.iter().copied().max().unwrap_or(0)
+}
+
+/// Columns in segments: column `j` of a row lies at `(j / len)·step + j % len` from the row's
+/// start, so a product can read several output rows of a convolution at once (each `len`
+/// pixels wide, `step` floats apart in the zero-padded input). [`Seg::WHOLE`] is one unbroken
+/// row (`j` at `j`). No element's sum depends on it: it only says where an element is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Seg {
+    /// Columns per segment (at least 1).
+    pub len: usize,
+    /// Floats from the start of one segment to the next.
+    pub step: usize,
+}
+
+impl Seg {
+    /// One segment: column `j` at `j`.
+    pub const WHOLE: Seg = Seg {
+        len: usize::MAX,
+        step: 0,
+    };
+
+    /// Segments of `len` columns, `step` floats apart.
+    pub fn new(len: usize, step: usize) -> Seg {
+        assert!(len > 0, "a segment holds at least one column");
+        Seg { len, step }
+    }
+
+    /// Where column `j` lies from the row's start.
+    #[inline(always)]
+    pub fn at(self, j: usize) -> usize {
+        (j / self.len) * self.step + j % self.len
+    }
 }
 
 /// Where row `l` of `B` (or row `i` of `A`) starts in its slice.
@@ -227,8 +269,12 @@ struct Spec<'a, RA, RB> {
     a: &'a [f32],
     arows: RA,
     acs: usize,
+    /// `A(i, l)` at `arows.at(i) + acs·aseg.at(l)`.
+    aseg: Seg,
     b: &'a [f32],
     rows: RB,
+    /// `B(l, j)` at `rows.at(l) + bseg.at(j)`.
+    bseg: Seg,
     ldc: usize,
     init: &'a [f32],
     relu: bool,
@@ -258,10 +304,22 @@ impl<RA: Rows, RB: Rows> Spec<'_, RA, RB> {
         if let Some(len) = self.arows.table_len() {
             assert!(len >= m, "fewer A row offsets than m");
         }
+        assert!(
+            self.bseg == Seg::WHOLE || (self.bseg.len.is_multiple_of(16) && self.bseg.len > 0),
+            "B's column segments must be a multiple of 16 long"
+        );
+        assert!(
+            self.aseg.len > 0,
+            "A's column segments must be at least 1 long"
+        );
         if k > 0 {
-            let a_last = self.arows.last(m) + (k - 1) * self.acs;
+            // Both segment maps increase with the column, so the last column is the farthest.
+            let a_last = self.arows.last(m) + self.aseg.at(k - 1) * self.acs;
             assert!(a_last < self.a.len(), "A view out of bounds");
-            assert!(self.rows.last(k) + n <= self.b.len(), "B out of bounds");
+            assert!(
+                self.rows.last(k) + self.bseg.at(n - 1) < self.b.len(),
+                "B out of bounds"
+            );
         }
         assert!((m - 1) * self.ldc + n <= c_len, "C out of bounds");
     }
@@ -272,7 +330,7 @@ impl<RA: Rows, RB: Rows> Spec<'_, RA, RB> {
     }
 
     /// The path [`force_isa`] set on this thread, else the detected one ([`Isa::detected`]):
-    /// AVX2 + FMA where the CPU has it, else portable.
+    /// the widest the CPU has.
     ///
     /// # Safety
     /// [`Spec::check`] has passed, and `c` is valid as [`Gemm::run_raw`] requires.
@@ -292,6 +350,9 @@ impl<RA: Rows, RB: Rows> Spec<'_, RA, RB> {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the CPU has AVX2 and FMA; bounds as documented and checked.
             Isa::Avx2Fma => unsafe { x86::gemm(self, c) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX-512F; bounds as documented and checked.
+            Isa::Avx512 => unsafe { x512::gemm(self, c) },
             // SAFETY: as above.
             _ => unsafe { self.portable(c) },
         }
@@ -307,8 +368,8 @@ impl<RA: Rows, RB: Rows> Spec<'_, RA, RB> {
                     self.start(i)
                 };
                 for l in 0..self.k {
-                    let av = self.a[self.arows.at(i) + l * self.acs];
-                    s = av.mul_add(self.b[self.rows.at(l) + j], s);
+                    let av = self.a[self.arows.at(i) + self.aseg.at(l) * self.acs];
+                    s = av.mul_add(self.b[self.rows.at(l) + self.bseg.at(j)], s);
                 }
                 c[i * self.ldc + j] = if self.relu { s.max(0.0) } else { s };
             }
@@ -328,10 +389,10 @@ impl<RA: Rows, RB: Rows> Spec<'_, RA, RB> {
                 row.fill(self.start(i));
             }
             for l in 0..self.k {
-                let av = self.a[self.arows.at(i) + l * self.acs];
+                let av = self.a[self.arows.at(i) + self.aseg.at(l) * self.acs];
                 let b0 = self.rows.at(l);
-                for (cv, &bv) in row.iter_mut().zip(&self.b[b0..b0 + n]) {
-                    *cv = av.mul_add(bv, *cv);
+                for (j, cv) in row.iter_mut().enumerate() {
+                    *cv = av.mul_add(self.b[b0 + self.bseg.at(j)], *cv);
                 }
             }
             if self.relu {
@@ -402,8 +463,10 @@ impl Gemm<'_> {
             a: self.a.data,
             arows: Strided(self.a.rs),
             acs: self.a.cs,
+            aseg: Seg::WHOLE,
             b: self.b,
             rows: Strided(self.ldb),
+            bseg: Seg::WHOLE,
             ldc: self.ldc,
             init: self.init,
             relu: self.relu,
@@ -454,8 +517,10 @@ impl GemmRows<'_> {
             a: self.a.data,
             arows: Strided(self.a.rs),
             acs: self.a.cs,
+            aseg: Seg::WHOLE,
             b: self.b,
             rows: Table(self.offs),
+            bseg: self.cols,
             ldc: self.ldc,
             init: self.init,
             relu: self.relu,
@@ -474,8 +539,10 @@ impl GemmARows<'_> {
             a: self.a,
             arows: Table(self.a_offs),
             acs: 1,
+            aseg: self.a_cols,
             b: self.b,
             rows: Strided(self.ldb),
+            bseg: Seg::WHOLE,
             ldc: self.ldc,
             init: self.init,
             relu: self.relu,
@@ -505,22 +572,29 @@ pub(crate) fn tile_height(rem: usize) -> usize {
 }
 
 /// An instruction-set path of [`Gemm`]. Every path computes every element in the order of the
-/// module docs, so they agree bit for bit. There is no AVX-512 path.
+/// module docs, so they agree bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
     /// Scalar fused multiply-adds, row by row: any CPU.
     Portable,
     /// The AVX2 + FMA microkernels (x86-64 with both features).
     Avx2Fma,
+    /// The AVX-512 microkernels (x86-64 with AVX-512F besides AVX2 + FMA): 16-lane vectors in
+    /// 32 registers, the last vector of a tile masked to the columns left (so no scalar edge).
+    /// The transposes, the pooling and conv6's input gradient (rows of 8) take the AVX2 code.
+    Avx512,
 }
 
 impl Isa {
     /// Every path, portable first.
-    pub const ALL: [Isa; 2] = [Isa::Portable, Isa::Avx2Fma];
+    pub const ALL: [Isa; 3] = [Isa::Portable, Isa::Avx2Fma, Isa::Avx512];
 
-    /// The path production code takes on this CPU: AVX2 + FMA where present, else portable.
+    /// The path production code takes on this CPU: the widest it has (AVX-512, else AVX2 + FMA,
+    /// else portable).
     pub fn detected() -> Isa {
-        if avx2_fma() {
+        if avx512() {
+            Isa::Avx512
+        } else if avx2_fma() {
             Isa::Avx2Fma
         } else {
             Isa::Portable
@@ -532,7 +606,14 @@ impl Isa {
         match self {
             Isa::Portable => true,
             Isa::Avx2Fma => avx2_fma(),
+            Isa::Avx512 => avx512(),
         }
+    }
+
+    /// Whether the path may run the AVX2 code (the AVX2 and AVX-512 paths; the kernels without
+    /// an AVX-512 version of their own run it on both).
+    pub fn has_avx2(self) -> bool {
+        matches!(self, Isa::Avx2Fma | Isa::Avx512)
     }
 
     /// The paths this CPU can run, portable first.
@@ -566,6 +647,18 @@ pub fn current_isa() -> Isa {
     FORCED.with(Cell::get).unwrap_or_else(Isa::detected)
 }
 
+/// Whether the AVX-512 path runs on this CPU (AVX-512F, AVX2 and FMA).
+pub fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f") && avx2_fma()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Whether the AVX2 + FMA path runs on this CPU.
 pub fn avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -580,7 +673,7 @@ pub fn avx2_fma() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{MR, NR, ROW_MAJOR_ORDER_MAX_N, Rows, Spec, tile_height};
+    use super::{MR, NR, ROW_MAJOR_ORDER_MAX_N, Rows, Seg, Spec, tile_height};
     use std::arch::x86_64::*;
 
     /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns, in one of two orders
@@ -660,8 +753,10 @@ mod x86 {
             a,
             arows,
             acs,
+            aseg,
             b,
             rows: brows,
+            bseg,
             ldc,
             relu,
             accumulate,
@@ -675,9 +770,12 @@ mod x86 {
             a,
             acs,
             rows,
-            // SAFETY (both): column j of B and row i, column j of C are in bounds.
-            b: unsafe { b.as_ptr().add(j) },
+            aseg,
+            b: b.as_ptr(),
             brows,
+            // Each vector lies inside one segment of B's columns (j is a multiple of the
+            // vector width, and so is a segment's length).
+            voff: std::array::from_fn(|v| bseg.at(j + 8 * v)),
             c: unsafe { c.add(i * ldc + j) },
             ldc,
             start,
@@ -696,7 +794,7 @@ mod x86 {
                 (MR, 8) => tile::<R, MR, 1>(&t),
                 (4, 8) => tile::<R, 4, 1>(&t),
                 (_, 8) => tile::<R, 2, 1>(&t),
-                _ => edge(&t, w),
+                _ => edge(&t, w, |jj| bseg.at(j + jj)),
             }
         }
     }
@@ -710,7 +808,10 @@ mod x86 {
         /// `A`'s column stride.
         acs: usize,
         rows: [usize; MR],
+        aseg: Seg,
         b: *const f32,
+        /// Where each vector of the tile's columns lies from the start of a row of `B`.
+        voff: [usize; 2],
         brows: R,
         c: *mut f32,
         ldc: usize,
@@ -732,8 +833,10 @@ mod x86 {
             a,
             acs,
             rows,
+            aseg,
             b,
             brows,
+            voff,
             c,
             ldc,
             start,
@@ -755,22 +858,30 @@ mod x86 {
             }
         }
         let rows: [*const f32; R] = std::array::from_fn(|r| ap.wrapping_add(rows[r]));
-        for l in 0..k {
-            // SAFETY: row l of B has the tile's columns; A(rows[r], l) is in bounds.
-            unsafe {
-                let brow = b.add(brows.at(l));
-                let mut bv = [_mm256_setzero_ps(); NV];
-                for (v, x) in bv.iter_mut().enumerate() {
-                    *x = _mm256_loadu_ps(brow.add(8 * v));
-                }
-                let off = l * acs;
-                for r in 0..R {
-                    let av = _mm256_broadcast_ss(&*rows[r].add(off));
-                    for v in 0..NV {
-                        acc[r][v] = _mm256_fmadd_ps(av, bv[v], acc[r][v]);
+        // The reduction segment by segment of A's columns (one segment unless `aseg` says
+        // otherwise), l in order.
+        let (mut l0, mut seg_base) = (0, 0);
+        while l0 < k {
+            let l1 = k.min(l0.saturating_add(aseg.len));
+            for l in l0..l1 {
+                // SAFETY: row l of B has the tile's columns; A(rows[r], l) is in bounds.
+                unsafe {
+                    let brow = b.add(brows.at(l));
+                    let mut bv = [_mm256_setzero_ps(); NV];
+                    for (v, x) in bv.iter_mut().enumerate() {
+                        *x = _mm256_loadu_ps(brow.add(voff[v]));
+                    }
+                    let off = seg_base + (l - l0) * acs;
+                    for r in 0..R {
+                        let av = _mm256_broadcast_ss(&*rows[r].add(off));
+                        for v in 0..NV {
+                            acc[r][v] = _mm256_fmadd_ps(av, bv[v], acc[r][v]);
+                        }
                     }
                 }
             }
+            seg_base += aseg.step * acs;
+            l0 = l1;
         }
         let zero = _mm256_setzero_ps();
         for (r, row) in acc.iter().enumerate().take(mr) {
@@ -785,7 +896,7 @@ mod x86 {
 
     /// Fewer than 8 columns: scalar FMAs in the same order.
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn edge<B: Rows>(t: &Tile<B>, w: usize) {
+    unsafe fn edge<B: Rows>(t: &Tile<B>, w: usize, bcol: impl Fn(usize) -> usize) {
         for r in 0..t.mr {
             for jj in 0..w {
                 let mut s = if t.accumulate {
@@ -794,13 +905,270 @@ mod x86 {
                 } else {
                     t.start[r]
                 };
+                let bj = bcol(jj);
                 for l in 0..t.k {
                     // SAFETY: as in `tile`.
-                    let bv = unsafe { *t.b.add(t.brows.at(l) + jj) };
-                    s = t.a[t.rows[r] + l * t.acs].mul_add(bv, s);
+                    let bv = unsafe { *t.b.add(t.brows.at(l) + bj) };
+                    s = t.a[t.rows[r] + t.aseg.at(l) * t.acs].mul_add(bv, s);
                 }
                 // SAFETY: C row r, column jj of the tile.
                 unsafe { *t.c.add(r * t.ldc + jj) = if t.relu { s.max(0.0) } else { s } };
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x512 {
+    use super::{Rows, Seg, Spec, tile_height};
+    use std::arch::x86_64::*;
+
+    /// The most rows of a tile (12 × 2 vectors = 24 accumulators).
+    const MR: usize = 12;
+
+    /// Whether a product this wide takes the tall tiles (up to 12 rows × 2 vectors, 32 columns)
+    /// rather than the wide ones (up to 6 rows × 4 vectors, 64 columns): each keeps 24 of the 32
+    /// registers accumulating.
+    fn tall(n: usize) -> bool {
+        n <= 32
+    }
+
+    /// The height of the next tall tile when `rem` rows are left: 12, 8, 4 or 2 (the last row
+    /// repeated in a tile that holds fewer). No sum depends on it.
+    fn tall_height(rem: usize) -> usize {
+        if rem >= 12 {
+            12
+        } else if rem >= 7 {
+            8
+        } else if rem >= 3 {
+            4
+        } else {
+            2
+        }
+    }
+
+    /// Tiles of 16-lane vectors, the last masked to the columns left, in one of the two orders
+    /// of the AVX2 path (no element's sum depends on either).
+    ///
+    /// # Safety
+    /// AVX-512F is present; [`Spec::check`] has passed; `c` as [`super::Gemm::run_raw`] requires.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) unsafe fn gemm<RA: Rows, R: Rows>(g: &Spec<RA, R>, c: *mut f32) {
+        let Spec {
+            m, n, accumulate, ..
+        } = *g;
+        let tall = tall(n);
+        let width = if tall { 32 } else { 64 };
+        let strip = |j: usize| width.min(n - j);
+        let height = |i: usize| {
+            let h = if tall {
+                tall_height(m - i)
+            } else {
+                tile_height(m - i)
+            };
+            (h, h.min(m - i))
+        };
+        if accumulate || (n <= super::ROW_MAJOR_ORDER_MAX_N && m > n) {
+            let mut i = 0;
+            while i < m {
+                let (h, mr) = height(i);
+                let mut j = 0;
+                while j < n {
+                    let w = strip(j);
+                    unsafe { run_tile(g, c, i, h, mr, j, w) };
+                    j += w;
+                }
+                i += mr;
+            }
+        } else {
+            let mut j = 0;
+            while j < n {
+                let w = strip(j);
+                let mut i = 0;
+                while i < m {
+                    let (h, mr) = height(i);
+                    unsafe { run_tile(g, c, i, h, mr, j, w) };
+                    i += mr;
+                }
+                j += w;
+            }
+        }
+    }
+
+    /// The tile of `C` at rows `i..i + mr` (height `h`) and columns `j..j + w` (`w` ≤ 64).
+    ///
+    /// # Safety
+    /// As [`gemm`]; the tile is inside `C`.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn run_tile<RA: Rows, R: Rows>(
+        g: &Spec<RA, R>,
+        c: *mut f32,
+        i: usize,
+        h: usize,
+        mr: usize,
+        j: usize,
+        w: usize,
+    ) {
+        let Spec {
+            k,
+            a,
+            arows,
+            acs,
+            aseg,
+            b,
+            rows: brows,
+            bseg,
+            ldc,
+            relu,
+            accumulate,
+            ..
+        } = *g;
+        let rows: [usize; MR] = std::array::from_fn(|r| arows.at(i + r.min(mr - 1)));
+        let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
+        let tail = w % 16;
+        let t = Tile {
+            k,
+            a,
+            acs,
+            rows,
+            aseg,
+            b: b.as_ptr(),
+            brows,
+            // Each vector lies inside one segment of B's columns (j is a multiple of the
+            // vector width, and so is a segment's length).
+            voff: std::array::from_fn(|v| bseg.at(j + 16 * v)),
+            c: unsafe { c.add(i * ldc + j) },
+            ldc,
+            start,
+            mr,
+            relu,
+            accumulate,
+            mask: if tail == 0 { !0 } else { (1u16 << tail) - 1 },
+        };
+        let nv = w.div_ceil(16);
+        // SAFETY: A rows and B columns j..j+w are in bounds (checked by the caller), and the
+        // masked last vector touches no column past w; C rows i..i+mr, columns j..j+w are the
+        // caller's; this CPU has AVX-512F (the caller's contract).
+        unsafe {
+            match (h, nv) {
+                (12, 2) => tile::<R, 12, 2>(&t),
+                (12, _) => tile::<R, 12, 1>(&t),
+                (8, 2) => tile::<R, 8, 2>(&t),
+                (8, _) => tile::<R, 8, 1>(&t),
+                (6, 4) => tile::<R, 6, 4>(&t),
+                (6, 3) => tile::<R, 6, 3>(&t),
+                (6, 2) => tile::<R, 6, 2>(&t),
+                (6, _) => tile::<R, 6, 1>(&t),
+                (4, 4) => tile::<R, 4, 4>(&t),
+                (4, 3) => tile::<R, 4, 3>(&t),
+                (4, 2) => tile::<R, 4, 2>(&t),
+                (4, _) => tile::<R, 4, 1>(&t),
+                (_, 4) => tile::<R, 2, 4>(&t),
+                (_, 3) => tile::<R, 2, 3>(&t),
+                (_, 2) => tile::<R, 2, 2>(&t),
+                _ => tile::<R, 2, 1>(&t),
+            }
+        }
+    }
+
+    /// One tile of `C`, as the AVX2 path's `Tile`, with the mask of its last vector's columns.
+    #[derive(Clone, Copy)]
+    struct Tile<'a, R> {
+        k: usize,
+        a: &'a [f32],
+        acs: usize,
+        rows: [usize; MR],
+        aseg: Seg,
+        b: *const f32,
+        /// Where each vector of the tile's columns lies from the start of a row of `B`.
+        voff: [usize; 4],
+        brows: R,
+        c: *mut f32,
+        ldc: usize,
+        start: [f32; MR],
+        mr: usize,
+        relu: bool,
+        accumulate: bool,
+        /// The columns of the last vector that the tile holds (all 16 if the width is whole).
+        mask: u16,
+    }
+
+    /// One `R × 16·NV` tile (at most 16·NV columns: the last vector masked): `NV` vectors of `B`
+    /// per row `l`, one broadcast of `A` per tile row, `R·NV` accumulators (at most 24, with
+    /// `NV` loads and a broadcast: within the 32 registers).
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[inline]
+    unsafe fn tile<B: Rows, const R: usize, const NV: usize>(t: &Tile<B>) {
+        let Tile {
+            k,
+            a,
+            acs,
+            rows,
+            aseg,
+            b,
+            brows,
+            voff,
+            c,
+            ldc,
+            start,
+            mr,
+            relu,
+            accumulate,
+            mask,
+        } = *t;
+        let masks: [u16; NV] = std::array::from_fn(|v| if v + 1 == NV { mask } else { !0 });
+        let ap = a.as_ptr();
+        let mut acc = [[_mm512_setzero_ps(); NV]; R];
+        for (r, (row, &s)) in acc.iter_mut().zip(&start).enumerate() {
+            if accumulate {
+                let cr = c.wrapping_add(r.min(mr - 1) * ldc);
+                for (v, x) in row.iter_mut().enumerate() {
+                    // SAFETY: C row min(r, mr − 1), the tile's columns of vector v.
+                    *x = unsafe { _mm512_maskz_loadu_ps(masks[v], cr.add(16 * v)) };
+                }
+            } else {
+                *row = [_mm512_set1_ps(s); NV];
+            }
+        }
+        let rows: [*const f32; R] = std::array::from_fn(|r| ap.wrapping_add(rows[r]));
+        // The reduction segment by segment of A's columns, l in order (as the AVX2 tile).
+        let (mut l0, mut seg_base) = (0, 0);
+        while l0 < k {
+            let l1 = k.min(l0.saturating_add(aseg.len));
+            for l in l0..l1 {
+                // SAFETY: row l of B has the tile's columns (the last vector masked to them);
+                // A(rows[r], l) is in bounds.
+                unsafe {
+                    let brow = b.add(brows.at(l));
+                    let mut bv = [_mm512_setzero_ps(); NV];
+                    for (v, x) in bv.iter_mut().enumerate() {
+                        *x = if v + 1 == NV {
+                            _mm512_maskz_loadu_ps(mask, brow.add(voff[v]))
+                        } else {
+                            _mm512_loadu_ps(brow.add(voff[v]))
+                        };
+                    }
+                    let off = seg_base + (l - l0) * acs;
+                    for r in 0..R {
+                        let av = _mm512_set1_ps(*rows[r].add(off));
+                        for v in 0..NV {
+                            acc[r][v] = _mm512_fmadd_ps(av, bv[v], acc[r][v]);
+                        }
+                    }
+                }
+            }
+            seg_base += aseg.step * acs;
+            l0 = l1;
+        }
+        let zero = _mm512_setzero_ps();
+        for (r, row) in acc.iter().enumerate().take(mr) {
+            for (v, &x) in row.iter().enumerate() {
+                // max(x, 0) returns 0 for NaN, as f32::max(x, 0.0) does.
+                let y = if relu { _mm512_max_ps(x, zero) } else { x };
+                // SAFETY: C row r, the tile's columns of vector v.
+                unsafe { _mm512_mask_storeu_ps(c.add(r * ldc + 16 * v), masks[v], y) };
             }
         }
     }

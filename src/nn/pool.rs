@@ -2,12 +2,12 @@
 //! output `C×⌊H/2⌋×⌊W/2⌋`; within a window the first maximum in row-major order wins.
 //!
 //! The network's pooling ([`maxpool_forward_argmax`], [`maxpool_backward_argmax`]) takes 8
-//! windows at a time with AVX2 on the AVX2 path ([`Isa`], [`current_isa`]): the same
+//! windows at a time with AVX2 on the AVX2 and AVX-512 paths ([`Isa`](super::gemm::Isa), [`current_isa`]): the same
 //! comparisons and selects as the scalar code, so the same bits (`tests/nn_isa.rs` compares
 //! the paths).
 
 use super::ftz;
-use super::gemm::{Isa, current_isa};
+use super::gemm::current_isa;
 
 /// Forward: `out[c, oy, ox] = max(x[c, 2oy + dy, 2ox + dx])`.
 pub fn maxpool_forward(x: &[f32], c: usize, h: usize, w: usize, out: &mut [f32]) {
@@ -123,7 +123,7 @@ pub fn maxpool_forward_argmax(
             let (dst, di) = (&mut dst[row.clone()], &mut di[row]);
             let mut done = 0;
             #[cfg(target_arch = "x86_64")]
-            if isa == Isa::Avx2Fma {
+            if isa.has_avx2() {
                 // SAFETY: `current_isa` gives only paths this CPU runs; the rows hold
                 // 2·wo ≤ w inputs.
                 done = unsafe { x86::forward_row(r0, r1, dst, di) };
@@ -171,7 +171,7 @@ pub fn maxpool_backward_argmax(
             let y = relu_out.map(|y| &y[row.clone()]);
             let mut done = 0;
             #[cfg(target_arch = "x86_64")]
-            if isa == Isa::Avx2Fma {
+            if isa.has_avx2() {
                 // SAFETY: `current_isa` gives only paths this CPU runs; g, k, y hold wo entries and
                 // d0, d1 w ≥ 2·wo.
                 done = unsafe { x86::backward_row(g, k, y, d0, d1) };

@@ -34,9 +34,9 @@ pub fn transpose_into(
         Isa::Portable => blocked_scalar(src, rows, cols, lds, dst, ldd),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `current_isa` gives only paths this CPU runs; the bounds were checked by `check`.
-        Isa::Avx2Fma => unsafe { x86::transpose(src, rows, cols, lds, dst, ldd) },
+        Isa::Avx2Fma | Isa::Avx512 => unsafe { x86::transpose(src, rows, cols, lds, dst, ldd) },
         #[cfg(not(target_arch = "x86_64"))]
-        Isa::Avx2Fma => unreachable!("no AVX2 path off x86-64"),
+        Isa::Avx2Fma | Isa::Avx512 => unreachable!("no AVX2 path off x86-64"),
     }
     for out in dst.chunks_exact_mut(ldd) {
         out[rows..].fill(0.0);
@@ -78,7 +78,7 @@ pub fn deinterleave(src: &[f32], even: &mut [f32], odd: &mut [f32]) {
     );
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2Fma {
+    if isa.has_avx2() {
         // SAFETY: `current_isa` gives only paths this CPU runs; the lengths were checked.
         done = unsafe { x86::deinterleave(src, even, odd) };
     }
