@@ -303,7 +303,9 @@ fn gemm_paths_agree_on_awkward_shapes() {
 
 /// [`GemmRows`] (`B` by a table of row starts): the implicit-im2col forward segments of the
 /// production convolutions that take that path (conv1–conv5: padded input phases, one output
-/// row of 64, 32 or 16 columns), and awkward shapes with scattered, repeated and descending row starts.
+/// row of 64, 32 or 16 columns, and each column part's whole rows as one product with
+/// [`Seg`]mented columns, as the network runs them), and awkward shapes with scattered, repeated
+/// and descending row starts and with segments of 16 or 32 columns.
 #[test]
 fn gemm_rows_paths_agree() {
     use rearrange::nn::conv::{implicit_im2col, implicit_offsets, padded_len, phase_width};
@@ -347,6 +349,87 @@ fn gemm_rows_paths_agree() {
         }
     }
     assert_eq!(production, 5 * 3, "conv1–conv5 take the implicit path");
+    // The network's forward: each column part's whole output rows as one product, B's columns
+    // in segments of `wo`, a padded row apart.
+    for g in production_convs().iter().filter(|g| implicit_im2col(g)) {
+        let kd = g.kdim();
+        let padded = uniform(&mut rng, padded_len(g), 0.0, 1.0);
+        let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
+        let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
+        let mut offs = Vec::new();
+        implicit_offsets(g, &mut offs);
+        let offs = RowStarts::new(offs);
+        let row_step = g.stride * phase_width(g);
+        for part in 0..2 {
+            let (q0, q1) = g.part(part);
+            assert!(
+                q0 % g.wo == 0 && q1 % g.wo == 0,
+                "{g:?} parts are whole rows"
+            );
+            let product = GemmRows {
+                m: g.cout,
+                n: q1 - q0,
+                k: kd,
+                a: AView {
+                    data: &w,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &padded[(q0 / g.wo) * row_step..],
+                offs: &offs,
+                cols: Seg::new(g.wo, row_step),
+                ldc: g.hw_out(),
+                init: &bias,
+                relu: true,
+                accumulate: false,
+            };
+            check_paths(
+                &format!("conv {g:?} implicit part {part}"),
+                &product,
+                (g.cout - 1) * g.hw_out() + q1 - q0,
+                &paths,
+            );
+        }
+    }
+    // Segmented columns: segments of 16 or 32 columns, packed or apart, n ending inside a
+    // segment or a vector.
+    for (len, gap) in [(16, 0), (16, 3), (32, 21)] {
+        for m in [1, 6, 7, 13, 32] {
+            for n in [16, 17, 31, 48, 65, 100] {
+                let k = 1 + (m + n) % 12;
+                let cols = Seg::new(len, len + gap);
+                let blen = 64 + cols.at(n - 1) + 1;
+                let b = uniform(&mut rng, blen, -1.0, 1.0);
+                let offs: Vec<usize> = (0..k).map(|l| (l * 13) % 64).collect();
+                let offs = RowStarts::new(offs);
+                let a = uniform(&mut rng, m * k, -1.0, 1.0);
+                let init = uniform(&mut rng, m, -1.0, 1.0);
+                let product = GemmRows {
+                    m,
+                    n,
+                    k,
+                    a: AView {
+                        data: &a,
+                        rs: k,
+                        cs: 1,
+                    },
+                    b: &b,
+                    offs: &offs,
+                    cols,
+                    ldc: n + 1,
+                    init: &init,
+                    relu: m % 2 == 0,
+                    accumulate: false,
+                };
+                check_paths(
+                    &format!("rows m {m} n {n} k {k} segments {cols:?}"),
+                    &product,
+                    (m - 1) * (n + 1) + n,
+                    &paths,
+                );
+            }
+        }
+    }
     for m in [1, 2, 5, 6, 7, 16, 33] {
         for n in [1, 7, 8, 9, 16, 17, 32, 41] {
             for k in [0, 1, 3, 9, 50] {
@@ -397,9 +480,10 @@ fn gemm_rows_paths_agree() {
     }
 }
 
-/// [`GemmARows`] (`A` by a table of row starts): conv1's weight-gradient segments as the
-/// network runs them (`dWᵀ += col · dyᵀ`, `A`'s rows read from the padded input phases, one
-/// output row of 64 pixels, accumulating into a nonzero `dWᵀ`), and awkward shapes (heights
+/// [`GemmARows`] (`A` by a table of row starts): conv1's weight-gradient segments (`dWᵀ += col ·
+/// dyᵀ`, `A`'s rows read from the padded input phases, one output row of 64 pixels, accumulating
+/// into a nonzero `dWᵀ`), every layer's whole-block product as the network runs it (`A`'s
+/// columns in [`Seg`]ments of a row), and awkward shapes (heights
 /// that end in tiles of 4, 2 or a repeated row; widths with 8-wide strips and a scalar edge)
 /// with scattered, repeated and descending row starts, starting from `init`, zero or `C`.
 #[test]
@@ -438,13 +522,53 @@ fn gemm_a_rows_paths_agree() {
             &paths,
         );
     }
+    // Every layer's weight gradient as the network runs it: a block's whole output rows as one
+    // product, A's columns in segments of `wo`, a padded row apart.
+    for g in production_convs() {
+        let (kd, cp) = (g.kdim(), dw_ld(g.cout));
+        let padded = uniform(&mut rng, padded_len(&g), 0.0, 1.0);
+        let mut offs = Vec::new();
+        implicit_offsets(&g, &mut offs);
+        let offs = RowStarts::new(offs);
+        let row_step = g.stride * phase_width(&g);
+        let n = g.hw_out().min(BACKWARD_BLOCK);
+        let dyt = uniform(&mut rng, n * cp, -1.0, 1.0);
+        let c0 = uniform(&mut rng, kd * cp, -1.0, 1.0);
+        let last = g.hw_out() - n;
+        for p0 in [0, last] {
+            let product = GemmARows {
+                m: kd,
+                n: cp,
+                k: n,
+                a: &padded[(p0 / g.wo) * row_step..],
+                a_offs: &offs,
+                a_cols: Seg::new(g.wo, row_step),
+                b: &dyt,
+                ldb: cp,
+                ldc: cp,
+                init: &[],
+                relu: false,
+                accumulate: true,
+            };
+            check_paths_from(
+                &format!("{g:?} weight gradient, block at {p0}"),
+                &product,
+                &c0,
+                &paths,
+            );
+        }
+    }
     for m in [1, 2, 5, 6, 7, 8, 13, 16, 33] {
         for n in [1, 7, 8, 9, 16, 17, 32] {
             for k in [0, 1, 3, 9, 50] {
-                let alen = 300 + k;
+                // Segments of A's columns: one, or of 1, 3 or 8 columns with gaps.
+                let a_cols =
+                    [Seg::WHOLE, Seg::new(1, 2), Seg::new(3, 8), Seg::new(8, 8)][(m + n + k) % 4];
+                let span = if k == 0 { 0 } else { a_cols.at(k - 1) + 1 };
+                let alen = 300 + span;
                 let a = uniform(&mut rng, alen, -1.0, 1.0);
                 let a_offs: Vec<usize> = (0..m)
-                    .map(|i| (i * 41 + (i % 3) * 7) % (alen - k + 1))
+                    .map(|i| (i * 41 + (i % 3) * 7) % (alen - span + 1))
                     .collect();
                 let a_offs = RowStarts::new(a_offs);
                 let ldb = n + (m % 3);
@@ -463,7 +587,7 @@ fn gemm_a_rows_paths_agree() {
                         k,
                         a: &a,
                         a_offs: &a_offs,
-                        a_cols: Seg::WHOLE,
+                        a_cols,
                         b: &b,
                         ldb,
                         ldc,
@@ -477,7 +601,7 @@ fn gemm_a_rows_paths_agree() {
                         vec![f32::NAN; clen]
                     };
                     check_paths_from(
-                        &format!("a rows m {m} n {n} k {k} from {start}"),
+                        &format!("a rows m {m} n {n} k {k} {a_cols:?} from {start}"),
                         &product,
                         &c0,
                         &paths,
@@ -486,6 +610,32 @@ fn gemm_a_rows_paths_agree() {
             }
         }
     }
+}
+
+/// B's column segments must be whole 16-lane vectors (a tile's vector never straddles two).
+#[test]
+#[should_panic(expected = "B's column segments must be a multiple of 16 long")]
+fn gemm_rows_refuses_segments_of_part_vectors() {
+    let (b, offs) = (vec![0.0f32; 64], RowStarts::new(vec![0]));
+    let mut c = vec![0.0f32; 24];
+    GemmRows {
+        m: 1,
+        n: 24,
+        k: 1,
+        a: AView {
+            data: &[1.0],
+            rs: 1,
+            cs: 1,
+        },
+        b: &b,
+        offs: &offs,
+        cols: Seg::new(12, 14),
+        ldc: 24,
+        init: &[],
+        relu: false,
+        accumulate: false,
+    }
+    .run(&mut c);
 }
 
 /// A row table shorter than `m` is refused, with `k = 0` too (the tiles read every row's start).
