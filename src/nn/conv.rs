@@ -509,17 +509,46 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
     let (h, w, p) = (g.h, g.w, g.pad);
     let (hp, wp) = (h + 2 * p, w + 2 * p);
-    // One fill of all the planes, then the rows: a row's borders are 1 or 2 floats, and a fill
-    // for each (a `memset` call) cost twice as much as writing the planes once (conv2–5's
-    // copies 16 µs a forward, against 33 µs).
+    // Every float written once, by inline stores: a `memcpy` or `memset` call per row (rows of
+    // 8–32 floats, borders of 1 or 2) cost more than the copy itself.
     let dst = &mut dst[..g.cin * hp * wp];
-    dst.fill(0.0);
     for (ci, plane) in dst.chunks_exact_mut(hp * wp).enumerate() {
         let src = &x[ci * h * w..(ci + 1) * h * w];
+        let (top, rest) = plane.split_at_mut(p * wp);
+        zero(top);
         for (y, row) in src.chunks_exact(w).enumerate() {
-            let at = (p + y) * wp + p;
-            plane[at..at + w].copy_from_slice(row);
+            let d = &mut rest[y * wp..(y + 1) * wp];
+            zero(&mut d[..p]);
+            copy(&mut d[p..p + w], row);
+            zero(&mut d[p + w..]);
         }
+        zero(&mut rest[h * wp..]);
+    }
+}
+
+/// `dst = src` (equal lengths) by inline stores of 16 floats, then one at a time.
+#[inline]
+fn copy(dst: &mut [f32], src: &[f32]) {
+    let (mut d, mut s) = (dst.chunks_exact_mut(16), src.chunks_exact(16));
+    for (a, b) in (&mut d).zip(&mut s) {
+        let a: &mut [f32; 16] = a.try_into().unwrap();
+        *a = b.try_into().unwrap();
+    }
+    for (a, b) in d.into_remainder().iter_mut().zip(s.remainder()) {
+        *a = *b;
+    }
+}
+
+/// `dst = 0` by inline stores of 16 floats, then one at a time.
+#[inline]
+fn zero(dst: &mut [f32]) {
+    let mut d = dst.chunks_exact_mut(16);
+    for a in &mut d {
+        let a: &mut [f32; 16] = a.try_into().unwrap();
+        *a = [0.0; 16];
+    }
+    for a in d.into_remainder() {
+        *a = 0.0;
     }
 }
 
