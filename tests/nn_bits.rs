@@ -11,9 +11,10 @@
 //!
 //! Hashed: the little-endian bytes of the `f32` values, in flat-buffer order, so the same hash
 //! comes from `hashlib.sha256(np.asarray(v, '<f4').tobytes())`. The hashes were taken on an
-//! AMD EPYC (Zen 3, AVX2 + FMA, no AVX-512). Every product is our own kernel, which gives the
-//! same bits on every path (`nn_isa`), so these hashes should hold on any CPU; a machine where
-//! they differ while `nn_isa` passes has found an order that depends on the CPU.
+//! AMD EPYC (Zen 3, AVX2 + FMA, no AVX-512) and hold on the AVX-512 path too (AMD EPYC family
+//! 26, Zen 5, which detects it). Every product is our own kernel, which gives the same bits on
+//! every path (`nn_isa`), so these hashes should hold on any CPU; a machine where they differ
+//! while `nn_isa` passes has found an order that depends on the CPU.
 
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;

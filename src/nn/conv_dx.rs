@@ -274,120 +274,89 @@ impl Ctx<'_> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    use super::{Ctx, Group, Tap};
-    use std::arch::x86_64::*;
+/// One tile function for each vector width: `R` channels × `NV` vectors of the width's pixels,
+/// `R·NV` chains per tap over `co` in registers, then added into `dx` (the first tap as 0 +
+/// value, as added into a zeroed dx). The AVX2 one (8 pixels) holds 12 chains in the 16
+/// registers; the AVX-512 one (16 pixels) up to 24 in the 32.
+macro_rules! tile_fn {
+    ($module:ident, $features:literal, $lanes:literal, $zero:ident, $load:ident, $set1:ident,
+     $fma:ident, $add:ident, $store:ident) => {
+        #[cfg(target_arch = "x86_64")]
+        mod $module {
+            use super::{Ctx, Group, Tap};
+            use std::arch::x86_64::*;
 
-    /// `R` channels × `NV` vectors: `R·NV` chains per tap, then added into `dx`.
-    ///
-    /// # Safety
-    /// AVX2 and FMA are available; every access is inside the slices (checked by the caller).
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn tile<const R: usize, const NV: usize>(
-        c: &Ctx,
-        ci0: usize,
-        grp: &Group,
-        taps: &[Tap],
-        dx: *mut f32,
-    ) {
-        let wpt = c.weight.as_ptr();
-        let dpt = c.dyp.as_ptr();
-        let dxo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.w + grp.vecs[v].1);
-        let dyo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.wp + grp.vecs[v].1);
-        for (ti, tap) in taps.iter().enumerate() {
-            let mut acc = [[_mm256_setzero_ps(); NV]; R];
-            // SAFETY (the whole block): inside the bounds the caller checked.
-            unsafe {
-                let wrow = wpt.add(ci0 * c.kk + tap.t);
-                let drow = dpt.add(tap.off);
-                for co in 0..c.cout {
-                    let d = drow.add(co * c.plane_p);
-                    let mut dv = [_mm256_setzero_ps(); NV];
-                    for (v, x) in dv.iter_mut().enumerate() {
-                        *x = _mm256_loadu_ps(d.add(dyo[v]));
-                    }
-                    let wr = wrow.add(co * c.kd);
-                    for (j, row) in acc.iter_mut().enumerate() {
-                        let b = _mm256_broadcast_ss(&*wr.add(j * c.kk));
-                        for (a, &x) in row.iter_mut().zip(&dv) {
-                            *a = _mm256_fmadd_ps(b, x, *a);
+            #[doc = concat!("`R` channels × `NV` vectors of ", $lanes, " pixels (see `tile_fn`).")]
+            ///
+            /// # Safety
+            #[doc = concat!("The CPU has ", $features, "; every access is inside the slices")]
+            /// (checked by the caller for vectors of this width).
+            #[target_feature(enable = $features)]
+            pub(super) unsafe fn tile<const R: usize, const NV: usize>(
+                c: &Ctx,
+                ci0: usize,
+                grp: &Group,
+                taps: &[Tap],
+                dx: *mut f32,
+            ) {
+                let wpt = c.weight.as_ptr();
+                let dpt = c.dyp.as_ptr();
+                let dxo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.w + grp.vecs[v].1);
+                let dyo: [usize; NV] =
+                    std::array::from_fn(|v| grp.vecs[v].0 * c.wp + grp.vecs[v].1);
+                for (ti, tap) in taps.iter().enumerate() {
+                    let mut acc = [[$zero(); NV]; R];
+                    // SAFETY (the whole block): inside the bounds the caller checked.
+                    unsafe {
+                        let wrow = wpt.add(ci0 * c.kk + tap.t);
+                        let drow = dpt.add(tap.off);
+                        for co in 0..c.cout {
+                            let d = drow.add(co * c.plane_p);
+                            let mut dv = [$zero(); NV];
+                            for (v, x) in dv.iter_mut().enumerate() {
+                                *x = $load(d.add(dyo[v]));
+                            }
+                            let wr = wrow.add(co * c.kd);
+                            for (j, row) in acc.iter_mut().enumerate() {
+                                let b = $set1(*wr.add(j * c.kk));
+                                for (a, &x) in row.iter_mut().zip(&dv) {
+                                    *a = $fma(b, x, *a);
+                                }
+                            }
                         }
-                    }
-                }
-                for (j, row) in acc.iter().enumerate() {
-                    for (v, &a) in row.iter().enumerate() {
-                        let p = dx.add((ci0 + j) * c.plane + dxo[v]);
-                        // The first tap: 0 + value, as added into a zeroed dx.
-                        let before = if ti == 0 {
-                            _mm256_setzero_ps()
-                        } else {
-                            _mm256_loadu_ps(p)
-                        };
-                        _mm256_storeu_ps(p, _mm256_add_ps(before, a));
+                        for (j, row) in acc.iter().enumerate() {
+                            for (v, &a) in row.iter().enumerate() {
+                                let p = dx.add((ci0 + j) * c.plane + dxo[v]);
+                                let before = if ti == 0 { $zero() } else { $load(p) };
+                                $store(p, $add(before, a));
+                            }
+                        }
                     }
                 }
             }
         }
-    }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-mod x512 {
-    use super::{Ctx, Group, Tap};
-    use std::arch::x86_64::*;
-
-    /// `R` channels × `NV` vectors of 16 pixels: `R·NV` chains per tap (at most 24 of the 32
-    /// registers), then added into `dx`; the AVX2 tile's order.
-    ///
-    /// # Safety
-    /// AVX-512F is available; every access is inside the slices (checked by the caller for
-    /// 16-pixel vectors).
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    pub(super) unsafe fn tile<const R: usize, const NV: usize>(
-        c: &Ctx,
-        ci0: usize,
-        grp: &Group,
-        taps: &[Tap],
-        dx: *mut f32,
-    ) {
-        let wpt = c.weight.as_ptr();
-        let dpt = c.dyp.as_ptr();
-        let dxo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.w + grp.vecs[v].1);
-        let dyo: [usize; NV] = std::array::from_fn(|v| grp.vecs[v].0 * c.wp + grp.vecs[v].1);
-        for (ti, tap) in taps.iter().enumerate() {
-            let mut acc = [[_mm512_setzero_ps(); NV]; R];
-            // SAFETY (the whole block): inside the bounds the caller checked.
-            unsafe {
-                let wrow = wpt.add(ci0 * c.kk + tap.t);
-                let drow = dpt.add(tap.off);
-                for co in 0..c.cout {
-                    let d = drow.add(co * c.plane_p);
-                    let mut dv = [_mm512_setzero_ps(); NV];
-                    for (v, x) in dv.iter_mut().enumerate() {
-                        *x = _mm512_loadu_ps(d.add(dyo[v]));
-                    }
-                    let wr = wrow.add(co * c.kd);
-                    for (j, row) in acc.iter_mut().enumerate() {
-                        let b = _mm512_set1_ps(*wr.add(j * c.kk));
-                        for (a, &x) in row.iter_mut().zip(&dv) {
-                            *a = _mm512_fmadd_ps(b, x, *a);
-                        }
-                    }
-                }
-                for (j, row) in acc.iter().enumerate() {
-                    for (v, &a) in row.iter().enumerate() {
-                        let p = dx.add((ci0 + j) * c.plane + dxo[v]);
-                        // The first tap: 0 + value, as added into a zeroed dx.
-                        let before = if ti == 0 {
-                            _mm512_setzero_ps()
-                        } else {
-                            _mm512_loadu_ps(p)
-                        };
-                        _mm512_storeu_ps(p, _mm512_add_ps(before, a));
-                    }
-                }
-            }
-        }
-    }
-}
+tile_fn!(
+    x86,
+    "avx2,fma",
+    8,
+    _mm256_setzero_ps,
+    _mm256_loadu_ps,
+    _mm256_set1_ps,
+    _mm256_fmadd_ps,
+    _mm256_add_ps,
+    _mm256_storeu_ps
+);
+tile_fn!(
+    x512,
+    "avx512f,avx2,fma",
+    16,
+    _mm512_setzero_ps,
+    _mm512_loadu_ps,
+    _mm512_set1_ps,
+    _mm512_fmadd_ps,
+    _mm512_add_ps,
+    _mm512_storeu_ps
+);

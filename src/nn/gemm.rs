@@ -671,13 +671,118 @@ pub fn avx2_fma() -> bool {
     }
 }
 
+/// Calls `tile(i, h, mr, j, w)` for every tile of an `m × n` product: rows `i..i + mr` (a tile
+/// of height `h ≥ mr`, `height(i)` giving both) and columns `j..j + w` (`w = strip(j)`), in one
+/// of two orders (the order changes no element's sum, only what stays in cache). Tall and
+/// narrow products (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout), and accumulating
+/// ones, run row tiles outermost, so the tile's rows of A (k long) stay in L1 while it passes
+/// over the column strips of B, A is read once, and C is walked in its own row order; the rest
+/// column strips outermost, so a strip of B stays in cache while every row tile of A passes over
+/// it. Both paths' tiles take this walk.
+#[inline(always)]
+fn walk_tiles(
+    m: usize,
+    n: usize,
+    accumulate: bool,
+    strip: impl Fn(usize) -> usize,
+    height: impl Fn(usize) -> (usize, usize),
+    mut tile: impl FnMut(usize, usize, usize, usize, usize),
+) {
+    if accumulate || (n <= ROW_MAJOR_ORDER_MAX_N && m > n) {
+        let mut i = 0;
+        while i < m {
+            let (h, mr) = height(i);
+            let mut j = 0;
+            while j < n {
+                let w = strip(j);
+                tile(i, h, mr, j, w);
+                j += w;
+            }
+            i += mr;
+        }
+    } else {
+        let mut j = 0;
+        while j < n {
+            let w = strip(j);
+            let mut i = 0;
+            while i < m {
+                let (h, mr) = height(i);
+                tile(i, h, mr, j, w);
+                i += mr;
+            }
+            j += w;
+        }
+    }
+}
+
+/// One tile of `C` as both paths' microkernels read it: rows `rows` of `A` (offsets; the last
+/// valid one repeated past `mr`), the vectors of its columns at `voff` from the start of a row of
+/// `B`, and `c` its first element in `C`. `ROWS` and `VECS` are the path's largest tile.
+#[derive(Clone, Copy)]
+struct Tile<'a, R, const ROWS: usize, const VECS: usize> {
+    k: usize,
+    a: &'a [f32],
+    /// `A`'s column stride.
+    acs: usize,
+    rows: [usize; ROWS],
+    aseg: Seg,
+    b: *const f32,
+    /// Where each vector of the tile's columns lies from the start of a row of `B`.
+    voff: [usize; VECS],
+    brows: R,
+    c: *mut f32,
+    ldc: usize,
+    start: [f32; ROWS],
+    mr: usize,
+    relu: bool,
+    /// Start from `C` (rows past `mr` from row `mr − 1`, never stored).
+    accumulate: bool,
+}
+
+impl<'a, R: Rows, const ROWS: usize, const VECS: usize> Tile<'a, R, ROWS, VECS> {
+    /// The tile at rows `i..i + mr` and columns from `j` of the product, with vectors of `lanes`
+    /// columns.
+    ///
+    /// # Safety
+    /// Row `i`, column `j` is inside `C` (the tile is part of the product).
+    #[inline(always)]
+    unsafe fn new<RA: Rows>(
+        g: &Spec<'a, RA, R>,
+        c: *mut f32,
+        i: usize,
+        mr: usize,
+        j: usize,
+        lanes: usize,
+    ) -> Self {
+        Tile {
+            k: g.k,
+            a: g.a,
+            acs: g.acs,
+            // Rows past m repeat the last row (loaded, never stored).
+            rows: std::array::from_fn(|r| g.arows.at(i + r.min(mr - 1))),
+            aseg: g.aseg,
+            b: g.b.as_ptr(),
+            // Each vector lies inside one segment of B's columns (j is a multiple of the
+            // vector width, and so is a segment's length).
+            voff: std::array::from_fn(|v| g.bseg.at(j + lanes * v)),
+            brows: g.rows,
+            // SAFETY: the caller's contract.
+            c: unsafe { c.add(i * g.ldc + j) },
+            ldc: g.ldc,
+            start: std::array::from_fn(|r| g.start(i + r.min(mr - 1))),
+            mr,
+            relu: g.relu,
+            accumulate: g.accumulate,
+        }
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{MR, NR, ROW_MAJOR_ORDER_MAX_N, Rows, Seg, Spec, tile_height};
+    use super::{MR, NR, Rows, Spec, Tile, tile_height, walk_tiles};
     use std::arch::x86_64::*;
 
-    /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns, in one of two orders
-    /// (the order changes no element's sum, only what stays in cache).
+    /// Tiles of up to `MR` rows × (`NR`, then 8, then single) columns, walked by [`walk_tiles`].
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn gemm<RA: Rows, R: Rows>(g: &Spec<RA, R>, c: *mut f32) {
         let Spec {
@@ -698,37 +803,10 @@ mod x86 {
             let h = tile_height(m - i);
             (h, h.min(m - i))
         };
-        if accumulate || (n <= ROW_MAJOR_ORDER_MAX_N && m > n) {
-            // Tall and narrow (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout), or
-            // accumulating: row tiles outermost, so the tile's rows of A (k long) stay in L1
-            // while it passes over the column strips of B, A is read once, and C is walked in
-            // its own row order.
-            let mut i = 0;
-            while i < m {
-                let (h, mr) = height(i);
-                let mut j = 0;
-                while j < n {
-                    let w = strip(j);
-                    unsafe { run_tile(g, c, i, h, mr, j, w) };
-                    j += w;
-                }
-                i += mr;
-            }
-        } else {
-            // Column strips outermost, so a strip of B (k × 16 floats) stays in L1 while
-            // every row tile of A passes over it.
-            let mut j = 0;
-            while j < n {
-                let w = strip(j);
-                let mut i = 0;
-                while i < m {
-                    let (h, mr) = height(i);
-                    unsafe { run_tile(g, c, i, h, mr, j, w) };
-                    i += mr;
-                }
-                j += w;
-            }
-        }
+        // SAFETY (the tiles): each is inside `C`, as `walk_tiles` promises.
+        walk_tiles(m, n, accumulate, strip, height, |i, h, mr, j, w| unsafe {
+            run_tile(g, c, i, h, mr, j, w)
+        });
     }
 
     /// The tile of `C` at rows `i..i + mr` (height `h`, the last row repeated past `mr`) and
@@ -748,41 +826,8 @@ mod x86 {
         j: usize,
         w: usize,
     ) {
-        let Spec {
-            k,
-            a,
-            arows,
-            acs,
-            aseg,
-            b,
-            rows: brows,
-            bseg,
-            ldc,
-            relu,
-            accumulate,
-            ..
-        } = *g;
-        // Rows past m repeat the last row (loaded, never stored).
-        let rows: [usize; MR] = std::array::from_fn(|r| arows.at(i + r.min(mr - 1)));
-        let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
-        let t = Tile {
-            k,
-            a,
-            acs,
-            rows,
-            aseg,
-            b: b.as_ptr(),
-            brows,
-            // Each vector lies inside one segment of B's columns (j is a multiple of the
-            // vector width, and so is a segment's length).
-            voff: std::array::from_fn(|v| bseg.at(j + 8 * v)),
-            c: unsafe { c.add(i * ldc + j) },
-            ldc,
-            start,
-            mr,
-            relu,
-            accumulate,
-        };
+        // SAFETY: the tile is inside `C` (the caller's contract).
+        let t: Tile<R, MR, 2> = unsafe { Tile::new(g, c, i, mr, j, 8) };
         // SAFETY: A rows and B columns j..j+w are in bounds (checked by the caller);
         // C rows i..i+mr, columns j..j+w are the caller's; this CPU has AVX2 and FMA
         // (the caller's contract).
@@ -794,32 +839,9 @@ mod x86 {
                 (MR, 8) => tile::<R, MR, 1>(&t),
                 (4, 8) => tile::<R, 4, 1>(&t),
                 (_, 8) => tile::<R, 2, 1>(&t),
-                _ => edge(&t, w, |jj| bseg.at(j + jj)),
+                _ => edge(&t, w, |jj| g.bseg.at(j + jj)),
             }
         }
-    }
-
-    /// One tile of `C`: rows `rows` of `A` (offsets; the last valid one repeated past `mr`),
-    /// columns starting at `b` in `B` and at `c` in `C`.
-    #[derive(Clone, Copy)]
-    struct Tile<'a, R> {
-        k: usize,
-        a: &'a [f32],
-        /// `A`'s column stride.
-        acs: usize,
-        rows: [usize; MR],
-        aseg: Seg,
-        b: *const f32,
-        /// Where each vector of the tile's columns lies from the start of a row of `B`.
-        voff: [usize; 2],
-        brows: R,
-        c: *mut f32,
-        ldc: usize,
-        start: [f32; MR],
-        mr: usize,
-        relu: bool,
-        /// Start from `C` (rows past `mr` from row `mr − 1`, never stored).
-        accumulate: bool,
     }
 
     /// One `R × 8·NV` tile: `NV` vectors of `B` per row `l`, one broadcast of `A` per tile row
@@ -827,7 +849,7 @@ mod x86 {
     /// broadcast fits the 16 AVX registers without spilling).
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    unsafe fn tile<B: Rows, const R: usize, const NV: usize>(t: &Tile<B>) {
+    unsafe fn tile<B: Rows, const R: usize, const NV: usize>(t: &Tile<B, MR, 2>) {
         let Tile {
             k,
             a,
@@ -896,7 +918,7 @@ mod x86 {
 
     /// Fewer than 8 columns: scalar FMAs in the same order.
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn edge<B: Rows>(t: &Tile<B>, w: usize, bcol: impl Fn(usize) -> usize) {
+    unsafe fn edge<B: Rows>(t: &Tile<B, MR, 2>, w: usize, bcol: impl Fn(usize) -> usize) {
         for r in 0..t.mr {
             for jj in 0..w {
                 let mut s = if t.accumulate {
@@ -920,7 +942,7 @@ mod x86 {
 
 #[cfg(target_arch = "x86_64")]
 mod x512 {
-    use super::{Rows, Seg, Spec, tile_height};
+    use super::{Rows, Spec, Tile, tile_height, walk_tiles};
     use std::arch::x86_64::*;
 
     /// The most rows of a tile (12 × 2 vectors = 24 accumulators).
@@ -947,8 +969,7 @@ mod x512 {
         }
     }
 
-    /// Tiles of 16-lane vectors, the last masked to the columns left, in one of the two orders
-    /// of the AVX2 path (no element's sum depends on either).
+    /// Tiles of 16-lane vectors, the last masked to the columns left, walked by [`walk_tiles`].
     ///
     /// # Safety
     /// AVX-512F is present; [`Spec::check`] has passed; `c` as [`super::Gemm::run_raw`] requires.
@@ -968,31 +989,10 @@ mod x512 {
             };
             (h, h.min(m - i))
         };
-        if accumulate || (n <= super::ROW_MAJOR_ORDER_MAX_N && m > n) {
-            let mut i = 0;
-            while i < m {
-                let (h, mr) = height(i);
-                let mut j = 0;
-                while j < n {
-                    let w = strip(j);
-                    unsafe { run_tile(g, c, i, h, mr, j, w) };
-                    j += w;
-                }
-                i += mr;
-            }
-        } else {
-            let mut j = 0;
-            while j < n {
-                let w = strip(j);
-                let mut i = 0;
-                while i < m {
-                    let (h, mr) = height(i);
-                    unsafe { run_tile(g, c, i, h, mr, j, w) };
-                    i += mr;
-                }
-                j += w;
-            }
-        }
+        // SAFETY (the tiles): each is inside `C`, as `walk_tiles` promises.
+        walk_tiles(m, n, accumulate, strip, height, |i, h, mr, j, w| unsafe {
+            run_tile(g, c, i, h, mr, j, w)
+        });
     }
 
     /// The tile of `C` at rows `i..i + mr` (height `h`) and columns `j..j + w` (`w` ≤ 64).
@@ -1011,88 +1011,35 @@ mod x512 {
         j: usize,
         w: usize,
     ) {
-        let Spec {
-            k,
-            a,
-            arows,
-            acs,
-            aseg,
-            b,
-            rows: brows,
-            bseg,
-            ldc,
-            relu,
-            accumulate,
-            ..
-        } = *g;
-        let rows: [usize; MR] = std::array::from_fn(|r| arows.at(i + r.min(mr - 1)));
-        let start: [f32; MR] = std::array::from_fn(|r| g.start(i + r.min(mr - 1)));
         let tail = w % 16;
-        let t = Tile {
-            k,
-            a,
-            acs,
-            rows,
-            aseg,
-            b: b.as_ptr(),
-            brows,
-            // Each vector lies inside one segment of B's columns (j is a multiple of the
-            // vector width, and so is a segment's length).
-            voff: std::array::from_fn(|v| bseg.at(j + 16 * v)),
-            c: unsafe { c.add(i * ldc + j) },
-            ldc,
-            start,
-            mr,
-            relu,
-            accumulate,
-            mask: if tail == 0 { !0 } else { (1u16 << tail) - 1 },
-        };
+        // The columns of the last vector that the tile holds (all 16 if the width is whole).
+        let mask: u16 = if tail == 0 { !0 } else { (1u16 << tail) - 1 };
+        // SAFETY: the tile is inside `C` (the caller's contract).
+        let t: Tile<R, MR, 4> = unsafe { Tile::new(g, c, i, mr, j, 16) };
         let nv = w.div_ceil(16);
         // SAFETY: A rows and B columns j..j+w are in bounds (checked by the caller), and the
         // masked last vector touches no column past w; C rows i..i+mr, columns j..j+w are the
         // caller's; this CPU has AVX-512F (the caller's contract).
         unsafe {
             match (h, nv) {
-                (12, 2) => tile::<R, 12, 2>(&t),
-                (12, _) => tile::<R, 12, 1>(&t),
-                (8, 2) => tile::<R, 8, 2>(&t),
-                (8, _) => tile::<R, 8, 1>(&t),
-                (6, 4) => tile::<R, 6, 4>(&t),
-                (6, 3) => tile::<R, 6, 3>(&t),
-                (6, 2) => tile::<R, 6, 2>(&t),
-                (6, _) => tile::<R, 6, 1>(&t),
-                (4, 4) => tile::<R, 4, 4>(&t),
-                (4, 3) => tile::<R, 4, 3>(&t),
-                (4, 2) => tile::<R, 4, 2>(&t),
-                (4, _) => tile::<R, 4, 1>(&t),
-                (_, 4) => tile::<R, 2, 4>(&t),
-                (_, 3) => tile::<R, 2, 3>(&t),
-                (_, 2) => tile::<R, 2, 2>(&t),
-                _ => tile::<R, 2, 1>(&t),
+                (12, 2) => tile::<R, 12, 2>(&t, mask),
+                (12, _) => tile::<R, 12, 1>(&t, mask),
+                (8, 2) => tile::<R, 8, 2>(&t, mask),
+                (8, _) => tile::<R, 8, 1>(&t, mask),
+                (6, 4) => tile::<R, 6, 4>(&t, mask),
+                (6, 3) => tile::<R, 6, 3>(&t, mask),
+                (6, 2) => tile::<R, 6, 2>(&t, mask),
+                (6, _) => tile::<R, 6, 1>(&t, mask),
+                (4, 4) => tile::<R, 4, 4>(&t, mask),
+                (4, 3) => tile::<R, 4, 3>(&t, mask),
+                (4, 2) => tile::<R, 4, 2>(&t, mask),
+                (4, _) => tile::<R, 4, 1>(&t, mask),
+                (_, 4) => tile::<R, 2, 4>(&t, mask),
+                (_, 3) => tile::<R, 2, 3>(&t, mask),
+                (_, 2) => tile::<R, 2, 2>(&t, mask),
+                _ => tile::<R, 2, 1>(&t, mask),
             }
         }
-    }
-
-    /// One tile of `C`, as the AVX2 path's `Tile`, with the mask of its last vector's columns.
-    #[derive(Clone, Copy)]
-    struct Tile<'a, R> {
-        k: usize,
-        a: &'a [f32],
-        acs: usize,
-        rows: [usize; MR],
-        aseg: Seg,
-        b: *const f32,
-        /// Where each vector of the tile's columns lies from the start of a row of `B`.
-        voff: [usize; 4],
-        brows: R,
-        c: *mut f32,
-        ldc: usize,
-        start: [f32; MR],
-        mr: usize,
-        relu: bool,
-        accumulate: bool,
-        /// The columns of the last vector that the tile holds (all 16 if the width is whole).
-        mask: u16,
     }
 
     /// One `R × 16·NV` tile (at most 16·NV columns: the last vector masked): `NV` vectors of `B`
@@ -1100,7 +1047,7 @@ mod x512 {
     /// `NV` loads and a broadcast: within the 32 registers).
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[inline]
-    unsafe fn tile<B: Rows, const R: usize, const NV: usize>(t: &Tile<B>) {
+    unsafe fn tile<B: Rows, const R: usize, const NV: usize>(t: &Tile<B, MR, 4>, mask: u16) {
         let Tile {
             k,
             a,
@@ -1116,7 +1063,6 @@ mod x512 {
             mr,
             relu,
             accumulate,
-            mask,
         } = *t;
         let masks: [u16; NV] = std::array::from_fn(|v| if v + 1 == NV { mask } else { !0 });
         let ap = a.as_ptr();
