@@ -16,6 +16,9 @@
 //!   and `fma_peak/2threads`: the same loop on both threads of a 2-thread pool at once (the
 //!   2-core peak the step is measured against).
 //!
+//! `NN_BENCH_ISA=avx2` (or `portable`, `avx512`) runs every bench's kernels on that path
+//! ([`bench_isa`]), so that one sitting can set the paths of one engine side by side.
+//!
 //! The step benches print their nominal FLOPs ([`step_flops`]); GFLOP/s = GFLOP / time.
 //! Names are regexes for the filter: `cargo bench --bench nn -- '^train_step_b32$'` runs the
 //! b32 step without `train_step_b32_double`.
@@ -27,6 +30,7 @@ use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::dqn::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
 use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len};
+use rearrange::nn::gemm::{Isa, force_isa};
 use rearrange::nn::linear::{linear_backward, linear_forward};
 use rearrange::nn::{Adam, AdamConfig, Arch, Layer, QNet};
 
@@ -81,7 +85,59 @@ fn bench_step(c: &mut Criterion, name: &str, n: usize, double_dqn: bool) {
 }
 
 /// [`bench_step`] on the network `arch`.
+/// The instruction-set path the benches run on: `NN_BENCH_ISA=portable`, `avx2` or `avx512`
+/// forces every kernel of the benches' threads onto that path ([`force_isa`]), to set the paths
+/// of one engine side by side in one sitting; unset, each kernel takes the detected path, as
+/// production does.
+///
+/// # Panics
+/// On another value, or a path this CPU cannot run.
+fn bench_isa() -> Option<Isa> {
+    let isa = match std::env::var("NN_BENCH_ISA").as_deref() {
+        Err(_) => return None,
+        Ok("portable") => Isa::Portable,
+        Ok("avx2") => Isa::Avx2Fma,
+        Ok("avx512") => Isa::Avx512,
+        Ok(other) => panic!("NN_BENCH_ISA={other}: expected portable, avx2 or avx512"),
+    };
+    assert!(
+        isa.is_available(),
+        "NN_BENCH_ISA: this CPU cannot run {isa:?}"
+    );
+    Some(isa)
+}
+
+/// With [`bench_isa`] set: the calling thread and every thread of the global pool (built here,
+/// once, before any bench uses it) take that path.
+fn force_bench_isa() {
+    static GLOBAL: std::sync::Once = std::sync::Once::new();
+    if let Some(isa) = bench_isa() {
+        force_isa(Some(isa));
+        GLOBAL.call_once(|| {
+            rayon::ThreadPoolBuilder::new()
+                .start_handler(move |_| {
+                    force_isa(Some(isa));
+                })
+                .build_global()
+                .expect("NN_BENCH_ISA: the global pool was built before the benches forced it");
+        });
+    }
+}
+
+/// A pool of `threads` threads on [`bench_isa`]'s path (or the detected one).
+fn bench_pool(threads: usize) -> rayon::ThreadPool {
+    let isa = bench_isa();
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .start_handler(move |_| {
+            force_isa(isa);
+        })
+        .build()
+        .unwrap()
+}
+
 fn bench_step_of(c: &mut Criterion, name: &str, arch: &Arch, n: usize, double_dqn: bool) {
+    force_bench_isa();
     let arch = arch.clone();
     let mut primary = QNet::new(&arch, 0).unwrap();
     let mut target = QNet::with_params(&arch, primary.params().to_vec()).unwrap();
@@ -185,10 +241,8 @@ fn layers(c: &mut Criterion) {
         (64, 16, 16, 64, 3, 1, 1),
         (64, 8, 8, 64, 3, 1, 1),
     ];
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
+    force_bench_isa();
+    let pool = bench_pool(1);
     let mut rng = Pcg64::seed_from_u64(2);
     for (i, &(cin, h, w, cout, k, s, p)) in shapes.iter().enumerate() {
         let g = ConvGeom::new(cin, h, w, cout, k, s, p);
