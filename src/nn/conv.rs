@@ -13,9 +13,11 @@
 //! A convolution at least 16 outputs wide ([`implicit_im2col`]) never writes its forward
 //! im2col matrix: the product reads each row from a zero-padded copy of the input, split into
 //! `stride` column phases ([`pad_input`]), where an output-row segment's row is contiguous
-//! ([`GemmRows`]), in the same sum order, so with the same bits as [`conv_forward_im2col`].
-//! The backward pass of a strided convolution (conv1) reads its weight gradient's im2col rows from
-//! the same phases in place too ([`GemmARows`], one product per output-row segment).
+//! ([`GemmRows`]), in the same sum order, so with the same bits as [`conv_forward_im2col`]:
+//! where a column part is whole output rows 16-lane vectors long, one product reads them all,
+//! its columns in segments of a row ([`Seg`]), else one product per output-row segment. The
+//! backward pass reads every weight gradient's im2col rows from the same phases in place too
+//! ([`GemmARows`], one product per column block, `A`'s columns in segments of a row).
 //!
 //! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
 //! that run in parallel (so one image uses both cores). The split never depends on the number of
