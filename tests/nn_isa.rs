@@ -321,123 +321,73 @@ fn gemm_rows_paths_agree() {
         implicit_offsets(g, &mut offs);
         let offs = RowStarts::new(offs);
         let row_step = g.stride * phase_width(g);
-        for oy in [0, g.ho / 2, g.ho - 1] {
-            let product = GemmRows {
-                m: g.cout,
-                n: g.wo,
-                k: kd,
-                a: AView {
-                    data: &w,
-                    rs: kd,
-                    cs: 1,
-                },
-                b: &padded[oy * row_step..],
-                offs: &offs,
-                cols: Seg::WHOLE,
-                ldc: g.hw_out(),
-                init: &bias,
-                relu: true,
-                accumulate: false,
-            };
-            check_paths(
-                &format!("conv {g:?} implicit row {oy}"),
-                &product,
-                (g.cout - 1) * g.hw_out() + g.wo,
-                &paths,
-            );
-            production += 1;
-        }
-    }
-    assert_eq!(production, 5 * 3, "conv1–conv5 take the implicit path");
-    // The network's forward: each column part's whole output rows as one product, B's columns
-    // in segments of `wo`, a padded row apart.
-    for g in production_convs().iter().filter(|g| implicit_im2col(g)) {
-        let kd = g.kdim();
-        let padded = uniform(&mut rng, padded_len(g), 0.0, 1.0);
-        let w = uniform(&mut rng, g.cout * kd, -0.2, 0.2);
-        let bias = uniform(&mut rng, g.cout, -0.1, 0.1);
-        let mut offs = Vec::new();
-        implicit_offsets(g, &mut offs);
-        let offs = RowStarts::new(offs);
-        let row_step = g.stride * phase_width(g);
-        for part in 0..2 {
+        // (what, B's first row start, n, B's column segments): single output rows, and each
+        // column part's whole output rows as one product (B's columns in segments of `wo`, a
+        // padded row apart), as the network's forward runs them.
+        let rows = [0, g.ho / 2, g.ho - 1]
+            .map(|oy| (format!("row {oy}"), oy * row_step, g.wo, Seg::WHOLE));
+        let parts = [0, 1].map(|part| {
             let (q0, q1) = g.part(part);
             assert!(
                 q0 % g.wo == 0 && q1 % g.wo == 0,
                 "{g:?} parts are whole rows"
             );
+            let cols = Seg::new(g.wo, row_step);
+            (
+                format!("part {part}"),
+                (q0 / g.wo) * row_step,
+                q1 - q0,
+                cols,
+            )
+        });
+        for (what, b0, n, cols) in rows.into_iter().chain(parts) {
             let product = GemmRows {
                 m: g.cout,
-                n: q1 - q0,
+                n,
                 k: kd,
                 a: AView {
                     data: &w,
                     rs: kd,
                     cs: 1,
                 },
-                b: &padded[(q0 / g.wo) * row_step..],
+                b: &padded[b0..],
                 offs: &offs,
-                cols: Seg::new(g.wo, row_step),
+                cols,
                 ldc: g.hw_out(),
                 init: &bias,
                 relu: true,
                 accumulate: false,
             };
             check_paths(
-                &format!("conv {g:?} implicit part {part}"),
+                &format!("conv {g:?} implicit {what}"),
                 &product,
-                (g.cout - 1) * g.hw_out() + q1 - q0,
+                (g.cout - 1) * g.hw_out() + n,
                 &paths,
             );
+            production += 1;
         }
     }
-    // Segmented columns: segments of 16 or 32 columns, packed or apart, n ending inside a
-    // segment or a vector.
-    for (len, gap) in [(16, 0), (16, 3), (32, 21)] {
-        for m in [1, 6, 7, 13, 32] {
-            for n in [16, 17, 31, 48, 65, 100] {
-                let k = 1 + (m + n) % 12;
-                let cols = Seg::new(len, len + gap);
-                let blen = 64 + cols.at(n - 1) + 1;
-                let b = uniform(&mut rng, blen, -1.0, 1.0);
-                let offs: Vec<usize> = (0..k).map(|l| (l * 13) % 64).collect();
-                let offs = RowStarts::new(offs);
-                let a = uniform(&mut rng, m * k, -1.0, 1.0);
-                let init = uniform(&mut rng, m, -1.0, 1.0);
-                let product = GemmRows {
-                    m,
-                    n,
-                    k,
-                    a: AView {
-                        data: &a,
-                        rs: k,
-                        cs: 1,
-                    },
-                    b: &b,
-                    offs: &offs,
-                    cols,
-                    ldc: n + 1,
-                    init: &init,
-                    relu: m % 2 == 0,
-                    accumulate: false,
-                };
-                check_paths(
-                    &format!("rows m {m} n {n} k {k} segments {cols:?}"),
-                    &product,
-                    (m - 1) * (n + 1) + n,
-                    &paths,
-                );
-            }
-        }
-    }
+    assert_eq!(production, 5 * 5, "conv1–conv5 take the implicit path");
+    // Columns in one segment, or in segments of 16 or 32, packed or apart (n ending inside a
+    // segment or a vector).
+    let segments = [
+        Seg::WHOLE,
+        Seg::new(16, 16),
+        Seg::new(16, 19),
+        Seg::new(32, 53),
+    ];
     for m in [1, 2, 5, 6, 7, 16, 33] {
-        for n in [1, 7, 8, 9, 16, 17, 32, 41] {
-            for k in [0, 1, 3, 9, 50] {
-                let blen = 200 + n;
+        for n in [1, 7, 8, 9, 16, 17, 32, 41, 65] {
+            for (k, cols) in [0, 1, 3, 9, 50]
+                .into_iter()
+                .flat_map(|k| segments.map(|cols| (k, cols)))
+            {
+                let span = cols.at(n - 1) + 1;
+                let blen = 200 + span;
                 let b = uniform(&mut rng, blen, -1.0, 1.0);
                 // Scattered starts, some repeated, some descending.
                 let offs: Vec<usize> = (0..k)
-                    .map(|l| (l * 37 + (l % 3) * 11) % (blen - n + 1))
+                    .map(|l| (l * 37 + (l % 3) * 11) % (blen - span + 1))
                     .collect();
                 // Sometimes a longer table than k: the bounds check takes the first k only.
                 let mut offs = offs;
@@ -463,14 +413,14 @@ fn gemm_rows_paths_agree() {
                     },
                     b: &b,
                     offs: &offs,
-                    cols: Seg::WHOLE,
+                    cols,
                     ldc,
                     init: &init,
                     relu: (m + k) % 2 == 0,
                     accumulate: false,
                 };
                 check_paths(
-                    &format!("rows m {m} n {n} k {k}"),
+                    &format!("rows m {m} n {n} k {k} {cols:?}"),
                     &product,
                     (m - 1) * ldc + n,
                     &paths,
@@ -491,39 +441,6 @@ fn gemm_a_rows_paths_agree() {
     use rearrange::nn::conv::{dw_ld, implicit_offsets, padded_len, phase_width};
     let paths = note_paths();
     let mut rng = Pcg64::seed_from_u64(47);
-    let g = production_convs()[0];
-    let (kd, cp) = (g.kdim(), dw_ld(g.cout));
-    let padded = uniform(&mut rng, padded_len(&g), 0.0, 1.0);
-    let mut offs = Vec::new();
-    implicit_offsets(&g, &mut offs);
-    let offs = RowStarts::new(offs);
-    let row_step = g.stride * phase_width(&g);
-    let dyt = uniform(&mut rng, g.wo * cp, -1.0, 1.0);
-    let c0 = uniform(&mut rng, kd * cp, -1.0, 1.0);
-    for oy in [0, g.ho / 2, g.ho - 1] {
-        let product = GemmARows {
-            m: kd,
-            n: cp,
-            k: g.wo,
-            a: &padded[oy * row_step..],
-            a_offs: &offs,
-            a_cols: Seg::WHOLE,
-            b: &dyt,
-            ldb: cp,
-            ldc: cp,
-            init: &[],
-            relu: false,
-            accumulate: true,
-        };
-        check_paths_from(
-            &format!("conv1 weight gradient, row {oy}"),
-            &product,
-            &c0,
-            &paths,
-        );
-    }
-    // Every layer's weight gradient as the network runs it: a block's whole output rows as one
-    // product, A's columns in segments of `wo`, a padded row apart.
     for g in production_convs() {
         let (kd, cp) = (g.kdim(), dw_ld(g.cout));
         let padded = uniform(&mut rng, padded_len(&g), 0.0, 1.0);
@@ -534,15 +451,26 @@ fn gemm_a_rows_paths_agree() {
         let n = g.hw_out().min(BACKWARD_BLOCK);
         let dyt = uniform(&mut rng, n * cp, -1.0, 1.0);
         let c0 = uniform(&mut rng, kd * cp, -1.0, 1.0);
-        let last = g.hw_out() - n;
-        for p0 in [0, last] {
+        // (what, A's first row start, k, A's column segments): conv1's single output rows (the
+        // strided layers' product per row segment), and every layer's first and last block of
+        // whole output rows as one product (A's columns in segments of `wo`, a padded row
+        // apart), as the network's backward runs them.
+        let rows = [0, g.ho / 2, g.ho - 1]
+            .into_iter()
+            .filter(|_| g.stride > 1)
+            .map(|oy| (format!("row {oy}"), oy * row_step, g.wo, Seg::WHOLE));
+        let blocks = [0, g.hw_out() - n].into_iter().map(|p0| {
+            let cols = Seg::new(g.wo, row_step);
+            (format!("block at {p0}"), (p0 / g.wo) * row_step, n, cols)
+        });
+        for (what, a0, k, a_cols) in rows.chain(blocks) {
             let product = GemmARows {
                 m: kd,
                 n: cp,
-                k: n,
-                a: &padded[(p0 / g.wo) * row_step..],
+                k,
+                a: &padded[a0..],
                 a_offs: &offs,
-                a_cols: Seg::new(g.wo, row_step),
+                a_cols,
                 b: &dyt,
                 ldb: cp,
                 ldc: cp,
@@ -551,7 +479,7 @@ fn gemm_a_rows_paths_agree() {
                 accumulate: true,
             };
             check_paths_from(
-                &format!("{g:?} weight gradient, block at {p0}"),
+                &format!("{g:?} weight gradient, {what}"),
                 &product,
                 &c0,
                 &paths,
