@@ -5,7 +5,7 @@
 //! - [`layout`]: the architecture config ([`Arch`], default = the paper's network) and the
 //!   named layout of the one flat parameter buffer (PyTorch names and layouts);
 //! - [`conv`], [`pool`], [`activation`], [`linear`]: the layer kernels (forward/backward over
-//!   explicit buffers), [`gemm`]: the convolutions' AVX2 matrix product, [`conv_dx`]: the
+//!   explicit buffers), [`gemm`]: the matrix product (AVX2 and AVX-512 paths), [`conv_dx`]: the
 //!   input gradient of conv2–6 as a direct correlation (the product's bits),
 //!   [`reference`](mod@reference): naive f64 kernels they are tested against;
 //! - [`adam`]: Adam and the soft update; [`rows`]: argmax and max of output rows;
