@@ -84,7 +84,6 @@ fn bench_step(c: &mut Criterion, name: &str, n: usize, double_dqn: bool) {
     bench_step_of(c, name, &Arch::default(), n, double_dqn)
 }
 
-/// [`bench_step`] on the network `arch`.
 /// The instruction-set path the benches run on: `NN_BENCH_ISA=portable`, `avx2` or `avx512`
 /// forces every kernel of the benches' threads onto that path ([`force_isa`]), to set the paths
 /// of one engine side by side in one sitting; unset, each kernel takes the detected path, as
@@ -136,6 +135,7 @@ fn bench_pool(threads: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
+/// [`bench_step`] on the network `arch`.
 fn bench_step_of(c: &mut Criterion, name: &str, arch: &Arch, n: usize, double_dqn: bool) {
     force_bench_isa();
     let arch = arch.clone();
@@ -213,12 +213,6 @@ fn narrow(c: &mut Criterion) {
     bench_step_of(c, "train_step_b32_double_quarter", &quarter, 32, true);
 }
 
-/// Per-layer profile: forward and backward of each production convolution on one image, on a
-/// 1-thread pool, through the same calls (and so the same fixed column split) as the network;
-/// GFLOP/s = 2·Cout·K·Ho·Wo per forward, twice that for a backward with the input gradient
-/// (conv2–6), once for conv1's (weight gradient only, as in the network). Then fc1 and fc2 on a
-/// batch of 32: 2·n·in·out per forward, twice per backward (weight and input gradient; the
-/// network computes fc1's input gradient too, to pass it to conv6).
 /// The time of `iters` calls of `f` on the thread of `pool`, entered once (the network's layers
 /// run inside its pool: handing each call to the pool's thread and back cost up to half of a
 /// layer's time on a machine that wakes threads slowly, AMD EPYC family 26).
@@ -232,6 +226,12 @@ fn in_pool(pool: &rayon::ThreadPool, iters: u64, mut f: impl FnMut() + Send) -> 
     })
 }
 
+/// Per-layer profile: forward and backward of each production convolution on one image, on a
+/// 1-thread pool, through the same calls (and so the same fixed column split) as the network;
+/// GFLOP/s = 2·Cout·K·Ho·Wo per forward, twice that for a backward with the input gradient
+/// (conv2–6), once for conv1's (weight gradient only, as in the network). Then fc1 and fc2 on a
+/// batch of 32: 2·n·in·out per forward, twice per backward (weight and input gradient; the
+/// network computes fc1's input gradient too, to pass it to conv6).
 fn layers(c: &mut Criterion) {
     let shapes = [
         (3, 128, 128, 16, 5, 2, 2),
