@@ -11,6 +11,8 @@
 //! - `conv{1..6}/{forward,backward}_1thread`: per-layer profile on one image, one thread, and
 //!   `fc{1,2}/{forward,backward}_b32_1thread` on a batch of 32 (criterion reports elements/s =
 //!   FLOP/s, nominal: `2·Cout·Ho·Wo·Cin·k·k` per convolution, `2·n·out·in` per linear product);
+//! - `pool{1..4}/{forward,backward}_1thread`: the network's four 2×2 max poolings (with the
+//!   argmax, and the backward through it and the ReLU mask) on one image, one thread;
 //! - `fma_peak/1thread`: one core's f32 FMA peak at the kernels' widest vector on this CPU
 //!   (AVX-512, 16 lanes, where present, else AVX2, 8 lanes),
 //!   and `fma_peak/2threads`: the same loop on both threads of a 2-thread pool at once (the
@@ -32,6 +34,7 @@ use rearrange::dqn::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with
 use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len};
 use rearrange::nn::gemm::{Isa, force_isa};
 use rearrange::nn::linear::{linear_backward, linear_forward};
+use rearrange::nn::pool::{maxpool_backward_argmax, maxpool_forward_argmax};
 use rearrange::nn::{Adam, AdamConfig, Arch, Layer, QNet};
 
 fn uniform(rng: &mut Pcg64, n: usize) -> Vec<f32> {
@@ -283,6 +286,34 @@ fn layers(c: &mut Criterion) {
                 conv_backward(
                     &x, &wt, &g, None, &mut dy, &mut col, &mut dcol, &mut dwt, &mut db, dx,
                 )
+            })
+        });
+        group.finish();
+    }
+    // The network's four poolings (after conv1, conv3, conv5 and conv6), with the argmax the
+    // backward routes through and the ReLU mask it applies; elements/s = inputs/s.
+    for (i, &(ch, h)) in [(16, 64), (32, 32), (64, 16), (64, 8)].iter().enumerate() {
+        let x: Vec<f32> = uniform(&mut rng, ch * h * h)
+            .iter()
+            .map(|v| v - 0.5)
+            .collect();
+        let (mut out, mut idx) = (vec![0.0; ch * h * h / 4], vec![0u8; ch * h * h / 4]);
+        let dy = uniform(&mut rng, ch * h * h / 4);
+        let mut dx = vec![0.0; ch * h * h];
+        let mut group = c.benchmark_group(format!("pool{}", i + 1));
+        group.throughput(Throughput::Elements((ch * h * h) as u64));
+        group.bench_function("forward_1thread", |b| {
+            b.iter_custom(|iters| {
+                in_pool(&pool, iters, || {
+                    maxpool_forward_argmax(&x, ch, h, h, &mut out, &mut idx)
+                })
+            })
+        });
+        group.bench_function("backward_1thread", |b| {
+            b.iter_custom(|iters| {
+                in_pool(&pool, iters, || {
+                    maxpool_backward_argmax(&idx, ch, h, h, &dy, Some(&out), &mut dx)
+                })
             })
         });
         group.finish();

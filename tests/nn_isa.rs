@@ -743,7 +743,7 @@ fn maxpool_paths_agree() {
             .collect()
     };
     for (c, h) in [(1, 2), (3, 5), (2, 16)] {
-        for w in [2, 3, 15, 16, 17, 31, 32, 33, 64, 65] {
+        for w in [2, 3, 15, 16, 17, 31, 32, 33, 48, 50, 64, 65, 100] {
             let (ho, wo) = (h / 2, w / 2);
             let x = pick(&mut rng, c * h * w);
             let dy = pick(&mut rng, c * ho * wo);
