@@ -1,4 +1,4 @@
-//! The convolutions' matrix product, `C = init + A · B`, with an AVX2 + FMA microkernel.
+//! The network's matrix product, `C = init + A · B`, with AVX2 + FMA and AVX-512 microkernels.
 //!
 //! Shapes: `A` is `m × k` with element `(i, l)` at `a[i·rs + l·cs]` (so both `W` `[Cout, K]` and
 //! its transpose are read in place, without packing); `B` is row-major `k × n` with row stride
@@ -28,6 +28,8 @@
 //! stores; with the padded im2col rows of [`conv`](super::conv) it made each layer's forward
 //! 3–12 % faster than faer on unpadded rows (`cargo bench --bench nn`,
 //! `conv*/forward_1thread`, one sitting: 55–82 % of the core's `fma_peak`, against 49–77 %).
+//! The AVX-512 path (Zen 5) took `train_step_b32` from 55.0 to 37.6 ms, and reading columns in
+//! [`Seg`]ments (whole output rows as one product) to 31.4 ms (docs/speed.md).
 
 use super::ftz;
 use std::cell::Cell;
