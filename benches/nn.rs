@@ -116,24 +116,24 @@ fn force_bench_isa() {
     if let Some(isa) = bench_isa() {
         force_isa(Some(isa));
         GLOBAL.call_once(|| {
-            rayon::ThreadPoolBuilder::new()
-                .start_handler(move |_| {
-                    force_isa(Some(isa));
-                })
+            on_bench_isa(rayon::ThreadPoolBuilder::new())
                 .build_global()
                 .expect("NN_BENCH_ISA: the global pool was built before the benches forced it");
         });
     }
 }
 
+/// `builder` with every thread it starts on [`bench_isa`]'s path (or the detected one).
+fn on_bench_isa(builder: rayon::ThreadPoolBuilder) -> rayon::ThreadPoolBuilder {
+    let isa = bench_isa();
+    builder.start_handler(move |_| {
+        force_isa(isa);
+    })
+}
+
 /// A pool of `threads` threads on [`bench_isa`]'s path (or the detected one).
 fn bench_pool(threads: usize) -> rayon::ThreadPool {
-    let isa = bench_isa();
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .start_handler(move |_| {
-            force_isa(isa);
-        })
+    on_bench_isa(rayon::ThreadPoolBuilder::new().num_threads(threads))
         .build()
         .unwrap()
 }

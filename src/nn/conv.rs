@@ -748,6 +748,7 @@ pub fn conv_backward(
         grow(padded, padded_len(g));
         pad_input(x, g, padded);
         let row_step = g.stride * phase_width(g);
+        let (xp, xoffs) = (&padded[..], offs.of(g));
         let mut p0 = 0;
         while p0 < hw {
             let p1 = hw.min(p0 + BACKWARD_BLOCK);
@@ -755,14 +756,12 @@ pub fn conv_backward(
             // dyᵀ of the block (n × cp): the B of the weight-gradient product.
             transpose_into(&dy[p0..], g.cout, n, hw, dyt, cp);
             // dWᵀ += col · dyᵀ: each element's fma chain runs over the pixels in order.
-            let padded = &padded[..];
-            let offs = offs.of(g);
             let product = |a0: usize, a_cols: Seg, off: usize, k: usize| GemmARows {
                 m: kd,
                 n: cp,
                 k,
-                a: &padded[a0..],
-                a_offs: offs,
+                a: &xp[a0..],
+                a_offs: xoffs,
                 a_cols,
                 b: &dyt[off * cp..],
                 ldb: cp,

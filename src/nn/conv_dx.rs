@@ -27,7 +27,7 @@
 //! the 32 registers); conv6's rows of 8 take the AVX2 tiles there.
 
 use super::conv::{BACKWARD_BLOCK, ConvGeom, grow, pad_input, padded_len};
-use super::gemm::{Isa, current_isa, tile_height};
+use super::gemm::{Isa, current_isa, tall_height, tile_height};
 
 /// Whether [`input_grad`] computes this layer's input gradient: stride 1, output the input's
 /// size, rows a whole number of 8-lane vectors, an even channel count, and column blocks of whole
@@ -131,9 +131,10 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
     }
     let mut ci0 = 0;
     while ci0 < g.cin {
-        // The channel-tile heights (the channel count is even, so every tile is whole): the
-        // product's on the AVX2 path, 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4, 64 = 10 × 6 + 4; up to
-        // 12 with 16-pixel vectors, 16 = 12 + 4, 32 = 12 + 12 + 8, 64 = 5 × 12 + 4.
+        // The channel-tile heights of the product (the channel count is even, so every tile is
+        // whole): its AVX2 tiles' with 8-pixel vectors, 16 = 6 + 6 + 4, 32 = 4 × 6 + 2 × 4,
+        // 64 = 10 × 6 + 4; its AVX-512 tall tiles' with 16-pixel vectors, 16 = 12 + 4,
+        // 32 = 12 + 12 + 8, 64 = 5 × 12 + 4.
         let r = if lanes == 16 {
             tall_height(g.cin - ci0)
         } else {
@@ -143,16 +144,6 @@ pub fn input_grad(weight: &[f32], g: &ConvGeom, dy: &[f32], dyp: &mut Vec<f32>, 
             ctx.tile(isa, r, ci0, grp, &orders[grp.row], dx);
         }
         ci0 += r;
-    }
-}
-
-/// The channel-tile height of the 16-pixel tiles when `rem` (even) channels are left: 12, 8, 6,
-/// 4 or 2. No sum depends on it.
-fn tall_height(rem: usize) -> usize {
-    match rem {
-        12.. => 12,
-        10 => 6,
-        r => r,
     }
 }
 
@@ -207,8 +198,6 @@ impl Ctx<'_> {
                     (12, _) => x512::tile::<12, 1>(self, ci0, grp, taps, dxp),
                     (8, 2) => x512::tile::<8, 2>(self, ci0, grp, taps, dxp),
                     (8, _) => x512::tile::<8, 1>(self, ci0, grp, taps, dxp),
-                    (6, 2) => x512::tile::<6, 2>(self, ci0, grp, taps, dxp),
-                    (6, _) => x512::tile::<6, 1>(self, ci0, grp, taps, dxp),
                     (4, 2) => x512::tile::<4, 2>(self, ci0, grp, taps, dxp),
                     (4, _) => x512::tile::<4, 1>(self, ci0, grp, taps, dxp),
                     (_, 2) => x512::tile::<2, 2>(self, ci0, grp, taps, dxp),

@@ -573,6 +573,22 @@ pub(crate) fn tile_height(rem: usize) -> usize {
     }
 }
 
+/// The height of the next row tile of the AVX-512 path's tall tiles (up to 12 rows × 2
+/// vectors) when `rem` rows are left: 12, 8, 4 or 2 (the last row repeated in a tile that
+/// holds fewer). No sum depends on it. [`conv_dx`](super::conv_dx)'s 16-pixel channel tiles take
+/// the same heights (16 = 12 + 4, 32 = 12 + 12 + 8, 64 = 5 × 12 + 4).
+pub(crate) fn tall_height(rem: usize) -> usize {
+    if rem >= 12 {
+        12
+    } else if rem >= 7 {
+        8
+    } else if rem >= 3 {
+        4
+    } else {
+        2
+    }
+}
+
 /// An instruction-set path of [`Gemm`]. Every path computes every element in the order of the
 /// module docs, so they agree bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -674,7 +690,8 @@ pub fn avx2_fma() -> bool {
 }
 
 /// Calls `tile(i, h, mr, j, w)` for every tile of an `m × n` product: rows `i..i + mr` (a tile
-/// of height `h ≥ mr`, `height(i)` giving both) and columns `j..j + w` (`w = strip(j)`), in one
+/// of height `h = height(m − i)`, holding `mr = min(h, m − i)` rows) and columns `j..j + w`
+/// (`w = strip(j)`), in one
 /// of two orders (the order changes no element's sum, only what stays in cache). Tall and
 /// narrow products (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout), and accumulating
 /// ones, run row tiles outermost, so the tile's rows of A (k long) stay in L1 while it passes
@@ -687,9 +704,13 @@ fn walk_tiles(
     n: usize,
     accumulate: bool,
     strip: impl Fn(usize) -> usize,
-    height: impl Fn(usize) -> (usize, usize),
+    height: impl Fn(usize) -> usize,
     mut tile: impl FnMut(usize, usize, usize, usize, usize),
 ) {
+    let height = |i: usize| {
+        let h = height(m - i);
+        (h, h.min(m - i))
+    };
     if accumulate || (n <= ROW_MAJOR_ORDER_MAX_N && m > n) {
         let mut i = 0;
         while i < m {
@@ -801,14 +822,15 @@ mod x86 {
                 n - j
             }
         };
-        let height = |i: usize| {
-            let h = tile_height(m - i);
-            (h, h.min(m - i))
-        };
         // SAFETY (the tiles): each is inside `C`, as `walk_tiles` promises.
-        walk_tiles(m, n, accumulate, strip, height, |i, h, mr, j, w| unsafe {
-            run_tile(g, c, i, h, mr, j, w)
-        });
+        walk_tiles(
+            m,
+            n,
+            accumulate,
+            strip,
+            tile_height,
+            |i, h, mr, j, w| unsafe { run_tile(g, c, i, h, mr, j, w) },
+        );
     }
 
     /// The tile of `C` at rows `i..i + mr` (height `h`, the last row repeated past `mr`) and
@@ -944,7 +966,7 @@ mod x86 {
 
 #[cfg(target_arch = "x86_64")]
 mod x512 {
-    use super::{Rows, Spec, Tile, tile_height, walk_tiles};
+    use super::{Rows, Spec, Tile, tall_height, tile_height, walk_tiles};
     use std::arch::x86_64::*;
 
     /// The most rows of a tile (12 × 2 vectors = 24 accumulators).
@@ -955,20 +977,6 @@ mod x512 {
     /// registers accumulating.
     fn tall(n: usize) -> bool {
         n <= 32
-    }
-
-    /// The height of the next tall tile when `rem` rows are left: 12, 8, 4 or 2 (the last row
-    /// repeated in a tile that holds fewer). No sum depends on it.
-    fn tall_height(rem: usize) -> usize {
-        if rem >= 12 {
-            12
-        } else if rem >= 7 {
-            8
-        } else if rem >= 3 {
-            4
-        } else {
-            2
-        }
     }
 
     /// Tiles of 16-lane vectors, the last masked to the columns left, walked by [`walk_tiles`].
@@ -983,14 +991,7 @@ mod x512 {
         let tall = tall(n);
         let width = if tall { 32 } else { 64 };
         let strip = |j: usize| width.min(n - j);
-        let height = |i: usize| {
-            let h = if tall {
-                tall_height(m - i)
-            } else {
-                tile_height(m - i)
-            };
-            (h, h.min(m - i))
-        };
+        let height = if tall { tall_height } else { tile_height };
         // SAFETY (the tiles): each is inside `C`, as `walk_tiles` promises.
         walk_tiles(m, n, accumulate, strip, height, |i, h, mr, j, w| unsafe {
             run_tile(g, c, i, h, mr, j, w)
