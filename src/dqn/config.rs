@@ -686,7 +686,10 @@ pub struct ReplayConfig {
     /// draws are uniform too). Why: the greedy policies of the reinforcement-learning recipes
     /// value the action that collides as they value the safe ones beside it (+2.7 against its
     /// reward of −0.9), and collisions end only 0.2 % of the stored experiences, so a
-    /// minibatch of 32 holds one about every 10–15 steps (docs/experiments/rl.md). In [0, 1];
+    /// minibatch of 32 holds one about every 10–15 steps (docs/experiments/rl.md). Measured
+    /// (an eighth from episode 1,501 on the eightfold-rate recipe, seed 7, 1,500 scenes with 2
+    /// obstacles): the collisions went (19 against 269) and two-action stalls took their place
+    /// (468 timeouts against 26), 67.4 % against 79.9 %, so no recipe uses it. In [0, 1];
     /// 0 (the default, the paper: uniform minibatches): the fields are left out of serialised
     /// configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
