@@ -520,8 +520,11 @@ pub struct LearningConfig {
     /// change much from one checkpoint to the next once its success levels off (about 2,500
     /// episodes on), and a running mean of its weights acts far worse than the target network
     /// (docs/experiments/rl.md): a rate that falls once the success has levelled off is the
-    /// standard remedy for that noise. In 0..=10000000; 0 (the default, the paper): no second
-    /// change, and the three fields are left out of serialised configs.
+    /// standard remedy for that noise. Measured (8e-4 falling to 1e-4 over episodes
+    /// 3,001–4,000, seed 7, 1,500 scenes with 2 obstacles): 75.1 % against 79.9 %, its greedy
+    /// policy stalling more (126 timeouts against 26), so no recipe uses it. In 0..=10000000;
+    /// 0 (the default, the paper): no second change, and the three fields are left out of
+    /// serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub lr_fall: u32,
     /// The episode after which the second change starts. Ours: 0.
