@@ -568,6 +568,41 @@ fn late_steps_per_action_pace_only_the_episodes_after_their_start() {
     ]);
 }
 
+/// Ours, `network.dueling`: a run with the dueling head is reproducible on 1 and 2 threads and
+/// when resumed, with every other option on; its policy file records the head (one more output
+/// unit, then the aggregation), which acts on 5 Q-values like the paper's; the field is left out
+/// of written configs when off.
+#[test]
+fn a_dueling_network_trains_reproducibly_and_its_policy_records_it() {
+    let dueling = || {
+        let mut c = everything_on();
+        c.network.channels = [4, 8, 8, 12, 12, 8];
+        c.network.hidden = 16;
+        c.network.dueling = true;
+        c
+    };
+    let a = train_in_pool(dueling(), &temp_dir("opt", "dueling-a"), 2);
+    let b = train_in_pool(dueling(), &temp_dir("opt", "dueling-b"), 1);
+    assert_same(&a, &b, "dueling, 1 and 2 threads");
+    let resumed = interrupted_and_resumed(dueling(), &temp_dir("opt", "dueling-resumed"), 5);
+    assert_same(&a, &resumed, "dueling, resumed");
+    let (arch, _) =
+        rearrange::nn::load_bytes(std::path::Path::new("policy.safetensors"), &a.policy).unwrap();
+    assert_eq!(arch, dueling().network.arch());
+    assert_eq!(arch.layers.last(), Some(&rearrange::nn::Layer::Dueling));
+    assert_eq!(arch.num_outputs().unwrap(), 5);
+    let mut plain = dueling();
+    plain.network.dueling = false;
+    assert_ne!(arch, plain.network.arch());
+    assert!(a.config.contains("dueling = true"), "{}", a.config);
+    let text = toml::to_string(&plain).unwrap();
+    assert!(!text.contains("dueling"), "{text}");
+    assert_eq!(
+        TrainConfig::from_toml_str(&a.config).unwrap().network,
+        dueling().network
+    );
+}
+
 #[test]
 fn a_narrower_network_trains_reproducibly_and_its_policy_records_it() {
     let narrow = || {

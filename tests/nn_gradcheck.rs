@@ -178,8 +178,13 @@ fn pool_relu_linear_gradients() {
 }
 
 fn small_arch() -> Arch {
+    small_arch_with(false)
+}
+
+/// [`small_arch`], with the dueling head if `dueling` (its last linear layer one unit wider).
+fn small_arch_with(dueling: bool) -> Arch {
     use Layer::*;
-    Arch {
+    let mut arch = Arch {
         input: [2, 11, 10],
         layers: vec![
             Conv2d {
@@ -200,14 +205,44 @@ fn small_arch() -> Arch {
             Flatten,
             Linear { out_features: 6 },
             Relu,
-            Linear { out_features: 5 },
+            Linear {
+                out_features: 5 + usize::from(dueling),
+            },
         ],
+    };
+    if dueling {
+        arch.layers.push(Dueling);
     }
+    arch
 }
 
 #[test]
 fn reference_network_gradient() {
-    let arch = small_arch();
+    check_reference_network_gradient(&small_arch());
+}
+
+/// The dueling aggregation (ours, `network.dueling`) against finite differences, alone and in
+/// the reference and optimised networks.
+#[test]
+fn dueling_gradients() {
+    let mut rng = Pcg64::seed_from_u64(12);
+    let x = uniform64(&mut rng, 6, -1.0, 1.0);
+    let dq = uniform64(&mut rng, 5, -1.0, 1.0);
+    assert_grad(
+        "dueling",
+        &reference::dueling_backward(&dq),
+        &numeric_grad(&x, H, |x| dot(&dq, &reference::dueling_forward(x))),
+        REL,
+    );
+    let q = reference::dueling_forward(&x);
+    let mean = x[1..].iter().sum::<f64>() / 5.0;
+    assert!((q[2] - (x[0] + x[3] - mean)).abs() < 1e-12);
+    check_reference_network_gradient(&small_arch_with(true));
+    check_optimised_network_gradient(&small_arch_with(true));
+}
+
+fn check_reference_network_gradient(arch: &Arch) {
+    let arch = arch.clone();
     let mut rng = Pcg64::seed_from_u64(3);
     let net = QNet::new(&arch, 4).unwrap();
     let params: Vec<f64> = net.params().iter().map(|&p| p as f64).collect();
@@ -234,7 +269,11 @@ fn reference_network_gradient() {
 /// whole channels across the ReLU kink.)
 #[test]
 fn optimised_network_gradient_f32() {
-    let arch = small_arch();
+    check_optimised_network_gradient(&small_arch());
+}
+
+fn check_optimised_network_gradient(arch: &Arch) {
+    let arch = arch.clone();
     let mut net = QNet::new(&arch, 8).unwrap();
     let mut rng = Pcg64::seed_from_u64(9);
     let n = 3;

@@ -295,6 +295,41 @@ fn awkward_network_matches_reference() {
     }
 }
 
+/// The dueling head (ours, `network.dueling`): the engine's forward and backward through
+/// [`Layer::Dueling`] equal the f64 reference's, on the awkward network and on the paper's with
+/// the head; the aggregation is refused anywhere but last after a linear layer of 2 or more.
+#[test]
+fn dueling_network_matches_reference() {
+    let mut arch = awkward_arch();
+    if let Some(Layer::Linear { out_features }) = arch.layers.last_mut() {
+        *out_features += 1;
+    }
+    arch.layers.push(Layer::Dueling);
+    assert_eq!(arch.num_outputs().unwrap(), 3);
+    for n in [1, 4] {
+        check_network(&arch, n, 41 + n as u64);
+    }
+    let paper = Arch::paper_shape_with(rearrange::nn::PAPER_CHANNELS, 256, 5, true);
+    assert_eq!(paper.num_outputs().unwrap(), 5);
+    check_network(&paper, 2, 51);
+    let mut bad = awkward_arch();
+    bad.layers.insert(bad.layers.len() - 1, Layer::Dueling);
+    assert!(
+        bad.validate().is_err(),
+        "dueling before the last linear layer"
+    );
+    let mut bad = awkward_arch();
+    if let Some(Layer::Linear { out_features }) = bad.layers.last_mut() {
+        *out_features = 1;
+    }
+    bad.layers.push(Layer::Dueling);
+    assert!(bad.validate().is_err(), "dueling over a single output");
+    let mut bad = awkward_arch();
+    bad.layers.push(Layer::Relu);
+    bad.layers.push(Layer::Dueling);
+    assert!(bad.validate().is_err(), "dueling after a ReLU");
+}
+
 #[test]
 fn default_network_matches_reference() {
     check_network(&Arch::default(), 2, 31);

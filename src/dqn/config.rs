@@ -64,7 +64,8 @@ pub struct TrainConfig {
 /// (Fig. 3, [`crate::nn::Arch::default`]) by default, bit for bit.
 ///
 /// The layer pattern stays the paper's ([`crate::nn::Arch::paper_shape`]: six convolutions
-/// with ReLU, four max poolings, one hidden fully connected layer); only the widths change.
+/// with ReLU, four max poolings, one hidden fully connected layer); only the widths change,
+/// and with `dueling` the head.
 /// Why: the learning step is nearly all of a run's time, and its cost grows with the widths
 /// (about quadratically in the convolutions' channels), so a narrower network makes more
 /// minibatch steps and plays more episodes in the same wall time. Whether that learns more
@@ -76,6 +77,18 @@ pub struct NetworkConfig {
     pub channels: [u32; 6],
     /// Units of the hidden fully connected layer, in 1..=4096. Paper: 256.
     pub hidden: u32,
+    /// Ours, beyond the paper (issue 43): a dueling head (Wang et al., ICML 2016): the last
+    /// linear layer gives the state's value and one advantage per action, `q_i = v + a_i −
+    /// mean(a)` ([`crate::nn::Layer::Dueling`]; the hidden layer is shared, so the network
+    /// gains one output unit). Why: the greedy policies of the reinforcement-learning recipes
+    /// time out in a two-action cycle (+x, −x), and options that rid them of collisions add
+    /// such stalls (docs/experiments/rl.md): the two actions' values differ by about the
+    /// shaping of one step, a tenth of a unit against Q-values near 3, and a head that learns
+    /// the value once and the actions' differences beside it is the standard remedy for values
+    /// that differ little between actions. false (the default, the paper): the field is left
+    /// out of serialised configs.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub dueling: bool,
 }
 
 impl Default for NetworkConfig {
@@ -83,18 +96,20 @@ impl Default for NetworkConfig {
         NetworkConfig {
             channels: crate::nn::PAPER_CHANNELS.map(|c| c as u32),
             hidden: crate::nn::PAPER_HIDDEN as u32,
+            dueling: false,
         }
     }
 }
 
 impl NetworkConfig {
     /// The architecture: the paper's layer pattern with these widths and one Q-value per
-    /// action.
+    /// action (through the dueling aggregation if `dueling`).
     pub fn arch(&self) -> crate::nn::Arch {
-        crate::nn::Arch::paper_shape(
+        crate::nn::Arch::paper_shape_with(
             self.channels.map(|c| c as usize),
             self.hidden as usize,
             crate::sim::NUM_ACTIONS,
+            self.dueling,
         )
     }
 

@@ -31,6 +31,12 @@ pub enum Layer {
     Flatten,
     /// Fully connected layer `y = W x + b`, `W` of shape `[out, in]` (PyTorch `nn.Linear`).
     Linear { out_features: usize },
+    /// The dueling aggregation of Wang et al. (ICML 2016, eq. 9), ours beyond the paper: its
+    /// input `[v, a_1, …, a_n]` (a linear layer's `n + 1` outputs: the state value and the
+    /// action advantages) becomes `q_i = (v + a_i) − mean(a)`, `mean(a) = (a_1 + … + a_n) / n`
+    /// summed in that order. No parameters; only as the last layer, after a linear one of at
+    /// least 2 outputs ([`dueling_forward`](super::activation::dueling_forward)).
+    Dueling,
 }
 
 /// A network architecture: the input shape and the layer list.
@@ -115,6 +121,17 @@ impl Arch {
     /// a linear layer of `outputs` Q-values. [`PAPER_CHANNELS`] and [`PAPER_HIDDEN`] give
     /// [`Arch::default`].
     pub fn paper_shape(channels: [usize; 6], hidden: usize, outputs: usize) -> Arch {
+        Self::paper_shape_with(channels, hidden, outputs, false)
+    }
+
+    /// [`Arch::paper_shape`], and with `dueling` its last linear layer has `outputs + 1` units
+    /// (the state value and one advantage per action) followed by [`Layer::Dueling`] (ours).
+    pub fn paper_shape_with(
+        channels: [usize; 6],
+        hidden: usize,
+        outputs: usize,
+        dueling: bool,
+    ) -> Arch {
         use Layer::*;
         let conv = |out_channels, kernel, stride, padding| Conv2d {
             out_channels,
@@ -123,7 +140,7 @@ impl Arch {
             padding,
         };
         let [c1, c2, c3, c4, c5, c6] = channels;
-        Arch {
+        let mut arch = Arch {
             input: [3, 128, 128],
             layers: vec![
                 conv(c1, 5, 2, 2),
@@ -148,10 +165,14 @@ impl Arch {
                 },
                 Relu,
                 Linear {
-                    out_features: outputs,
+                    out_features: outputs + usize::from(dueling),
                 },
             ],
+        };
+        if dueling {
+            arch.layers.push(Dueling);
         }
+        arch
     }
 
     /// Checks the layer grammar and every shape; returns the activation shape after each layer.
@@ -224,13 +245,31 @@ impl Arch {
                     }
                     [out_features, 1, 1]
                 }
+                Layer::Dueling => {
+                    let after_linear =
+                        index > 0 && matches!(self.layers[index - 1], Layer::Linear { .. });
+                    if !after_linear || index + 1 != self.layers.len() {
+                        return Err(err(
+                            "the dueling aggregation must be the last layer, after a linear one"
+                                .into(),
+                        ));
+                    }
+                    if c < 2 {
+                        return Err(err(format!(
+                            "the dueling aggregation needs a value and at least one advantage, \
+                             got {c} input(s)"
+                        )));
+                    }
+                    [c - 1, 1, 1]
+                }
             };
             shapes.push(shape);
         }
         match self.layers.last() {
-            Some(Layer::Linear { .. }) => Ok(shapes),
+            Some(Layer::Linear { .. } | Layer::Dueling) => Ok(shapes),
             _ => Err(ArchError::Structure(
-                "the last layer must be linear (one output per action)".into(),
+                "the last layer must be linear (one output per action) or the dueling aggregation"
+                    .into(),
             )),
         }
     }

@@ -21,7 +21,7 @@ use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use super::activation::{relu_backward, relu_forward};
+use super::activation::{dueling_backward, dueling_forward, relu_backward, relu_forward};
 use super::conv::{
     ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, dw_t_len, grow, scratch_len,
     weight_grad_from_t,
@@ -62,6 +62,10 @@ enum Op {
         b_off: usize,
         relu: bool,
     },
+    /// [`Layer::Dueling`]: `actions + 1` inputs to `actions` Q-values.
+    Dueling {
+        actions: usize,
+    },
 }
 
 impl Op {
@@ -72,6 +76,7 @@ impl Op {
             Op::Pool { c, h, w } => c * (h / 2) * (w / 2),
             Op::Relu { len } => len,
             Op::Linear { fout, .. } => fout,
+            Op::Dueling { actions } => actions,
         }
     }
 }
@@ -173,6 +178,7 @@ impl Engine {
                     })
                 }
                 Layer::Relu => Some(Op::Relu { len: c * h * w }),
+                Layer::Dueling => Some(Op::Dueling { actions: c - 1 }),
                 Layer::MaxPool2d => Some(Op::Pool { c, h, w }),
                 Layer::Flatten => {
                     flat_seen = true;
@@ -367,6 +373,7 @@ impl Engine {
                     relu,
                 ),
                 Op::Relu { len } => relu_forward(&x[..n * len], &mut y[..n * len]),
+                Op::Dueling { actions } => dueling_forward(x, n, actions, y),
                 _ => unreachable!("spatial op after flatten"),
             }
         }
@@ -440,6 +447,7 @@ impl Engine {
                 Op::Relu { len } => {
                     relu_backward(&y[..n * len], &self.dd_a[..n * len], &mut dx[..n * len])
                 }
+                Op::Dueling { actions } => dueling_backward(&self.dd_a, n, actions, dx),
                 _ => unreachable!(),
             }
             if j > 0 {
@@ -569,7 +577,7 @@ fn spatial_forward(
             ),
             Op::Pool { c, h, w } => maxpool_forward(input, c, h, w, out),
             Op::Relu { .. } => relu_forward(input, out),
-            Op::Linear { .. } => unreachable!("linear before flatten"),
+            Op::Linear { .. } | Op::Dueling { .. } => unreachable!("dense op before flatten"),
         }
         l += 1;
     }
@@ -654,7 +662,7 @@ fn spatial_backward(ops: &[Op], params: &[f32], x: &[f32], slot: usize, grp: &mu
             }
             Op::Pool { c, h, w } => maxpool_backward(input, c, h, w, &grp.da, &mut grp.db),
             Op::Relu { len } => relu_backward(out, &grp.da[..len], &mut grp.db[..len]),
-            Op::Linear { .. } => unreachable!(),
+            Op::Linear { .. } | Op::Dueling { .. } => unreachable!(),
         }
         std::mem::swap(&mut grp.da, &mut grp.db);
     }

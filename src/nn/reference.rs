@@ -168,6 +168,22 @@ pub fn linear_backward(
     (dx, dw, dy.to_vec())
 }
 
+/// The dueling aggregation of one input `[v, a_1, …, a_n]`: `q_i = v + a_i − mean(a)`.
+pub fn dueling_forward(x: &[f64]) -> Vec<f64> {
+    let (v, a) = (x[0], &x[1..]);
+    let mean = a.iter().sum::<f64>() / a.len() as f64;
+    a.iter().map(|ai| v + ai - mean).collect()
+}
+
+/// The adjoint of [`dueling_forward`]: `[Σ dq, dq_1 − mean(dq), …]`.
+pub fn dueling_backward(dq: &[f64]) -> Vec<f64> {
+    let sum: f64 = dq.iter().sum();
+    let mean = sum / dq.len() as f64;
+    std::iter::once(sum)
+        .chain(dq.iter().map(|d| d - mean))
+        .collect()
+}
+
 /// Forward of one input through `arch` with flat f64 parameters (same layout as
 /// [`Arch::layout`]); returns every layer's output (the last is the network output).
 pub fn net_forward(arch: &Arch, params: &[f64], x: &[f64]) -> Result<Vec<Vec<f64>>, ArchError> {
@@ -214,6 +230,7 @@ pub fn net_forward(arch: &Arch, params: &[f64], x: &[f64]) -> Result<Vec<Vec<f64
             Layer::Relu => relu_forward(input),
             Layer::MaxPool2d => maxpool_forward(input, c, h, w),
             Layer::Flatten => input.to_vec(),
+            Layer::Dueling => dueling_forward(input),
         };
         acts.push(y);
     }
@@ -277,6 +294,7 @@ pub fn net_backward(
             Layer::Relu => relu_backward(input, &dy),
             Layer::MaxPool2d => maxpool_backward(input, c, h, w, &dy),
             Layer::Flatten => dy,
+            Layer::Dueling => dueling_backward(&dy),
         };
     }
     Ok(grad)
