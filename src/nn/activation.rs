@@ -16,8 +16,9 @@ pub fn relu_backward(y: &[f32], dy: &[f32], dx: &mut [f32]) {
     }
 }
 
-/// [`Layer::Dueling`](super::Layer::Dueling) on `rows` inputs of `n + 1` values (`x`, row-major) into `rows × n`
-/// Q-values (`q`): `q_i = (v + a_i) − mean(a)`, the mean summed in order and divided by `n`.
+/// [`Layer::Dueling`](super::Layer::Dueling) on `rows` inputs of `n + 1` values (`x`,
+/// row-major) into `rows × n` Q-values (`q`): `q_i = (v + a_i) − mean(a)`, the mean summed in
+/// order and divided by `n`.
 pub fn dueling_forward(x: &[f32], rows: usize, n: usize, q: &mut [f32]) {
     for (x, q) in x.chunks_exact(n + 1).zip(q.chunks_exact_mut(n)).take(rows) {
         let (v, a) = (x[0], &x[1..]);

@@ -43,7 +43,7 @@ pub enum Layer {
 ///
 /// Rules (checked by [`Arch::validate`]): spatial layers (convolution, ReLU, pooling) come
 /// first, then exactly one [`Layer::Flatten`], then linear layers and ReLUs, and the last layer
-/// is linear (its width is the number of Q-values).
+/// is linear (its width is the number of Q-values) or [`Layer::Dueling`] after a linear one.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Arch {
     /// Input shape `[channels, height, width]` of one observation.
