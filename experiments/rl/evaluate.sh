@@ -9,6 +9,7 @@
 #                                    issue's 1,500 scenes per obstacle count
 #   breakdown-target-epLAST.json     `eval --breakdown-json` on the 2-obstacle test scenes
 #   eval-avoid-target-epLAST-seedS.json  `eval --avoid-repeats`, 2 obstacles, S = 0, 3 … 6
+#   eval-test-epLAST.json            the primary network (policy-epLAST) on the 300 test scenes
 # Usage: experiments/rl/evaluate.sh RUN_DIR [LAST_EPISODE (default 4000)] [THREADS (default 2)]
 # Set REARRANGE to the binary (default: target/release/rearrange).
 set -euo pipefail
@@ -48,3 +49,5 @@ fi
 for s in 0 3 4 5 6; do
   once "$run/eval-avoid-$tag-seed$s.json" --model "$final" --obstacles 2 --avoid-repeats --seed "$s"
 done
+once "$run/eval-test-$(ep "$last").json" --model "$run/policy-$(ep "$last").safetensors" \
+  --obstacles 2 --distribution test
