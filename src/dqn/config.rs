@@ -81,11 +81,12 @@ pub struct NetworkConfig {
     /// linear layer gives the state's value and one advantage per action, `q_i = v + a_i −
     /// mean(a)` ([`crate::nn::Layer::Dueling`]; the hidden layer is shared, so the network
     /// gains one output unit). Why: the greedy policies of the reinforcement-learning recipes
-    /// time out in a two-action cycle (+x, −x), and options that rid them of collisions add
-    /// such stalls (docs/experiments/rl.md): the two actions' values differ by about the
-    /// shaping of one step, a tenth of a unit against Q-values near 3, and a head that learns
-    /// the value once and the actions' differences beside it is the standard remedy for values
-    /// that differ little between actions. false (the default, the paper): the field is left
+    /// time out in a two-action cycle (+x, −x), and two options measured on them add such
+    /// stalls (docs/experiments/rl.md). By the reward's definition a 1-cm step of the tool
+    /// towards or away from the object is worth ±0.1 (α1), so the cycle's two actions differ
+    /// in true value by a few tenths, against Q-values near 3 (the collision measurement);
+    /// a head that learns the state's value once and the actions' differences beside it is the
+    /// standard remedy for values that differ little between actions. false (the default, the paper): the field is left
     /// out of serialised configs.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub dueling: bool,
