@@ -575,17 +575,11 @@ fn late_steps_per_action_pace_only_the_episodes_after_their_start() {
 #[test]
 fn a_dueling_network_trains_reproducibly_and_its_policy_records_it() {
     let dueling = || {
-        let mut c = everything_on();
-        c.network.channels = [4, 8, 8, 12, 12, 8];
-        c.network.hidden = 16;
+        let mut c = narrow_everything_on();
         c.network.dueling = true;
         c
     };
-    let a = train_in_pool(dueling(), &temp_dir("opt", "dueling-a"), 2);
-    let b = train_in_pool(dueling(), &temp_dir("opt", "dueling-b"), 1);
-    assert_same(&a, &b, "dueling, 1 and 2 threads");
-    let resumed = interrupted_and_resumed(dueling(), &temp_dir("opt", "dueling-resumed"), 5);
-    assert_same(&a, &resumed, "dueling, resumed");
+    let a = reproducible_on_1_and_2_threads_and_resumed(dueling, "dueling");
     let (arch, _) =
         rearrange::nn::load_bytes(std::path::Path::new("policy.safetensors"), &a.policy).unwrap();
     assert_eq!(arch, dueling().network.arch());
@@ -603,19 +597,36 @@ fn a_dueling_network_trains_reproducibly_and_its_policy_records_it() {
     );
 }
 
+/// [`everything_on`] on a narrow network (the paper's pattern, a few channels a layer).
+fn narrow_everything_on() -> TrainConfig {
+    let mut c = everything_on();
+    c.network.channels = [4, 8, 8, 12, 12, 8];
+    c.network.hidden = 16;
+    c
+}
+
+/// Trains `config()` on 2 threads, on 1, and interrupted after 5 episodes and resumed; asserts
+/// the three runs' files are equal and returns the first.
+fn reproducible_on_1_and_2_threads_and_resumed(
+    config: impl Fn() -> TrainConfig,
+    name: &str,
+) -> crate::run_common::RunFiles {
+    let a = train_in_pool(config(), &temp_dir("opt", &format!("{name}-a")), 2);
+    let b = train_in_pool(config(), &temp_dir("opt", &format!("{name}-b")), 1);
+    assert_same(&a, &b, &format!("{name}, 1 and 2 threads"));
+    let dir = temp_dir("opt", &format!("{name}-resumed"));
+    assert_same(
+        &a,
+        &interrupted_and_resumed(config(), &dir, 5),
+        &format!("{name}, resumed"),
+    );
+    a
+}
+
 #[test]
 fn a_narrower_network_trains_reproducibly_and_its_policy_records_it() {
-    let narrow = || {
-        let mut c = everything_on();
-        c.network.channels = [4, 8, 8, 12, 12, 8];
-        c.network.hidden = 16;
-        c
-    };
-    let a = train_in_pool(narrow(), &temp_dir("opt", "narrow-a"), 2);
-    let b = train_in_pool(narrow(), &temp_dir("opt", "narrow-b"), 1);
-    assert_same(&a, &b, "narrow, 1 and 2 threads");
-    let resumed = interrupted_and_resumed(narrow(), &temp_dir("opt", "narrow-resumed"), 5);
-    assert_same(&a, &resumed, "narrow, resumed");
+    let narrow = narrow_everything_on;
+    let a = reproducible_on_1_and_2_threads_and_resumed(narrow, "narrow");
     // The policy file holds the configured architecture (what `eval` builds), not the paper's.
     let (arch, params) =
         rearrange::nn::load_bytes(std::path::Path::new("policy.safetensors"), &a.policy).unwrap();
