@@ -242,20 +242,16 @@ fn dueling_gradients() {
 }
 
 fn check_reference_network_gradient(arch: &Arch) {
-    let arch = arch.clone();
     let mut rng = Pcg64::seed_from_u64(3);
-    let net = QNet::new(&arch, 4).unwrap();
+    let net = QNet::new(arch, 4).unwrap();
     let params: Vec<f64> = net.params().iter().map(|&p| p as f64).collect();
     let x = uniform64(&mut rng, 2 * 11 * 10, 0.0, 1.0);
     let dout = uniform64(&mut rng, 5, -1.0, 1.0);
-    let g = reference::net_backward(&arch, &params, &x, &dout).unwrap();
+    let g = reference::net_backward(arch, &params, &x, &dout).unwrap();
     let num = numeric_grad(&params, H, |p| {
         dot(
             &dout,
-            reference::net_forward(&arch, p, &x)
-                .unwrap()
-                .last()
-                .unwrap(),
+            reference::net_forward(arch, p, &x).unwrap().last().unwrap(),
         )
     });
     assert_grad("reference network", &g, &num, REL);
@@ -273,8 +269,7 @@ fn optimised_network_gradient_f32() {
 }
 
 fn check_optimised_network_gradient(arch: &Arch) {
-    let arch = arch.clone();
-    let mut net = QNet::new(&arch, 8).unwrap();
+    let mut net = QNet::new(arch, 8).unwrap();
     let mut rng = Pcg64::seed_from_u64(9);
     let n = 3;
     let x: Vec<f32> = uniform64(&mut rng, n * 220, 0.0, 1.0)

@@ -691,13 +691,12 @@ pub fn avx2_fma() -> bool {
 
 /// Calls `tile(i, h, mr, j, w)` for every tile of an `m × n` product: rows `i..i + mr` (a tile
 /// of height `h = height(m − i)`, holding `mr = min(h, m − i)` rows) and columns `j..j + w`
-/// (`w = strip(j)`), in one
-/// of two orders (the order changes no element's sum, only what stays in cache). Tall and
-/// narrow products (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n = Cout), and accumulating
-/// ones, run row tiles outermost, so the tile's rows of A (k long) stay in L1 while it passes
-/// over the column strips of B, A is read once, and C is walked in its own row order; the rest
-/// column strips outermost, so a strip of B stays in cache while every row tile of A passes over
-/// it. Both paths' tiles take this walk.
+/// (`w = strip(j)`), in one of two orders (the order changes no element's sum, only what stays
+/// in cache). Tall and narrow products (the weight gradient `dWᵀ += col · dyᵀ`, m = K ≫ n =
+/// Cout), and accumulating ones, run row tiles outermost, so the tile's rows of A (k long) stay
+/// in L1 while it passes over the column strips of B, A is read once, and C is walked in its own
+/// row order; the rest column strips outermost, so a strip of B stays in cache while every row
+/// tile of A passes over it. Both paths' tiles take this walk.
 #[inline(always)]
 fn walk_tiles(
     m: usize,
