@@ -6,7 +6,8 @@
 //! leave θᵗ alone in between; `update.steps_per_action` runs ⌊A₁s⌋ − ⌊A₀s⌋ steps; and a short
 //! run with every option on (near scenes too) is the same bits on 1 and 2 threads, and when
 //! interrupted and resumed; so is one with a narrower network (`network`), whose policy file
-//! records its architecture.
+//! records its architecture; advantage learning (`learning.advantage_learning`) lowers each
+//! target by α times the target network's action gap, in the step as by hand.
 
 use rearrange::dqn::replay::{Experience, n_step_returns};
 use rearrange::dqn::train::Trainer;
@@ -594,6 +595,124 @@ fn a_dueling_network_trains_reproducibly_and_its_policy_records_it() {
     assert_eq!(
         TrainConfig::from_toml_str(&a.config).unwrap().network,
         dueling().network
+    );
+}
+
+/// Ours, `learning.advantage_learning`: each target falls by α times the target network's gap
+/// between the best action of the experience's own state and the action taken; the greedy
+/// action's target is unchanged, terminal experiences get the term too.
+#[test]
+fn advantage_learning_lowers_each_target_by_alpha_times_its_action_gap() {
+    // Target network's values of x (2 experiences, 3 actions): best 4 in row 0, 2 in row 1.
+    let q_here = [1.0, 4.0, 2.5, 2.0, -1.0, 0.5];
+    let mut y = [10.0, -3.0];
+    rearrange::dqn::advantage_learning_targets(&q_here, 3, &[0, 0], 0.5, &mut y);
+    assert_eq!(y, [10.0 - 0.5 * 3.0, -3.0]);
+    let mut y = [10.0, -3.0];
+    rearrange::dqn::advantage_learning_targets(&q_here, 3, &[2, 1], 0.5, &mut y);
+    assert_eq!(y, [10.0 - 0.5 * 1.5, -3.0 - 0.5 * 3.0]);
+}
+
+/// The learning step with advantage learning: its loss is the TD loss against the Bellman
+/// targets of the target network's next-state values, lowered by α times the target network's
+/// action gaps on the observations (computed here from the networks' forwards, before the
+/// step); with α = 0 the step is the plain one, bit for bit.
+#[test]
+fn the_step_with_advantage_learning_uses_the_target_networks_gaps_on_the_observations() {
+    use rearrange::dqn::{Batch, StepBuffers, StepConfig, StepExtras, TdLoss, td_loss};
+    use rearrange::nn::{Adam, AdamConfig, QNet};
+    let arch = narrow_everything_on().network.arch();
+    let primary = QNet::new(&arch, 3).unwrap();
+    let target = QNet::new(&arch, 4).unwrap();
+    let len = primary.input_len();
+    let n = 3;
+    let obs: Vec<f32> = (0..n * len)
+        .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
+        .collect();
+    let next_obs: Vec<f32> = (0..n * len)
+        .map(|i| ((i * 104729) % 997) as f32 / 997.0)
+        .collect();
+    let (actions, rewards, dones) = ([1usize, 4, 0], [0.5f32, -1.0, 0.1], [false, true, false]);
+    let batch = Batch {
+        obs: &obs,
+        actions: &actions,
+        rewards: &rewards,
+        next_obs: &next_obs,
+        dones: &dones,
+        expert: &[],
+    };
+    let na = 5;
+    let (alpha, gamma) = (0.9f32, 0.99f32);
+    let mut t = QNet::with_params(&arch, target.params().to_vec()).unwrap();
+    let q_next = t.forward(&next_obs, n).to_vec();
+    let q_here = t.forward(&obs, n).to_vec();
+    let mut p = QNet::with_params(&arch, primary.params().to_vec()).unwrap();
+    let q = p.forward(&obs, n).to_vec();
+    let mut y = [0.0f32; 3];
+    td_targets(&q_next, na, &rewards, &dones, gamma, &mut y);
+    let plain_y = y;
+    rearrange::dqn::advantage_learning_targets(&q_here, na, &actions, alpha, &mut y);
+    assert!(y.iter().zip(&plain_y).any(|(a, b)| a < b), "no gap: {y:?}");
+    let mut dq = vec![0.0; n * na];
+    let want = td_loss(&q, na, &actions, &y, TdLoss::Huber, &mut dq);
+    let plain = td_loss(&q, na, &actions, &plain_y, TdLoss::Huber, &mut dq);
+    let step = |alpha: f32| {
+        let mut p = QNet::with_params(&arch, primary.params().to_vec()).unwrap();
+        let mut t = QNet::with_params(&arch, target.params().to_vec()).unwrap();
+        let mut adam = Adam::new(AdamConfig::default(), p.params().len());
+        let cfg = StepConfig {
+            gamma,
+            loss: TdLoss::Huber,
+            advantage_learning: alpha,
+            ..StepConfig::default()
+        };
+        let s = rearrange::dqn::train_step_with(
+            &mut p,
+            &mut t,
+            &mut adam,
+            &batch,
+            &StepExtras::default(),
+            &cfg,
+            &mut StepBuffers::default(),
+        );
+        (s.loss, bits(p.params()))
+    };
+    let (with, with_params) = step(alpha);
+    let (without, without_params) = step(0.0);
+    assert_eq!(with.to_bits(), want.to_bits(), "{with} against {want}");
+    assert_eq!(
+        without.to_bits(),
+        plain.to_bits(),
+        "{without} against {plain}"
+    );
+    assert_ne!(with_params, without_params);
+}
+
+/// A run with advantage learning (and every other option) is reproducible on 1 and 2 threads
+/// and when resumed, and differs from the run without it; the field is written when on, left
+/// out when off, and refused outside [0, 1) with its name.
+#[test]
+fn advantage_learning_trains_reproducibly_and_is_a_config_field() {
+    let with = || {
+        let mut c = narrow_everything_on();
+        c.learning.advantage_learning = 0.9;
+        c
+    };
+    let a = reproducible_on_1_and_2_threads_and_resumed(with, "advantage");
+    let b = train_in_pool(narrow_everything_on(), &temp_dir("opt", "advantage-off"), 2);
+    assert_ne!(a.policy, b.policy);
+    assert!(
+        a.config.contains("advantage_learning = 0.9"),
+        "{}",
+        a.config
+    );
+    assert!(!b.config.contains("advantage_learning"), "{}", b.config);
+    let e = TrainConfig::from_toml_str("[learning]\nadvantage_learning = 1.0")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("learning.advantage_learning") && e.contains("[0, 1)"),
+        "{e}"
     );
 }
 

@@ -550,6 +550,20 @@ pub struct LearningConfig {
     /// only when `lr_fall` > 0).
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub lr_fall_to: f32,
+    /// Ours, beyond the paper (issue 43): the weight α of the advantage-learning operator
+    /// (Bellemare et al., AAAI 2016, "Increasing the action gap"): each TD target becomes
+    /// `y − α (max_b Q_t(x, b) − Q_t(x, a))`, the target network's gap between the best action
+    /// of the experience's own state `x` and the action taken, so that at the fixed point the
+    /// gaps between the actions are `1/(1 − α)` times the Bellman operator's. Costs one more
+    /// forward of the target network on the minibatch's observations a step. Why: the greedy
+    /// policies of the reinforcement-learning recipes stall in a two-action cycle (the tool
+    /// back and forth) and collide with a safe action beside the colliding one valued a tenth
+    /// of a unit apart (docs/experiments/rl.md); by the reward's definition a step back and
+    /// forth costs a few tenths against Q-values near 3, a gap that the network's errors
+    /// exceed. In [0, 1); 0 (the default, the paper): the Bellman targets, and the field is
+    /// left out of serialised configs.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub advantage_learning: f32,
 }
 
 impl LearningConfig {
@@ -860,6 +874,7 @@ impl Default for LearningConfig {
             lr_fall: 0,
             lr_fall_after: 0,
             lr_fall_to: 0.0,
+            advantage_learning: 0.0,
         }
     }
 }
@@ -1027,6 +1042,12 @@ impl LearningConfig {
             l.target_tau,
             finite_in(l.target_tau, 0.0, 1.0),
             "in (0, 1]",
+        )?;
+        check(
+            "learning.advantage_learning",
+            l.advantage_learning,
+            (0.0..1.0).contains(&l.advantage_learning),
+            "in [0, 1)",
         )?;
         check(
             "learning.average_tau",

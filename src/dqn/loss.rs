@@ -77,6 +77,27 @@ pub fn td_targets_general(
     }
 }
 
+/// The advantage-learning operator's targets (ours; Bellemare et al., AAAI 2016, Eq. 9 with
+/// the target network as the current estimate): `y_i += α (q_here[i, a_i] − max_b q_here[i, b])`
+/// in place, where `q_here` (`[n, num_actions]`) is the target network's values of the
+/// experience's own state `x_i`. The term is at most 0, and 0 for the greedy action, so a
+/// non-greedy action's target falls by α times its gap; terminal experiences get it too (it
+/// concerns `x_i`, not the next state).
+pub fn advantage_learning_targets(
+    q_here: &[f32],
+    num_actions: usize,
+    actions: &[usize],
+    alpha: f32,
+    y: &mut [f32],
+) {
+    let n = actions.len();
+    assert!(y.len() >= n && q_here.len() >= n * num_actions);
+    for i in 0..n {
+        let row = &q_here[i * num_actions..(i + 1) * num_actions];
+        y[i] += alpha * (row[actions[i]] - row_max(row));
+    }
+}
+
 /// The loss `L` and its gradient. `q` is `[n, num_actions]`; `dq` (same shape) is
 /// overwritten: zero except `dq[i, actions[i]] = ℓ'(q[i, a_i] − y_i) / n`.
 pub fn td_loss(

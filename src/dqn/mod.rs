@@ -40,7 +40,9 @@ pub mod step;
 pub mod train;
 
 pub use config::{ConfigError, ConfigFile, TrainConfig};
-pub use loss::{TdLoss, margin_loss, td_loss, td_targets, td_targets_general};
+pub use loss::{
+    TdLoss, advantage_learning_targets, margin_loss, td_loss, td_targets, td_targets_general,
+};
 pub use replay::{Experience, ReplayBuffer, StoringRule};
 pub use sampler::{ExplorationSampler, InformedSampler};
 pub use schedule::{ExploitSchedule, UpdateRegime, UpdateRule};

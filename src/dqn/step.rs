@@ -3,7 +3,9 @@
 
 use crate::nn::{Adam, QNet, row_max, soft_update};
 
-use super::loss::{TdLoss, margin_loss, td_loss, td_targets, td_targets_general};
+use super::loss::{
+    TdLoss, advantage_learning_targets, margin_loss, td_loss, td_targets, td_targets_general,
+};
 
 /// One batch of transitions for [`train_step`].
 #[derive(Clone, Copy, Debug)]
@@ -39,6 +41,8 @@ pub struct StepConfig {
     /// Ours: hard target updates (`learning.target_update_every > 0`): no soft update; the
     /// caller says when to copy θᵖ into θᵗ ([`StepExtras::sync_target`]).
     pub hard_target: bool,
+    /// Ours: the advantage-learning weight α (`learning.advantage_learning`); 0: off.
+    pub advantage_learning: f32,
 }
 
 impl Default for StepConfig {
@@ -52,6 +56,7 @@ impl Default for StepConfig {
             margin_weight: 0.0,
             double_dqn: false,
             hard_target: false,
+            advantage_learning: 0.0,
         }
     }
 }
@@ -111,8 +116,9 @@ pub fn train_step(
 /// [`train_step`] with the extensions (ours, each off by default): Double DQN targets
 /// (`cfg.double_dqn`: the next action is the primary network's argmax, valued by the target
 /// network), per-transition discounts of n-step returns (`extras.discounts`), and hard target
-/// updates (`cfg.hard_target`: no soft update; θᵗ ← θᵖ when `extras.sync_target`). With all
-/// off it is [`train_step`], bit for bit.
+/// updates (`cfg.hard_target`: no soft update; θᵗ ← θᵖ when `extras.sync_target`), and the
+/// advantage-learning targets (`cfg.advantage_learning` > 0: [`advantage_learning_targets`]
+/// with the target network's values of `obs`). With all off it is [`train_step`], bit for bit.
 pub fn train_step_with(
     primary: &mut QNet,
     target: &mut QNet,
@@ -153,6 +159,18 @@ pub fn train_step_with(
             extras.discounts,
             cfg.gamma,
             chosen,
+            &mut bufs.y,
+        );
+    }
+    if cfg.advantage_learning > 0.0 {
+        // The target network's values of the experiences' own states, after `q_next` is read
+        // (the forward reuses its buffers).
+        let q_here = target.forward(batch.obs, n);
+        advantage_learning_targets(
+            q_here,
+            na,
+            batch.actions,
+            cfg.advantage_learning,
             &mut bufs.y,
         );
     }

@@ -332,6 +332,7 @@ impl Trainer {
                 margin_weight: config.demonstrations.margin_weight,
                 double_dqn: l.double_dqn,
                 hard_target: l.target_update_every > 0,
+                advantage_learning: l.advantage_learning,
             },
             rng: Streams {
                 exploit: seeds::stream(config.seed, Stream::ExploitCoin),
