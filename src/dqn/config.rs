@@ -86,8 +86,11 @@ pub struct NetworkConfig {
     /// towards or away from the object is worth ±0.1 (α1), so the cycle's two actions differ
     /// in true value by a few tenths, against Q-values near 3 (the collision measurement);
     /// a head that learns the state's value once and the actions' differences beside it is the
-    /// standard remedy for values that differ little between actions. false (the default, the
-    /// paper): the field is left out of serialised configs.
+    /// standard remedy for values that differ little between actions. Measured (the
+    /// eightfold-rate recipe with it from episode 0, seed 7, 1,500 scenes with 2 obstacles):
+    /// 80.0 % against 79.9 %, level at 4,000 episodes and ahead at 1,500–2,500, with as many
+    /// collisions; one seed only, so no recipe uses it yet. false (the default, the paper):
+    /// the field is left out of serialised configs.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub dueling: bool,
 }
