@@ -613,9 +613,10 @@ fn gemm_matches_naive() {
 }
 
 /// The forward pass that reads its im2col rows in place from the padded input phases (outputs
-/// at least 16 wide) against the explicit im2col path, bit for bit, on every conv shape above
-/// and on more awkward ones (kernels 1, 2 and 4, padding 0 to 3, strides 2 and 3 with odd
-/// padded widths, rows cut by the column parts, 1 and 17 channels), with and without ReLU.
+/// at least 16 wide, or narrower at stride 1 over the padded width) against the explicit im2col
+/// path, bit for bit, on every conv shape above and on more awkward ones (kernels 1, 2 and 4,
+/// padding 0 to 3, strides 2 and 3 with odd padded widths, rows cut by the column parts, 1 and
+/// 17 channels, one output row), with and without ReLU.
 #[test]
 fn conv_forward_implicit_matches_im2col_bits() {
     use rearrange::nn::conv::{conv_forward_im2col, implicit_im2col};
@@ -630,12 +631,20 @@ fn conv_forward_implicit_matches_im2col_bits() {
         (2, 35, 37, 3, 3, 2, 1),
         (3, 20, 50, 4, 4, 3, 2),
         (1, 40, 41, 2, 5, 2, 0),
+        // Narrower than 16 at stride 1 (the padded-width path): one output row, rows split
+        // unevenly between the parts, kernels wider than the image, 1×1.
+        (3, 1, 9, 4, 1, 1, 0),
+        (5, 7, 6, 9, 3, 1, 1),
+        (2, 3, 4, 3, 5, 1, 3),
+        (64, 8, 8, 64, 3, 1, 1),
+        (17, 9, 13, 5, 2, 1, 0),
     ];
     let mut rng = Pcg64::seed_from_u64(12);
-    let mut implicit = 0;
+    let (mut implicit, mut padded_width) = (0, 0);
     for &(cin, h, w, cout, k, s, p) in CONV_SHAPES.iter().chain(extra) {
         let g = ConvGeom::new(cin, h, w, cout, k, s, p);
         implicit += usize::from(implicit_im2col(&g));
+        padded_width += usize::from(rearrange::nn::conv::padded_width(&g));
         let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
         let wt = uniform(&mut rng, cout * g.kdim(), -0.5, 0.5);
         let b = uniform(&mut rng, cout, -0.5, 0.5);
@@ -660,6 +669,10 @@ fn conv_forward_implicit_matches_im2col_bits() {
     assert!(
         implicit >= 8,
         "only {implicit} shapes took the implicit path"
+    );
+    assert!(
+        padded_width >= 6,
+        "only {padded_width} shapes took the padded-width path"
     );
 }
 

@@ -15,7 +15,9 @@
 //! `stride` column phases ([`pad_input`]), where an output-row segment's row is contiguous
 //! ([`GemmRows`]), in the same sum order, so with the same bits as [`conv_forward_im2col`]:
 //! where a column part is whole output rows 16-lane vectors long, one product reads them all,
-//! its columns in segments of a row ([`Seg`]), else one product per output-row segment. The
+//! its columns in segments of a row ([`Seg`]), else one product per output-row segment. A
+//! narrower stride-1 convolution (conv6, 8 wide: [`padded_width`]) does without it too: its
+//! product runs over the padded width and drops the columns past each output row. The
 //! backward pass reads every weight gradient's im2col rows from the same phases in place too
 //! ([`GemmARows`], one product per column block, `A`'s columns in segments of a row).
 //!
@@ -374,6 +376,9 @@ pub fn conv_forward(
     out: &mut [f32],
     relu: bool,
 ) {
+    if padded_width(g) {
+        return conv_forward_padded_width(x, weight, bias, g, cols, out, relu);
+    }
     if !implicit_im2col(g) {
         return conv_forward_im2col(x, weight, bias, g, cols, out, relu);
     }
@@ -435,6 +440,90 @@ pub fn conv_forward(
 /// conv6's 8, keep the wider tiles of an explicit block).
 pub fn implicit_im2col(g: &ConvGeom) -> bool {
     g.wo >= 16
+}
+
+/// Whether [`conv_forward`] computes the convolution over the padded width (each part one
+/// product over consecutive output rows of the padded input, the columns past each output row
+/// dropped): stride 1 and outputs narrower than [`implicit_im2col`]'s 16 (conv6's 8), where an
+/// output-row segment is too short for a product of its own.
+pub fn padded_width(g: &ConvGeom) -> bool {
+    g.stride == 1 && !implicit_im2col(g)
+}
+
+/// Rows of [`conv_forward_padded_width`]'s output per column part, and the columns its
+/// product computes for a part of that many rows: `(rows − 1)·Wp + Wo`, `Wp` the padded width.
+fn padded_width_part(g: &ConvGeom) -> (usize, usize) {
+    let rows = g.ho.div_ceil(FORWARD_PARTS);
+    (rows, (rows.max(1) - 1) * phase_width(g) + g.wo)
+}
+
+/// [`conv_forward`] of a stride-1 convolution narrower than 16 outputs ([`padded_width`]),
+/// without an im2col matrix: the input is copied once, zero-padded, into `cols[0]`, and each of
+/// the [`FORWARD_PARTS`] parts (consecutive output rows `[r0, r1)`, in parallel) is one product
+/// whose `B` columns run over the padded width, `p' = (oy − r0)·Wp + ox`: there the im2col row
+/// `(ci, ky, kx)` is contiguous from output row `r0`'s start (it reads the padded input at
+/// `(oy + ky, ox + kx)`). The `Wp − Wo` columns past each output row's end are computed and
+/// dropped: the product writes into `cols[1]`, and each row's first `Wo` columns are copied to
+/// `out`. Each output is `fma` over the same `(ci, ky, kx)` order from the bias as by
+/// [`conv_forward_im2col`], so the bits are the same (`tests/nn_kernels.rs`).
+fn conv_forward_padded_width(
+    x: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    g: &ConvGeom,
+    cols: &mut [Vec<f32>; FORWARD_PARTS],
+    out: &mut [f32],
+    relu: bool,
+) {
+    let (hw, kd, wp) = (g.hw_out(), g.kdim(), phase_width(g));
+    assert!(out.len() >= g.out_len() && weight.len() >= g.cout * kd && bias.len() >= g.cout);
+    let [c0, c1] = cols;
+    let padded = &mut c0[..padded_len(g)];
+    pad_input(x, g, padded);
+    let padded = &*padded;
+    let (rows, ldt) = padded_width_part(g);
+    let (t0, t1) = c1[..2 * g.cout * ldt].split_at_mut(g.cout * ldt);
+    let base = SendPtr(out.as_mut_ptr());
+    let run = |j: usize, tmp: &mut [f32]| {
+        let (r0, r1) = ((j * rows).min(g.ho), ((j + 1) * rows).min(g.ho));
+        if r0 == r1 {
+            return;
+        }
+        let base = base.get();
+        OFFSETS.with(|offs| {
+            let mut offs = offs.borrow_mut();
+            GemmRows {
+                m: g.cout,
+                n: (r1 - r0 - 1) * wp + g.wo,
+                k: kd,
+                a: AView {
+                    data: weight,
+                    rs: kd,
+                    cs: 1,
+                },
+                b: &padded[r0 * wp..],
+                offs: offs.of(g),
+                cols: Seg::WHOLE,
+                ldc: ldt,
+                init: &bias[..g.cout],
+                relu,
+                accumulate: false,
+            }
+            .run(tmp);
+        });
+        for co in 0..g.cout {
+            for oy in r0..r1 {
+                let src = &tmp[co * ldt + (oy - r0) * wp..][..g.wo];
+                // SAFETY: row `co`, output row `oy` of `out` (at least Cout·hw long: asserted
+                // above); the parts' output rows are disjoint, and `out` is exclusively
+                // borrowed during the join.
+                unsafe {
+                    std::ptr::copy_nonoverlapping(src.as_ptr(), base.add(co * hw + oy * g.wo), g.wo)
+                };
+            }
+        }
+    };
+    ftz::join(|| run(0, t0), || run(1, t1));
 }
 
 /// Width of each column phase of [`pad_input`]: `⌈(W + 2·pad) / stride⌉`.
@@ -694,6 +783,11 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let explicit = g.kdim() * col_ld(part);
     let forward = if implicit_im2col(g) {
         explicit.max(padded)
+    } else if padded_width(g) {
+        // The padded input in the first buffer, the two parts' products in the second.
+        explicit
+            .max(padded)
+            .max(FORWARD_PARTS * g.cout * padded_width_part(g).1)
     } else {
         explicit
     };
