@@ -395,22 +395,8 @@ pub fn conv_forward(
         OFFSETS.with(|offs| {
             let mut offs = offs.borrow_mut();
             let offs = offs.of(g);
-            let product = |b0: usize, cols: Seg, n: usize| GemmRows {
-                m: g.cout,
-                n,
-                k: kd,
-                a: AView {
-                    data: weight,
-                    rs: kd,
-                    cs: 1,
-                },
-                b: &padded[b0..],
-                offs,
-                cols,
-                ldc: hw,
-                init: &bias[..g.cout],
-                relu,
-                accumulate: false,
+            let product = |b0: usize, cols: Seg, n: usize| {
+                padded_product(g, weight, bias, &padded[b0..], offs, cols, n, hw, relu)
             };
             if q0.is_multiple_of(g.wo) && q1.is_multiple_of(g.wo) && g.wo.is_multiple_of(16) {
                 // The part's whole output rows as one product: B's columns in segments of `wo`
@@ -440,6 +426,41 @@ pub fn conv_forward(
 /// conv6's 8, keep the wider tiles of an explicit block).
 pub fn implicit_im2col(g: &ConvGeom) -> bool {
     g.wo >= 16
+}
+
+/// The forward product `W · B + b` over `n` columns of `B` whose rows start at `offs` in `b`
+/// (the zero-padded input from a part's first output), laid out by `cols`, into a `C` of row
+/// stride `ldc`: the product of [`conv_forward`]'s implicit and padded-width paths.
+#[allow(clippy::too_many_arguments)]
+fn padded_product<'a>(
+    g: &ConvGeom,
+    weight: &'a [f32],
+    bias: &'a [f32],
+    b: &'a [f32],
+    offs: &'a RowStarts,
+    cols: Seg,
+    n: usize,
+    ldc: usize,
+    relu: bool,
+) -> GemmRows<'a> {
+    let kd = g.kdim();
+    GemmRows {
+        m: g.cout,
+        n,
+        k: kd,
+        a: AView {
+            data: weight,
+            rs: kd,
+            cs: 1,
+        },
+        b,
+        offs,
+        cols,
+        ldc,
+        init: &bias[..g.cout],
+        relu,
+        accumulate: false,
+    }
 }
 
 /// Whether [`conv_forward`] computes the convolution over the padded width (each part one
@@ -491,24 +512,18 @@ fn conv_forward_padded_width(
         }
         let base = base.get();
         OFFSETS.with(|offs| {
-            let mut offs = offs.borrow_mut();
-            GemmRows {
-                m: g.cout,
-                n: (r1 - r0 - 1) * wp + g.wo,
-                k: kd,
-                a: AView {
-                    data: weight,
-                    rs: kd,
-                    cs: 1,
-                },
-                b: &padded[r0 * wp..],
-                offs: offs.of(g),
-                cols: Seg::WHOLE,
-                ldc: ldt,
-                init: &bias[..g.cout],
+            let (b, n) = (&padded[r0 * wp..], (r1 - r0 - 1) * wp + g.wo);
+            padded_product(
+                g,
+                weight,
+                bias,
+                b,
+                offs.borrow_mut().of(g),
+                Seg::WHOLE,
+                n,
+                ldt,
                 relu,
-                accumulate: false,
-            }
+            )
             .run(tmp);
         });
         for co in 0..g.cout {
