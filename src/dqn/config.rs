@@ -563,7 +563,10 @@ pub struct LearningConfig {
     /// back and forth) and collide with a safe action beside the colliding one valued a tenth
     /// of a unit apart (docs/experiments/rl.md); by the reward's definition a step back and
     /// forth costs a few tenths against Q-values near 3, a gap that the network's errors
-    /// exceed. In [0, 1); 0 (the default, the paper): the Bellman targets, and the field is
+    /// exceed. Measured (the eightfold-rate recipe with α = 0.9 from episode 0, seed 7, 1,500
+    /// scenes with 2 obstacles): 76.9 % against 79.9 %, behind from 2,000 episodes on, and the
+    /// colliding actions valued further above the safe ones (+1.14 against +0.14), so no recipe
+    /// uses it. In [0, 1); 0 (the default, the paper): the Bellman targets, and the field is
     /// left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub advantage_learning: f32,
