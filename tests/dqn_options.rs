@@ -600,7 +600,7 @@ fn a_dueling_network_trains_reproducibly_and_its_policy_records_it() {
 
 /// Ours, `learning.advantage_learning`: each target falls by α times the target network's gap
 /// between the best action of the experience's own state and the action taken; the greedy
-/// action's target is unchanged, terminal experiences get the term too.
+/// action's target is unchanged (the term concerns the state, so it takes no terminal flag).
 #[test]
 fn advantage_learning_lowers_each_target_by_alpha_times_its_action_gap() {
     // Target network's values of x (2 experiences, 3 actions): best 4 in row 0, 2 in row 1.

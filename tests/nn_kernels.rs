@@ -631,12 +631,12 @@ fn conv_forward_implicit_matches_im2col_bits() {
         (2, 35, 37, 3, 3, 2, 1),
         (3, 20, 50, 4, 4, 3, 2),
         (1, 40, 41, 2, 5, 2, 0),
-        // Narrower than 16 at stride 1 (the padded-width path): one output row, rows split
-        // unevenly between the parts, kernels wider than the image, 1×1.
+        // Narrower than 16 at stride 1 (the padded-width path, with conv6 and two shapes
+        // above): one output row, rows split unevenly between the parts, a kernel wider than
+        // the image, an even kernel, 1×1.
         (3, 1, 9, 4, 1, 1, 0),
         (5, 7, 6, 9, 3, 1, 1),
         (2, 3, 4, 3, 5, 1, 3),
-        (64, 8, 8, 64, 3, 1, 1),
         (17, 9, 13, 5, 2, 1, 0),
     ];
     let mut rng = Pcg64::seed_from_u64(12);

@@ -77,8 +77,8 @@ pub fn td_targets_general(
     }
 }
 
-/// The advantage-learning operator's targets (ours; Bellemare et al., AAAI 2016, Eq. 9 with
-/// the target network as the current estimate): `y_i += α (q_here[i, a_i] − max_b q_here[i, b])`
+/// The advantage-learning operator's targets (ours; Bellemare et al., AAAI 2016, with the
+/// target network as the current estimate): `y_i += α (q_here[i, a_i] − max_b q_here[i, b])`
 /// in place, where `q_here` (`[n, num_actions]`) is the target network's values of the
 /// experience's own state `x_i`. The term is at most 0, and 0 for the greedy action, so a
 /// non-greedy action's target falls by α times its gap; terminal experiences get it too (it

@@ -471,7 +471,7 @@ pub fn padded_width(g: &ConvGeom) -> bool {
     g.stride == 1 && !implicit_im2col(g)
 }
 
-/// Rows of [`conv_forward_padded_width`]'s output per column part, and the columns its
+/// Output rows of each of [`conv_forward_padded_width`]'s parts, and the columns its
 /// product computes for a part of that many rows: `(rows − 1)·Wp + Wo`, `Wp` the padded width.
 fn padded_width_part(g: &ConvGeom) -> (usize, usize) {
     let rows = g.ho.div_ceil(FORWARD_PARTS);
