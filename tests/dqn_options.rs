@@ -707,13 +707,11 @@ fn advantage_learning_trains_reproducibly_and_is_a_config_field() {
         a.config
     );
     assert!(!b.config.contains("advantage_learning"), "{}", b.config);
-    let e = TrainConfig::from_toml_str("[learning]\nadvantage_learning = 1.0")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("learning.advantage_learning") && e.contains("[0, 1)"),
-        "{e}"
-    );
+    crate::run_common::assert_configs_rejected(&[(
+        "[learning]\nadvantage_learning = 1.0",
+        "learning.advantage_learning",
+        "[0, 1)",
+    )]);
 }
 
 /// [`everything_on`] on a narrow network (the paper's pattern, a few channels a layer).

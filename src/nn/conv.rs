@@ -474,8 +474,9 @@ pub fn padded_width(g: &ConvGeom) -> bool {
 /// Output rows of each of [`conv_forward_padded_width`]'s parts, and the columns its
 /// product computes for a part of that many rows: `(rows − 1)·Wp + Wo`, `Wp` the padded width.
 fn padded_width_part(g: &ConvGeom) -> (usize, usize) {
+    // `ho` is at least 1 (ConvGeom::new), so is `rows`.
     let rows = g.ho.div_ceil(FORWARD_PARTS);
-    (rows, (rows.max(1) - 1) * phase_width(g) + g.wo)
+    (rows, (rows - 1) * phase_width(g) + g.wo)
 }
 
 /// [`conv_forward`] of a stride-1 convolution narrower than 16 outputs ([`padded_width`]),
