@@ -276,6 +276,12 @@ fn layers(c: &mut Criterion) {
             (vec![0.0; dw_t_len(&g)], vec![0.0; cout], vec![0.0; x.len()]);
         let mut dy = uniform(&mut rng, g.out_len());
         let with_dx = i > 0;
+        // conv2 and conv4 have no pooling after them, so the network masks their `dy` by the
+        // ReLU output here (`y`, the forward's); the others' masks are applied by the pooling's
+        // backward (`nn::qnet`'s fused pairs).
+        // (Computed here too, for a run that filters out the forward bench.)
+        pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true));
+        let relu_out = (i == 1 || i == 3).then_some(&y[..]);
         group.throughput(Throughput::Elements(
             fwd_flops * if with_dx { 2 } else { 1 },
         ));
@@ -284,7 +290,7 @@ fn layers(c: &mut Criterion) {
             b.iter(|| {
                 let dx = with_dx.then_some(&mut dx[..]);
                 conv_backward(
-                    &x, &wt, &g, None, &mut dy, &mut col, &mut dcol, &mut dwt, &mut db, dx,
+                    &x, &wt, &g, relu_out, &mut dy, &mut col, &mut dcol, &mut dwt, &mut db, dx,
                 )
             })
         });

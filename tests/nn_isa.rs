@@ -3,7 +3,8 @@
 //! forward product `W · col`, input gradient `Wᵀ · dy` and weight gradient `dWᵀ += col · dyᵀ`,
 //! and the dense layers' products), conv2–6's input gradient as a direct correlation
 //! (`nn::conv_dx`, which must also equal the product and scatter), the transposes and the even/odd split the products read
-//! (`nn::transpose`), and the pooling (`nn::pool`); their paths are [`Isa::ALL`]: portable
+//! (`nn::transpose`), the pooling (`nn::pool`) and the backward's ReLU mask and bias sum
+//! (`nn::conv::mask_and_sum`); their paths are [`Isa::ALL`]: portable
 //! (scalar), AVX2 (+ FMA for the product) and AVX-512 (the product and `conv_dx` with 16-lane
 //! vectors; the rest runs the AVX2 code there). The tests compare the paths this CPU has and
 //! print which those are, so a note on a machine without AVX-512F can say that path ran nowhere.
@@ -801,6 +802,37 @@ fn deinterleave_paths_agree() {
                     src[2 * i + 1].to_bits(),
                     "{isa:?} n {n} odd {i}"
                 );
+            }
+        }
+    }
+}
+
+/// The ReLU mask and bias-gradient sum of the convolutions' backward (`mask_and_sum`): the
+/// masked `dy` and the sum's bits are the portable path's on every path, masked or not, on
+/// lengths around the 8-lane chunks and with `y` holding zeros of both signs.
+#[test]
+fn mask_and_sum_paths_agree() {
+    use rearrange::nn::conv::mask_and_sum;
+    let mut rng = Pcg64::seed_from_u64(48);
+    for n in (0..=41).chain([1023, 4096]) {
+        let dy = uniform(&mut rng, n, -1.0, 1.0);
+        let mut y = uniform(&mut rng, n, -1.0, 1.0);
+        for (i, v) in y.iter_mut().enumerate() {
+            match i % 5 {
+                0 => *v = 0.0,
+                1 => *v = -0.0,
+                _ => {}
+            }
+        }
+        let run = |isa: Isa, mask: bool| {
+            let mut d = dy.clone();
+            let s = on_path(isa, || mask_and_sum(&mut d, mask.then_some(&y[..])));
+            (s.to_bits(), bits(&d))
+        };
+        for mask in [false, true] {
+            let want = run(Isa::Portable, mask);
+            for isa in Isa::available() {
+                assert_eq!(run(isa, mask), want, "{isa:?} n {n} mask {mask}");
             }
         }
     }

@@ -27,7 +27,7 @@
 
 use super::conv_dx;
 use super::ftz;
-use super::gemm::{AView, Gemm, GemmARows, GemmRows, RowStarts, Seg};
+use super::gemm::{AView, Gemm, GemmARows, GemmRows, RowStarts, Seg, current_isa};
 use super::transpose::{deinterleave, transpose_into};
 
 /// Number of column parts of the forward GEMM of one image (fixed: results never depend on the
@@ -695,6 +695,8 @@ fn pad_input_stride2(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     // phase from ⌊(p + 1)/2⌋.
     let (pe, je, jo) = (p % 2, p / 2, p.div_ceil(2));
     let pairs = w / 2;
+    // Zeros by inline stores, as in [`pad_input`]: the borders are 1–2 floats a row, where a
+    // `memset` call costs more than the stores.
     for ci in 0..g.cin {
         let planes = &mut dst[2 * ci * plane..2 * (ci + 1) * plane];
         let (first, second) = planes.split_at_mut(plane);
@@ -703,20 +705,20 @@ fn pad_input_stride2(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
         } else {
             (second, first)
         };
-        even_plane[..p * wq].fill(0.0);
-        even_plane[(p + h) * wq..].fill(0.0);
-        odd_plane[..p * wq].fill(0.0);
-        odd_plane[(p + h) * wq..].fill(0.0);
+        zero(&mut even_plane[..p * wq]);
+        zero(&mut even_plane[(p + h) * wq..]);
+        zero(&mut odd_plane[..p * wq]);
+        zero(&mut odd_plane[(p + h) * wq..]);
         let src = &x[ci * h * w..(ci + 1) * h * w];
         for (y, row) in src.chunks_exact(w).enumerate() {
             let de = &mut even_plane[(p + y) * wq..(p + y + 1) * wq];
             let dodd = &mut odd_plane[(p + y) * wq..(p + y + 1) * wq];
             // Even columns: ⌈w/2⌉ of them; odd: ⌊w/2⌋.
             let (ne, no) = (w.div_ceil(2), pairs);
-            de[..je].fill(0.0);
-            de[je + ne..].fill(0.0);
-            dodd[..jo].fill(0.0);
-            dodd[jo + no..].fill(0.0);
+            zero(&mut de[..je]);
+            zero(&mut de[je + ne..]);
+            zero(&mut dodd[..jo]);
+            zero(&mut dodd[jo + no..]);
             deinterleave(
                 &row[..2 * pairs],
                 &mut de[je..je + pairs],
@@ -1024,7 +1026,31 @@ pub const SUM_LANES: usize = 8;
 /// Zeroes `dy[i]` where `y[i] <= 0` (if `y` is given) and returns `Σ dy` in a fixed order:
 /// lane `j` of [`SUM_LANES`] sums elements `j, j + 8, j + 16, …` of the whole chunks, the lanes
 /// are combined pairwise (`(l0 + l4) + (l2 + l6)` and so on), then the tail is added in order.
+/// On the calling thread's path ([`current_isa`]): with AVX2 the same code compiled for 8-lane
+/// vectors (each lane's adds are the same, so the bits are the same on every path).
 pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if current_isa().has_avx2() {
+        // SAFETY: `current_isa` gives only paths this CPU runs.
+        return unsafe { mask_and_sum_avx2(dy, y) };
+    }
+    mask_and_sum_body(dy, y)
+}
+
+/// [`mask_and_sum_body`] compiled with AVX2: a chunk of [`SUM_LANES`] is one vector (the
+/// baseline x86-64 build has only 4-lane SSE vectors).
+///
+/// # Safety
+/// The CPU must run AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn mask_and_sum_avx2(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
+    mask_and_sum_body(dy, y)
+}
+
+/// The body of [`mask_and_sum`], inlined into each path.
+#[inline(always)]
+fn mask_and_sum_body(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
     let mut acc = [0.0f32; SUM_LANES];
     let split = dy.len() / SUM_LANES * SUM_LANES;
     // One pass: each chunk is masked and added while it is in registers.
@@ -1034,11 +1060,17 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
             .chunks_exact_mut(SUM_LANES)
             .zip(y.chunks_exact(SUM_LANES))
         {
+            // Whole arrays and a select, not a conditional store per element, so the chunk is
+            // a vector load, compare, blend, add and store (per element, the compiler kept
+            // scalar loads, branches and stores).
+            let d: &mut [f32; SUM_LANES] = d.try_into().unwrap();
+            let y: &[f32; SUM_LANES] = y.try_into().unwrap();
+            let mut v = *d;
             for j in 0..SUM_LANES {
-                // A select, not a conditional store, so the loop vectorises.
-                d[j] = if y[j] > 0.0 { d[j] } else { 0.0 };
-                acc[j] += d[j];
+                v[j] = if y[j] > 0.0 { v[j] } else { 0.0 };
+                acc[j] += v[j];
             }
+            *d = v;
         }
         for (d, &y) in dy[split..].iter_mut().zip(&y[split..]) {
             if y <= 0.0 {
@@ -1047,6 +1079,7 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
         }
     } else {
         for d in dy.chunks_exact(SUM_LANES) {
+            let d: &[f32; SUM_LANES] = d.try_into().unwrap();
             for j in 0..SUM_LANES {
                 acc[j] += d[j];
             }
