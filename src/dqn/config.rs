@@ -89,7 +89,8 @@ pub struct NetworkConfig {
     /// standard remedy for values that differ little between actions. Measured (the
     /// eightfold-rate recipe with it from episode 0, seed 7, 1,500 scenes with 2 obstacles):
     /// 80.0 % against 79.9 %, level at 4,000 episodes and ahead at 1,500–2,500, with as many
-    /// collisions; one seed only, so no recipe uses it yet. false (the default, the paper):
+    /// collisions; seed 9: 71.3 % against 74.7 %, behind early; both pooled 75.6 % against
+    /// 77.3 %, so no recipe uses it. false (the default, the paper):
     /// the field is left out of serialised configs.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub dueling: bool,
