@@ -276,10 +276,10 @@ fn layers(c: &mut Criterion) {
             (vec![0.0; dw_t_len(&g)], vec![0.0; cout], vec![0.0; x.len()]);
         let mut dy = uniform(&mut rng, g.out_len());
         let with_dx = i > 0;
-        // conv2 and conv4 have no pooling after them, so the network masks their `dy` by the
-        // ReLU output here (`y`, the forward's); the others' masks are applied by the pooling's
-        // backward (`nn::qnet`'s fused pairs).
-        // (Computed here too, for a run that filters out the forward bench.)
+        // conv2 and conv4 have no pooling after them, so the network masks their `dy` by their
+        // ReLU output `y` here; the others' masks are applied by the pooling's backward
+        // (`nn::qnet`'s fused pairs). `y` is computed once more here, so that a run which
+        // filters out the forward bench masks by the same values.
         pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true));
         let relu_out = (i == 1 || i == 3).then_some(&y[..]);
         group.throughput(Throughput::Elements(
