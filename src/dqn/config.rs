@@ -673,7 +673,10 @@ pub struct UpdateConfig {
     /// Why: a learning rate falling from episode 1,500 on made a run worse, with a target
     /// network behind at every checkpoint, as if the runs learn too little by 4,000 episodes
     /// (docs/experiments/rl.md); more steps an action from an episode on is that question's
-    /// other half, and a run saved at that episode can fork into it (`train --fork`). In
+    /// other half, and a run saved at that episode can fork into it (`train --fork`).
+    /// Measured (0.5 from episode 1,501 on the eightfold-rate recipe, seed 7, 1,500 scenes
+    /// with 2 obstacles): 76.6 % against 79.9 %, ahead at 2,000–3,000 episodes and behind at
+    /// 4,000, with 93 collisions against 269 and 249 timeouts against 26; no recipe uses it. In
     /// [0, 64]; 0 (the default): off, and both fields are left out of serialised configs.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub late_steps_per_action: f64,
