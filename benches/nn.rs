@@ -244,6 +244,21 @@ fn layers(c: &mut Criterion) {
         (64, 16, 16, 64, 3, 1, 1),
         (64, 8, 8, 64, 3, 1, 1),
     ];
+    // Whether each convolution of the default network has a pooling after it (before the next
+    // convolution): the network then applies its ReLU mask in the pooling's backward, and
+    // masks the others' `dy` in their own backward (`nn::qnet`'s fused pairs).
+    let layers = Arch::default().layers;
+    let is_conv = |l: &Layer| matches!(l, Layer::Conv2d { .. });
+    let pooled: Vec<bool> = (0..layers.len())
+        .filter(|&j| is_conv(&layers[j]))
+        .map(|j| {
+            layers[j + 1..]
+                .iter()
+                .take_while(|l| !is_conv(l) && **l != Layer::Flatten)
+                .any(|l| *l == Layer::MaxPool2d)
+        })
+        .collect();
+    assert_eq!(pooled.len(), shapes.len(), "one shape per convolution");
     force_bench_isa();
     let pool = bench_pool(1);
     let mut rng = Pcg64::seed_from_u64(2);
@@ -276,12 +291,11 @@ fn layers(c: &mut Criterion) {
             (vec![0.0; dw_t_len(&g)], vec![0.0; cout], vec![0.0; x.len()]);
         let mut dy = uniform(&mut rng, g.out_len());
         let with_dx = i > 0;
-        // conv2 and conv4 have no pooling after them, so the network masks their `dy` by their
-        // ReLU output `y` here; the others' masks are applied by the pooling's backward
-        // (`nn::qnet`'s fused pairs). `y` is computed once more here, so that a run which
-        // filters out the forward bench masks by the same values.
+        // A convolution without a pooling after it (conv2, conv4) masks its `dy` by its ReLU
+        // output `y` here, as in the network. `y` is computed once more here, so that a run
+        // which filters out the forward bench masks by the same values.
         pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true));
-        let relu_out = (i == 1 || i == 3).then_some(&y[..]);
+        let relu_out = (!pooled[i]).then_some(&y[..]);
         group.throughput(Throughput::Elements(
             fwd_flops * if with_dx { 2 } else { 1 },
         ));
