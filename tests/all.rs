@@ -31,6 +31,7 @@ mod dqn_explore;
 mod dqn_her;
 mod dqn_metrics;
 mod dqn_options;
+mod dqn_priority;
 mod dqn_replay;
 mod dqn_sampler;
 mod dqn_schedule;

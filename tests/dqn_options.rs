@@ -885,3 +885,120 @@ fn avoiding_repeats_in_training_takes_no_action_twice_from_one_image() {
     );
     println!("checked on seeds {checked:?}");
 }
+
+/// [`short_options_config`] with prioritized replay (ours, `replay.priority_exponent`) from
+/// episode `after + 1`, β rising from 0.4 to 1 over 4 episodes.
+fn prioritized(after: u32) -> TrainConfig {
+    let mut c = short_options_config();
+    c.replay.priority_exponent = 0.6;
+    c.replay.priority_correction = 0.4;
+    c.replay.priority_anneal = 4;
+    c.replay.priority_epsilon = 0.01;
+    c.replay.priority_after = after;
+    c
+}
+
+/// Prioritized replay: a start after the run's last episode changes no bit, an earlier one
+/// changes what is learned; β rises linearly to 1; a run with it is the same bits on 1 and 2
+/// threads and when interrupted (with priorities in its state) and resumed; the fields are left
+/// out of written configs when off, and range-checked.
+#[test]
+fn prioritized_replay_acts_after_its_start_and_resumes_exactly() {
+    let off = trained(short_options_config());
+    assert!(off.counters().learning_steps > 0);
+    assert_eq!(
+        bits(trained(prioritized(8)).primary_params()),
+        bits(off.primary_params())
+    );
+    assert_ne!(
+        bits(trained(prioritized(0)).primary_params()),
+        bits(off.primary_params())
+    );
+    let c = prioritized(2);
+    assert_eq!(c.replay.priority_at(2), None);
+    assert_eq!(c.replay.priority_at(3), Some((0.6, 0.4 + 0.6 * 0.25)));
+    assert_eq!(c.replay.priority_at(6), Some((0.6, 1.0)));
+    assert_eq!(c.replay.priority_at(9), Some((0.6, 1.0)));
+    let mut flat = c.clone();
+    flat.replay.priority_anneal = 0;
+    assert_eq!(flat.replay.priority_at(9), Some((0.6, 0.4)));
+
+    let a = reproducible_on_1_and_2_threads_and_resumed(|| prioritized(2), "priority");
+    // Minibatch steps in episodes 3-5, so the state saved at the interruption after episode 5
+    // holds priorities (else the resume would not test them).
+    let steps: u32 = a.metrics[3..=5]
+        .iter()
+        .map(|l| l.split(',').nth(11).unwrap().parse::<u32>().unwrap())
+        .sum();
+    assert!(steps > 0, "{:?}", a.metrics);
+    assert!(a.config.contains("priority_exponent = 0.6"), "{}", a.config);
+    let text = toml::to_string(&TrainConfig::default()).unwrap();
+    assert!(!text.contains("priority"), "{text}");
+    let text = toml::to_string(&c).unwrap();
+    assert_eq!(TrainConfig::from_toml_str(&text).unwrap().replay, c.replay);
+    crate::run_common::assert_configs_rejected(&[
+        (
+            "[replay]\npriority_exponent = 1.5\npriority_epsilon = 0.01",
+            "replay.priority_exponent",
+            "[0, 1]",
+        ),
+        (
+            "[replay]\npriority_exponent = 0.6\npriority_epsilon = 0.01\nfailure_share = 0.25",
+            "replay.priority_exponent",
+            "0 while replay.failure_share is on",
+        ),
+        (
+            "[replay]\npriority_exponent = 0.6",
+            "replay.priority_epsilon",
+            "(0, 1] with replay.priority_exponent on",
+        ),
+        (
+            "[replay]\npriority_correction = 2",
+            "replay.priority_correction",
+            "[0, 1]",
+        ),
+        (
+            "[replay]\npriority_after = 20000000",
+            "replay.priority_after",
+            "0..=10000000",
+        ),
+    ]);
+}
+
+/// `train --fork` into prioritized replay from episode 5: a run saved at episode 4 without it
+/// and forked is, bit for bit, that config's run from nothing (its priorities start at the
+/// same minibatch, every experience held at 1); a start that would change an episode already
+/// played is refused.
+#[test]
+fn a_fork_into_prioritized_replay_is_that_config_run_from_nothing() {
+    use crate::run_common::{opts, read_run};
+    use rearrange::dqn::run::{self, Event};
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let want = train_in_pool(prioritized(4), &temp_dir("opt", "prio-want"), 2);
+    let src = temp_dir("opt", "prio-src");
+    let stop = AtomicBool::new(false);
+    run::start(short_options_config(), &opts(&src), &stop, &mut |e| {
+        if let Event::Episode(row, _) = e
+            && row.episode == 4
+        {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap_err();
+    let no_stop = AtomicBool::new(false);
+    let refused = temp_dir("opt", "prio-refused");
+    let e = run::fork(&src, prioritized(2), &opts(&refused), &no_stop, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("episode 3, already played") && e.contains("priority_after to 4"),
+        "{e}"
+    );
+    assert!(!refused.exists());
+    let out = temp_dir("opt", "prio-out");
+    run::fork(&src, prioritized(4), &opts(&out), &no_stop, &mut |_| {}).unwrap();
+    assert_same(&want, &read_run(&out), "forked at 4");
+    std::fs::remove_dir_all(&src).unwrap();
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -741,9 +741,56 @@ pub struct ReplayConfig {
     /// fork (`train --fork`) from a run without it saved at that episode. In 0..=10000000.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub failure_share_after: u32,
+    /// Ours, beyond the paper (issue 43): prioritized experience replay (Schaul et al., ICLR
+    /// 2016, proportional; [`crate::dqn::priority`]): minibatches draw slot `i` with
+    /// probability `p_i / Σ p`, `p_i = (|δ_i| + priority_epsilon)^α` after its last draw (a new
+    /// experience gets the largest priority so far), and weigh each loss by the
+    /// importance-sampling weight `(N·P(i))^(−β)` over the minibatch's largest. This is α, in
+    /// [0, 1] (Schaul: 0.6); 0 (the default, the paper): uniform minibatches, and the
+    /// `priority_*` fields are left out of serialised configs. Why: collisions end about 0.2 %
+    /// of the stored experiences and the greedy policies do not see them coming, while drawing
+    /// them more often without a correction (`failure_share`) made the policy stall instead
+    /// (docs/experiments/rl.md). Not with `failure_share`.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub priority_exponent: f64,
+    /// β at the start of prioritized replay, in [0, 1] (Schaul: 0.4); it rises linearly to 1
+    /// over `priority_anneal` episodes.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub priority_correction: f64,
+    /// Episodes over which β rises from `priority_correction` to 1 (0: it stays at
+    /// `priority_correction`). A count, not the run's end, so that extending a run with
+    /// `--resume --episodes` changes no episode already planned. In 0..=10000000.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub priority_anneal: u32,
+    /// ε added to `|δ|`, so that no experience has priority 0: in (0, 1] with prioritized
+    /// replay on.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub priority_epsilon: f64,
+    /// The episode after which prioritized replay acts (0: from the first), so that a run can
+    /// fork (`train --fork`) from a run without it saved at that episode: its priorities
+    /// start then, every experience held at priority 1. In 0..=10000000.
+    #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
+    pub priority_after: u32,
 }
 
 impl ReplayConfig {
+    /// Prioritized replay in episode `k` (1-based): `Some((α, β))` after episode
+    /// `priority_after` when `priority_exponent > 0`, β rising linearly from
+    /// `priority_correction` to 1 over `priority_anneal` episodes; else `None` (uniform).
+    pub fn priority_at(&self, k: u32) -> Option<(f64, f64)> {
+        if self.priority_exponent <= 0.0 || k <= self.priority_after {
+            return None;
+        }
+        let b0 = self.priority_correction;
+        let beta = if self.priority_anneal == 0 {
+            b0
+        } else {
+            let t = f64::from(k - self.priority_after) / f64::from(self.priority_anneal);
+            b0 + (1.0 - b0) * t.min(1.0)
+        };
+        Some((self.priority_exponent, beta))
+    }
+
     /// The experiences of each minibatch of `batch` drawn from the terminal failures in
     /// episode `k` (1-based): `round(failure_share · batch)` after episode
     /// `failure_share_after`, else 0.
@@ -834,7 +881,8 @@ impl TrainConfig {
     /// `final_learning_rate`) and its second change (`lr_fall`, `lr_fall_after`, `lr_fall_to`),
     /// the repeat-avoiding greedy steps
     /// (`learning.exploit_avoid_repeats`, `exploit_avoid_repeats_after`), the minibatches'
-    /// share of terminal failures (`replay.failure_share`, `failure_share_after`) and the late
+    /// share of terminal failures (`replay.failure_share`, `failure_share_after`), prioritized
+    /// replay (`replay.priority_exponent` and the `priority_*` fields beside it) and the late
     /// minibatch steps an action
     /// (`update.late_steps_per_action`, `late_steps_after`). A fork of a run with config `self`
     /// into `new` is allowed only when this equals `new` (and no episode already played changes
@@ -855,6 +903,11 @@ impl TrainConfig {
         c.update.late_steps_after = new.update.late_steps_after;
         c.replay.failure_share = new.replay.failure_share;
         c.replay.failure_share_after = new.replay.failure_share_after;
+        c.replay.priority_exponent = new.replay.priority_exponent;
+        c.replay.priority_correction = new.replay.priority_correction;
+        c.replay.priority_anneal = new.replay.priority_anneal;
+        c.replay.priority_epsilon = new.replay.priority_epsilon;
+        c.replay.priority_after = new.replay.priority_after;
         c
     }
 }
@@ -924,6 +977,11 @@ impl Default for ReplayConfig {
             minority_keep: 0.25,
             failure_share: 0.0,
             failure_share_after: 0,
+            priority_exponent: 0.0,
+            priority_correction: 0.0,
+            priority_anneal: 0,
+            priority_epsilon: 0.0,
+            priority_after: 0,
         }
     }
 }
@@ -1225,6 +1283,47 @@ impl ReplayConfig {
             "replay.failure_share_after",
             r.failure_share_after,
             r.failure_share_after <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        check(
+            "replay.priority_exponent",
+            r.priority_exponent,
+            (0.0..=1.0).contains(&r.priority_exponent),
+            "in [0, 1]",
+        )?;
+        check(
+            "replay.priority_exponent",
+            r.priority_exponent,
+            r.priority_exponent == 0.0 || r.failure_share == 0.0,
+            "0 while replay.failure_share is on",
+        )?;
+        check(
+            "replay.priority_correction",
+            r.priority_correction,
+            (0.0..=1.0).contains(&r.priority_correction),
+            "in [0, 1]",
+        )?;
+        check(
+            "replay.priority_anneal",
+            r.priority_anneal,
+            r.priority_anneal <= 10_000_000,
+            "in 0..=10000000",
+        )?;
+        let on = r.priority_exponent > 0.0;
+        check(
+            "replay.priority_epsilon",
+            r.priority_epsilon,
+            (0.0..=1.0).contains(&r.priority_epsilon) && (!on || r.priority_epsilon > 0.0),
+            if on {
+                "in (0, 1] with replay.priority_exponent on"
+            } else {
+                "in [0, 1]"
+            },
+        )?;
+        check(
+            "replay.priority_after",
+            r.priority_after,
+            r.priority_after <= 10_000_000,
             "in 0..=10000000",
         )?;
         Ok(())

@@ -108,9 +108,34 @@ pub fn td_loss(
     kind: TdLoss,
     dq: &mut [f32],
 ) -> f32 {
+    td_loss_weighted(q, num_actions, actions, y, kind, &[], dq, None)
+}
+
+/// [`td_loss`] with a weight per transition (ours, prioritized replay's importance-sampling
+/// weights; empty: all 1, which is [`td_loss`] bit for bit): `L = (1/n) Σ_i w_i ℓ(d_i)` and
+/// `dq[i, a_i] = w_i ℓ'(d_i) / n`, `d_i = q[i, a_i] − y_i`. With `errors`, it is overwritten
+/// with the `d_i`.
+#[allow(clippy::too_many_arguments)]
+pub fn td_loss_weighted(
+    q: &[f32],
+    num_actions: usize,
+    actions: &[usize],
+    y: &[f32],
+    kind: TdLoss,
+    weights: &[f32],
+    dq: &mut [f32],
+    mut errors: Option<&mut Vec<f32>>,
+) -> f32 {
     let n = actions.len();
     assert!(y.len() >= n && q.len() >= n * num_actions && dq.len() >= n * num_actions);
+    assert!(
+        weights.is_empty() || weights.len() == n,
+        "one weight per transition"
+    );
     dq[..n * num_actions].fill(0.0);
+    if let Some(e) = errors.as_deref_mut() {
+        e.clear();
+    }
     let inv_n = 1.0 / n as f32;
     let mut total = 0.0f32;
     for i in 0..n {
@@ -122,8 +147,13 @@ pub fn td_loss(
             TdLoss::Huber if d.abs() < 1.0 => (0.5 * d * d, d),
             TdLoss::Huber => (d.abs() - 0.5, d.signum()),
         };
-        total += l;
-        dq[i * num_actions + a] = g * inv_n;
+        // A weight of 1 multiplies exactly, so the unweighted loss keeps its bits.
+        let w = weights.get(i).copied().unwrap_or(1.0);
+        total += w * l;
+        dq[i * num_actions + a] = w * g * inv_n;
+        if let Some(e) = errors.as_deref_mut() {
+            e.push(d);
+        }
     }
     total * inv_n
 }

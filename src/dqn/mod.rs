@@ -30,6 +30,7 @@ pub mod explore;
 pub mod her;
 pub mod loss;
 pub mod metrics;
+pub mod priority;
 pub mod probe;
 pub mod replay;
 pub mod run;
@@ -41,7 +42,8 @@ pub mod train;
 
 pub use config::{ConfigError, ConfigFile, TrainConfig};
 pub use loss::{
-    TdLoss, advantage_learning_targets, margin_loss, td_loss, td_targets, td_targets_general,
+    TdLoss, advantage_learning_targets, margin_loss, td_loss, td_loss_weighted, td_targets,
+    td_targets_general,
 };
 pub use replay::{Experience, ReplayBuffer, StoringRule};
 pub use sampler::{ExplorationSampler, InformedSampler};

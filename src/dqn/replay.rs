@@ -451,6 +451,12 @@ impl ReplayBuffer {
         self.slots.is_empty()
     }
 
+    /// The slot the next stored experience goes to (then the one after it, modulo the
+    /// capacity): prioritized replay gives the new slots their priority.
+    pub fn next_slot(&self) -> usize {
+        self.next
+    }
+
     /// Maximum experiences held.
     pub fn capacity(&self) -> usize {
         self.capacity

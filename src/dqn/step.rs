@@ -4,7 +4,8 @@
 use crate::nn::{Adam, QNet, row_max, soft_update};
 
 use super::loss::{
-    TdLoss, advantage_learning_targets, margin_loss, td_loss, td_targets, td_targets_general,
+    TdLoss, advantage_learning_targets, margin_loss, td_loss_weighted, td_targets,
+    td_targets_general,
 };
 
 /// One batch of transitions for [`train_step`].
@@ -76,6 +77,15 @@ pub struct StepBuffers {
     y: Vec<f32>,
     dq: Vec<f32>,
     next_actions: Vec<usize>,
+    td_errors: Vec<f32>,
+}
+
+impl StepBuffers {
+    /// The TD errors `Q(x_i, a_i) − y_i` of the last step's transitions, before its update
+    /// (prioritized replay's new priorities).
+    pub fn td_errors(&self) -> &[f32] {
+        &self.td_errors
+    }
 }
 
 /// What a step needs beyond the [`Batch`] for the extensions (ours), in [`train_step_with`].
@@ -85,6 +95,9 @@ pub struct StepExtras<'a> {
     pub discounts: &'a [f32],
     /// With `hard_target`: copy θᵖ into θᵗ after this step.
     pub sync_target: bool,
+    /// Per transition, the weight of its loss (prioritized replay's importance-sampling
+    /// weights); empty: all 1.
+    pub weights: &'a [f32],
 }
 
 /// One DQN learning step, exactly as the benchmark script's `train_step`:
@@ -118,7 +131,9 @@ pub fn train_step(
 /// network), per-transition discounts of n-step returns (`extras.discounts`), and hard target
 /// updates (`cfg.hard_target`: no soft update; θᵗ ← θᵖ when `extras.sync_target`), and the
 /// advantage-learning targets (`cfg.advantage_learning` > 0: [`advantage_learning_targets`]
-/// with the target network's values of `obs`). With all off it is [`train_step`], bit for bit.
+/// with the target network's values of `obs`), and per-transition loss weights
+/// (`extras.weights`, prioritized replay). With all off it is [`train_step`], bit for bit. The
+/// TD errors are left in `bufs` ([`StepBuffers::td_errors`]).
 pub fn train_step_with(
     primary: &mut QNet,
     target: &mut QNet,
@@ -175,7 +190,16 @@ pub fn train_step_with(
         );
     }
     let q = primary.forward(batch.obs, n);
-    let mut loss = td_loss(q, na, batch.actions, &bufs.y, cfg.loss, &mut bufs.dq);
+    let mut loss = td_loss_weighted(
+        q,
+        na,
+        batch.actions,
+        &bufs.y,
+        cfg.loss,
+        extras.weights,
+        &mut bufs.dq,
+        Some(&mut bufs.td_errors),
+    );
     if cfg.margin_weight > 0.0 && !batch.expert.is_empty() {
         loss += margin_loss(
             q,

@@ -30,6 +30,7 @@ use crate::dqn::augment::Augmentation;
 use crate::dqn::config::{ConfigFile, ExploitNetwork, TrainConfig};
 use crate::dqn::her::{self, EpisodeTrack, RelabelRule, Relabelled, TargetStats};
 use crate::dqn::metrics::EpisodeRow;
+use crate::dqn::priority::{Priorities, importance_weights, priority_of};
 use crate::dqn::replay::{Experience, ReplayBuffer, ReplayError, StoringRule, n_step_returns};
 use crate::dqn::sampler::ExplorationSampler;
 use crate::dqn::schedule::{ExploitSchedule, UpdateRule};
@@ -215,6 +216,13 @@ pub struct Trainer {
     /// Ours, `replay.failure_share`: the experiences of each minibatch of this episode drawn
     /// from the terminal failures.
     batch_failures: usize,
+    /// Ours, `replay.priority_exponent`: this episode's (α, β) when prioritized replay acts.
+    batch_priority: Option<(f64, f64)>,
+    /// Ours, prioritized replay: the slots' priorities, from its first minibatch on.
+    priorities: Option<Priorities>,
+    /// Ours, prioritized replay: each drawn slot's probability and importance-sampling weight.
+    batch_prob: Vec<f64>,
+    batch_weights: Vec<f32>,
     // Reused buffers.
     obs: Vec<f32>,
     batch_obs: Vec<f32>,
@@ -254,7 +262,7 @@ struct ForkSchedule {
 }
 
 /// The settings of [`ForkSchedule`], checked in this order.
-const FORK_SCHEDULES: [ForkSchedule; 4] = [
+const FORK_SCHEDULES: [ForkSchedule; 5] = [
     ForkSchedule {
         what: "learned at the rate",
         field: "learning-rate changes (learning.lr_decay, lr_fall)",
@@ -275,6 +283,16 @@ const FORK_SCHEDULES: [ForkSchedule; 4] = [
             c.replay
                 .failures_per_batch(k, c.learning.batch_size)
                 .to_string()
+        },
+    },
+    ForkSchedule {
+        what: "drawn its minibatches by priority (α, β):",
+        field: "prioritized replay (replay.priority_exponent, priority_correction, \
+                priority_anneal, priority_epsilon)",
+        after: "replay.priority_after",
+        at: |c, k| match c.replay.priority_at(k) {
+            Some((a, b)) => format!("({a}, {b}, ε {})", c.replay.priority_epsilon),
+            None => "uniformly".to_string(),
         },
     },
     ForkSchedule {
@@ -359,6 +377,10 @@ impl Trainer {
             time: TimeSplit::default(),
             repeats: None,
             batch_failures: 0,
+            batch_priority: None,
+            priorities: None,
+            batch_prob: Vec::with_capacity(batch),
+            batch_weights: Vec::with_capacity(batch),
             obs: vec![0.0; frame],
             batch_obs: vec![0.0; batch * frame],
             batch_next: vec![0.0; batch * frame],
@@ -463,7 +485,9 @@ impl Trainer {
     ///   (`update.steps_per_action`), `learn` (hard target updates), `learn_step` (Double DQN
     ///   and the n-step discounts);
     /// - the repeat-avoiding greedy steps (`learning.exploit_avoid_repeats`): `exploit_action`;
-    /// - the minibatches' share of terminal failures (`replay.failure_share`): `learn_step`.
+    /// - the minibatches' share of terminal failures (`replay.failure_share`): `learn_step`;
+    /// - prioritized replay (`replay.priority_exponent`): the new slots' priorities after the
+    ///   store, the draws, weights and new priorities in `learn_step`.
     pub fn run_episode(&mut self) -> Result<EpisodeRow, TrainError> {
         let k = self.counters.episodes + 1;
         let p_exploit = self.exploit_probability(k);
@@ -475,6 +499,8 @@ impl Trainer {
             .config
             .replay
             .failures_per_batch(k, self.config.learning.batch_size);
+        // Ours: prioritized replay (`replay.priority_exponent`).
+        self.batch_priority = self.config.replay.priority_at(k);
         let mut clock = EpisodeClock::default();
 
         // Line 3: a fresh training scene, reproducible from (seed, k).
@@ -561,6 +587,7 @@ impl Trainer {
 
         // Line 13: store the episode's experiences by the storing policy (Sec. IV-D.1).
         let rule = self.storing_rule_of(pretraining);
+        let first_slot = self.replay.next_slot();
         let stored = if her_on {
             // Ours: with the episode's hindsight track (its own steps, not the labels).
             self.replay.store_episode_tracked(
@@ -581,6 +608,13 @@ impl Trainer {
                 &mut self.rng.store,
             )?
         } as u32;
+        // Ours, prioritized replay: the new experiences at the largest priority so far.
+        if let Some(p) = &mut self.priorities {
+            let capacity = self.replay.capacity();
+            for j in 0..stored as usize {
+                p.set_new((first_slot + j) % capacity);
+            }
+        }
 
         // Lines 14–15: learning rounds by the update policy (Sec. IV-D.2).
         let (rounds, learning_steps) = self.learning_steps(k, steps, pretraining);
@@ -880,14 +914,31 @@ impl Trainer {
     /// update. Returns loss, mean max-Q, rendering time and learning time.
     fn learn_step(&mut self, sync_target: bool) -> (f32, f32, Duration, Duration) {
         let n = self.config.learning.batch_size as usize;
-        self.replay
-            .sample_indices_with_failures(
+        self.batch_weights.clear();
+        if let Some((_, beta)) = self.batch_priority {
+            // Ours, prioritized replay: its priorities start with its first minibatch, every
+            // experience held at 1.
+            let (capacity, held) = (self.replay.capacity(), self.replay.len());
+            let p = self
+                .priorities
+                .get_or_insert_with(|| Priorities::new(capacity, held));
+            p.sample(
                 n,
-                self.batch_failures,
                 &mut self.rng.sample,
                 &mut self.batch_idx,
-            )
-            .expect("learning starts only with a non-empty buffer");
+                &mut self.batch_prob,
+            );
+            importance_weights(&self.batch_prob, held, beta, &mut self.batch_weights);
+        } else {
+            self.replay
+                .sample_indices_with_failures(
+                    n,
+                    self.batch_failures,
+                    &mut self.rng.sample,
+                    &mut self.batch_idx,
+                )
+                .expect("learning starts only with a non-empty buffer");
+        }
         // Store states, not pixels: x_t and x_{t+1} are rendered again from their states.
         self.relabel_batch();
         self.augment_batch();
@@ -972,10 +1023,19 @@ impl Trainer {
             &StepExtras {
                 discounts: &self.batch_discounts,
                 sync_target,
+                weights: &self.batch_weights,
             },
             &self.step_cfg,
             &mut self.step_bufs,
         );
+        // Ours, prioritized replay: each drawn slot's priority from its TD error (a slot drawn
+        // twice takes its later draw's).
+        if let (Some((alpha, _)), Some(p)) = (self.batch_priority, &mut self.priorities) {
+            let eps = self.config.replay.priority_epsilon;
+            for (&i, &d) in self.batch_idx.iter().zip(self.step_bufs.td_errors()) {
+                p.set(i, priority_of(d, eps, alpha));
+            }
+        }
         if let Some(avg) = &mut self.average {
             soft_update(avg, self.primary.params(), self.config.learning.average_tau);
         }
@@ -1115,6 +1175,14 @@ impl Trainer {
                     w.write_all(&v.to_le_bytes())?;
                 }
             }
+            // Ours, prioritized replay: a flag, then the priorities once they exist (nothing
+            // at all without the option, so states written before it existed load).
+            if self.config.replay.priority_exponent > 0.0 {
+                w.write_all(&[u8::from(self.priorities.is_some())])?;
+                if let Some(p) = &self.priorities {
+                    p.write_to(w)?;
+                }
+            }
             self.replay.write_to(w)
         })
         .map_err(|source| TrainError::Io {
@@ -1191,7 +1259,28 @@ impl Trainer {
         trainer.primary.params_mut().copy_from_slice(&primary);
         trainer.target.params_mut().copy_from_slice(&target);
         trainer.adam = Adam::from_state(trainer.adam.config, m, v, header.adam_step);
+        if config.replay.priority_exponent > 0.0 {
+            let mut flag = [0u8; 1];
+            r.read_exact(&mut flag)
+                .map_err(|_| bad("truncated: no prioritized-replay flag".into()))?;
+            trainer.priorities = match flag[0] {
+                0 => None,
+                1 => Some(
+                    Priorities::read_from(&mut r, config.replay.capacity as usize).map_err(bad)?,
+                ),
+                f => return Err(bad(format!("prioritized-replay flag {f}"))),
+            };
+        }
         trainer.replay = ReplayBuffer::read_from(&mut r)?;
+        if let Some(p) = &trainer.priorities
+            && p.len() != trainer.replay.len()
+        {
+            return Err(bad(format!(
+                "{} priorities for a replay buffer holding {} experiences",
+                p.len(),
+                trainer.replay.len()
+            )));
+        }
         if trainer.replay.has_her() != config.her.enabled() {
             return Err(bad(format!(
                 "the replay buffer {} hindsight tracks but the config has her.ratio = {}",
