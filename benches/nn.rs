@@ -31,7 +31,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::dqn::{Batch, StepBuffers, StepConfig, StepExtras, train_step_with};
-use rearrange::nn::conv::{ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len};
+use rearrange::nn::conv::{ConvGeom, Split, conv_backward, conv_forward, dw_t_len, scratch_len};
 use rearrange::nn::gemm::{Isa, force_isa};
 use rearrange::nn::linear::{linear_backward, linear_forward};
 use rearrange::nn::pool::{maxpool_backward_argmax, maxpool_forward_argmax};
@@ -230,7 +230,8 @@ fn in_pool(pool: &rayon::ThreadPool, iters: u64, mut f: impl FnMut() + Send) -> 
 }
 
 /// Per-layer profile: forward and backward of each production convolution on one image, on a
-/// 1-thread pool, through the same calls (and so the same fixed column split) as the network;
+/// 1-thread pool, through the same calls (and so the same column split) as the network's
+/// batched steps ([`Split::Whole`]: an image of a batch; `forward_b1` times the lone image's);
 /// GFLOP/s = 2·Cout·K·Ho·Wo per forward, twice that for a backward with the input gradient
 /// (conv2–6), once for conv1's (weight gradient only, as in the network). Then fc1 and fc2 on a
 /// batch of 32: 2·n·in·out per forward, twice per backward (weight and input gradient; the
@@ -280,7 +281,7 @@ fn layers(c: &mut Criterion) {
             // Inside the pool, as the network's calls: one `install` per batch of iterations.
             b.iter_custom(|iters| {
                 in_pool(&pool, iters, || {
-                    conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true)
+                    conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true, Split::Whole)
                 })
             })
         });
@@ -294,7 +295,7 @@ fn layers(c: &mut Criterion) {
         // A convolution without a pooling after it (conv2, conv4) masks its `dy` by its ReLU
         // output `y` here, as in the network. `y` is computed once more here, so that a run
         // which filters out the forward bench masks by the same values.
-        pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true));
+        pool.install(|| conv_forward(&x, &wt, &bias, &g, &mut cols, &mut y, true, Split::Whole));
         let relu_out = (!pooled[i]).then_some(&y[..]);
         group.throughput(Throughput::Elements(
             fwd_flops * if with_dx { 2 } else { 1 },

@@ -9,7 +9,7 @@
 use rand_core::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rearrange::nn::conv::{
-    ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
+    ConvGeom, Split, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
     weight_grad_to_t,
 };
 use rearrange::nn::linear::{linear_backward, linear_forward};
@@ -94,7 +94,7 @@ fn conv_matches_reference() {
         let mut cols = [vec![0.0; part], vec![0.0; part]];
         for relu in [false, true] {
             let mut y = vec![f32::NAN; g.out_len()];
-            conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, relu);
+            conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, relu, Split::Parts);
             let want_y: Vec<f64> = if relu {
                 reference::relu_forward(&want)
             } else {
@@ -368,7 +368,7 @@ fn conv_backward_with_fused_relu_matches_reference() {
         let (part, full) = scratch_len(&g);
         let mut cols = [vec![0.0; part], vec![0.0; part]];
         let mut y = vec![0.0; g.out_len()];
-        conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, true);
+        conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, true, Split::Parts);
         let dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
         let dy_masked: Vec<f64> = dy
             .iter()
@@ -651,17 +651,20 @@ fn conv_forward_implicit_matches_im2col_bits() {
         let (part, _) = scratch_len(&g);
         // Scratch full of NaN: a padding the implicit path forgot to write would show.
         let mut cols = [vec![f32::NAN; part], vec![f32::NAN; part]];
-        for relu in [false, true] {
+        for (relu, split) in [false, true]
+            .into_iter()
+            .flat_map(|r| [(r, Split::Parts), (r, Split::Whole)])
+        {
             let mut y = vec![f32::NAN; g.out_len()];
             let mut y_ref = vec![f32::NAN; g.out_len()];
-            conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, relu);
+            conv_forward(&x, &wt, &b, &g, &mut cols, &mut y, relu, split);
             conv_forward_im2col(&x, &wt, &b, &g, &mut cols, &mut y_ref, relu);
             for (i, (a, r)) in y.iter().zip(&y_ref).enumerate() {
                 assert_eq!(
                     a.to_bits(),
                     r.to_bits(),
-                    "conv {cin}x{h}x{w} -> {cout} k{k} s{s} p{p} relu {relu}: out[{i}] = {a}, \
-                     im2col {r}"
+                    "conv {cin}x{h}x{w} -> {cout} k{k} s{s} p{p} relu {relu} {split:?}: \
+                     out[{i}] = {a}, im2col {r}"
                 );
             }
         }

@@ -9,7 +9,7 @@
 
 use rearrange::dqn::{TdLoss, td_loss, td_targets};
 use rearrange::nn::conv::{
-    ConvGeom, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
+    ConvGeom, Split, conv_backward, conv_forward, dw_t_len, scratch_len, weight_grad_from_t,
     weight_grad_to_t,
 };
 use rearrange::nn::linear::{linear_backward, linear_forward};
@@ -100,7 +100,7 @@ fn conv_case(fx: &Fixture, tag: &str, g: ConvGeom, salt: u64) {
         c.resize(part, 0.0);
     }
     let mut y = vec![0.0; g.out_len()];
-    conv_forward(&x, &w, &b, &g, &mut cols, &mut y, false);
+    conv_forward(&x, &w, &b, &g, &mut cols, &mut y, false, Split::Parts);
     assert_close(&format!("{tag}.y"), &y, &fx.get(&format!("{tag}.y")), 1e-5);
     let mut dy = hash_values(g.out_len(), salt + 200, -1.0, 1.0);
     let (mut col, mut dcol) = (vec![0.0; full], vec![0.0; full]);

@@ -22,8 +22,10 @@
 //! ([`GemmARows`], one product per column block, `A`'s columns in segments of a row).
 //!
 //! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
-//! that run in parallel (so one image uses both cores). The split never depends on the number of
-//! threads, so results are bit-identical with 1 or 2 threads.
+//! that run in parallel (so one image uses both cores), except where the caller says the image
+//! is one of a batch ([`Split::Whole`]: the images run in parallel instead). Each output's sum
+//! is the same whatever the split, so results are bit-identical with 1 or 2 threads and with
+//! either split.
 
 use super::conv_dx;
 use super::ftz;
@@ -359,14 +361,28 @@ impl SendPtr {
     }
 }
 
+/// How [`conv_forward`] divides one image's output: no output's bits depend on it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Split {
+    /// In [`FORWARD_PARTS`] fixed parts, run in parallel: a lone image uses both cores.
+    Parts,
+    /// The padded-width path ([`padded_width`], conv6) as one product over all output rows: for
+    /// an image of a batch, whose images run in parallel instead. Two parts of 4 rows of conv6
+    /// compute 38 columns each, a 32-wide tile and a 16-lane one for 6; one product computes 78
+    /// (64 and 14), so fewer lanes are wasted. The other paths split as with `Parts`.
+    Whole,
+}
+
 /// Forward pass of one image: `out = W · im2col(x) + b`, then `max(·, 0)` if `relu`.
 ///
 /// Shapes: `x` `Cin×H×W`, `weight` `[Cout, Cin, k, k]`, `bias` `[Cout]`, `out` `Cout×Ho×Wo`.
 /// `cols` is scratch of at least [`scratch_len`]`(g).0` floats each. The two column parts
-/// ([`ConvGeom::part`]) run in parallel ([`ftz::join`]). Where [`implicit_im2col`] holds,
+/// ([`ConvGeom::part`]) run in parallel ([`ftz::join`]), or the padded-width path's rows as one
+/// product with [`Split::Whole`]. Where [`implicit_im2col`] holds,
 /// the input is copied once, zero-padded, into `cols[0]` and the products read their im2col rows
 /// from it in place ([`GemmRows`]); else [`conv_forward_im2col`]. Both give the same bits: each
 /// output is `fma` over the same `(ci, ky, kx)` order from the bias.
+#[allow(clippy::too_many_arguments)]
 pub fn conv_forward(
     x: &[f32],
     weight: &[f32],
@@ -375,9 +391,10 @@ pub fn conv_forward(
     cols: &mut [Vec<f32>; FORWARD_PARTS],
     out: &mut [f32],
     relu: bool,
+    split: Split,
 ) {
     if padded_width(g) {
-        return conv_forward_padded_width(x, weight, bias, g, cols, out, relu);
+        return conv_forward_padded_width(x, weight, bias, g, cols, out, relu, split);
     }
     if !implicit_im2col(g) {
         return conv_forward_im2col(x, weight, bias, g, cols, out, relu);
@@ -471,23 +488,29 @@ pub fn padded_width(g: &ConvGeom) -> bool {
     g.stride == 1 && !implicit_im2col(g)
 }
 
-/// Output rows of each of [`conv_forward_padded_width`]'s parts, and the columns its
-/// product computes for a part of that many rows: `(rows − 1)·Wp + Wo`, `Wp` the padded width.
-fn padded_width_part(g: &ConvGeom) -> (usize, usize) {
+/// Output rows of each of [`conv_forward_padded_width`]'s parts under `split`, and the columns
+/// its product computes for a part of that many rows: `(rows − 1)·Wp + Wo`, `Wp` the padded
+/// width.
+fn padded_width_part(g: &ConvGeom, split: Split) -> (usize, usize) {
     // `ho` is at least 1 (ConvGeom::new), so is `rows`.
-    let rows = g.ho.div_ceil(FORWARD_PARTS);
+    let rows = match split {
+        Split::Parts => g.ho.div_ceil(FORWARD_PARTS),
+        Split::Whole => g.ho,
+    };
     (rows, (rows - 1) * phase_width(g) + g.wo)
 }
 
 /// [`conv_forward`] of a stride-1 convolution narrower than 16 outputs ([`padded_width`]),
 /// without an im2col matrix: the input is copied once, zero-padded, into `cols[0]`, and each of
-/// the [`FORWARD_PARTS`] parts (consecutive output rows `[r0, r1)`, in parallel) is one product
+/// the [`FORWARD_PARTS`] parts (consecutive output rows `[r0, r1)`, in parallel; with
+/// [`Split::Whole`], one part of all the rows) is one product
 /// whose `B` columns run over the padded width, `p' = (oy − r0)·Wp + ox`: there the im2col row
 /// `(ci, ky, kx)` is contiguous from output row `r0`'s start (it reads the padded input at
 /// `(oy + ky, ox + kx)`). The `Wp − Wo` columns past each output row's end are computed and
 /// dropped: the product writes into `cols[1]`, and each row's first `Wo` columns are copied to
 /// `out`. Each output is `fma` over the same `(ci, ky, kx)` order from the bias as by
 /// [`conv_forward_im2col`], so the bits are the same (`tests/nn_kernels.rs`).
+#[allow(clippy::too_many_arguments)]
 fn conv_forward_padded_width(
     x: &[f32],
     weight: &[f32],
@@ -496,6 +519,7 @@ fn conv_forward_padded_width(
     cols: &mut [Vec<f32>; FORWARD_PARTS],
     out: &mut [f32],
     relu: bool,
+    split: Split,
 ) {
     let (hw, kd, wp) = (g.hw_out(), g.kdim(), phase_width(g));
     assert!(out.len() >= g.out_len() && weight.len() >= g.cout * kd && bias.len() >= g.cout);
@@ -503,7 +527,7 @@ fn conv_forward_padded_width(
     let padded = &mut c0[..padded_len(g)];
     pad_input(x, g, padded);
     let padded = &*padded;
-    let (rows, ldt) = padded_width_part(g);
+    let (rows, ldt) = padded_width_part(g, split);
     let (t0, t1) = c1[..2 * g.cout * ldt].split_at_mut(g.cout * ldt);
     let base = SendPtr(out.as_mut_ptr());
     let run = |j: usize, tmp: &mut [f32]| {
@@ -539,7 +563,12 @@ fn conv_forward_padded_width(
             }
         }
     };
-    ftz::join(|| run(0, t0), || run(1, t1));
+    match split {
+        Split::Parts => {
+            ftz::join(|| run(0, t0), || run(1, t1));
+        }
+        Split::Whole => run(0, t0),
+    }
 }
 
 /// Width of each column phase of [`pad_input`]: `⌈(W + 2·pad) / stride⌉`.
@@ -802,10 +831,12 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
     let forward = if implicit_im2col(g) {
         explicit.max(padded)
     } else if padded_width(g) {
-        // The padded input in the first buffer, the two parts' products in the second.
-        explicit
-            .max(padded)
-            .max(FORWARD_PARTS * g.cout * padded_width_part(g).1)
+        // The padded input in the first buffer, the two parts' products (or, whole, two
+        // products' room) in the second.
+        let widest = padded_width_part(g, Split::Parts)
+            .1
+            .max(padded_width_part(g, Split::Whole).1);
+        explicit.max(padded).max(FORWARD_PARTS * g.cout * widest)
     } else {
         explicit
     };

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use super::activation::{dueling_backward, dueling_forward, relu_backward, relu_forward};
 use super::conv::{
-    ConvGeom, FORWARD_PARTS, conv_backward, conv_forward, dw_t_len, grow, scratch_len,
+    ConvGeom, FORWARD_PARTS, Split, conv_backward, conv_forward, dw_t_len, grow, scratch_len,
     weight_grad_from_t,
 };
 use super::ftz::FtzGuard;
@@ -506,7 +506,7 @@ impl Engine {
 /// Forward through the spatial ops for one image stored in `slot` of `grp`. With `alone` (a
 /// batch of one image, so no other group's work for the second core), a fused pooling runs its
 /// channels in two halves ([`maxpool_forward_argmax_halves`]), as the convolutions run their
-/// columns.
+/// columns; else each convolution runs as one part where that wastes less ([`Split::Whole`]).
 fn spatial_forward(
     ops: &[Op],
     params: &[f32],
@@ -515,6 +515,7 @@ fn spatial_forward(
     grp: &mut Group,
     alone: bool,
 ) {
+    let split = if alone { Split::Parts } else { Split::Whole };
     let mut l = 0;
     while l < ops.len() {
         let (before, rest) = grp.acts.split_at_mut(l);
@@ -546,6 +547,7 @@ fn spatial_forward(
                 &mut grp.cols,
                 &mut grp.tmp,
                 relu,
+                split,
             );
             let len = ops[l + 1].out_len();
             let out = &mut rest[1][slot * len..(slot + 1) * len];
@@ -574,6 +576,7 @@ fn spatial_forward(
                 &mut grp.cols,
                 out,
                 relu,
+                split,
             ),
             Op::Pool { c, h, w } => maxpool_forward(input, c, h, w, out),
             Op::Relu { .. } => relu_forward(input, out),
