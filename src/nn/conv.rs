@@ -662,29 +662,36 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
 }
 
-/// `dst = src` (equal lengths) by inline stores of 16 floats, then one at a time.
+/// `dst = src` (equal lengths) by inline stores of 16 floats, then one at a time. The stores
+/// are volatile so that LLVM cannot turn the loops into a `memcpy` call (it does, for a length
+/// it cannot see), which for rows of 8–32 floats and borders of 1–2 cost more than the copy.
 #[inline]
 fn copy(dst: &mut [f32], src: &[f32]) {
+    assert_eq!(dst.len(), src.len());
     let (mut d, mut s) = (dst.chunks_exact_mut(16), src.chunks_exact(16));
     for (a, b) in (&mut d).zip(&mut s) {
-        let a: &mut [f32; 16] = a.try_into().unwrap();
-        *a = b.try_into().unwrap();
+        let b: [f32; 16] = b.try_into().unwrap();
+        // SAFETY: `a` is 16 floats, exclusively borrowed; `[f32; 16]` has f32's alignment.
+        unsafe { std::ptr::write_volatile(a.as_mut_ptr().cast::<[f32; 16]>(), b) };
     }
     for (a, b) in d.into_remainder().iter_mut().zip(s.remainder()) {
-        *a = *b;
+        // SAFETY: a valid, exclusively borrowed float.
+        unsafe { std::ptr::write_volatile(a, *b) };
     }
 }
 
-/// `dst = 0` by inline stores of 16 floats, then one at a time.
+/// `dst = 0` by inline stores of 16 floats, then one at a time (volatile, as in [`copy`], so
+/// no `memset` call).
 #[inline]
 fn zero(dst: &mut [f32]) {
     let mut d = dst.chunks_exact_mut(16);
     for a in &mut d {
-        let a: &mut [f32; 16] = a.try_into().unwrap();
-        *a = [0.0; 16];
+        // SAFETY: `a` is 16 floats, exclusively borrowed; `[f32; 16]` has f32's alignment.
+        unsafe { std::ptr::write_volatile(a.as_mut_ptr().cast::<[f32; 16]>(), [0.0; 16]) };
     }
     for a in d.into_remainder() {
-        *a = 0.0;
+        // SAFETY: a valid, exclusively borrowed float.
+        unsafe { std::ptr::write_volatile(a, 0.0) };
     }
 }
 
