@@ -556,10 +556,11 @@ fn conv_forward_padded_width(
                 let src = &tmp[co * ldt + (oy - r0) * wp..][..g.wo];
                 // SAFETY: row `co`, output row `oy` of `out` (at least Cout·hw long: asserted
                 // above); the parts' output rows are disjoint, and `out` is exclusively
-                // borrowed during the join.
-                unsafe {
-                    std::ptr::copy_nonoverlapping(src.as_ptr(), base.add(co * hw + oy * g.wo), g.wo)
-                };
+                // borrowed during the join. By `copy`: a `memcpy` call per row of 8 floats
+                // cost more than the row.
+                let dst =
+                    unsafe { std::slice::from_raw_parts_mut(base.add(co * hw + oy * g.wo), g.wo) };
+                copy(dst, src);
             }
         }
     };
