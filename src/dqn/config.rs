@@ -750,7 +750,10 @@ pub struct ReplayConfig {
     /// `priority_*` fields are left out of serialised configs. Why: collisions end about 0.2 %
     /// of the stored experiences and the greedy policies do not see them coming, while drawing
     /// them more often without a correction (`failure_share`) made the policy stall instead
-    /// (docs/experiments/rl.md). Not with `failure_share`.
+    /// (docs/experiments/rl.md). Not with `failure_share`. Measured (α = 0.6, β from 0.4, from
+    /// episode 1,501 on the eightfold-rate recipe, seed 7, 1,500 scenes with 2 obstacles):
+    /// ahead at 2,000-2,500 episodes, then stalls took the collisions' place (416 timeouts
+    /// against 26), 65.6 % against 79.9 %, so no recipe uses it.
     #[serde(skip_serializing_if = "crate::sim::reward::is_zero")]
     pub priority_exponent: f64,
     /// β at the start of prioritized replay, in [0, 1] (Schaul: 0.4); it rises linearly to 1
