@@ -234,8 +234,8 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     use crate::run_common::{
         assert_same, opts, read_run, short_options_config, temp_dir, train_in_pool,
     };
-    use rearrange::dqn::run::{self, Event};
-    use std::sync::atomic::{AtomicBool, Ordering};
+    use rearrange::dqn::run;
+    use std::sync::atomic::AtomicBool;
 
     let base = || {
         let mut c = short_options_config();
@@ -277,15 +277,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     let want = train_in_pool(variant(4), &temp_dir("fork", "want"), 2);
 
     let src = temp_dir("fork", "src");
-    let stop = AtomicBool::new(false);
-    run::start(base(), &opts(&src), &stop, &mut |e| {
-        if let Event::Episode(row, _) = e
-            && row.episode == 4
-        {
-            stop.store(true, Ordering::SeqCst);
-        }
-    })
-    .unwrap_err();
+    crate::run_common::stopped_after(base(), &src, 4);
     let before = read_run(&src);
     let no_stop = AtomicBool::new(false);
 

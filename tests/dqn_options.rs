@@ -971,21 +971,13 @@ fn prioritized_replay_acts_after_its_start_and_resumes_exactly() {
 /// played is refused.
 #[test]
 fn a_fork_into_prioritized_replay_is_that_config_run_from_nothing() {
-    use crate::run_common::{opts, read_run};
-    use rearrange::dqn::run::{self, Event};
-    use std::sync::atomic::{AtomicBool, Ordering};
+    use crate::run_common::{opts, read_run, stopped_after};
+    use rearrange::dqn::run;
+    use std::sync::atomic::AtomicBool;
 
     let want = train_in_pool(prioritized(4), &temp_dir("opt", "prio-want"), 2);
     let src = temp_dir("opt", "prio-src");
-    let stop = AtomicBool::new(false);
-    run::start(short_options_config(), &opts(&src), &stop, &mut |e| {
-        if let Event::Episode(row, _) = e
-            && row.episode == 4
-        {
-            stop.store(true, Ordering::SeqCst);
-        }
-    })
-    .unwrap_err();
+    stopped_after(short_options_config(), &src, 4);
     let no_stop = AtomicBool::new(false);
     let refused = temp_dir("opt", "prio-refused");
     let e = run::fork(&src, prioritized(2), &opts(&refused), &no_stop, &mut |_| {})

@@ -141,19 +141,25 @@ pub fn train_in_pool(config: TrainConfig, dir: &Path, threads: usize) -> RunFile
     files
 }
 
-/// Trains `config` into `dir`, stopped after episode `k` (as Ctrl-C does: the flag is seen at
-/// the end of an episode), then resumed to the end; returns its files (the directory is
-/// removed).
-pub fn interrupted_and_resumed(config: TrainConfig, dir: &Path, k: u32) -> RunFiles {
+/// Trains `config` into `dir` and stops it after episode `k`, as Ctrl-C does (the flag is seen
+/// at the end of an episode); returns the stop's error. The directory is kept.
+pub fn stopped_after(config: TrainConfig, dir: &Path, k: u32) -> RunError {
     let stop = AtomicBool::new(false);
-    let err = run::start(config, &opts(dir), &stop, &mut |e| {
+    run::start(config, &opts(dir), &stop, &mut |e| {
         if let Event::Episode(row, _) = e
             && row.episode == k
         {
             stop.store(true, Ordering::SeqCst);
         }
     })
-    .unwrap_err();
+    .unwrap_err()
+}
+
+/// Trains `config` into `dir`, stopped after episode `k` (as Ctrl-C does: the flag is seen at
+/// the end of an episode), then resumed to the end; returns its files (the directory is
+/// removed).
+pub fn interrupted_and_resumed(config: TrainConfig, dir: &Path, k: u32) -> RunFiles {
+    let err = stopped_after(config, dir, k);
     assert!(
         matches!(err, RunError::Interrupted { episodes, .. } if episodes == k),
         "{err}"
