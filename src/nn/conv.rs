@@ -663,9 +663,10 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
 }
 
-/// `dst = src` (equal lengths) by inline stores of 16 floats, then one at a time. The stores
-/// are volatile so that LLVM cannot turn the loops into a `memcpy` call (it does, for a length
-/// it cannot see), which for rows of 8–32 floats and borders of 1–2 cost more than the copy.
+/// `dst = src` (equal lengths) by inline stores. The stores are volatile so that LLVM cannot
+/// turn the loops into a `memcpy` call (it does, for a length it cannot see), which for rows of
+/// 8–32 floats and borders of 1–2 cost more than the copy; a volatile store of a 16-float array
+/// compiles to 16 scalar stores, still cheaper here than the call.
 #[inline]
 fn copy(dst: &mut [f32], src: &[f32]) {
     assert_eq!(dst.len(), src.len());
@@ -681,8 +682,7 @@ fn copy(dst: &mut [f32], src: &[f32]) {
     }
 }
 
-/// `dst = 0` by inline stores of 16 floats, then one at a time (volatile, as in [`copy`], so
-/// no `memset` call).
+/// `dst = 0` by inline stores (volatile, as in [`copy`], so no `memset` call).
 #[inline]
 fn zero(dst: &mut [f32]) {
     let mut d = dst.chunks_exact_mut(16);
