@@ -38,22 +38,26 @@ impl Priorities {
     /// Priorities for a buffer of `capacity` slots whose first `len` hold experiences, each
     /// with priority 1 (the initial largest).
     pub fn new(capacity: usize, len: usize) -> Self {
-        assert!(len <= capacity && capacity > 0);
+        Self::from_leaves(capacity, &vec![1.0; len], 1.0)
+    }
+
+    /// Priorities for a buffer of `capacity` slots whose first `leaves.len()` hold experiences
+    /// with these priorities, `max` the largest given so far; every inner node is the sum of its
+    /// children, as [`Priorities::set`] keeps it.
+    fn from_leaves(capacity: usize, leaves: &[f64], max: f64) -> Self {
+        assert!(leaves.len() <= capacity && capacity > 0);
         let size = capacity.next_power_of_two();
-        let mut p = Priorities {
-            size,
-            tree: vec![0.0; 2 * size],
-            len: 0,
-            max: 1.0,
-        };
-        for i in 0..len {
-            p.tree[size + i] = 1.0;
-        }
-        p.len = len;
+        let mut tree = vec![0.0; 2 * size];
+        tree[size..size + leaves.len()].copy_from_slice(leaves);
         for node in (1..size).rev() {
-            p.tree[node] = p.tree[2 * node] + p.tree[2 * node + 1];
+            tree[node] = tree[2 * node] + tree[2 * node + 1];
         }
-        p
+        Priorities {
+            size,
+            tree,
+            len: leaves.len(),
+            max,
+        }
     }
 
     /// Slots holding an experience.
@@ -163,16 +167,15 @@ impl Priorities {
             ));
         }
         let max = f64::from_le_bytes(next(r)?);
-        let mut p = Priorities::new(capacity, 0);
+        let mut leaves = Vec::with_capacity(len as usize);
         for i in 0..len as usize {
             let v = f64::from_le_bytes(next(r)?);
             if !(v > 0.0 && v.is_finite() && v <= max) {
                 return Err(format!("priority {v} of slot {i} (largest {max})"));
             }
-            p.set(i, v);
+            leaves.push(v);
         }
-        p.max = max;
-        Ok(p)
+        Ok(Priorities::from_leaves(capacity, &leaves, max))
     }
 }
 
@@ -180,13 +183,11 @@ impl Priorities {
 /// experiences: `w_i = (held·P(i))^(−β)`, divided by their largest, into `out` (so the largest
 /// weight is 1).
 pub fn importance_weights(prob: &[f64], held: usize, beta: f64, out: &mut Vec<f32>) {
-    let raw: Vec<f64> = prob
-        .iter()
-        .map(|&p| libm::pow(held as f64 * p, -beta))
-        .collect();
-    let top = raw.iter().copied().fold(0.0f64, f64::max);
+    // Two passes over the minibatch's few powers rather than a buffer of them per step.
+    let raw = |p: f64| libm::pow(held as f64 * p, -beta);
+    let top = prob.iter().map(|&p| raw(p)).fold(0.0f64, f64::max);
     out.clear();
-    out.extend(raw.iter().map(|&w| (w / top) as f32));
+    out.extend(prob.iter().map(|&p| (raw(p) / top) as f32));
 }
 
 /// A drawn slot's new priority from its TD error `delta`: `(|δ| + ε)^α`.
