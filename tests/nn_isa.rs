@@ -2,9 +2,11 @@
 //! same bits. Those kernels are the network's matrix product ([`Gemm`]: the convolutions'
 //! forward product `W · col`, input gradient `Wᵀ · dy` and weight gradient `dWᵀ += col · dyᵀ`,
 //! and the dense layers' products), conv2–6's input gradient as a direct correlation
-//! (`nn::conv_dx`, which must also equal the product and scatter), the transposes and the even/odd split the products read
+//! (`nn::conv_dx`, which must also equal the product and scatter), conv1's weight gradient over
+//! its input channels-last (`nn::conv_dw`, AVX-512 only, which must equal the product) and its
+//! channels-last padding, the transposes and the even/odd split the products read
 //! (`nn::transpose`), the pooling (`nn::pool`) and the backward's ReLU mask and bias sum
-//! (`nn::conv::mask_and_sum`); their paths are [`Isa::ALL`]: portable
+//! (`nn::conv::mask_and_sum`, and four channels at a time); their paths are [`Isa::ALL`]: portable
 //! (scalar), AVX2 (+ FMA for the product) and AVX-512 (the product and `conv_dx` with 16-lane
 //! vectors; the rest runs the AVX2 code there). The tests compare the paths this CPU has and
 //! print which those are, so a note on a machine without AVX-512F can say that path ran nowhere.
@@ -944,5 +946,167 @@ fn conv_input_gradient_paths_agree_with_the_product_and_scatter() {
         ConvGeom::new(4, 30, 24, 4, 3, 1, 1),
     ] {
         assert!(!applies(&g), "{g:?}");
+    }
+}
+
+/// conv1's weight gradient over its input channels-last (`nn::conv_dw`, what `conv_backward`
+/// runs on the AVX-512 path where `k · Cin ≤ 16`) against the product `dWᵀ += col · dyᵀ` of the
+/// other paths, bit for bit, through `conv_backward` itself (so the chains continue from the
+/// buffer's values, as over a group's images): conv1, and awkward geometries (1–5 kernel rows,
+/// 1–16 lanes, strides 1–3, no padding, channel counts that end in a tile of 1–3 channels, a
+/// single output pixel, images wider than tall), with exact and signed zeros in `dy`; and one with
+/// the input gradient too, which must equal the other path's. Geometries the kernel does not take
+/// are refused by `applies`.
+#[test]
+fn conv_weight_gradient_channels_last_agrees_with_the_product() {
+    use rearrange::nn::conv::{conv_backward, dw_t_len, scratch_len};
+    use rearrange::nn::conv_dw::applies;
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(49);
+    let mut geoms = vec![production_convs()[0]];
+    for (cin, h, w, cout, k, s, pad) in [
+        (3, 64, 64, 16, 5, 2, 2),
+        (3, 21, 19, 5, 5, 2, 1),
+        (1, 9, 11, 3, 3, 1, 1),
+        (2, 12, 7, 6, 2, 1, 0),
+        (4, 10, 13, 7, 4, 3, 2),
+        (16, 6, 9, 2, 1, 1, 0),
+        (8, 5, 5, 9, 2, 2, 1),
+        (5, 3, 3, 1, 3, 1, 0),
+        (3, 7, 40, 17, 5, 1, 2),
+    ] {
+        geoms.push(ConvGeom::new(cin, h, w, cout, k, s, pad));
+    }
+    let with_dx = ConvGeom::new(2, 16, 16, 4, 3, 1, 1);
+    geoms.push(with_dx);
+    for g in &geoms {
+        assert!(applies(g, Isa::Avx512), "{g:?}");
+        let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+        let weight = uniform(&mut rng, g.cout * g.kdim(), -1.0, 1.0);
+        let mut dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
+        for (i, v) in dy.iter_mut().enumerate() {
+            match rng.next_u32() % 4 {
+                0 => *v = 0.0,
+                1 if i % 2 == 0 => *v = -0.0,
+                _ => {}
+            }
+        }
+        let dwt0 = uniform(&mut rng, dw_t_len(g), -2.0, 2.0);
+        let run = |isa: Isa| {
+            let (_, full) = scratch_len(g);
+            let (mut col, mut dcol) = (vec![0.0; full], vec![0.0; full]);
+            let (mut dwt, mut db) = (dwt0.clone(), vec![0.5; g.cout]);
+            let mut dy = dy.clone();
+            let mut dx = vec![f32::NAN; g.in_len()];
+            let want_dx = *g == with_dx;
+            on_path(isa, || {
+                conv_backward(
+                    &x,
+                    &weight,
+                    g,
+                    None,
+                    &mut dy,
+                    &mut col,
+                    &mut dcol,
+                    &mut dwt,
+                    &mut db,
+                    want_dx.then_some(&mut dx[..]),
+                )
+            });
+            (bits(&dwt), bits(&db), want_dx.then(|| bits(&dx)))
+        };
+        let want = run(Isa::Portable);
+        for &isa in &paths {
+            assert!(run(isa) == want, "{isa:?} {g:?}");
+        }
+    }
+    for g in [
+        ConvGeom::new(4, 16, 16, 4, 5, 2, 2),
+        ConvGeom::new(2, 16, 16, 4, 6, 1, 1),
+        ConvGeom::new(17, 8, 8, 4, 1, 1, 0),
+    ] {
+        assert!(!applies(&g, Isa::Avx512), "{g:?}");
+    }
+    assert!(!applies(&production_convs()[0], Isa::Avx2Fma));
+}
+
+/// `conv_dw::pad_hwc` on every path (the AVX-512 one interleaves three channels by permutes)
+/// against the formula, on widths with and without a tail of 1–15 pixels, 1–4 channels and
+/// paddings of 0–2; the buffer starts as NaN, so a float left unwritten is seen.
+#[test]
+fn pad_hwc_paths_agree_with_the_formula() {
+    use rearrange::nn::conv_dw::{hwc_len, pad_hwc};
+    let paths = note_paths();
+    let mut rng = Pcg64::seed_from_u64(50);
+    for (cin, h, w, pad) in [
+        (3, 128, 128, 2),
+        (3, 5, 1, 0),
+        (3, 4, 15, 1),
+        (3, 3, 16, 0),
+        (3, 6, 33, 2),
+        (1, 7, 20, 1),
+        (2, 3, 17, 2),
+        (4, 5, 19, 1),
+    ] {
+        let g = ConvGeom::new(cin, h, w, 1, 1, 1, pad);
+        let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
+        let (hp, wp) = (h + 2 * pad, w + 2 * pad);
+        let mut want = vec![0.0f32; hwc_len(&g)];
+        for ci in 0..cin {
+            for y in 0..h {
+                for xx in 0..w {
+                    want[((y + pad) * wp + xx + pad) * cin + ci] = x[(ci * h + y) * w + xx];
+                }
+            }
+        }
+        assert_eq!(want.len(), hp * wp * cin);
+        for &isa in &paths {
+            let mut got = vec![f32::NAN; hwc_len(&g)];
+            on_path(isa, || pad_hwc(&x, &g, &mut got));
+            assert!(bits(&got) == bits(&want), "{isa:?} {g:?}");
+        }
+    }
+}
+
+/// The backward's per-channel mask and bias sums with four channels' chains interleaved
+/// (`mask_and_sum_channels`, what `conv_backward` runs) against `mask_and_sum` row by row on
+/// the portable path, bit for bit, on every path: 1–9 channels (groups of 4 and the 1–3 left),
+/// rows around the 8-lane chunks, masked or not, sums added to biases that are not zero.
+#[test]
+fn mask_and_sum_channels_agrees_row_by_row() {
+    use rearrange::nn::conv::{mask_and_sum, mask_and_sum_channels};
+    let mut rng = Pcg64::seed_from_u64(51);
+    for c in 1..=9 {
+        for hw in [0, 1, 7, 8, 13, 16, 41, 64, 1024] {
+            let dy = uniform(&mut rng, c * hw, -1.0, 1.0);
+            let mut y = uniform(&mut rng, c * hw, -1.0, 1.0);
+            for (i, v) in y.iter_mut().enumerate() {
+                match i % 5 {
+                    0 => *v = 0.0,
+                    1 => *v = -0.0,
+                    _ => {}
+                }
+            }
+            let db0 = uniform(&mut rng, c, -1.0, 1.0);
+            for mask in [false, true] {
+                let (mut want_dy, mut want_db) = (dy.clone(), db0.clone());
+                on_path(Isa::Portable, || {
+                    for co in 0..c {
+                        let yr = mask.then(|| &y[co * hw..(co + 1) * hw]);
+                        want_db[co] += mask_and_sum(&mut want_dy[co * hw..(co + 1) * hw], yr);
+                    }
+                });
+                for isa in Isa::available() {
+                    let (mut d, mut db) = (dy.clone(), db0.clone());
+                    on_path(isa, || {
+                        mask_and_sum_channels(&mut d, mask.then_some(&y[..]), hw, &mut db)
+                    });
+                    assert!(
+                        bits(&d) == bits(&want_dy) && bits(&db) == bits(&want_db),
+                        "{isa:?} c {c} hw {hw} mask {mask}"
+                    );
+                }
+            }
+        }
     }
 }

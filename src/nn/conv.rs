@@ -19,7 +19,9 @@
 //! narrower stride-1 convolution (conv6, 8 wide: [`padded_width`]) does without it too: its
 //! product runs over the padded width and drops the columns past each output row. The
 //! backward pass reads every weight gradient's im2col rows from the same phases in place too
-//! ([`GemmARows`], one product per column block, `A`'s columns in segments of a row).
+//! ([`GemmARows`], one product per column block, `A`'s columns in segments of a row), except
+//! conv1's on the AVX-512 path, which runs over the input channels-last ([`conv_dw`], the same
+//! chains).
 //!
 //! The forward pass splits the output columns of each image into [`FORWARD_PARTS`] fixed parts
 //! that run in parallel (so one image uses both cores), except where the caller says the image
@@ -27,6 +29,7 @@
 //! is the same whatever the split, so results are bit-identical with 1 or 2 threads and with
 //! either split.
 
+use super::conv_dw;
 use super::conv_dx;
 use super::ftz;
 use super::gemm::{AView, Gemm, GemmARows, GemmRows, RowStarts, Seg, current_isa};
@@ -665,16 +668,24 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
 
 /// `dst = src` (equal lengths) by inline stores. The stores are volatile so that LLVM cannot
 /// turn the loops into a `memcpy` call (it does, for a length it cannot see), which for rows of
-/// 8–32 floats and borders of 1–2 cost more than the copy; a volatile store of a 16-float array
-/// compiles to 16 scalar stores, still cheaper here than the call.
+/// 8–32 floats and borders of 1–2 cost more than the copy. On x86-64 they are volatile stores of
+/// 4-float SSE vectors (a volatile store of a vector type compiles to one vector store, where a
+/// volatile `[f32; 16]` compiles to 16 scalar stores), the last 1–3 floats one at a time.
 #[inline]
 fn copy(dst: &mut [f32], src: &[f32]) {
     assert_eq!(dst.len(), src.len());
-    let (mut d, mut s) = (dst.chunks_exact_mut(16), src.chunks_exact(16));
+    let (mut d, mut s) = (dst.chunks_exact_mut(4), src.chunks_exact(4));
     for (a, b) in (&mut d).zip(&mut s) {
-        let b: [f32; 16] = b.try_into().unwrap();
-        // SAFETY: `a` is 16 floats, exclusively borrowed; `[f32; 16]` has f32's alignment.
-        unsafe { std::ptr::write_volatile(a.as_mut_ptr().cast::<[f32; 16]>(), b) };
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `a` and `b` are 4 floats, `a` exclusively borrowed; SSE is x86-64's baseline.
+        unsafe {
+            store4(a, std::arch::x86_64::_mm_loadu_ps(b.as_ptr()))
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        for (x, y) in a.iter_mut().zip(b) {
+            // SAFETY: a valid, exclusively borrowed float.
+            unsafe { std::ptr::write_volatile(x, *y) };
+        }
     }
     for (a, b) in d.into_remainder().iter_mut().zip(s.remainder()) {
         // SAFETY: a valid, exclusively borrowed float.
@@ -685,15 +696,40 @@ fn copy(dst: &mut [f32], src: &[f32]) {
 /// `dst = 0` by inline stores (volatile, as in [`copy`], so no `memset` call).
 #[inline]
 fn zero(dst: &mut [f32]) {
-    let mut d = dst.chunks_exact_mut(16);
+    let mut d = dst.chunks_exact_mut(4);
     for a in &mut d {
-        // SAFETY: `a` is 16 floats, exclusively borrowed; `[f32; 16]` has f32's alignment.
-        unsafe { std::ptr::write_volatile(a.as_mut_ptr().cast::<[f32; 16]>(), [0.0; 16]) };
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `a` is 4 floats, exclusively borrowed.
+        unsafe {
+            store4(a, std::arch::x86_64::_mm_setzero_ps())
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        for x in a.iter_mut() {
+            // SAFETY: a valid, exclusively borrowed float.
+            unsafe { std::ptr::write_volatile(x, 0.0) };
+        }
     }
     for a in d.into_remainder() {
         // SAFETY: a valid, exclusively borrowed float.
         unsafe { std::ptr::write_volatile(a, 0.0) };
     }
+}
+
+/// An unaligned 4-float vector: `write_volatile` of it is one unaligned vector store.
+#[cfg(target_arch = "x86_64")]
+#[repr(C, packed)]
+struct Unaligned4(std::arch::x86_64::__m128);
+
+/// Stores `v` into the 4 floats of `a` by one volatile vector store ([`copy`]).
+///
+/// # Safety
+/// `a` must be 4 floats long.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store4(a: &mut [f32], v: std::arch::x86_64::__m128) {
+    debug_assert_eq!(a.len(), 4);
+    // SAFETY: `a` is 4 valid, exclusively borrowed floats; `Unaligned4` has alignment 1.
+    unsafe { std::ptr::write_volatile(a.as_mut_ptr().cast::<Unaligned4>(), Unaligned4(v)) };
 }
 
 /// [`pad_input`] for `stride > 2` (`tests/nn_kernels.rs` checks every stride against the
@@ -882,10 +918,7 @@ pub fn conv_backward(
     let cp = dw_ld(g.cout);
     let dy = &mut dy[..g.out_len()];
     // ReLU mask and bias gradient in one pass over each output channel.
-    for (co, (db, row)) in dbias.iter_mut().zip(dy.chunks_exact_mut(hw)).enumerate() {
-        let y = relu_out.map(|y| &y[co * hw..(co + 1) * hw]);
-        *db += mask_and_sum(row, y);
-    }
+    mask_and_sum_channels(dy, relu_out, hw, &mut dbias[..g.cout]);
     // Column blocks of at most BACKWARD_BLOCK outputs keep col in cache; the weight gradient's
     // chains continue from block to block, so its sums run over the pixels in order. The input
     // gradient follows, for the whole image.
@@ -895,6 +928,18 @@ pub fn conv_backward(
     // else one product per output-row segment (strided layers) or `im2col`'s row copies.
     BACKWARD_SCRATCH.with(|scratch| {
         let (dyt, padded, offs) = &mut *scratch.borrow_mut();
+        if conv_dw::applies(g, current_isa()) {
+            // conv1 on the AVX-512 path: the same chains over the input channels-last.
+            grow(padded, conv_dw::hwc_len(g));
+            conv_dw::pad_hwc(x, g, padded);
+            conv_dw::weight_grad(g, padded, dy, &mut dweight_t[..kd * cp], cp);
+            if let Some(dx) = dx {
+                grow(padded, padded_len(g));
+                pad_input(x, g, padded);
+                input_grad(weight, g, dy, padded, dcol, dx);
+            }
+            return;
+        }
         grow(dyt, BACKWARD_BLOCK.min(hw) * cp);
         grow(padded, padded_len(g));
         pad_input(x, g, padded);
@@ -952,14 +997,26 @@ pub fn conv_backward(
             p0 = p1;
         }
         if let Some(dx) = dx {
-            if conv_dx::applies(g) {
-                // The same bits as the product and scatter below, without `dcol`.
-                conv_dx::input_grad(weight, g, dy, padded, dx);
-            } else {
-                input_grad_by_blocks(weight, g, dy, dcol, dx);
-            }
+            input_grad(weight, g, dy, padded, dcol, dx);
         }
     });
+}
+
+/// [`conv_backward`]'s input gradient: [`conv_dx::input_grad`] where it applies (the same bits
+/// as the product and scatter, without `dcol`), else [`input_grad_by_blocks`].
+fn input_grad(
+    weight: &[f32],
+    g: &ConvGeom,
+    dy: &[f32],
+    scratch: &mut Vec<f32>,
+    dcol: &mut [f32],
+    dx: &mut [f32],
+) {
+    if conv_dx::applies(g) {
+        conv_dx::input_grad(weight, g, dy, scratch, dx);
+    } else {
+        input_grad_by_blocks(weight, g, dy, dcol, dx);
+    }
 }
 
 /// The input gradient `dx = col2im(Wᵀ · dy)` (overwrites `dx`), by column blocks of at most
@@ -1074,6 +1131,121 @@ pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
         return unsafe { mask_and_sum_avx2(dy, y) };
     }
     mask_and_sum_body(dy, y)
+}
+
+/// [`mask_and_sum`] of each of the `dbias.len()` channels of `dy` (rows of `hw`, `y`'s rows the
+/// same), added to its `dbias`: [`CHANNEL_ROWS`] rows at a time, their chains interleaved (each
+/// row's adds the same as [`mask_and_sum`]'s, so the same bits, but four independent vector
+/// chains instead of one waiting on each add), the last 1–3 rows one at a time.
+pub fn mask_and_sum_channels(dy: &mut [f32], y: Option<&[f32]>, hw: usize, dbias: &mut [f32]) {
+    let c = dbias.len();
+    let dy = &mut dy[..c * hw];
+    let whole = c / CHANNEL_ROWS * CHANNEL_ROWS;
+    if hw > 0 {
+        for (r, (d, db)) in dy[..whole * hw]
+            .chunks_exact_mut(CHANNEL_ROWS * hw)
+            .zip(dbias.chunks_exact_mut(CHANNEL_ROWS))
+            .enumerate()
+        {
+            let y = y.map(|y| &y[r * CHANNEL_ROWS * hw..(r + 1) * CHANNEL_ROWS * hw]);
+            let sums = mask_and_sum_rows(d, y, hw);
+            for (b, s) in db.iter_mut().zip(sums) {
+                *b += s;
+            }
+        }
+    }
+    for co in whole..c {
+        let y = y.map(|y| &y[co * hw..(co + 1) * hw]);
+        dbias[co] += mask_and_sum(&mut dy[co * hw..(co + 1) * hw], y);
+    }
+}
+
+/// Rows of [`mask_and_sum_channels`]' interleaved chains.
+pub const CHANNEL_ROWS: usize = 4;
+
+/// [`mask_and_sum`] of the [`CHANNEL_ROWS`] rows of `dy` (`hw` each), on the calling thread's
+/// path.
+fn mask_and_sum_rows(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32; CHANNEL_ROWS] {
+    #[cfg(target_arch = "x86_64")]
+    if current_isa().has_avx2() {
+        // SAFETY: `current_isa` gives only paths this CPU runs.
+        return unsafe { mask_and_sum_rows_avx2(dy, y, hw) };
+    }
+    mask_and_sum_rows_body(dy, y, hw)
+}
+
+/// [`mask_and_sum_rows_body`] compiled with AVX2.
+///
+/// # Safety
+/// The CPU must run AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn mask_and_sum_rows_avx2(
+    dy: &mut [f32],
+    y: Option<&[f32]>,
+    hw: usize,
+) -> [f32; CHANNEL_ROWS] {
+    mask_and_sum_rows_body(dy, y, hw)
+}
+
+/// The body of [`mask_and_sum_rows`]: [`mask_and_sum_body`]'s loop over the chunks with the rows'
+/// chunks side by side, then each row's lanes combined and its tail added as there.
+#[inline(always)]
+fn mask_and_sum_rows_body(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32; CHANNEL_ROWS] {
+    let dy = &mut dy[..CHANNEL_ROWS * hw];
+    let mut acc = [[0.0f32; SUM_LANES]; CHANNEL_ROWS];
+    let split = hw / SUM_LANES * SUM_LANES;
+    let mut rows: [&mut [f32]; CHANNEL_ROWS] = {
+        let mut it = dy.chunks_exact_mut(hw);
+        std::array::from_fn(|_| it.next().unwrap())
+    };
+    if let Some(y) = y {
+        let y = &y[..CHANNEL_ROWS * hw];
+        let yrows: [&[f32]; CHANNEL_ROWS] = std::array::from_fn(|r| &y[r * hw..(r + 1) * hw]);
+        for i in (0..split).step_by(SUM_LANES) {
+            for (r, a) in acc.iter_mut().enumerate() {
+                let d: &mut [f32; SUM_LANES] = (&mut rows[r][i..i + SUM_LANES]).try_into().unwrap();
+                let yv: &[f32; SUM_LANES] = yrows[r][i..i + SUM_LANES].try_into().unwrap();
+                let mut v = *d;
+                for j in 0..SUM_LANES {
+                    v[j] = if yv[j] > 0.0 { v[j] } else { 0.0 };
+                    a[j] += v[j];
+                }
+                *d = v;
+            }
+        }
+        for (row, yr) in rows.iter_mut().zip(yrows) {
+            for (d, &yv) in row[split..].iter_mut().zip(&yr[split..]) {
+                if yv <= 0.0 {
+                    *d = 0.0;
+                }
+            }
+        }
+    } else {
+        for i in (0..split).step_by(SUM_LANES) {
+            for (r, a) in acc.iter_mut().enumerate() {
+                let d: &[f32; SUM_LANES] = rows[r][i..i + SUM_LANES].try_into().unwrap();
+                for j in 0..SUM_LANES {
+                    a[j] += d[j];
+                }
+            }
+        }
+    }
+    std::array::from_fn(|r| {
+        let a = &mut acc[r];
+        let mut half = SUM_LANES / 2;
+        while half > 0 {
+            for j in 0..half {
+                a[j] += a[j + half];
+            }
+            half /= 2;
+        }
+        let mut s = a[0];
+        for v in &rows[r][split..] {
+            s += v;
+        }
+        s
+    })
 }
 
 /// [`mask_and_sum_body`] compiled with AVX2: a chunk of [`SUM_LANES`] is one vector (the

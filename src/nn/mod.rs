@@ -6,7 +6,8 @@
 //!   named layout of the one flat parameter buffer (PyTorch names and layouts);
 //! - [`conv`], [`pool`], [`activation`], [`linear`]: the layer kernels (forward/backward over
 //!   explicit buffers), [`gemm`]: the matrix product (AVX2 and AVX-512 paths), [`conv_dx`]: the
-//!   input gradient of conv2–6 as a direct correlation (the product's bits),
+//!   input gradient of conv2–6 as a direct correlation (the product's bits), [`conv_dw`]:
+//!   conv1's weight gradient over its input channels-last (AVX-512; the product's bits),
 //!   [`reference`](mod@reference): naive f64 kernels they are tested against;
 //! - [`adam`]: Adam and the soft update; [`rows`]: argmax and max of output rows;
 //!   [`transpose`]: the transposes the products read (exact copies, AVX2 8 × 8 blocks);
@@ -41,6 +42,7 @@ pub mod activation;
 pub mod adam;
 pub mod checkpoint;
 pub mod conv;
+pub mod conv_dw;
 pub mod conv_dx;
 pub mod ftz;
 pub mod gemm;
