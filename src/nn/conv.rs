@@ -666,11 +666,11 @@ pub fn pad_input(x: &[f32], g: &ConvGeom, dst: &mut [f32]) {
     }
 }
 
-/// `dst = src` (equal lengths) by inline stores. The stores are volatile so that LLVM cannot
-/// turn the loops into a `memcpy` call (it does, for a length it cannot see), which for rows of
-/// 8–32 floats and borders of 1–2 cost more than the copy. On x86-64 they are volatile stores of
-/// 4-float SSE vectors (a volatile store of a vector type compiles to one vector store, where a
-/// volatile `[f32; 16]` compiles to 16 scalar stores), the last 1–3 floats one at a time.
+/// `dst = src` (equal lengths) by inline stores that LLVM cannot turn into a `memcpy` call (it
+/// does, for a length it cannot see), which for rows of 8–32 floats and borders of 1–2 cost
+/// more than the copy: on x86-64 one 4-float SSE store of inline assembly at a time ([`store4`];
+/// a volatile `[f32; 16]` compiled to 16 scalar stores, a volatile unaligned vector to a trip
+/// through the stack), the last 1–3 floats, and every float elsewhere, as volatile stores.
 #[inline]
 fn copy(dst: &mut [f32], src: &[f32]) {
     assert_eq!(dst.len(), src.len());
@@ -715,12 +715,8 @@ fn zero(dst: &mut [f32]) {
     }
 }
 
-/// An unaligned 4-float vector: `write_volatile` of it is one unaligned vector store.
-#[cfg(target_arch = "x86_64")]
-#[repr(C, packed)]
-struct Unaligned4(std::arch::x86_64::__m128);
-
-/// Stores `v` into the 4 floats of `a` by one volatile vector store ([`copy`]).
+/// Stores `v` into the 4 floats of `a` by one unaligned SSE store (`movups`), written as inline
+/// assembly, which LLVM cannot merge into a `memcpy` or `memset` call ([`copy`]).
 ///
 /// # Safety
 /// `a` must be 4 floats long.
@@ -728,8 +724,16 @@ struct Unaligned4(std::arch::x86_64::__m128);
 #[inline(always)]
 unsafe fn store4(a: &mut [f32], v: std::arch::x86_64::__m128) {
     debug_assert_eq!(a.len(), 4);
-    // SAFETY: `a` is 4 valid, exclusively borrowed floats; `Unaligned4` has alignment 1.
-    unsafe { std::ptr::write_volatile(a.as_mut_ptr().cast::<Unaligned4>(), Unaligned4(v)) };
+    // SAFETY: `a` is 4 valid, exclusively borrowed floats; `movups` needs no alignment, and SSE
+    // is x86-64's baseline.
+    unsafe {
+        std::arch::asm!(
+            "movups xmmword ptr [{p}], {v}",
+            p = in(reg) a.as_mut_ptr(),
+            v = in(xmm_reg) v,
+            options(nostack, preserves_flags),
+        )
+    };
 }
 
 /// [`pad_input`] for `stride > 2` (`tests/nn_kernels.rs` checks every stride against the
