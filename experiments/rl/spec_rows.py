@@ -6,19 +6,27 @@ and four prose figures PREFIX+SEED-target-1500-4000{,-3,-4} and PREFIX+SEED-avoi
 --spec ... --into docs/experiments/rl.md` writes the tables; the prose figures need their markers
 in the page, and tests/report_tables.rs the new rl-prose count.
 
-Usage: python3 experiments/rl/spec_rows.py RECIPE_DIR_NAME "LABEL" PREFIX SEED
+Usage: python3 experiments/rl/spec_rows.py RECIPE_DIR_NAME "LABEL" PREFIX SEED [LAST [FIRST]]
 e.g.   python3 experiments/rl/spec_rows.py recipe-a-her-aug-testbase-lrrise8-fall "eightfold rate falling back" lg 7
+A run extended past 4,000 episodes (`train --resume DIR --episodes LAST`) adds its rows from FIRST
+(default 1,500) to LAST and the figures PREFIX+SEED-target-1500-LAST{,-3,-4} and
+PREFIX+SEED-avoid-1500-LAST, e.g. `... gamma95 "eightfold rate, gamma 0.95" lw 7 6000 4500`.
 """
 import os
 import sys
 
 recipe, label, prefix, seed = sys.argv[1:5]
+last = int(sys.argv[5]) if len(sys.argv) > 5 else 4000
+first = int(sys.argv[6]) if len(sys.argv) > 6 else 1500
+tag = f"ep{last:06d}"
+# The figures of a 4,000-episode run keep their first names.
+ends = ("-1500-4000", "-1500") if last == 4000 else (f"-1500-{last}", f"-1500-{last}")
 base = f"experiments/rl/{recipe}/seed-{seed}"
 root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "docs", "experiments")
-final = [f"{base}/eval-all-target-ep004000.json"] + [
-    f"{base}/eval-all-target-ep004000-seed{s}.json" for s in (3, 4, 5, 6)
+final = [f"{base}/eval-all-target-{tag}.json"] + [
+    f"{base}/eval-all-target-{tag}-seed{s}.json" for s in (3, 4, 5, 6)
 ]
-avoid = [f"{base}/eval-avoid-target-ep004000-seed{s}.json" for s in (0, 3, 4, 5, 6)]
+avoid = [f"{base}/eval-avoid-target-{tag}-seed{s}.json" for s in (0, 3, 4, 5, 6)]
 
 
 def files(fs):
@@ -26,24 +34,24 @@ def files(fs):
 
 
 forks = ""
-for e in range(1500, 4001, 500):
+for e in range(first, last + 1, 500):
     forks += (
         f'\n[[rows]]\nlabel = "{label}, seed {seed}, {e:,} episodes: test scenes, target network"\n'
         f'files = ["{base}/eval-test-target-ep{e:06d}.json"]\n'
     )
 for band in ("free, all", "blocked, all"):
     forks += (
-        f'\n[[rows]]\nlabel = "{label}, seed {seed}, 4,000 episodes: test scenes, target network, {band}"\n'
-        f'files = ["{base}/breakdown-target-ep004000.json"]\nband = "{band}"\n'
+        f'\n[[rows]]\nlabel = "{label}, seed {seed}, {last:,} episodes: test scenes, target network, {band}"\n'
+        f'files = ["{base}/breakdown-target-{tag}.json"]\nband = "{band}"\n'
     )
-rows = f'\n[[rows]]\nlabel = "{label}, seed {seed}, 4,000 episodes, target network: 1,500 scenes"\nfiles = {files(final)}\n'
+rows = f'\n[[rows]]\nlabel = "{label}, seed {seed}, {last:,} episodes, target network: 1,500 scenes"\nfiles = {files(final)}\n'
 prose = ""
 for suffix, obstacles in (("", 2), ("-3", 3), ("-4", 4)):
     prose += (
-        f'\n[[figures]]\nname = "{prefix}{seed}-target-1500-4000{suffix}"\n'
+        f'\n[[figures]]\nname = "{prefix}{seed}-target{ends[0]}{suffix}"\n'
         f"files = {files(final)}\nobstacles = {obstacles}\n"
     )
-prose += f'\n[[figures]]\nname = "{prefix}{seed}-avoid-1500"\nfiles = {files(avoid)}\nobstacles = 2\n'
+prose += f'\n[[figures]]\nname = "{prefix}{seed}-avoid{ends[1]}"\nfiles = {files(avoid)}\nobstacles = 2\n'
 for name, text in (("rl-forks.toml", forks), ("rl-testbase-final.toml", rows), ("rl-prose.toml", prose)):
     with open(os.path.join(root, name), "a") as f:
         f.write(text)
