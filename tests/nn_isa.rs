@@ -46,6 +46,20 @@ fn note_paths() -> Vec<Isa> {
     available
 }
 
+/// `n` uniform values in [−1, 1) of which about a quarter are +0 and an eighth −0, as a
+/// ReLU-masked gradient holds.
+fn gradient_with_zeros(rng: &mut Pcg64, n: usize) -> Vec<f32> {
+    let mut dy = uniform(rng, n, -1.0, 1.0);
+    for (i, v) in dy.iter_mut().enumerate() {
+        match rng.next_u32() % 4 {
+            0 => *v = 0.0,
+            1 if i % 2 == 0 => *v = -0.0,
+            _ => {}
+        }
+    }
+    dy
+}
+
 /// Runs `f` with every kernel on the calling thread forced onto `isa`, then restores the path.
 fn on_path<T>(isa: Isa, f: impl FnOnce() -> T) -> T {
     let before = force_isa(Some(isa));
@@ -916,14 +930,7 @@ fn conv_input_gradient_paths_agree_with_the_product_and_scatter() {
     for g in &geoms {
         assert!(applies(g), "{g:?}");
         let weight = uniform(&mut rng, g.cout * g.kdim(), -1.0, 1.0);
-        let mut dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
-        for (i, v) in dy.iter_mut().enumerate() {
-            match rng.next_u32() % 4 {
-                0 => *v = 0.0,
-                1 if i % 2 == 0 => *v = -0.0,
-                _ => {}
-            }
-        }
+        let dy = gradient_with_zeros(&mut rng, g.out_len());
         let mut dcol = vec![0.0; scratch_len(g).1];
         let mut want = vec![f32::NAN; g.in_len()];
         input_grad_by_blocks(&weight, g, &dy, &mut dcol, &mut want);
@@ -983,14 +990,7 @@ fn conv_weight_gradient_channels_last_agrees_with_the_product() {
         assert!(applies(g, Isa::Avx512), "{g:?}");
         let x = uniform(&mut rng, g.in_len(), -1.0, 1.0);
         let weight = uniform(&mut rng, g.cout * g.kdim(), -1.0, 1.0);
-        let mut dy = uniform(&mut rng, g.out_len(), -1.0, 1.0);
-        for (i, v) in dy.iter_mut().enumerate() {
-            match rng.next_u32() % 4 {
-                0 => *v = 0.0,
-                1 if i % 2 == 0 => *v = -0.0,
-                _ => {}
-            }
-        }
+        let dy = gradient_with_zeros(&mut rng, g.out_len());
         let dwt0 = uniform(&mut rng, dw_t_len(g), -2.0, 2.0);
         let run = |isa: Isa| {
             let (_, full) = scratch_len(g);

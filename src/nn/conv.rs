@@ -1235,21 +1235,25 @@ fn mask_and_sum_rows_body(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32;
             }
         }
     }
-    std::array::from_fn(|r| {
-        let a = &mut acc[r];
-        let mut half = SUM_LANES / 2;
-        while half > 0 {
-            for j in 0..half {
-                a[j] += a[j + half];
-            }
-            half /= 2;
+    std::array::from_fn(|r| lanes_and_tail(&mut acc[r], &rows[r][split..]))
+}
+
+/// [`mask_and_sum`]'s end: the lanes combined pairwise (`(l0 + l4) + (l2 + l6)` and so on), then
+/// the tail added in order.
+#[inline(always)]
+fn lanes_and_tail(acc: &mut [f32; SUM_LANES], tail: &[f32]) -> f32 {
+    let mut half = SUM_LANES / 2;
+    while half > 0 {
+        for j in 0..half {
+            acc[j] += acc[j + half];
         }
-        let mut s = a[0];
-        for v in &rows[r][split..] {
-            s += v;
-        }
-        s
-    })
+        half /= 2;
+    }
+    let mut s = acc[0];
+    for v in tail {
+        s += v;
+    }
+    s
 }
 
 /// [`mask_and_sum_body`] compiled with AVX2: a chunk of [`SUM_LANES`] is one vector (the
@@ -1300,18 +1304,7 @@ fn mask_and_sum_body(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
             }
         }
     }
-    let mut half = SUM_LANES / 2;
-    while half > 0 {
-        for j in 0..half {
-            acc[j] += acc[j + half];
-        }
-        half /= 2;
-    }
-    let mut s = acc[0];
-    for v in &dy[split..] {
-        s += v;
-    }
-    s
+    lanes_and_tail(&mut acc, &dy[split..])
 }
 
 #[cfg(test)]
