@@ -900,7 +900,9 @@ pub fn scratch_len(g: &ConvGeom) -> (usize, usize) {
 /// whose padding columns must be 0 (they stay 0; [`weight_grad_to_t`] and [`weight_grad_from_t`]
 /// convert). Each element is one fma chain from its current value over the pixels `p = 0, 1, …`
 /// in order, so a caller that keeps `dweight_t` over several images (as the network does over
-/// a group's) gets one chain over all their pixels. Also accumulates `dbias += Σ_p dy` and, if
+/// a group's) gets one chain over all their pixels (computed by [`conv_dw::weight_grad`] where
+/// it applies, conv1 on the AVX-512 path: the same chains). Also accumulates `dbias += Σ_p dy`
+/// (each channel in [`mask_and_sum`]'s order, four channels at a time) and, if
 /// `dx` is given, overwrites it with the input gradient `col2im(Wᵀ · dy)` in the order of
 /// [`input_grad_by_blocks`] (computed by [`conv_dx::input_grad`] where it applies, the same
 /// bits). `col` and `dcol` are scratch of at least `K · min(Ho·Wo, BACKWARD_BLOCK)` floats
