@@ -31,20 +31,18 @@ fn readme_results_table_is_what_its_reports_give() {
         "README.md's results table is stale: run `rearrange report --spec docs/results.toml --into README.md`"
     );
     // The rows it covers, so a spec that lost a row cannot pass unseen.
-    assert_eq!(spec.rows.len(), 10);
+    assert_eq!(spec.rows.len(), 9);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
     // Reinforcement learning without an expert, the best so far (HER + augmentation with
-    // test-generator scenes in the mixture and the learning rate raised eightfold from episode
-    // 1,500, its target network at 4,000 episodes, 3 seeds pooled), on the test set and on
-    // 1,500 scenes a seed.
-    assert!(table.contains("| 73.1 % [70.1, 75.9] | 68.2 % [65.1, 71.2] | 53.6 % [50.3, 56.8] |"));
-    assert!(table.contains("| 75.3 % [74.1, 76.6] | 67.3 % [65.9, 68.6] | 56.7 % [55.2, 58.1] |"));
-    // The same with a discount of 0.95, run on to 6,000 episodes (seeds 7 and 9).
-    assert!(table.contains("| 83.5 % [80.3, 86.3] | 79.8 % [76.4, 82.8] | 64.2 % [60.3, 67.9] |"));
+    // test-generator scenes in the mixture, the learning rate raised eightfold from episode
+    // 1,500 and a discount of 0.95, its target network at 4,000 episodes, 3 seeds pooled), on
+    // the test set and on 1,500 scenes a seed, and run on to 6,000 episodes (seeds 7 and 9).
+    assert!(table.contains("| 80.1 % [77.4, 82.6] | 77.1 % [74.3, 79.7] | 58.9 % [55.6, 62.1] |"));
+    assert!(table.contains("| 80.5 % [79.4, 81.7] | 74.4 % [73.1, 75.7] | 64.0 % [62.6, 65.4] |"));
     assert!(table.contains("| 84.9 % [83.5, 86.1] | 78.1 % [76.6, 79.5] | 67.7 % [66.0, 69.3] |"));
-    // The figures of its prose too (the third: the same networks acting with
-    // `eval --avoid-repeats`; the last two: the discount of 0.95 at 6,000 episodes).
-    assert_eq!(spec.figures.len(), 5);
+    // The figures of its prose too: those three, seed 7 alone at 6,000, and the recipe with
+    // the discount of 0.99, greedy and with `eval --avoid-repeats`.
+    assert_eq!(spec.figures.len(), 6);
     assert_eq!(
         splice_figures(&readme, "README.md", &spec, &root()).unwrap(),
         readme,
@@ -410,7 +408,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/overview.toml",
             "docs/experiments/README.md",
-            21,
+            22,
         ),
         (
             "docs/experiments/shipped-model-prose.toml",
@@ -435,7 +433,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            242,
+            248,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
@@ -934,8 +932,8 @@ fn report_command_checks_and_writes_a_document() {
     std::fs::write(
         &doc,
         "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n\
-         <!-- figure:rl-test -->stale<!-- /figure --> <!-- figure:rl-1500 --><!-- /figure -->\n\
-         <!-- figure:rl-best-1500 --><!-- /figure -->\n\
+         <!-- figure:rl-g95-3-test -->stale<!-- /figure --> <!-- figure:rl-1500 --><!-- /figure -->\n\
+         <!-- figure:rl-best-1500 --><!-- /figure --> <!-- figure:rl-g95-3-1500 --><!-- /figure -->\n\
          <!-- figure:rl-g95-1500 --><!-- /figure --> <!-- figure:rl-g95-7-1500 --><!-- /figure -->\n",
     )
     .unwrap();
