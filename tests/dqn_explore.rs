@@ -232,7 +232,7 @@ fn a_train_share_moves_some_base_episodes_to_the_training_generator() {
 #[test]
 fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     use crate::run_common::{
-        assert_same, opts, read_run, short_options_config, temp_dir, train_in_pool,
+        assert_same, opts, read_run, short_options_config, stopped_after, temp_dir, train_in_pool,
     };
     use rearrange::dqn::run;
     use std::sync::atomic::AtomicBool;
@@ -277,7 +277,7 @@ fn a_fork_with_a_later_train_share_is_that_config_run_from_nothing() {
     let want = train_in_pool(variant(4), &temp_dir("fork", "want"), 2);
 
     let src = temp_dir("fork", "src");
-    crate::run_common::stopped_after(base(), &src, 4);
+    stopped_after(base(), &src, 4);
     let before = read_run(&src);
     let no_stop = AtomicBool::new(false);
 

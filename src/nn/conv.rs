@@ -940,8 +940,7 @@ pub fn conv_backward(
             conv_dw::pad_hwc(x, g, padded);
             conv_dw::weight_grad(g, padded, dy, &mut dweight_t[..kd * cp], cp);
             if let Some(dx) = dx {
-                grow(padded, padded_len(g));
-                pad_input(x, g, padded);
+                // Neither input-gradient path reads the padded input (`padded` is scratch).
                 input_grad(weight, g, dy, padded, dcol, dx);
             }
             return;
@@ -1131,12 +1130,8 @@ pub const SUM_LANES: usize = 8;
 /// On the calling thread's path ([`current_isa`]): with AVX2 the same code compiled for 8-lane
 /// vectors (each lane's adds are the same, so the bits are the same on every path).
 pub fn mask_and_sum(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    if current_isa().has_avx2() {
-        // SAFETY: `current_isa` gives only paths this CPU runs.
-        return unsafe { mask_and_sum_avx2(dy, y) };
-    }
-    mask_and_sum_body(dy, y)
+    let n = dy.len();
+    mask_and_sum_rows::<1>(dy, y, n)[0]
 }
 
 /// [`mask_and_sum`] of each of the `dbias.len()` channels of `dy` (rows of `hw`, `y`'s rows the
@@ -1147,17 +1142,12 @@ pub fn mask_and_sum_channels(dy: &mut [f32], y: Option<&[f32]>, hw: usize, dbias
     let c = dbias.len();
     let dy = &mut dy[..c * hw];
     let whole = c / CHANNEL_ROWS * CHANNEL_ROWS;
-    if hw > 0 {
-        for (r, (d, db)) in dy[..whole * hw]
-            .chunks_exact_mut(CHANNEL_ROWS * hw)
-            .zip(dbias.chunks_exact_mut(CHANNEL_ROWS))
-            .enumerate()
-        {
-            let y = y.map(|y| &y[r * CHANNEL_ROWS * hw..(r + 1) * CHANNEL_ROWS * hw]);
-            let sums = mask_and_sum_rows(d, y, hw);
-            for (b, s) in db.iter_mut().zip(sums) {
-                *b += s;
-            }
+    for (r, db) in dbias[..whole].chunks_exact_mut(CHANNEL_ROWS).enumerate() {
+        let rows = r * CHANNEL_ROWS * hw..(r + 1) * CHANNEL_ROWS * hw;
+        let y = y.map(|y| &y[rows.clone()]);
+        let sums = mask_and_sum_rows::<CHANNEL_ROWS>(&mut dy[rows], y, hw);
+        for (b, s) in db.iter_mut().zip(sums) {
+            *b += s;
         }
     }
     for co in whole..c {
@@ -1169,49 +1159,58 @@ pub fn mask_and_sum_channels(dy: &mut [f32], y: Option<&[f32]>, hw: usize, dbias
 /// Rows of [`mask_and_sum_channels`]' interleaved chains.
 pub const CHANNEL_ROWS: usize = 4;
 
-/// [`mask_and_sum`] of the [`CHANNEL_ROWS`] rows of `dy` (`hw` each), on the calling thread's
-/// path.
-fn mask_and_sum_rows(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32; CHANNEL_ROWS] {
+/// [`mask_and_sum`] of each of the `R` rows of `dy` (`hw` each), on the calling thread's path
+/// ([`current_isa`]).
+fn mask_and_sum_rows<const R: usize>(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32; R] {
     #[cfg(target_arch = "x86_64")]
     if current_isa().has_avx2() {
         // SAFETY: `current_isa` gives only paths this CPU runs.
-        return unsafe { mask_and_sum_rows_avx2(dy, y, hw) };
+        return unsafe { mask_and_sum_rows_avx2::<R>(dy, y, hw) };
     }
-    mask_and_sum_rows_body(dy, y, hw)
+    mask_and_sum_rows_body::<R>(dy, y, hw)
 }
 
-/// [`mask_and_sum_rows_body`] compiled with AVX2.
+/// [`mask_and_sum_rows_body`] compiled with AVX2: a chunk of [`SUM_LANES`] is one vector (the
+/// baseline x86-64 build has only 4-lane SSE vectors).
 ///
 /// # Safety
 /// The CPU must run AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn mask_and_sum_rows_avx2(
+unsafe fn mask_and_sum_rows_avx2<const R: usize>(
     dy: &mut [f32],
     y: Option<&[f32]>,
     hw: usize,
-) -> [f32; CHANNEL_ROWS] {
-    mask_and_sum_rows_body(dy, y, hw)
+) -> [f32; R] {
+    mask_and_sum_rows_body::<R>(dy, y, hw)
 }
 
-/// The body of [`mask_and_sum_rows`]: [`mask_and_sum_body`]'s loop over the chunks with the rows'
-/// chunks side by side, then each row's lanes combined and its tail added as there.
+/// The body of [`mask_and_sum_rows`], inlined into each path: one pass over the chunks of
+/// [`SUM_LANES`], the `R` rows' chunks side by side (each chunk masked and added while it is in
+/// registers), then each row's lanes combined and its tail added.
 #[inline(always)]
-fn mask_and_sum_rows_body(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32; CHANNEL_ROWS] {
-    let dy = &mut dy[..CHANNEL_ROWS * hw];
-    let mut acc = [[0.0f32; SUM_LANES]; CHANNEL_ROWS];
+fn mask_and_sum_rows_body<const R: usize>(
+    dy: &mut [f32],
+    y: Option<&[f32]>,
+    hw: usize,
+) -> [f32; R] {
+    let mut rest = &mut dy[..R * hw];
+    let mut rows: [&mut [f32]; R] = std::array::from_fn(|_| {
+        let (row, more) = std::mem::take(&mut rest).split_at_mut(hw);
+        rest = more;
+        row
+    });
+    let mut acc = [[0.0f32; SUM_LANES]; R];
     let split = hw / SUM_LANES * SUM_LANES;
-    let mut rows: [&mut [f32]; CHANNEL_ROWS] = {
-        let mut it = dy.chunks_exact_mut(hw);
-        std::array::from_fn(|_| it.next().unwrap())
-    };
     if let Some(y) = y {
-        let y = &y[..CHANNEL_ROWS * hw];
-        let yrows: [&[f32]; CHANNEL_ROWS] = std::array::from_fn(|r| &y[r * hw..(r + 1) * hw]);
+        let y = &y[..R * hw];
+        let yrows: [&[f32]; R] = std::array::from_fn(|r| &y[r * hw..(r + 1) * hw]);
         for i in (0..split).step_by(SUM_LANES) {
             for (r, a) in acc.iter_mut().enumerate() {
                 let d: &mut [f32; SUM_LANES] = (&mut rows[r][i..i + SUM_LANES]).try_into().unwrap();
                 let yv: &[f32; SUM_LANES] = yrows[r][i..i + SUM_LANES].try_into().unwrap();
+                // Whole arrays and a select, not a conditional store per element (per
+                // element, the compiler kept scalar loads, branches and stores).
                 let mut v = *d;
                 for j in 0..SUM_LANES {
                     v[j] = if yv[j] > 0.0 { v[j] } else { 0.0 };
@@ -1237,76 +1236,23 @@ fn mask_and_sum_rows_body(dy: &mut [f32], y: Option<&[f32]>, hw: usize) -> [f32;
             }
         }
     }
-    std::array::from_fn(|r| lanes_and_tail(&mut acc[r], &rows[r][split..]))
-}
-
-/// [`mask_and_sum`]'s end: the lanes combined pairwise (`(l0 + l4) + (l2 + l6)` and so on), then
-/// the tail added in order.
-#[inline(always)]
-fn lanes_and_tail(acc: &mut [f32; SUM_LANES], tail: &[f32]) -> f32 {
-    let mut half = SUM_LANES / 2;
-    while half > 0 {
-        for j in 0..half {
-            acc[j] += acc[j + half];
-        }
-        half /= 2;
-    }
-    let mut s = acc[0];
-    for v in tail {
-        s += v;
-    }
-    s
-}
-
-/// [`mask_and_sum_body`] compiled with AVX2: a chunk of [`SUM_LANES`] is one vector (the
-/// baseline x86-64 build has only 4-lane SSE vectors).
-///
-/// # Safety
-/// The CPU must run AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn mask_and_sum_avx2(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
-    mask_and_sum_body(dy, y)
-}
-
-/// The body of [`mask_and_sum`], inlined into each path.
-#[inline(always)]
-fn mask_and_sum_body(dy: &mut [f32], y: Option<&[f32]>) -> f32 {
-    let mut acc = [0.0f32; SUM_LANES];
-    let split = dy.len() / SUM_LANES * SUM_LANES;
-    // One pass: each chunk is masked and added while it is in registers.
-    if let Some(y) = y {
-        let y = &y[..dy.len()];
-        for (d, y) in dy
-            .chunks_exact_mut(SUM_LANES)
-            .zip(y.chunks_exact(SUM_LANES))
-        {
-            // Whole arrays and a select, not a conditional store per element, so the chunk is
-            // a vector load, compare, blend, add and store (per element, the compiler kept
-            // scalar loads, branches and stores).
-            let d: &mut [f32; SUM_LANES] = d.try_into().unwrap();
-            let y: &[f32; SUM_LANES] = y.try_into().unwrap();
-            let mut v = *d;
-            for j in 0..SUM_LANES {
-                v[j] = if y[j] > 0.0 { v[j] } else { 0.0 };
-                acc[j] += v[j];
+    std::array::from_fn(|r| {
+        // The lanes combined pairwise (`(l0 + l4) + (l2 + l6)` and so on), then the tail in
+        // order.
+        let a = &mut acc[r];
+        let mut half = SUM_LANES / 2;
+        while half > 0 {
+            for j in 0..half {
+                a[j] += a[j + half];
             }
-            *d = v;
+            half /= 2;
         }
-        for (d, &y) in dy[split..].iter_mut().zip(&y[split..]) {
-            if y <= 0.0 {
-                *d = 0.0;
-            }
+        let mut s = a[0];
+        for v in &rows[r][split..] {
+            s += v;
         }
-    } else {
-        for d in dy.chunks_exact(SUM_LANES) {
-            let d: &[f32; SUM_LANES] = d.try_into().unwrap();
-            for j in 0..SUM_LANES {
-                acc[j] += d[j];
-            }
-        }
-    }
-    lanes_and_tail(&mut acc, &dy[split..])
+        s
+    })
 }
 
 #[cfg(test)]
