@@ -297,6 +297,82 @@ fn print_config_shows_the_paper_defaults() {
     assert!(text.contains("camera = \"top_down\""), "{text}");
 }
 
+/// `train --method rl`, the default method, runs the committed best recipe
+/// (`experiments/rl/recipe-a-her-aug-testbase-lrrise8-gamma95/config.toml`) on the paper's
+/// trainer: the config it prints and the one its run writes are that file's, key for key, with
+/// the recipe's 8,000 episodes (or `--episodes`) and the given seed; it refuses `--config` and
+/// the flags that make the planner an expert, leaving nothing behind.
+#[test]
+fn method_rl_runs_the_committed_recipe() {
+    use rearrange::dqn::{ConfigFile, TrainConfig};
+    let dir = temp_dir("rl");
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("experiments/rl/recipe-a-her-aug-testbase-lrrise8-gamma95/config.toml");
+    let mut want = TrainConfig::load(&committed).unwrap();
+    want.episodes = rearrange::dqn::RL_RECIPE_EPISODES;
+    assert_eq!(want.episodes, 8000);
+    assert_eq!(TrainConfig::rl_recipe(want.seed), want);
+    let o = run(&["train", "--method", "rl", "--print-config"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed = dir.join("printed.toml");
+    std::fs::write(&printed, &o.stdout).unwrap();
+    assert_eq!(TrainConfig::load(&printed).unwrap(), want);
+    // It is the default method.
+    let o = run(&["train", "--print-config"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::write(&printed, &o.stdout).unwrap();
+    assert_eq!(TrainConfig::load(&printed).unwrap(), want);
+
+    let out = dir.join("run");
+    let o = run(&[
+        "train",
+        "--method",
+        "rl",
+        "--seed",
+        "9",
+        "--episodes",
+        "2",
+        "--threads",
+        "1",
+        "--out",
+        p(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the RL recipe"), "{}", stderr(&o));
+    want.seed = 9;
+    want.episodes = 2;
+    assert_eq!(TrainConfig::load(&out.join("config.toml")).unwrap(), want);
+    assert!(out.join("policy.safetensors").exists());
+
+    let refused_dir = dir.join("refused");
+    assert_clean_failure(
+        &run(&[
+            "train",
+            "--method",
+            "rl",
+            "--config",
+            p(&committed),
+            "--out",
+            p(&refused_dir),
+        ]),
+        "--method rl",
+    );
+    assert_clean_failure(
+        &run(&[
+            "train",
+            "--method",
+            "rl",
+            "--demonstrations",
+            "0.5",
+            "--out",
+            p(&refused_dir),
+        ]),
+        "--demonstrations",
+    );
+    assert!(!refused_dir.exists(), "a refused run left a directory");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn ctrl_c_saves_a_checkpoint_that_resumes() {
     let dir = temp_dir("sigint");

@@ -278,15 +278,15 @@ fn stderr(o: &std::process::Output) -> String {
 /// a directory whose model is the mean of the last link's checkpoints, and refuses the paper's method's options clearly.
 #[test]
 fn train_method_dagger_runs_a_chain() {
-    // The chain `train ARGS --print-config` prints.
+    // The chain `train --method dagger ARGS --print-config` prints.
     let printed = |args: &[&str]| {
-        let o = cli(&[&["train"], args, &["--print-config"]].concat());
+        let o = cli(&[&["train", "--method", "dagger"], args, &["--print-config"]].concat());
         assert!(o.status.success(), "{}", stderr(&o));
         Chain::from_toml_str(&String::from_utf8_lossy(&o.stdout)).unwrap()
     };
-    let printed_9 = printed(&["--method", "dagger", "--seed", "9"]);
+    let printed_9 = printed(&["--seed", "9"]);
     assert_eq!(printed_9, Chain::from_scratch(9));
-    // The default method is this chain, with seed 7.
+    // Its default seed is 7.
     assert_eq!(printed(&[]), Chain::from_scratch(7));
     // `--camera` sets every link's camera, and nothing else.
     let mut want = Chain::from_scratch(9);
@@ -329,7 +329,14 @@ fn train_method_dagger_runs_a_chain() {
         let file = root.join(format!("train-seed-7-top-down/link-{}/config.toml", k + 1));
         assert_eq!(&ImitateConfig::load(&file).unwrap(), link, "link {}", k + 1);
     }
-    let o = cli(&["train", "--planner-clearance", "11", "--print-config"]);
+    let o = cli(&[
+        "train",
+        "--method",
+        "dagger",
+        "--planner-clearance",
+        "11",
+        "--print-config",
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("planner_clearance"), "{}", stderr(&o));
     let o = cli(&[

@@ -118,7 +118,7 @@ def main():
 
     torch.set_num_threads(args.threads)
     env = gym.make(rearrange.ENV_ID, camera=args.camera)
-    env.reset(seed=args.seed)  # the scene stream of `train --seed S`'s episodes 1, 2, ...
+    env.reset(seed=args.seed)  # the scene stream of `train --method dqn --seed S`'s episodes 1, 2, ...
     model = make_model(env, args)
     t0 = time.time()
     model.learn(total_timesteps=args.steps)

@@ -135,12 +135,12 @@ class PushEnv(gym.Env):
 
     ``reset(seed=S)`` starts the training scene of ``rearrange scene --seed S``; each later
     reset without a seed starts the next scene of the stream ``S`` seeds (episode k's scene
-    seed is that of episode k of ``rearrange train --seed S``). ``options``: ``scene`` (a dict
-    in the scene-file format), ``distribution`` (``"train"``/``"test"``, or ``"near"``: ours,
-    the target 3-12 cm from the object with a free straight path, as ``scenes.near_share``
-    mixes into RL training), ``obstacles``
-    (0..=4), ``test_index`` (scene i of ``rearrange eval``'s test set, with ``obstacles``
-    obstacles), for that reset only.
+    seed is that of episode k of ``rearrange train --method dqn --seed S``). ``options``:
+    ``scene`` (a dict in the scene-file format), ``distribution`` (``"train"``/``"test"``, or
+    ``"near"``: ours, the target 3-12 cm from the object with a free straight path, as
+    ``scenes.near_share`` mixes into RL training), ``obstacles`` (0..=4), ``test_index``
+    (scene i of ``rearrange eval``'s test set, with ``obstacles`` obstacles), for that reset
+    only.
 
     Keyword arguments (``gym.make`` passes them): ``camera`` (``"oblique"``, the paper's, or
     ``"top_down"``, the shipped model's), ``episode_limit`` (150), ``friction`` (the table

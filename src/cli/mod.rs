@@ -38,8 +38,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Train into a run directory: by default ours, a chain of DAgger runs with the planner as
-    /// the expert (about an hour on 2 cores); `--method dqn` is the paper's Algorithm 1.
+    /// Train into a run directory: by default ours, deep Q-learning from the image without an
+    /// expert (`--method rl`, 8,000 episodes); `--method dqn` is the paper's Algorithm 1 and
+    /// `--method dagger` our imitation of the planner (about an hour on 2 cores).
     Train(train::TrainArgs),
     /// Ours, beyond the paper: DAgger with the planner as the expert (the network drives, the
     /// planner labels the states it reaches), into a run directory.

@@ -1,5 +1,6 @@
 //! `rearrange train`: a training run into a run directory, by the paper's method (Algorithm 1,
-//! `--method dqn`) or by ours (`--method dagger`: a chain of DAgger runs,
+//! `--method dqn`), by our reinforcement-learning recipe on the same trainer (`--method rl`,
+//! `TrainConfig::rl_recipe`) or by imitation (`--method dagger`: a chain of DAgger runs,
 //! `rearrange::imitate::chain`).
 
 use std::io::IsTerminal;
@@ -26,18 +27,25 @@ pub enum Method {
     /// The paper's method: Q-learning with informed exploration, buffer control and the
     /// ratio-dependent update schedule (Algorithm 1; Table I's defaults), 10,000 episodes.
     Dqn,
-    /// Ours, beyond the paper, and the default: the from-scratch DAgger recipe,
-    /// three `imitate` runs chained, with the planner as the expert keeping 1 cm clear of
+    /// Ours, beyond the paper: imitation of the full-state planner, the from-scratch DAgger
+    /// recipe, three `imitate` runs chained, with the planner as the expert keeping 1 cm clear of
     /// obstacles, seen through the top-down camera, and the last link's last 3 checkpoints
     /// averaged (`rearrange::imitate::chain::Chain::from_scratch`). Seed 7: 94.3 % of the
     /// 2-obstacle test scenes after 63 minutes on 2 cores (with `--planner-clearance 0`:
     /// 92.0 % after 74).
     Dagger,
+    /// Ours, and the default: deep Q-learning from the camera image without an expert, the
+    /// best recipe here (the paper's network and trainer with Double DQN, 3-step returns,
+    /// hindsight relabelling, easy and test-generator scenes, augmented minibatches, a learning
+    /// rate raised eightfold from episode 1,501 and γ = 0.95; `rearrange train --print-config`
+    /// shows it), 8,000 episodes. Seeds 7, 8 and 9: 89.6, 88.7 and 81.4 % of 1,500 scenes with
+    /// 2 obstacles, 86.6 % pooled (docs/experiments/rl.md).
+    Rl,
 }
 
 impl Method {
     /// The default of `--method`.
-    pub const DEFAULT: Method = Method::Dagger;
+    pub const DEFAULT: Method = Method::Rl;
 }
 
 /// Arguments of `rearrange train`.
@@ -51,22 +59,23 @@ pub struct TrainArgs {
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
     /// TOML file with config values (missing keys take the paper's Table I defaults; unknown
-    /// keys are errors). With `--method dagger`, a chain of imitate configs (`[[links]]`).
-    /// `rearrange train --print-config` shows every key.
+    /// keys are errors). With `--method dagger`, a chain of imitate configs (`[[links]]`); not
+    /// with `--method rl`, whose config is built in. `rearrange train --print-config` shows
+    /// every key.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// Run directory (default: runs/dagger-seed-S, or runs/seed-S with `--method dqn`). Must not
-    /// exist or be empty; with `--method dagger` it may also hold the same chain, whose finished
-    /// links are then kept.
+    /// Run directory (default: runs/dagger-seed-S, runs/seed-S with `--method dqn`,
+    /// runs/rl-seed-S with `--method rl`). Must not exist or be empty; with `--method dagger` it
+    /// may also hold the same chain, whose finished links are then kept.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// (dqn) Number of training episodes K (paper: 10,000).
+    /// (dqn, rl) Number of training episodes K (paper: 10,000; the RL recipe: 8,000).
     #[arg(long, value_name = "N")]
     pub episodes: Option<u32>,
-    /// (dqn) Ablation: store every experience and learn after every episode (paper Sec. V-D).
+    /// (dqn, rl) Ablation: store every experience and learn after every episode (paper Sec. V-D).
     #[arg(long)]
     pub no_buffer_control: bool,
-    /// (dqn) Ablation: sample exploration actions uniformly instead of by the potential field.
+    /// (dqn, rl) Ablation: sample exploration actions uniformly instead of by the potential field.
     #[arg(long)]
     pub uniform_exploration: bool,
     /// (dqn) Ours, beyond the paper: make episode k a planner demonstration with probability
@@ -87,8 +96,8 @@ pub struct TrainArgs {
     /// (dqn) Minibatch steps at the end of the pre-training phase (`demonstrations.pretrain_steps`).
     #[arg(long, value_name = "S")]
     pub pretrain_steps: Option<u32>,
-    /// (dqn) Continue the run in DIR from its last checkpoint (its own config.toml is used; only
-    /// --episodes may change, to extend it).
+    /// (dqn, rl) Continue the run in DIR from its last checkpoint (its own config.toml is used;
+    /// only --episodes may change, to extend it).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config", "seed", "no_buffer_control", "uniform_exploration", "demonstrations", "agent_share", "pretrain_episodes", "pretrain_steps"])]
     pub resume: Option<PathBuf>,
     /// (dqn) Ours: start the run in --out from the last training state of the run in SRC,
@@ -104,7 +113,7 @@ pub struct TrainArgs {
     /// only read.
     #[arg(long, value_name = "SRC", requires_all = ["out", "config"], conflicts_with = "resume")]
     pub fork: Option<PathBuf>,
-    /// (dqn) Save the full training state after every episode whose number is a multiple of N
+    /// (dqn, rl) Save the full training state after every episode whose number is a multiple of N
     /// (also at the end and on Ctrl-C; default 500).
     #[arg(long, value_name = "N")]
     pub checkpoint_every: Option<u32>,
@@ -112,7 +121,7 @@ pub struct TrainArgs {
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
     /// The camera the network sees through, for every link of a chain (config `task.camera`;
-    /// default: the config's, top-down for the dagger chain and oblique for dqn). The
+    /// default: the config's, top-down for the dagger chain and rl, oblique for dqn). The
     /// checkpoints record it, and `eval`, `rollout` and `robustness` see through it.
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub camera: Option<super::common::CameraChoice>,
@@ -155,7 +164,7 @@ impl TrainArgs {
             ),
         ];
         let other: &[(bool, &'static str)] = match method {
-            Method::Dqn => &dagger_only,
+            Method::Dqn | Method::Rl => &dagger_only,
             Method::Dagger => &dqn_only,
         };
         other
@@ -166,11 +175,18 @@ impl TrainArgs {
 }
 
 fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
-    let mut config = match &args.config {
-        Some(path) => {
+    let mut config = match (args.method, &args.config) {
+        (Method::Rl, Some(path)) => bail!(
+            "--config {} with --method rl: the recipe is built in; to change it, write it out \
+             with `train --method rl --print-config`, edit it and run `train --method dqn \
+             --config FILE`",
+            path.display()
+        ),
+        (Method::Rl, None) => TrainConfig::rl_recipe(TrainConfig::default().seed),
+        (_, Some(path)) => {
             TrainConfig::load(path).with_context(|| format!("config {}", path.display()))?
         }
-        None => TrainConfig::default(),
+        (_, None) => TrainConfig::default(),
     };
     if let Some(s) = args.seed {
         config.seed = s;
@@ -199,10 +215,29 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(c) = args.camera {
         config.task.camera = c.view();
     }
+    if args.method == Method::Rl {
+        let expert = [
+            (args.demonstrations.is_some(), "--demonstrations"),
+            (args.agent_share.is_some(), "--agent-share"),
+            (args.pretrain_episodes.is_some(), "--pretrain-episodes"),
+            (args.pretrain_steps.is_some(), "--pretrain-steps"),
+        ];
+        if let Some((_, flag)) = expert.iter().find(|(given, _)| *given) {
+            bail!(
+                "{flag} makes the planner an expert, and --method rl learns without one \
+                 (--method dqn takes it)"
+            );
+        }
+    }
     if let Some(flag) = args.option_of_the_other_method(Method::Dqn) {
         bail!(
             "{flag} is an option of --method dagger (the planner as the expert), not of \
-             --method dqn"
+             --method {}",
+            if args.method == Method::Rl {
+                "rl"
+            } else {
+                "dqn"
+            }
         );
     }
     config.validate()?;
@@ -212,7 +247,7 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
 /// Runs `rearrange train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     match args.method {
-        Method::Dqn => run_dqn(args),
+        Method::Dqn | Method::Rl => run_dqn(args),
         Method::Dagger => run_dagger(args),
     }
 }
@@ -352,7 +387,8 @@ fn run_dagger(args: TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `rearrange train --method dqn`: the paper's Algorithm 1.
+/// Runs `rearrange train --method dqn`, the paper's Algorithm 1, and `--method rl`, the same
+/// trainer with the RL recipe's config.
 fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
     let checkpoint_every = args.checkpoint_every.unwrap_or(500);
     if checkpoint_every == 0 {
@@ -401,12 +437,19 @@ fn run_dqn(args: TrainArgs) -> anyhow::Result<()> {
         run::fork(src, config, &opts, &stop, &mut |e| progress.on(e))
     } else {
         let config = resolve_config(&args)?;
+        let (default_dir, what) = match args.method {
+            Method::Rl => (
+                format!("runs/rl-seed-{}", config.seed),
+                "the RL recipe (ours; --method dqn is the paper's method): ",
+            ),
+            _ => (format!("runs/seed-{}", config.seed), ""),
+        };
         let dir = args
             .out
             .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("runs/seed-{}", config.seed)));
+            .unwrap_or_else(|| PathBuf::from(default_dir));
         eprintln!(
-            "training seed {} for {} episodes into {} (buffer control: {}, informed exploration: {}, {})",
+            "{what}training seed {} for {} episodes into {} (buffer control: {}, informed exploration: {}, {})",
             config.seed,
             config.episodes,
             dir.display(),

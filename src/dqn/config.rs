@@ -878,7 +878,62 @@ impl Default for TrainConfig {
     }
 }
 
+/// Episodes of [`TrainConfig::rl_recipe`].
+pub const RL_RECIPE_EPISODES: u32 = 8_000;
+
 impl TrainConfig {
+    /// Ours (issue 43): the best reinforcement-learning recipe here, `train --method rl`.
+    /// Table I's defaults with these changes, each measured in docs/experiments/rl.md:
+    /// no buffer control (every experience stored, one minibatch step per 4 actions), the
+    /// top-down camera, acting with the primary network, the Huber loss, Double DQN, 3-step
+    /// returns, timeouts bootstrapped, γ = 0.95, the learning rate raised from 1e-4 to 8e-4
+    /// after episode 1,500, an exploration schedule to P_exploit 0.9 by episode 2,000, half the
+    /// episodes on near scenes and half on test-generator scenes of training seeds, hindsight
+    /// relabelling of half of each minibatch ("future"), and minibatches mirrored with
+    /// probability 0.5 and shifted by up to 4 pixels; [`RL_RECIPE_EPISODES`] episodes and a
+    /// running mean of the weights saved beside each checkpoint. The same values as the
+    /// committed `experiments/rl/recipe-a-her-aug-testbase-lrrise8-gamma95/config.toml` (with
+    /// its `episodes` this budget; a test checks it).
+    pub fn rl_recipe(seed: u64) -> TrainConfig {
+        let mut c = TrainConfig {
+            seed,
+            episodes: RL_RECIPE_EPISODES,
+            buffer_control: false,
+            ..TrainConfig::default()
+        };
+        c.task.camera = crate::pixels::CameraView::TopDown;
+        let l = &mut c.learning;
+        l.gamma = 0.95;
+        l.exploit_network = ExploitNetwork::Primary;
+        l.loss = crate::dqn::TdLoss::Huber;
+        l.double_dqn = true;
+        l.n_step = 3;
+        l.timeout_bootstrap = true;
+        l.average_tau = 1e-4;
+        l.lr_decay = 1;
+        l.lr_decay_after = 1500;
+        l.final_learning_rate = 8e-4;
+        c.schedule = ScheduleConfig {
+            k1: 100,
+            k2: 2000,
+            epsilon_floor: 0.1,
+        };
+        c.update.steps_per_action = 0.25;
+        c.eval.every = 500;
+        c.eval.scenes = 100;
+        c.scenes.near_share = 0.5;
+        c.scenes.base = Distribution::Test;
+        c.her = HerConfig {
+            ratio: 0.5,
+            strategy: HerStrategy::Future,
+        };
+        c.augment = AugmentConfig {
+            mirror: 0.5,
+            shift: 4,
+        };
+        c
+    }
+
     /// `self` with the fields `train --fork` may change taken from `new`: `[scenes]`,
     /// `episodes`, the learning-rate decay (`learning.lr_decay`, `lr_decay_after`,
     /// `final_learning_rate`) and its second change (`lr_fall`, `lr_fall_after`, `lr_fall_to`),

@@ -40,7 +40,7 @@ pub use crate::task::seeds;
 pub mod step;
 pub mod train;
 
-pub use config::{ConfigError, ConfigFile, TrainConfig};
+pub use config::{ConfigError, ConfigFile, RL_RECIPE_EPISODES, TrainConfig};
 pub use loss::{
     TdLoss, advantage_learning_targets, margin_loss, td_loss, td_loss_weighted, td_targets,
     td_targets_general,
