@@ -454,14 +454,28 @@ fn ablation_trains_resumes_evaluates_and_plots() {
     assert!(err.contains("no metrics.csv"), "{err}");
 }
 
-/// The RL recipe's learning curves (docs/experiments/figures.md): `plot --evals --final` on the
-/// committed eightfold-rate runs reads each run's test-scene reports of its target networks,
-/// every 500 episodes, and draws the committed figures byte for byte; bad patterns and a
-/// missing report are refused, naming them.
+/// The RL recipes' learning curves (docs/experiments/figures.md): `plot --evals --final` on the
+/// committed runs of the eightfold-rate recipe (4,000 episodes) and of the best recipe, with a
+/// discount of 0.95 (8,000 episodes), reads each run's test-scene reports of its target
+/// networks, every 500 episodes, and draws the committed figures byte for byte; bad patterns
+/// and a missing report are refused, naming them.
 #[test]
-fn plot_of_the_rl_recipe_draws_its_committed_figures_from_its_reports() {
+fn plot_of_the_rl_recipes_draws_their_committed_figures_from_their_reports() {
+    plot_draws_committed_figures("recipe-a-her-aug-testbase-lrrise8", 4000, &[4000; 3]);
+    plot_draws_committed_figures(
+        "recipe-a-her-aug-testbase-lrrise8-gamma95",
+        8000,
+        &[8000; 3],
+    );
+}
+
+/// `plot --evals 'eval-test-target-ep{episode}.json' --final eval-all-target-epFINAL.json` on
+/// seeds 7, 8 and 9 of `experiments/rl/RECIPE/`, whose reports run from 500 to `last[i]`
+/// episodes, draws the PNGs committed in its `figures/`.
+fn plot_draws_committed_figures(recipe: &str, final_episode: u32, last: &[u32; 3]) {
     let archive = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("experiments/rl/recipe-a-her-aug-testbase-lrrise8");
+        .join("experiments/rl")
+        .join(recipe);
     let runs: Vec<String> = [7, 8, 9]
         .iter()
         .map(|seed| s(&archive.join(format!("seed-{seed}"))).to_owned())
@@ -470,18 +484,22 @@ fn plot_of_the_rl_recipe_draws_its_committed_figures_from_its_reports() {
     let mut args = vec!["plot", "--runs"];
     args.extend(runs.iter().map(String::as_str));
     let pattern = "eval-test-target-ep{episode}.json";
+    let final_file = format!("eval-all-target-ep{final_episode:06}.json");
     args.extend([
         "--out",
         s(&figs),
         "--evals",
         pattern,
         "--final",
-        "eval-all-target-ep004000.json",
+        &final_file,
     ]);
     let out = ok(&rearrange(&args));
-    for run in &runs {
+    for (run, &last) in runs.iter().zip(last) {
+        let episodes: Vec<String> = (1..=last / 500).map(|k| (500 * k).to_string()).collect();
         let line = format!(
-            "{run}: 8 evaluations ({pattern}), episodes 500, 1000, 1500, 2000, 2500, 3000, 3500, 4000"
+            "{run}: {} evaluations ({pattern}), episodes {}",
+            episodes.len(),
+            episodes.join(", ")
         );
         assert!(out.contains(&line), "{out}");
     }
@@ -490,7 +508,7 @@ fn plot_of_the_rl_recipe_draws_its_committed_figures_from_its_reports() {
         assert!(
             std::fs::read(figs.join(&file)).unwrap()
                 == std::fs::read(archive.join("figures").join(&file)).unwrap(),
-            "{file} differs from the committed one"
+            "{recipe}: {file} differs from the committed one"
         );
     }
     let refused_with = |extra: [&str; 2]| {

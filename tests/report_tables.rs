@@ -33,16 +33,16 @@ fn readme_results_table_is_what_its_reports_give() {
     // The rows it covers, so a spec that lost a row cannot pass unseen.
     assert_eq!(spec.rows.len(), 9);
     assert!(table.contains("| ours, shipped (`demo`; `fixtures/model/`) | 96.3 % [93.6, 97.9] |"));
-    // Reinforcement learning without an expert, the best so far (HER + augmentation with
-    // test-generator scenes in the mixture, the learning rate raised eightfold from episode
-    // 1,500 and a discount of 0.95, its target network at 4,000 episodes, 3 seeds pooled), on
-    // the test set and on 1,500 scenes a seed, and run on to 6,000 episodes (seeds 7 and 9).
-    assert!(table.contains("| 80.1 % [77.4, 82.6] | 77.1 % [74.3, 79.7] | 58.9 % [55.6, 62.1] |"));
+    // Reinforcement learning without an expert (`train`'s default recipe: HER + augmentation
+    // with test-generator scenes in the mixture, the learning rate raised eightfold from episode
+    // 1,500 and a discount of 0.95), its target networks at 8,000 episodes, 3 seeds pooled, on
+    // the test set and on 1,500 scenes a seed, and at 4,000 episodes on 1,500 scenes a seed.
+    assert!(table.contains("| 85.7 % [83.2, 87.8] | 79.8 % [77.0, 82.3] | 67.8 % [64.7, 70.7] |"));
+    assert!(table.contains("| 86.6 % [85.5, 87.5] | 78.2 % [77.0, 79.4] | 69.7 % [68.3, 71.0] |"));
     assert!(table.contains("| 80.5 % [79.4, 81.7] | 74.4 % [73.1, 75.7] | 64.0 % [62.6, 65.4] |"));
-    assert!(table.contains("| 84.9 % [83.5, 86.1] | 78.1 % [76.6, 79.5] | 67.7 % [66.0, 69.3] |"));
-    // The figures of its prose too: those three, seed 7 alone at 6,000, and the recipe with
-    // the discount of 0.99, greedy and with `eval --avoid-repeats`.
-    assert_eq!(spec.figures.len(), 6);
+    // The figures of its prose too: the 1,500 scenes at 8,000 episodes with 2, 3 and 4
+    // obstacles, seed 9 alone, and 4,000 episodes.
+    assert_eq!(spec.figures.len(), 5);
     assert_eq!(
         splice_figures(&readme, "README.md", &spec, &root()).unwrap(),
         readme,
@@ -433,7 +433,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            248,
+            282,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
