@@ -93,14 +93,14 @@ fn shipped_rl_model_tables_are_what_their_reports_give() {
         &["fixtures/model-rl/SOURCE.md"],
     );
     assert_eq!(spec.rows.len(), 2);
-    assert!(table.contains("| 79.9 % [77.8, 81.9] | 73.3 % [71.0, 75.4] | 61.1 % [58.6, 63.5] |"));
+    assert!(table.contains("| 89.6 % [88.0, 91.0] | 83.2 % [81.2, 85.0] | 74.2 % [71.9, 76.4] |"));
     let (spec, table) = checked_table(
         "docs/experiments/shipped-model-rl-avoid.toml",
         &["fixtures/model-rl/SOURCE.md"],
     );
     assert_eq!(spec.obstacles, [2]);
     assert_eq!(spec.rows.len(), 1);
-    assert!(table.contains("| 80.6 % [78.5, 82.5] |"));
+    assert!(table.contains("| 89.7 % [88.1, 91.2] |"));
 }
 
 /// The reinforcement-learning page's comparison of its recipes (seeds pooled, one obstacle
@@ -932,9 +932,9 @@ fn report_command_checks_and_writes_a_document() {
     std::fs::write(
         &doc,
         "# t\n<!-- results:results -->\nstale\n<!-- /results:results -->\n\
-         <!-- figure:rl-g95-3-test -->stale<!-- /figure --> <!-- figure:rl-1500 --><!-- /figure -->\n\
-         <!-- figure:rl-best-1500 --><!-- /figure --> <!-- figure:rl-g95-3-1500 --><!-- /figure -->\n\
-         <!-- figure:rl-g95-1500 --><!-- /figure --> <!-- figure:rl-g95-7-1500 --><!-- /figure -->\n",
+         <!-- figure:rl-8000-1500 -->stale<!-- /figure --> <!-- figure:rl-4000-1500 --><!-- /figure -->\n\
+         <!-- figure:rl-8000-9-1500 --><!-- /figure --> <!-- figure:rl-8000-1500-3 --><!-- /figure -->\n\
+         <!-- figure:rl-8000-1500-4 --><!-- /figure -->\n",
     )
     .unwrap();
     let stale = std::process::Command::new(bin)
@@ -961,6 +961,6 @@ fn report_command_checks_and_writes_a_document() {
     assert!(
         text.starts_with("# t\n<!-- results:results -->\n| policy |") && !text.contains("stale")
     );
-    assert!(text.contains("<!-- figure:rl-1500 -->") && text.contains(" %"));
+    assert!(text.contains("<!-- figure:rl-4000-1500 -->") && text.contains(" %"));
     let _ = std::fs::remove_dir_all(&d);
 }
