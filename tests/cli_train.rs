@@ -300,8 +300,9 @@ fn print_config_shows_the_paper_defaults() {
 /// `train --method rl`, the default method, runs the committed best recipe
 /// (`experiments/rl/recipe-a-her-aug-testbase-lrrise8-gamma95/config.toml`) on the paper's
 /// trainer: the config it prints and the one its run writes are that file's, key for key, with
-/// the recipe's 8,000 episodes (or `--episodes`) and the given seed; it refuses `--config` and
-/// the flags that make the planner an expert, leaving nothing behind.
+/// the recipe's 8,000 episodes (or `--episodes`) and the given seed (seed 7's is the shipped RL
+/// model's config, byte for byte); it refuses `--config` and the flags that make the planner
+/// an expert, leaving nothing behind.
 #[test]
 fn method_rl_runs_the_committed_recipe() {
     use rearrange::dqn::{ConfigFile, TrainConfig};
@@ -317,11 +318,16 @@ fn method_rl_runs_the_committed_recipe() {
     let printed = dir.join("printed.toml");
     std::fs::write(&printed, &o.stdout).unwrap();
     assert_eq!(TrainConfig::load(&printed).unwrap(), want);
-    // It is the default method.
+    // It is the default method, and the shipped RL model's config is what it prints.
     let o = run(&["train", "--print-config"]);
     assert!(o.status.success(), "{}", stderr(&o));
     std::fs::write(&printed, &o.stdout).unwrap();
     assert_eq!(TrainConfig::load(&printed).unwrap(), want);
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/model-rl/config.toml");
+    assert!(
+        o.stdout == std::fs::read(&shipped).unwrap(),
+        "fixtures/model-rl/config.toml is not what `train --print-config` prints"
+    );
 
     let out = dir.join("run");
     let o = run(&[
