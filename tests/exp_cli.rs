@@ -461,56 +461,9 @@ fn ablation_trains_resumes_evaluates_and_plots() {
 /// and a missing report are refused, naming them.
 #[test]
 fn plot_of_the_rl_recipes_draws_their_committed_figures_from_their_reports() {
-    plot_draws_committed_figures("recipe-a-her-aug-testbase-lrrise8", 4000, &[4000; 3]);
-    plot_draws_committed_figures(
-        "recipe-a-her-aug-testbase-lrrise8-gamma95",
-        8000,
-        &[8000; 3],
-    );
-}
-
-/// `plot --evals 'eval-test-target-ep{episode}.json' --final eval-all-target-epFINAL.json` on
-/// seeds 7, 8 and 9 of `experiments/rl/RECIPE/`, whose reports run from 500 to `last[i]`
-/// episodes, draws the PNGs committed in its `figures/`.
-fn plot_draws_committed_figures(recipe: &str, final_episode: u32, last: &[u32; 3]) {
-    let archive = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("experiments/rl")
-        .join(recipe);
-    let runs: Vec<String> = [7, 8, 9]
-        .iter()
-        .map(|seed| s(&archive.join(format!("seed-{seed}"))).to_owned())
-        .collect();
+    let runs = plot_draws_committed_figures("recipe-a-her-aug-testbase-lrrise8", 4000);
+    plot_draws_committed_figures("recipe-a-her-aug-testbase-lrrise8-gamma95", 8000);
     let figs = temp_dir("plot-rl");
-    let mut args = vec!["plot", "--runs"];
-    args.extend(runs.iter().map(String::as_str));
-    let pattern = "eval-test-target-ep{episode}.json";
-    let final_file = format!("eval-all-target-ep{final_episode:06}.json");
-    args.extend([
-        "--out",
-        s(&figs),
-        "--evals",
-        pattern,
-        "--final",
-        &final_file,
-    ]);
-    let out = ok(&rearrange(&args));
-    for (run, &last) in runs.iter().zip(last) {
-        let episodes: Vec<String> = (1..=last / 500).map(|k| (500 * k).to_string()).collect();
-        let line = format!(
-            "{run}: {} evaluations ({pattern}), episodes {}",
-            episodes.len(),
-            episodes.join(", ")
-        );
-        assert!(out.contains(&line), "{out}");
-    }
-    for name in ["fig5a", "fig5b", "fig5c", "fig5d"] {
-        let file = format!("{name}.png");
-        assert!(
-            std::fs::read(figs.join(&file)).unwrap()
-                == std::fs::read(archive.join("figures").join(&file)).unwrap(),
-            "{recipe}: {file} differs from the committed one"
-        );
-    }
     let refused_with = |extra: [&str; 2]| {
         let mut a = vec!["plot", "--runs", runs[0].as_str(), "--out", s(&figs)];
         a.extend(extra);
@@ -526,6 +479,52 @@ fn plot_draws_committed_figures(recipe: &str, final_episode: u32, last: &[u32; 3
     let err = refused_with(["--final", "eval-none.json"]);
     assert!(err.contains("eval-none.json: cannot read"), "{err}");
     std::fs::remove_dir_all(&figs).unwrap();
+}
+
+/// `plot --evals 'eval-test-target-ep{episode}.json' --final eval-all-target-epLAST.json` on
+/// seeds 7, 8 and 9 of `experiments/rl/RECIPE/`, whose reports run from 500 to `last`
+/// episodes, draws the PNGs committed in its `figures/`; returns the runs' directories.
+fn plot_draws_committed_figures(recipe: &str, last: u32) -> Vec<String> {
+    let archive = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("experiments/rl")
+        .join(recipe);
+    let runs: Vec<String> = [7, 8, 9]
+        .iter()
+        .map(|seed| s(&archive.join(format!("seed-{seed}"))).to_owned())
+        .collect();
+    let figs = temp_dir("plot-rl");
+    let mut args = vec!["plot", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    let pattern = "eval-test-target-ep{episode}.json";
+    let final_file = format!("eval-all-target-ep{last:06}.json");
+    args.extend([
+        "--out",
+        s(&figs),
+        "--evals",
+        pattern,
+        "--final",
+        &final_file,
+    ]);
+    let out = ok(&rearrange(&args));
+    let episodes: Vec<String> = (1..=last / 500).map(|k| (500 * k).to_string()).collect();
+    for run in &runs {
+        let line = format!(
+            "{run}: {} evaluations ({pattern}), episodes {}",
+            episodes.len(),
+            episodes.join(", ")
+        );
+        assert!(out.contains(&line), "{out}");
+    }
+    for name in ["fig5a", "fig5b", "fig5c", "fig5d"] {
+        let file = format!("{name}.png");
+        assert!(
+            std::fs::read(figs.join(&file)).unwrap()
+                == std::fs::read(archive.join("figures").join(&file)).unwrap(),
+            "{recipe}: {file} differs from the committed one"
+        );
+    }
+    std::fs::remove_dir_all(&figs).unwrap();
+    runs
 }
 
 /// The committed runs of `experiments/ablation-resumed/`, in the shell's `*-seed-?` order.

@@ -141,37 +141,51 @@ pub struct TrainArgs {
 }
 
 impl TrainArgs {
-    /// The first option given that only the other method than `method` takes, as its flag
-    /// (`--episodes` … are the paper's method's, `--planner-clearance` … the chain's).
-    fn option_of_the_other_method(&self, method: Method) -> Option<&'static str> {
-        let dqn_only = [
-            (self.episodes.is_some(), "--episodes"),
-            (self.no_buffer_control, "--no-buffer-control"),
-            (self.uniform_exploration, "--uniform-exploration"),
+    /// The first of the options that make the planner an expert of the Q-learner that is
+    /// given, as its flag (`--method dqn` takes them, `--method rl` does not).
+    fn expert_option(&self) -> Option<&'static str> {
+        first_given(&[
             (self.demonstrations.is_some(), "--demonstrations"),
             (self.agent_share.is_some(), "--agent-share"),
             (self.pretrain_episodes.is_some(), "--pretrain-episodes"),
             (self.pretrain_steps.is_some(), "--pretrain-steps"),
-            (self.resume.is_some(), "--resume"),
-            (self.fork.is_some(), "--fork"),
-            (self.checkpoint_every.is_some(), "--checkpoint-every"),
-        ];
-        let dagger_only = [
-            (self.planner_clearance.is_some(), "--planner-clearance"),
-            (
-                self.planner_clearance_penalty.is_some(),
-                "--planner-clearance-penalty",
-            ),
-        ];
-        let other: &[(bool, &'static str)] = match method {
-            Method::Dqn | Method::Rl => &dagger_only,
-            Method::Dagger => &dqn_only,
-        };
-        other
-            .iter()
-            .find(|(given, _)| *given)
-            .map(|&(_, flag)| flag)
+        ])
     }
+
+    /// The first option given that only the other method than `method` takes, as its flag
+    /// (`--episodes` … are the Q-learner's, `--planner-clearance` … the chain's).
+    fn option_of_the_other_method(&self, method: Method) -> Option<&'static str> {
+        match method {
+            Method::Dqn | Method::Rl => first_given(&[
+                (self.planner_clearance.is_some(), "--planner-clearance"),
+                (
+                    self.planner_clearance_penalty.is_some(),
+                    "--planner-clearance-penalty",
+                ),
+            ]),
+            Method::Dagger => first_given(&[
+                (self.episodes.is_some(), "--episodes"),
+                (self.no_buffer_control, "--no-buffer-control"),
+                (self.uniform_exploration, "--uniform-exploration"),
+            ])
+            .or_else(|| self.expert_option())
+            .or_else(|| {
+                first_given(&[
+                    (self.resume.is_some(), "--resume"),
+                    (self.fork.is_some(), "--fork"),
+                    (self.checkpoint_every.is_some(), "--checkpoint-every"),
+                ])
+            }),
+        }
+    }
+}
+
+/// The flag of the first `(given, flag)` pair that is given.
+fn first_given(flags: &[(bool, &'static str)]) -> Option<&'static str> {
+    flags
+        .iter()
+        .find(|(given, _)| *given)
+        .map(|&(_, flag)| flag)
 }
 
 fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
@@ -215,29 +229,21 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(c) = args.camera {
         config.task.camera = c.view();
     }
-    if args.method == Method::Rl {
-        let expert = [
-            (args.demonstrations.is_some(), "--demonstrations"),
-            (args.agent_share.is_some(), "--agent-share"),
-            (args.pretrain_episodes.is_some(), "--pretrain-episodes"),
-            (args.pretrain_steps.is_some(), "--pretrain-steps"),
-        ];
-        if let Some((_, flag)) = expert.iter().find(|(given, _)| *given) {
-            bail!(
-                "{flag} makes the planner an expert, and --method rl learns without one \
-                 (--method dqn takes it)"
-            );
-        }
+    if let Some(flag) = args.expert_option().filter(|_| args.method == Method::Rl) {
+        bail!(
+            "{flag} makes the planner an expert, and --method rl learns without one \
+             (--method dqn takes it)"
+        );
     }
-    if let Some(flag) = args.option_of_the_other_method(Method::Dqn) {
+    if let Some(flag) = args.option_of_the_other_method(args.method) {
+        let method = args
+            .method
+            .to_possible_value()
+            .expect("no method is skipped");
         bail!(
             "{flag} is an option of --method dagger (the planner as the expert), not of \
              --method {}",
-            if args.method == Method::Rl {
-                "rl"
-            } else {
-                "dqn"
-            }
+            method.get_name()
         );
     }
     config.validate()?;
