@@ -433,7 +433,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            282,
+            292,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
