@@ -481,6 +481,54 @@ fn plot_of_the_rl_recipes_draws_their_committed_figures_from_their_reports() {
     std::fs::remove_dir_all(&figs).unwrap();
 }
 
+/// The paper's three configurations on the RL recipe's mixture (docs/experiments/figures.md):
+/// `plot` on seed 7 of each, archived at 4,000 episodes, and on the recipe's seed 7 (informed
+/// sampling only, 8,000 episodes) draws the committed figures byte for byte, one legend entry a
+/// configuration.
+#[test]
+fn plot_of_the_paper_configurations_on_the_rl_mixture_draws_their_committed_figures() {
+    let rl = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/rl");
+    let runs: Vec<String> = [
+        "recipe-gamma95-bc-informed",
+        "recipe-gamma95-bc-only",
+        "recipe-gamma95-neither",
+        "recipe-a-her-aug-testbase-lrrise8-gamma95",
+    ]
+    .iter()
+    .map(|r| s(&rl.join(r).join("seed-7")).to_owned())
+    .collect();
+    let figs = temp_dir("plot-paper-configs");
+    let mut args = vec!["plot", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    args.extend([
+        "--evals",
+        "eval-test-target-ep{episode}.json",
+        "--final",
+        "eval-all-target-ep004000.json",
+        "--out",
+        s(&figs),
+    ]);
+    let out = ok(&rearrange(&args));
+    for label in [
+        "BUFFER CONTROL + INFORMED TOP-DOWN: 1 run",
+        "BUFFER CONTROL ONLY TOP-DOWN: 1 run",
+        "NEITHER TOP-DOWN: 1 run",
+        "INFORMED ONLY TOP-DOWN: 1 run",
+    ] {
+        assert!(out.contains(label), "{out}");
+    }
+    let committed = rl.join("recipe-gamma95-paper-configs-figures");
+    for name in ["fig5a", "fig5b", "fig5c", "fig5d"] {
+        let file = format!("{name}.png");
+        assert!(
+            std::fs::read(figs.join(&file)).unwrap()
+                == std::fs::read(committed.join(&file)).unwrap(),
+            "{file} differs from the committed one"
+        );
+    }
+    std::fs::remove_dir_all(&figs).unwrap();
+}
+
 /// `plot --evals 'eval-test-target-ep{episode}.json' --final eval-all-target-epLAST.json` on
 /// seeds 7, 8 and 9 of `experiments/rl/RECIPE/`, whose reports run from 500 to `last`
 /// episodes, draws the PNGs committed in its `figures/`; returns the runs' directories.

@@ -144,6 +144,7 @@ fn rl_per_seed_tables_are_what_their_reports_give() {
         "rl-testbase-anneal",
         "rl-testbase-final",
         "rl-forks",
+        "rl-paper-configs",
         "rl-breakdown",
         "rl-explore",
         "rl-explore-0",
@@ -433,7 +434,7 @@ fn prose_figures_are_what_their_reports_give() {
         (
             "docs/experiments/rl-prose.toml",
             "docs/experiments/rl.md",
-            292,
+            307,
         ),
     ] {
         let loaded = TableSpec::load(&root().join(spec)).unwrap();
