@@ -56,9 +56,9 @@ pub struct Chain {
 impl Chain {
     /// The from-scratch recipe, for run seed `seed`: `imitate` defaults (1,000
     /// demonstrations, 150 test-rule rollouts and 1,500 steps per iteration) seen through the
-    /// top-down camera ([`CameraView::TopDown`]; `train --camera oblique` gives the paper's kind
+    /// top-down camera ([`CameraView::TopDown`]; `train --method dagger --camera oblique` gives the paper's kind
     /// of view), labelled by the clearance expert (a 1 cm margin, penalty 2 per cm inside it:
-    /// [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; `train --planner-clearance 0` gives the plain
+    /// [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; `train --method dagger --planner-clearance 0` gives the plain
     /// expert), seed `seed` for 6
     /// iterations after 4,000 behaviour-cloning steps, then seed `seed + 2` for 14 iterations
     /// and seed `seed + 4` for 8, without behaviour-cloning steps of their own, and the mean of
