@@ -64,9 +64,9 @@ pub struct TrainArgs {
     /// every key.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// Run directory (default: runs/dagger-seed-S, runs/seed-S with `--method dqn`,
-    /// runs/rl-seed-S with `--method rl`). Must not exist or be empty; with `--method dagger` it
-    /// may also hold the same chain, whose finished links are then kept.
+    /// Run directory (default: runs/rl-seed-S; runs/seed-S with `--method dqn`,
+    /// runs/dagger-seed-S with `--method dagger`). Must not exist or be empty; with `--method
+    /// dagger` it may also hold the same chain, whose finished links are then kept.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// (dqn, rl) Number of training episodes K (paper: 10,000; the RL recipe: 8,000).
