@@ -497,18 +497,12 @@ fn plot_of_the_paper_configurations_on_the_rl_mixture_draws_their_committed_figu
     .iter()
     .map(|r| s(&rl.join(r).join("seed-7")).to_owned())
     .collect();
-    let figs = temp_dir("plot-paper-configs");
-    let mut args = vec!["plot", "--runs"];
-    args.extend(runs.iter().map(String::as_str));
-    args.extend([
-        "--evals",
-        "eval-test-target-ep{episode}.json",
-        "--final",
+    let out = plot_draws_the_figures_in(
+        "plot-paper-configs",
+        &runs,
         "eval-all-target-ep004000.json",
-        "--out",
-        s(&figs),
-    ]);
-    let out = ok(&rearrange(&args));
+        &rl.join("recipe-gamma95-paper-configs-figures"),
+    );
     for label in [
         "BUFFER CONTROL + INFORMED TOP-DOWN: 1 run",
         "BUFFER CONTROL ONLY TOP-DOWN: 1 run",
@@ -517,16 +511,6 @@ fn plot_of_the_paper_configurations_on_the_rl_mixture_draws_their_committed_figu
     ] {
         assert!(out.contains(label), "{out}");
     }
-    let committed = rl.join("recipe-gamma95-paper-configs-figures");
-    for name in ["fig5a", "fig5b", "fig5c", "fig5d"] {
-        let file = format!("{name}.png");
-        assert!(
-            std::fs::read(figs.join(&file)).unwrap()
-                == std::fs::read(committed.join(&file)).unwrap(),
-            "{file} differs from the committed one"
-        );
-    }
-    std::fs::remove_dir_all(&figs).unwrap();
 }
 
 /// `plot --evals 'eval-test-target-ep{episode}.json' --final eval-all-target-epLAST.json` on
@@ -540,39 +524,59 @@ fn plot_draws_committed_figures(recipe: &str, last: u32) -> Vec<String> {
         .iter()
         .map(|seed| s(&archive.join(format!("seed-{seed}"))).to_owned())
         .collect();
-    let figs = temp_dir("plot-rl");
-    let mut args = vec!["plot", "--runs"];
-    args.extend(runs.iter().map(String::as_str));
-    let pattern = "eval-test-target-ep{episode}.json";
-    let final_file = format!("eval-all-target-ep{last:06}.json");
-    args.extend([
-        "--out",
-        s(&figs),
-        "--evals",
-        pattern,
-        "--final",
-        &final_file,
-    ]);
-    let out = ok(&rearrange(&args));
+    let out = plot_draws_the_figures_in(
+        "plot-rl",
+        &runs,
+        &format!("eval-all-target-ep{last:06}.json"),
+        &archive.join("figures"),
+    );
     let episodes: Vec<String> = (1..=last / 500).map(|k| (500 * k).to_string()).collect();
     for run in &runs {
         let line = format!(
-            "{run}: {} evaluations ({pattern}), episodes {}",
+            "{run}: {} evaluations ({RL_EVALS}), episodes {}",
             episodes.len(),
             episodes.join(", ")
         );
         assert!(out.contains(&line), "{out}");
     }
+    runs
+}
+
+/// The pattern of the RL archives' test-scene reports of their target networks.
+const RL_EVALS: &str = "eval-test-target-ep{episode}.json";
+
+/// `plot --evals RL_EVALS --final FINAL` on `runs`, into a temporary directory named by `tag`
+/// (tests run side by side), draws exactly the four PNGs in `committed`; returns what it
+/// printed.
+fn plot_draws_the_figures_in(
+    tag: &str,
+    runs: &[String],
+    final_file: &str,
+    committed: &Path,
+) -> String {
+    let figs = temp_dir(tag);
+    let mut args = vec!["plot", "--runs"];
+    args.extend(runs.iter().map(String::as_str));
+    args.extend([
+        "--out",
+        s(&figs),
+        "--evals",
+        RL_EVALS,
+        "--final",
+        final_file,
+    ]);
+    let out = ok(&rearrange(&args));
     for name in ["fig5a", "fig5b", "fig5c", "fig5d"] {
         let file = format!("{name}.png");
         assert!(
             std::fs::read(figs.join(&file)).unwrap()
-                == std::fs::read(archive.join("figures").join(&file)).unwrap(),
-            "{recipe}: {file} differs from the committed one"
+                == std::fs::read(committed.join(&file)).unwrap(),
+            "{}: {file} differs from the committed one",
+            committed.display()
         );
     }
     std::fs::remove_dir_all(&figs).unwrap();
-    runs
+    out
 }
 
 /// The committed runs of `experiments/ablation-resumed/`, in the shell's `*-seed-?` order.

@@ -229,7 +229,9 @@ fn resolve_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(c) = args.camera {
         config.task.camera = c.view();
     }
-    if let Some(flag) = args.expert_option().filter(|_| args.method == Method::Rl) {
+    if args.method == Method::Rl
+        && let Some(flag) = args.expert_option()
+    {
         bail!(
             "{flag} makes the planner an expert, and --method rl learns without one \
              (--method dqn takes it)"

@@ -7,8 +7,8 @@
 //! distribution the scene of `rearrange scene --seed S` ([`crate::sim::generate::train_scene`]).
 //! Every reset with `None` moves to the next episode `k = 1, 2, …` of the same stream, whose
 //! scene seed is [`train_scene_seed`]`(S, k)`, the seed of training episode `k` of a
-//! `train --method dqn --seed S` run. An explicit scene or a test-set scene ([`Pick`]) takes the place of
-//! the stream's scene for that episode; the stream still advances.
+//! `train --method dqn --seed S` run. An explicit scene or a test-set scene ([`Pick`]) takes the
+//! place of the stream's scene for that episode; the stream still advances.
 //!
 //! # Determinism
 //! Every copy of [`PixelVecEnv`] owns its simulator and renderer and only ever touches its own

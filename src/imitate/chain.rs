@@ -56,13 +56,13 @@ pub struct Chain {
 impl Chain {
     /// The from-scratch recipe, for run seed `seed`: `imitate` defaults (1,000
     /// demonstrations, 150 test-rule rollouts and 1,500 steps per iteration) seen through the
-    /// top-down camera ([`CameraView::TopDown`]; `train --method dagger --camera oblique` gives the paper's kind
-    /// of view), labelled by the clearance expert (a 1 cm margin, penalty 2 per cm inside it:
-    /// [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; `train --method dagger --planner-clearance 0` gives the plain
-    /// expert), seed `seed` for 6
-    /// iterations after 4,000 behaviour-cloning steps, then seed `seed + 2` for 14 iterations
-    /// and seed `seed + 4` for 8, without behaviour-cloning steps of their own, and the mean of
-    /// the last 3 checkpoints. About an hour on 2 cores (63 minutes for seed 7).
+    /// top-down camera ([`CameraView::TopDown`]; `train --method dagger --camera oblique` gives
+    /// the paper's kind of view), labelled by the clearance expert (a 1 cm margin, penalty 2 per
+    /// cm inside it: [`CLEARANCE_CM`], [`CLEARANCE_PENALTY`]; `train --method dagger
+    /// --planner-clearance 0` gives the plain expert), seed `seed` for 6 iterations after 4,000
+    /// behaviour-cloning steps, then seed `seed + 2` for 14 iterations and seed `seed + 4` for
+    /// 8, without behaviour-cloning steps of their own, and the mean of the last 3 checkpoints.
+    /// About an hour on 2 cores (63 minutes for seed 7).
     pub fn from_scratch(seed: u64) -> Chain {
         let link = |seed: u64, initial_steps: u32, iterations: u32| {
             let mut config = ImitateConfig {
